@@ -1,0 +1,374 @@
+:- module(reprise,
+          [ init_kb/0,
+            syntax/1,               % -Rows:list(dict)
+            check/3,                % +Decls:list(dict), +Instrs:list(dict), -Result:dict
+            start_run/5,            % +Run, +Decls, +Instrs, +Readings:dict, -Models:dict
+            end_run/1,              % +Run
+            preconditions/4,        % +Run, +Source, +Index, -Result:dict
+            expect/4,               % +Run, +Source, +Index, -Result:dict
+            observe/6,              % +Run, +Source, +Index, +Phase, +Readings:dict, -Result:dict
+            plan/2,                 % +Run, -Result:dict
+            plan_failed/1,          % +Run
+            revise/2,               % +Run, +Index
+            verify/2,               % +Run, -Result:dict
+            models/2,               % +Run, -Models:dict
+            coverage/3              % +Decls, +Instrs, -Report:list(dict)
+          ]).
+:- use_module(ops, [op(_, _, _)]).
+:- use_module(library(lists), [member/2, nth1/3, append/3]).
+:- use_module(library(apply), [maplist/3, exclude/3, include/3]).
+:- use_module(library(pairs), [pairs_values/2]).
+:- use_module(library(error), [existence_error/2]).
+:- use_module(world, [declare_world/2, forget_world/1, with_model/3]).
+:- use_module(models, [set_model/3, model/3, forget_models/1, fact_attribute/2,
+                       sensed_fact/1, sensor_fact/1, apply_postcondition/5,
+                       touched_attributes/3, compare_models/5, update_fact/3,
+                       fact_text/2]).
+:- use_module(rulebase, [load_rules_file/2]).
+:- use_module(language, [syntax_table/1, program_terms/4, check_program/3,
+                         normal_instruction/3, instruction_text/2]).
+:- use_module(sensing, [readings_terms/2, interpret/3]).
+:- use_module(recovery, [plan_recovery/5, goal_holds/3]).
+:- use_module(rules, []).
+
+:- dynamic kb_loaded/0,
+           run_instruction/3,        % Run, Index, Instruction
+           run_goals/2,              % Run, Goals: what recovery must obtain
+           run_plan/3,               % Run, plan(Goal, Steps, Resume, Proof), Touched
+           run_tried/2.              % Run, Steps of a plan that failed
+
+/** <module> The knowledge base as the monitor sees it
+
+This is the small set of predicates the Python bridge calls (through
+janus). Data goes in and out as dicts, lists, strings and numbers; facts
+and instructions come out as text in Prolog syntax. Everything a run
+knows lives here, keyed by the run's id: its world, its program, its
+three models, the goals of a recovery under way, the plan and the plans
+that failed.
+
+A monitoring cycle for one instruction (Source `program`, Index its
+1-based position; Source `plan` for the steps of a recovery plan):
+
+    preconditions(Run, program, 3, R)   % R.missing: unmet preconditions
+    expect(Run, program, 3, R)          % R.command: what the robot does
+    observe(Run, program, 3, during, Readings, R)   % while it moves
+    observe(Run, program, 3, after, Readings, R)    % R.missing, R.unexpected
+    plan(Run, R)                         % when something is missing
+    verify(Run, R)                       % after the plan was carried out
+
+    ?- init_kb, syntax(Rows), length(Rows, N).
+    N = 4.
+*/
+
+%!  init_kb is det.
+%
+%   Loads the default knowledge base (once).
+init_kb :-
+    with_mutex(reprise_init,
+               (   kb_loaded
+               ->  true
+               ;   module_property(reprise, file(Here)),
+                   file_directory_name(Here, Dir),
+                   directory_file_path(Dir, 'default_rules.pl', File),
+                   load_rules_file(File, builtin),
+                   assertz(kb_loaded)
+               )).
+
+%!  syntax(-Rows:list(dict)) is det.
+syntax(Rows) :-
+    syntax_table(Rows).
+
+%!  check(+Decls:list(dict), +Instrs:list(dict), -Result:dict) is det.
+%
+%   Result has `errors` (each with `line` and `message`) and
+%   `instructions`, the program as the knowledge base reads it.
+check(DeclDicts, InstrDicts, _{errors: Errors, instructions: Texts}) :-
+    program_terms(DeclDicts, InstrDicts, Decls, Instrs),
+    check_program(Decls, Instrs, Errors),
+    findall(T, ( member(_-I, Instrs), instruction_text(I, T) ), Texts).
+
+%!  start_run(+Run, +Decls, +Instrs, +Readings:dict, -Models:dict) is det.
+%
+%   Sets up Run: its world from the declarations, its program, and
+%   InitialModel = ExpectedModel = CurrentModel from the first readings.
+start_run(Run, DeclDicts, InstrDicts, Readings, Models) :-
+    end_run(Run),
+    program_terms(DeclDicts, InstrDicts, Decls0, Instrs0),
+    pairs_values(Decls0, Decls),
+    declare_world(Run, Decls),
+    pairs_values(Instrs0, Instrs),
+    forall(nth1(I, Instrs, Instr),
+           ( normal_instruction(Run, Instr, N), assertz(run_instruction(Run, I, N)) )),
+    readings_terms(Readings, Rs),
+    interpret(Run, Rs, Sensed),
+    forall(member(W, [initial, expected, current]), set_model(Run, W, Sensed)),
+    models(Run, Models).
+
+%!  end_run(+Run) is det.
+%
+%   Forgets everything about Run.
+end_run(Run) :-
+    forget_world(Run),
+    forget_models(Run),
+    retractall(run_instruction(Run, _, _)),
+    retractall(run_goals(Run, _)),
+    retractall(run_plan(Run, _, _)),
+    retractall(run_tried(Run, _)).
+
+instruction(Run, program, I, Instr) :- !,
+    (   run_instruction(Run, I, Instr) -> true
+    ;   existence_error(instruction, I)
+    ).
+instruction(Run, plan, K, Step) :-
+    (   run_plan(Run, plan(_, Steps, _, _), _), nth1(K, Steps, Step) -> true
+    ;   existence_error(plan_step, K)
+    ).
+
+%!  preconditions(+Run, +Source, +Index, -Result:dict) is det.
+%
+%   Result.missing: the preconditions of the instruction that do not hold
+%   in CurrentModel. For a program instruction they become the goals of a
+%   recovery.
+preconditions(Run, Source, Index, _{missing: Texts}) :-
+    instruction(Run, Source, Index, I),
+    model(Run, current, Current),
+    (   with_model(Run, Current, kb_rules:prec(I, Precs)) -> true ; Precs = [] ),
+    exclude(goal_holds(Run, Current), Precs, Missing),
+    maplist(fact_text, Missing, Texts),
+    (   Missing \== [], Source == program
+    ->  new_goals(Run, Missing)
+    ;   true
+    ).
+
+%!  expect(+Run, +Source, +Index, -Result:dict) is det.
+%
+%   InitialModel becomes CurrentModel, ExpectedModel the result of the
+%   instruction's postconditions. Result has `text` and `command` (what
+%   the robot must do: `op` move, hand, revise or stop).
+expect(Run, Source, Index, _{text: Text, command: Command}) :-
+    instruction(Run, Source, Index, Step),
+    step_command(Run, Step, Text, Command).
+
+step_command(_, revise(F), Text, _{op: revise}) :- !,
+    fact_text(F, FT), format(string(Text), "revise ~w", [FT]).
+step_command(_, stop(Reason), Text, _{op: stop, reason: R}) :- !,
+    format(string(R), "~w", [Reason]),
+    format(string(Text), "stop: ~w", [R]).
+step_command(Run, I, Text, Command) :-
+    model(Run, current, Current),
+    set_model(Run, initial, Current),
+    exclude(percept, Current, Base),
+    (   apply_postcondition(Run, I, Base, anticipate, Expected)
+    ->  set_model(Run, expected, Expected)
+    ;   existence_error(postcondition, I)
+    ),
+    instruction_text(I, Text),
+    with_model(Run, Current, kb_rules:robot_command(I, Command)), !.
+
+%!  observe(+Run, +Source, +Index, +Phase, +Readings:dict, -Result:dict) is det.
+%
+%   Reads the sensors into CurrentModel and compares it with what was
+%   expected. Phase `during`: while the instruction runs, the facts it does
+%   not change must stay as they were in InitialModel. Phase `after`:
+%   CurrentModel must match ExpectedModel. Result has `missing` and
+%   `unexpected`; for a program instruction a discrepancy becomes the goals
+%   of a recovery.
+observe(Run, Source, Index, Phase, Readings, _{missing: MT, unexpected: UT}) :-
+    instruction(Run, Source, Index, I),
+    readings_terms(Readings, Rs),
+    interpret(Run, Rs, Sensed),
+    model(Run, initial, Initial),
+    (   Phase == during
+    ->  touched_attributes(Run, I, Touched),
+        exclude(touched_fact(Touched), Initial, Target),
+        exclude(touched_fact(Touched), Sensed, Compared),
+        remembered(Initial, Remembered)
+    ;   model(Run, expected, Target),
+        (   apply_postcondition(Run, I, Initial, sensed(Sensed), After) -> true ; After = Initial ),
+        remembered(After, Remembered),
+        Compared = Sensed
+    ),
+    append(Remembered, Sensed, Current),
+    set_model(Run, current, Current),
+    compare_models(Run, Target, Compared, Missing, Unexpected),
+    maplist(fact_text, Missing, MT),
+    maplist(fact_text, Unexpected, UT),
+    (   Source == program, Missing-Unexpected \== []-[]
+    ->  discrepancy_goals(Missing, Unexpected, Goals),
+        new_goals(Run, Goals)
+    ;   true
+    ).
+
+% What sensors conclude but the semantics never speak of (fingers_stalled):
+% CurrentModel shows it, ExpectedModel has no expectation about it.
+percept(F) :-
+    sensor_fact(F),
+    \+ sensed_fact(F).
+
+touched_fact(Touched, F) :-
+    fact_attribute(F, A),
+    memberchk(A, Touched).
+
+remembered(Model, Facts) :-
+    exclude(sensor_fact, Model, Facts).
+
+% What recovery must obtain: the missing facts, and the absence of
+% unexpected facts about something else.
+discrepancy_goals(Missing, Unexpected, Goals) :-
+    maplist(fact_attribute, Missing, MAs),
+    findall(not U, ( member(U, Unexpected), fact_attribute(U, A), \+ memberchk(A, MAs) ), Nots),
+    append(Missing, Nots, Goals).
+
+new_goals(Run, Goals) :-
+    retractall(run_goals(Run, _)),
+    retractall(run_plan(Run, _, _)),
+    retractall(run_tried(Run, _)),
+    assertz(run_goals(Run, Goals)).
+
+%!  plan(+Run, -Result:dict) is det.
+%
+%   Plans a recovery for Run's goals in its CurrentModel. Result.found is
+%   true with `rule`, `goal`, `bindings`, `proof`, `steps` (texts) and
+%   `resume`; or false with `reason`.
+plan(Run, Result) :-
+    (   run_goals(Run, Goals) -> true ; Goals = [] ),
+    model(Run, current, Current),
+    findall(S, run_tried(Run, S), Tried),
+    retractall(run_plan(Run, _, _)),
+    (   Goals == []
+    ->  Result = _{found: false, reason: "nothing to recover"}
+    ;   plan_recovery(Run, Goals, Current, Tried, Plan)
+    ->  Plan = plan(Goal, Steps, Resume, Proof),
+        plan_touches(Run, Current, Steps, Touched),
+        assertz(run_plan(Run, Plan, Touched)),
+        fact_text(Goal, GoalText),
+        format(string(ResumeText), "~w", [Resume]),
+        Result = _{found: true, rule: Proof.rule, goal: GoalText,
+                   bindings: Proof.bindings, proof: Proof,
+                   steps: Proof.steps, resume: ResumeText}
+    ;   maplist(fact_text, Goals, GTs),
+        atomic_list_concat(GTs, ', ', GoalsText),
+        (   Tried == []
+        ->  format(string(Reason), "no recovery rule applies to obtain ~w", [GoalsText])
+        ;   length(Tried, N),
+            format(string(Reason), "no recovery rule applies to obtain ~w, after ~d failed plan(s)", [GoalsText, N])
+        ),
+        Result = _{found: false, reason: Reason}
+    ).
+
+% The attributes a plan's steps change: what its verification may leave
+% different from the goals it was not chosen for.
+plan_touches(Run, Current, Steps, Touched) :-
+    set_model(Run, initial, Current),
+    findall(A, ( member(S, Steps), S \= revise(_), S \= stop(_),
+                 touched_attributes(Run, S, As), member(A, As) ), As1),
+    findall(A, ( member(revise(F), Steps), fact_attribute(F, A) ), As2),
+    append(As1, As2, As),
+    sort(As, Touched).
+
+%!  plan_failed(+Run) is det.
+%
+%   The plan under way did not work: it will not be tried again.
+plan_failed(Run) :-
+    (   retract(run_plan(Run, plan(_, Steps, _, _), _))
+    ->  assertz(run_tried(Run, Steps))
+    ;   true
+    ).
+
+%!  revise(+Run, +Index) is det.
+%
+%   Carries out plan step Index, `revise(Fact)`: Fact replaces what
+%   ExpectedModel and CurrentModel had about its attribute.
+revise(Run, K) :-
+    instruction(Run, plan, K, revise(F)),
+    forall(member(W, [expected, current]),
+           ( model(Run, W, M0), update_fact(F, M0, M), set_model(Run, W, M) )),
+    (   retract(run_goals(Run, Goals0))
+    ->  fact_attribute(F, A),
+        exclude(touched_goal([A]), Goals0, Goals),
+        assertz(run_goals(Run, Goals))
+    ;   true
+    ).
+
+goal_attribute(not F, A) :- !, fact_attribute(F, A).
+goal_attribute(F, A) :- fact_attribute(F, A).
+
+%!  verify(+Run, -Result:dict) is det.
+%
+%   After the plan was carried out: `succeeded` is true when the goal the
+%   plan was for holds in CurrentModel and no other goal is left unmet
+%   (goals about what the plan itself moved are not asked for again);
+%   `remaining` lists the goals still to obtain.
+verify(Run, _{succeeded: Succeeded, remaining: Texts}) :-
+    run_plan(Run, plan(Goal, _, _, _), Touched),
+    run_goals(Run, Goals),
+    model(Run, current, Current),
+    (   ( goal_holds(Run, Current, Goal) ; revised_goal(Run, Goal) )
+    ->  exclude(goal_holds(Run, Current), Goals, Unmet),
+        exclude(touched_goal(Touched), Unmet, Remaining),
+        retractall(run_goals(Run, _)),
+        assertz(run_goals(Run, Remaining)),
+        ( Remaining == [] -> Succeeded = @(true) ; Succeeded = @(false) )
+    ;   Remaining = Goals,
+        Succeeded = @(false)
+    ),
+    maplist(fact_text, Remaining, Texts).
+
+touched_goal(Touched, G) :-
+    goal_attribute(G, A),
+    memberchk(A, Touched).
+
+% A goal the plan settled by revising the model.
+revised_goal(Run, Goal) :-
+    run_plan(Run, plan(_, Steps, _, _), _),
+    goal_attribute(Goal, A),
+    member(revise(F), Steps),
+    fact_attribute(F, A), !.
+
+%!  models(+Run, -Models:dict) is det.
+%
+%   The three models of Run, each a list of facts as text.
+models(Run, _{initial: I, expected: E, current: C}) :-
+    maplist(model_texts(Run), [initial, expected, current], [I, E, C]).
+
+model_texts(Run, Which, Texts) :-
+    (   model(Run, Which, Facts) -> true ; Facts = [] ),
+    maplist(fact_text, Facts, Texts).
+
+%!  coverage(+Decls, +Instrs, -Report:list(dict)) is det.
+%
+%   For each instruction, the facts its postconditions establish and its
+%   preconditions need that no recovery rule could obtain again (the
+%   knowledge gaps): `line`, `instruction`, `establishes`, `needs`,
+%   `unrecoverable`.
+coverage(DeclDicts, InstrDicts, Report) :-
+    program_terms(DeclDicts, InstrDicts, Decls0, Instrs),
+    pairs_values(Decls0, Decls),
+    Run = '$coverage',
+    declare_world(Run, Decls),
+    findall(R, ( member(Line-I, Instrs), instruction_coverage(Run, Line, I, R) ), Report),
+    forget_world(Run).
+
+instruction_coverage(Run, Line, I, _{line: Line, instruction: Text, establishes: ET,
+                                     needs: NT, unrecoverable: UT}) :-
+    instruction_text(I, Text),
+    with_model(Run, [], ( kb_rules:post(I, Effects) -> true ; Effects = [] )),
+    findall(F, ( effect_fact(Effects, F) ), Es0), sort(Es0, Es),
+    with_model(Run, [], ( kb_rules:prec(I, Ps) -> true ; Ps = [] )),
+    append(Es, Ps, All),
+    include(unrecoverable, All, Us),
+    maplist(fact_text, Es, ET),
+    maplist(fact_text, Ps, NT),
+    maplist(fact_text, Us, UT).
+
+effect_fact(Effects, F) :-
+    member(E, Effects),
+    (   E = (if _ then T else Else) -> ( effect_fact(T, F) ; effect_fact(Else, F) )
+    ;   E = (if _ then T) -> effect_fact(T, F)
+    ;   E = add(F) ; E = upd(F)
+    ).
+
+unrecoverable(F) :-
+    \+ ( kb_rules:recovery_rule(_, to_obtain Gs when _ do _, _),
+         member(G, Gs), \+ G \= F ).
+

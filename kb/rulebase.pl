@@ -1,0 +1,153 @@
+:- module(kb_rulebase,
+          [ load_rules_file/2,      % +File, +Origin
+            add_rules_text/4,       % +Text, +Origin, -Ids, -Error
+            remove_rules/1,         % +Id
+            rule_record/5,          % ?Id, ?Kind, ?Name, ?Origin, ?Time
+            rule_kind/2             % +Clause, -Kind
+          ]).
+:- use_module(ops, [op(_, _, _)]).
+:- use_module(library(apply), [maplist/2, maplist/3]).
+:- use_module(library(error), [domain_error/2]).
+:- use_module(rules, []).
+
+:- dynamic rule_record/5,            % Id, Kind, Name, Origin, Time
+           rule_clause/2,            % Id, ClauseRef
+           next_rule_id/1.
+
+/** <module> Reading rules into the knowledge base
+
+Every piece of knowledge, the default rules of default_rules.pl and the
+rules users add at run time alike, comes in through here: read as Prolog
+terms with the operators of kb_ops, checked for its kind and shape, and
+asserted into module kb_rules, where the reasoning finds it. Each clause
+gets a record: its id, kind, name, origin and the time it was added.
+
+    ?- add_rules_text("recovery_rule(wait, to_obtain [x] when [] do []).",
+                      user, Ids, Error).
+    Ids = [r7], Error = none.
+
+Recovery and sensor rules keep the names their author gave the variables
+(recovery_rule/3 and sensor_rule/3 in kb_rules), so that a proof can say
+`P = xyz(0.55, -0.04, 0.025)` rather than `_123 = ...`.
+*/
+
+%!  rule_kind(+Clause, -Kind) is semidet.
+%
+%   Kind is the kind of knowledge Clause (a term as read) adds.
+rule_kind((Head :- _), Kind) :- !,
+    head_kind(Head, Kind).
+rule_kind(Head, Kind) :-
+    head_kind(Head, Kind).
+
+head_kind(Head, Kind) :-
+    callable(Head),
+    functor(Head, Name, Arity),
+    kind(Name, Arity, Kind).
+
+kind(instruction, 2, instruction).
+kind(prec, 2, precondition).
+kind(post, 2, postcondition).
+kind(anticipated, 1, anticipation).
+kind(sensed_attribute, 1, sensed_attribute).
+kind(tolerance, 2, tolerance).
+kind(robot_command, 2, robot_command).
+kind(sensor_rule, 2, sensor_rule).
+kind(recovery_rule, 2, recovery_rule).
+kind(knowing_that, 1, knowing_that).
+kind(compound_action, 2, compound_action).
+
+%!  load_rules_file(+File, +Origin) is det.
+%
+%   Adds every clause of File.
+%
+%   @error syntax_error or domain_error(rule, Clause) on the first bad clause.
+load_rules_file(File, Origin) :-
+    setup_call_cleanup(
+        open(File, read, In),
+        read_clauses(In, Clauses),
+        close(In)),
+    maplist(add_clause(Origin), Clauses, _).
+
+%!  add_rules_text(+Text, +Origin, -Ids:list, -Error) is det.
+%
+%   Adds the clauses in Text, all or none. Error is `none`, or a string
+%   that names what is wrong and where (line and column for syntax errors,
+%   the clause for a clause of no known kind or a bad shape).
+add_rules_text(Text, Origin, Ids, Error) :-
+    catch(( setup_call_cleanup(
+                open_string(Text, In),
+                read_clauses(In, Clauses),
+                close(In)),
+            (   Clauses == []
+            ->  domain_error(rule_text, "no clauses")
+            ;   true
+            ),
+            maplist(check_clause, Clauses),
+            maplist(add_clause(Origin), Clauses, Ids),
+            Error = none
+          ),
+          E,
+          ( Ids = [], message_string(E, Error) )).
+
+read_clauses(In, Clauses) :-
+    read_term(In, T, [variable_names(VNs), syntax_errors(error), module(kb_ops)]),
+    (   T == end_of_file
+    ->  Clauses = []
+    ;   Clauses = [clause(T, VNs)|Rest],
+        read_clauses(In, Rest)
+    ).
+
+check_clause(clause(T, _)) :-
+    (   rule_kind(T, Kind)
+    ->  check_shape(Kind, T)
+    ;   domain_error(rule, T)
+    ).
+
+check_shape(recovery_rule, T) :- !,
+    (   T = recovery_rule(Name, to_obtain G when S do R),
+        atom(Name), is_list(G), is_list(S), is_list(R)
+    ->  true
+    ;   domain_error(recovery_rule_shape, T)
+    ).
+check_shape(sensor_rule, T) :- !,
+    (   T = sensor_rule(Name, if D then _), atom(Name), is_list(D)
+    ->  true
+    ;   domain_error(sensor_rule_shape, T)
+    ).
+check_shape(_, _).
+
+add_clause(Origin, clause(T, VNs), Id) :-
+    check_clause(clause(T, VNs)),
+    rule_kind(T, Kind),
+    stored_clause(T, VNs, Stored, Name),
+    assertz(kb_rules:Stored, Ref),
+    new_id(Id),
+    get_time(Now),
+    assertz(rule_record(Id, Kind, Name, Origin, Now)),
+    assertz(rule_clause(Id, Ref)).
+
+stored_clause(recovery_rule(Name, Rule), VNs, recovery_rule(Name, Rule, VNs), Name) :- !.
+stored_clause(sensor_rule(Name, Rule), VNs, sensor_rule(Name, Rule, VNs), Name) :- !.
+stored_clause(T, _, T, Name) :-
+    (   T = (Head :- _) -> true ; Head = T ),
+    functor(Head, F, _),
+    arg(1, Head, First),
+    (   callable(First)
+    ->  functor(First, FN, FA),
+        format(atom(Name), "~w ~w/~w", [F, FN, FA])
+    ;   format(atom(Name), "~w ~q", [F, First])
+    ).
+
+new_id(Id) :-
+    with_mutex(kb_rulebase,
+               ( ( retract(next_rule_id(N)) -> true ; N = 1 ),
+                 N1 is N + 1,
+                 assertz(next_rule_id(N1)) )),
+    format(atom(Id), "r~d", [N]).
+
+%!  remove_rules(+Id) is semidet.
+%
+%   Removes the clause recorded as Id; fails if there is none.
+remove_rules(Id) :-
+    retract(rule_record(Id, _, _, _, _)),
+    forall(retract(rule_clause(Id, Ref)), erase(Ref)).

@@ -1,0 +1,28 @@
+:- module(kb_rules, []).
+:- use_module(world, [ holds/1, frame/1, position/2, normal_place/2, dist/3,
+                       value/2, feeder_pitch/1, feeder_slot/1,
+                       feeder_part_size/1, part_expected_at/1, part_near/2,
+                       approach_point/2, lift_point/2 ]).
+:- use_module(ops, [op(_, _, _)]).
+
+:- dynamic instruction/2,            % Instruction, syntax(Words)
+           prec/2,                   % Instruction, Conditions
+           post/2,                   % Instruction, Effects
+           anticipated/1,            % Condition
+           sensed_attribute/1,       % Attribute
+           tolerance/2,              % Attribute, SettingName
+           robot_command/2,          % Instruction, Command:dict
+           sensor_rule/3,            % Name, if Data then Conclusion, VarNames
+           recovery_rule/3,          % Name, to_obtain G when S do R, VarNames
+           knowing_that/1,           % Fact
+           compound_action/2.        % Action, Steps
+
+/** <module> Where the knowledge lives
+
+This module holds every clause of the knowledge base: the semantics of the
+robot language, sensor rules, recovery rules and "knowing that" background
+knowledge. It has no code of its own; kb_rulebase fills it (from
+default_rules.pl and from users), and the reasoning modules query it.
+Clause bodies may use kb_world's vocabulary (holds/1, position/2, dist/3,
+feeder_pitch/1, ...), imported here.
+*/

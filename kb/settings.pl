@@ -1,0 +1,65 @@
+:- module(kb_settings,
+          [ kb_setting/2            % +Name, -Value
+          ]).
+:- use_module(library(settings), [setting/4, setting/2]).
+
+/** <module> Named tolerances and limits of the knowledge base
+
+Every number the reasoning depends on is declared here once, with why it
+has its value. Rules refer to them by name, for example
+`dist(Frame1, Frame2) < small_arm_error` (see kb_world:value/2).
+
+    ?- kb_setting(arm_position_tolerance, T).
+    T = 0.004.
+
+Lengths are in metres.
+*/
+
+% Comparing models.
+:- setting(arm_position_tolerance, float, 0.004,
+           'The arm is at a frame when within this. The simulated Panda under position control settles within about 1 mm; 4 mm still catches a real offset of 5 mm or more.').
+:- setting(hand_opening_tolerance, float, 0.004,
+           'Gripper widths closer than this are the same opening (finger pads compress, the width sensor reads to 0.1 mm).').
+:- setting(stall_margin, float, 0.003,
+           'Fingers stopped this far short of their target are blocked by something: an object is between them.').
+:- setting(feeder_slot_tolerance, float, 0.01,
+           'A position within this of a feeder slot is that slot.').
+:- setting(part_search_radius, float, 0.06,
+           'How far (horizontally) from where a part was expected the part sensor looks for it.').
+:- setting(part_size_tolerance, float, 0.012,
+           'Parts may differ from their declared size by this much and still be the part (the paper: "a minimal variation in size").').
+
+% The robot.
+:- setting(max_hand_opening, float, 0.08,
+           'The widest the gripper opens (Franka Panda hand: 80 mm).').
+
+% Recovery rules (the paper''s "Dist(Arm, Frame2) < 5").
+:- setting(small_arm_error, float, 0.02,
+           'Below this, an arm that missed its frame is corrected by a straight (DIRECTLY) move; above it, by a full move.').
+
+% Motions that recovery actions make.
+:- setting(grasp_clearance, float, 0.025,
+           'The hand opens this much wider than a part before it goes down to grasp it.').
+:- setting(safe_height, float, 0.12,
+           'Above this height (the table top is 0) the hand clears every part on the table.').
+:- setting(approach_height, float, 0.12,
+           'Height above a part from which the hand goes straight down to grasp it.').
+
+:- setting(part_upright_tilt, float, 15.0,
+           'A part tilted more than this (degrees) has fallen over: the part sensor does not offer it for grasping.').
+
+% Limits of the recovery search and of recovery at run time.
+:- setting(max_recovery_depth, nonneg, 3,
+           'How many times a recovery action''s failed precondition may become a new goal, one inside the other.').
+:- setting(max_recovery_attempts, nonneg, 4,
+           'Recovery plans tried for one discrepancy before the run stops safely.').
+:- setting(max_plan_steps, nonneg, 40,
+           'A recovery plan longer than this is refused (a rule that expands without end).').
+
+%!  kb_setting(+Name:atom, -Value) is det.
+%
+%   The value of the named setting.
+%
+%   @error existence_error(setting, Name) if there is no such setting.
+kb_setting(Name, Value) :-
+    setting(kb_settings:Name, Value).

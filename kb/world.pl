@@ -1,0 +1,240 @@
+:- module(kb_world,
+          [ declare_world/2,        % +Run, +Declarations:list
+            forget_world/1,         % +Run
+            world_declaration/2,    % ?Run, ?Declaration
+            with_model/3,           % +Run, +Facts:list, :Goal
+            holds/1,                % ?Fact
+            current_run/1,          % -Run
+            frame/1,                % ?Frame
+            position/2,             % +Place, -Position:xyz(X,Y,Z)
+            normal_place/2,         % +Place, -Place
+            dist/3,                 % +Place1, +Place2, -Distance
+            value/2,                % +Expression, -Number
+            feeder_pitch/1,         % -Pitch:xyz(DX,DY,DZ)
+            feeder_slot/1,          % +Place
+            feeder_part_size/1,     % -Size
+            part_expected_at/1,     % +Place
+            part_near/2,            % +Place, -Position
+            approach_point/2,       % +Place, -Above:xyz
+            lift_point/2            % +Place, -Up:xyz
+          ]).
+:- use_module(library(lists), [member/2]).
+:- use_module(library(apply), [maplist/3]).
+:- use_module(library(error), [must_be/2]).
+:- use_module(settings, [kb_setting/2]).
+
+:- meta_predicate with_model(+, +, 0).
+
+:- dynamic world_declaration/2.
+
+/** <module> The world a run's program declares, and reasoning about places
+
+A program declares frames, parts and feeders; declare_world/2 records them
+for one run, so that runs never see each other's world. Everything the
+rules ask about places (where a frame is, how far apart two places are,
+where the next part in the feeder lies) is answered here.
+
+Rules are always evaluated *in a model*: with_model/3 names the run and the
+list of facts the rule may look at, and holds/1 reads that list. The model
+is kept in a per-thread global variable, so concurrent runs (one Prolog
+engine per Python thread in janus) cannot disturb each other.
+
+    ?- declare_world(r1, [frame(park, xyz(0.3,0,0.5)),
+                          frame(up, relative(park, xyz(0,0,0.1)))]),
+       with_model(r1, [arm = park], (holds(arm = F), position(up, P))).
+    F = park, P = xyz(0.3, 0, 0.6).
+
+Places are frame names, xyz(X,Y,Z) positions, or sums `Place + xyz(..)`
+(the paper's `NextPickUp = X + d`).
+*/
+
+%!  declare_world(+Run, +Declarations:list) is det.
+%
+%   Records Declarations as Run's world, replacing any it had. Each is
+%   frame(Name, xyz(X,Y,Z)), frame(Name, relative(Base, xyz(DX,DY,DZ))),
+%   part(Name, Size), or feeder(Name, Part, xyz(X,Y,Z), xyz(DX,DY,DZ),
+%   Count); a feeder also defines the frame Name at its first slot.
+declare_world(Run, Declarations) :-
+    must_be(atom, Run),
+    must_be(list, Declarations),
+    forget_world(Run),
+    forall(member(D, Declarations), assertz(world_declaration(Run, D))).
+
+%!  forget_world(+Run) is det.
+forget_world(Run) :-
+    retractall(world_declaration(Run, _)).
+
+%!  with_model(+Run, +Facts:list, :Goal) is nondet.
+%
+%   Calls Goal with holds/1 reading Facts and the world of Run.
+with_model(Run, Facts, Goal) :-
+    b_setval(reprise_model, model(Run, Facts)),
+    call(Goal).
+
+%!  holds(?Fact) is nondet.
+%
+%   Fact is in the model being reasoned about (see with_model/3).
+holds(Fact) :-
+    b_getval(reprise_model, model(_, Facts)),
+    member(Fact, Facts).
+
+%!  current_run(-Run) is det.
+current_run(Run) :-
+    b_getval(reprise_model, model(Run, _)).
+
+%!  frame(?Frame) is nondet.
+%
+%   Frame is declared in the current run (a feeder is a frame too).
+frame(Frame) :-
+    current_run(Run),
+    (   world_declaration(Run, frame(Frame, _))
+    ;   world_declaration(Run, feeder(Frame, _, _, _, _))
+    ).
+
+%!  position(+Place, -Position) is semidet.
+%
+%   Position is xyz(X,Y,Z) of Place in the current run.
+position(Place, _) :-
+    var(Place), !,
+    fail.
+position(xyz(X, Y, Z), xyz(X, Y, Z)) :- !.
+position(A + B, xyz(X, Y, Z)) :- !,
+    position(A, xyz(X1, Y1, Z1)),
+    position(B, xyz(X2, Y2, Z2)),
+    X is X1 + X2, Y is Y1 + Y2, Z is Z1 + Z2.
+position(A - B, xyz(X, Y, Z)) :- !,
+    position(A, xyz(X1, Y1, Z1)),
+    position(B, xyz(X2, Y2, Z2)),
+    X is X1 - X2, Y is Y1 - Y2, Z is Z1 - Z2.
+position(Frame, Position) :-
+    atom(Frame),
+    current_run(Run),
+    frame_position(Run, Frame, Position, [Frame]).
+
+frame_position(Run, Frame, Position, Seen) :-
+    (   world_declaration(Run, frame(Frame, Spec))
+    ->  frame_spec_position(Spec, Run, Position, Seen)
+    ;   world_declaration(Run, feeder(Frame, _, Position, _, _))
+    ).
+
+frame_spec_position(xyz(X, Y, Z), _, xyz(X, Y, Z), _).
+frame_spec_position(relative(Base, xyz(DX, DY, DZ)), Run, xyz(X, Y, Z), Seen) :-
+    \+ memberchk(Base, Seen),
+    frame_position(Run, Base, xyz(X0, Y0, Z0), [Base|Seen]),
+    X is X0 + DX, Y is Y0 + DY, Z is Z0 + DZ.
+
+%!  normal_place(+Place, -Normal) is semidet.
+%
+%   A declared frame name stays a name; any other place becomes its
+%   xyz(X,Y,Z), rounded to 0.1 mm so that models print readably.
+normal_place(Place, Place) :-
+    atom(Place), frame(Place), !.
+normal_place(Place, xyz(X, Y, Z)) :-
+    position(Place, xyz(X0, Y0, Z0)),
+    maplist(round4, [X0, Y0, Z0], [X, Y, Z]).
+
+round4(V, R) :- R is round(V * 10000) / 10000.
+
+%!  dist(+Place1, +Place2, -Distance) is semidet.
+dist(P1, P2, D) :-
+    position(P1, xyz(X1, Y1, Z1)),
+    position(P2, xyz(X2, Y2, Z2)),
+    D is sqrt((X1-X2)**2 + (Y1-Y2)**2 + (Z1-Z2)**2).
+
+%!  value(+Expression, -Number) is semidet.
+%
+%   Evaluates what rules compare: numbers, names of settings (see
+%   kb_settings), `dist(Place1, Place2)`, `abs(E)`, `round(E)`, `min`/`max` and the
+%   arithmetic operators over those.
+value(E, _) :-
+    var(E), !,
+    fail.
+value(N, N) :-
+    number(N), !.
+value(dist(A, B), D) :- !,
+    dist(A, B, D).
+value(Name, V) :-
+    atom(Name), !,
+    kb_setting(Name, V).
+value(abs(E), V) :- !, value(E, V0), V is abs(V0).
+value(round(E), V) :- !, value(E, V0), V is round(V0).
+value(min(A, B), V) :- !, value(A, VA), value(B, VB), V is min(VA, VB).
+value(max(A, B), V) :- !, value(A, VA), value(B, VB), V is max(VA, VB).
+value(E, V) :-
+    compound(E),
+    E =.. [Op, A, B],
+    memberchk(Op, [+, -, *, /]), !,
+    value(A, VA), value(B, VB),
+    F =.. [Op, VA, VB],
+    V is F.
+
+%!  feeder_pitch(-Pitch) is semidet.
+%
+%   The step from one part in the feeder to the next (the paper's d).
+feeder_pitch(Pitch) :-
+    current_run(Run),
+    world_declaration(Run, feeder(_, _, _, Pitch, _)), !.
+
+%!  feeder_slot(+Place) is semidet.
+%
+%   Place is (within feeder_slot_tolerance of) one of the feeder's slots.
+feeder_slot(Place) :-
+    feeder_slot(Place, _).
+
+feeder_slot(Place, Part) :-
+    current_run(Run),
+    world_declaration(Run, feeder(_, Part, xyz(X0, Y0, Z0), xyz(DX, DY, DZ), Count)),
+    kb_setting(feeder_slot_tolerance, Tol),
+    position(Place, P),
+    between(0, Count, I), I < Count,
+    X is X0 + I*DX, Y is Y0 + I*DY, Z is Z0 + I*DZ,
+    dist(P, xyz(X, Y, Z), D),
+    D =< Tol, !.
+
+%!  feeder_part_size(-Size) is semidet.
+%
+%   The declared size of the parts the feeder holds.
+feeder_part_size(Size) :-
+    current_run(Run),
+    world_declaration(Run, feeder(_, Part, _, _, _)),
+    world_declaration(Run, part(Part, Size)), !.
+
+%!  part_expected_at(+Place) is semidet.
+%
+%   Knowing that: a part lies at every feeder slot the hand has not
+%   already found empty or taken a part from.
+part_expected_at(Place) :-
+    feeder_slot(Place),
+    \+ ( holds(grasp_missed_at = Missed), dist(Missed, Place, D1),
+         kb_setting(feeder_slot_tolerance, T1), D1 =< T1 ),
+    \+ ( holds(object_held) ).
+
+%!  part_near(+Place, -Position) is nondet.
+%
+%   The part sensor sees a part, standing upright on the table, within
+%   part_search_radius of Place (horizontally); nearest first.
+part_near(Place, Position) :-
+    position(Place, xyz(X, Y, _)),
+    kb_setting(part_search_radius, R),
+    findall(D-xyz(PX, PY, PZ),
+            ( holds(part_seen(_, xyz(PX, PY, PZ))),
+              D is sqrt((PX-X)**2 + (PY-Y)**2), D =< R ),
+            Found),
+    msort(Found, Sorted),
+    member(_-Position, Sorted).
+
+%!  approach_point(+Place, -Above) is semidet.
+%
+%   The point approach_height above Place.
+approach_point(Place, Above) :-
+    kb_setting(approach_height, H),
+    normal_place(Place + xyz(0, 0, H), Above).
+
+%!  lift_point(+Place, -Up) is semidet.
+%
+%   Place raised, if need be, to safe_height: from there the hand can move
+%   anywhere without sweeping parts off the table.
+lift_point(Place, xyz(X, Y, Z)) :-
+    position(Place, xyz(X, Y, Z0)),
+    kb_setting(safe_height, H),
+    Z is max(Z0, H).
