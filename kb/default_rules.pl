@@ -63,7 +63,10 @@ post(close_hand(D),
 anticipated(sensed(object_held)) :-
     holds(clear_hand),
     holds(arm = Arm),
-    part_expected_at(Arm).
+    (   part_expected_at(Arm)
+    ->  true
+    ;   part_seen_at(Arm)         % the part sensor sees one there
+    ).
 
 % The facts that sensors decide, and that the monitor therefore compares
 % between ExpectedModel and CurrentModel. The others (object_size,
@@ -73,15 +76,22 @@ sensed_attribute(hand_opening).
 sensed_attribute(object_held).
 sensed_attribute(clear_hand).
 
+% What is watched while an instruction runs (the facts it does not change
+% must keep holding). The hand opening is not: finger pads flex as the arm
+% accelerates; a part that really slips shows as object_held lost.
+watched_during(arm).
+watched_during(object_held).
+watched_during(clear_hand).
+
 % Continuous values are the same within a tolerance (kb_settings).
 tolerance(arm, arm_position_tolerance).
 tolerance(hand_opening, hand_opening_tolerance).
 
 % What the robot does for each primitive instruction.
-robot_command(move(F),          _{op: move, target: [X, Y, Z], directly: false}) :- position(F, xyz(X, Y, Z)).
-robot_command(move_directly(F), _{op: move, target: [X, Y, Z], directly: true})  :- position(F, xyz(X, Y, Z)).
-robot_command(open_hand(D),     _{op: hand, width: D, grip: false}).
-robot_command(close_hand(D),    _{op: hand, width: D, grip: true}).
+robot_command(move(F),          _{op: move, target: [X, Y, Z], directly: @(false)}) :- position(F, xyz(X, Y, Z)).
+robot_command(move_directly(F), _{op: move, target: [X, Y, Z], directly: @(true)})  :- position(F, xyz(X, Y, Z)).
+robot_command(open_hand(D),     _{op: hand, width: D, grip: @(false)}).
+robot_command(close_hand(D),    _{op: hand, width: D, grip: @(true)}).
 
 % ---------------------------------------------------------------------
 % Sensor rules: if D.. then C
@@ -102,9 +112,11 @@ sensor_rule(fingers_stalled,
 sensor_rule(touch,
     if [finger_touch(left), finger_touch(right)] then touch_sensor_triggered).
 
-% if FingerTouchSensorTriggered then ObjectHeld  (and the width agrees)
+% if FingerTouchSensorTriggered then ObjectHeld  (unless the hand is wide
+% open: then nothing can be between the fingers, whatever they report)
 sensor_rule(touch_held,
-    if [touch_sensor_triggered, fingers_stalled] then object_held).
+    if [touch_sensor_triggered, gripper_width(W), W < max_hand_opening - stall_margin]
+    then object_held).
 % The touch sensors may fail: stalled fingers alone also mean a held object.
 sensor_rule(width_held,
     if [fingers_stalled, not touch_sensor_triggered] then object_held).
@@ -140,7 +152,7 @@ knowing_that(arm_place(P, Place)) :-
 % can see where it went: grasp it there.
 recovery_rule(regrasp_displaced,
     to_obtain [object_held]
-    when [clear_hand, arm = Frame, part_expected_at(Frame), part_near(Frame, P)]
+    when [clear_hand, grasp_missed_at = Spot, part_near(Spot, P)]
     do [compute(object_size(S)), grab_object(P, S)]).
 
 % If the object is lost during the movement:
@@ -204,10 +216,13 @@ knowing_that(object_size(S)) :-
 
 % GrabObject(P, S): rise clear of the parts, open wider than the part,
 % come down on it, grip, lift.
-compound_action(grab_object(P, S),
-                [move_directly(Up), open_hand(W), move(Above), move_directly(P),
-                 close_hand(S), move_directly(Above)]) :-
+compound_action(grab_object(P, S), Steps) :-
     holds(arm = Arm),
-    lift_point(Arm, Up),
+    (   position(Arm, xyz(_, _, Z)), value(safe_height, H), Z >= H
+    ->  Rise = []
+    ;   lift_point(Arm, Up), Rise = [move_directly(Up)]
+    ),
     value(min(S + grasp_clearance, max_hand_opening), W),
-    approach_point(P, Above).
+    approach_point(P, Above),
+    append(Rise, [open_hand(W), move(Above), move_directly(P), close_hand(S),
+                  move_directly(Above)], Steps).

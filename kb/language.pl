@@ -74,6 +74,9 @@ decl_term(frame, D, frame(Name, Spec)) :-
     ).
 decl_term(part, D, part(Name, D.size)) :-
     atom_string(Name, D.name).
+decl_term(fixture, D, fixture(Name, xyz(X, Y, Z))) :-
+    atom_string(Name, D.name),
+    [X, Y, Z] = D.at.
 decl_term(feeder, D, feeder(Name, Part, xyz(X, Y, Z), xyz(DX, DY, DZ), D.count)) :-
     atom_string(Name, D.name),
     atom_string(Part, D.part),
@@ -90,7 +93,8 @@ arg_term(S, A) :- atom_string(A, S).
 
 %!  check_program(+Decls, +Instrs, -Errors:list(dict)) is det.
 %
-%   Errors (each `_{line: L, message: M}`) are what would stop the program
+%   Errors (each `_{line: L, message: M}`, for an instruction also `arg`:
+%   the argument at fault, 0 for the whole instruction) are what would stop the program
 %   from running: declarations that clash or refer to nothing, instructions
 %   without semantics, frames not declared, widths out of range.
 check_program(Decls, Instrs, Errors) :-
@@ -129,6 +133,7 @@ reference_error(part(Name, Size), _, _, Line, _{line: Line, message: M}) :-
 
 frame_kind(frame).
 frame_kind(feeder).
+frame_kind(fixture).
 
 % Following the bases of relative frames from Frame leads back to Start.
 relative_cycle(Frame, Start, _, _) :-
@@ -138,17 +143,20 @@ relative_cycle(Frame, Start, Decls, Seen) :-
     \+ memberchk(Base, Seen),
     relative_cycle(Base, Start, Decls, [Base|Seen]).
 
-instruction_error(I, Names, Line, _{line: Line, message: M}) :-
+instruction_error(I, Names, Line, _{line: Line, arg: N, message: M}) :-
     functor(I, Name, Arity),
     (   \+ ( kb_rules:instruction(T, _), functor(T, Name, Arity) )
-    ->  format(string(M), "~w/~w is not an instruction of the language", [Name, Arity])
+    ->  N = 0,
+        format(string(M), "~w/~w is not an instruction of the language", [Name, Arity])
     ;   \+ has_semantics(I)
-    ->  format(string(M), "instruction ~w has no semantics (prec, post and how to do it) in the knowledge base", [Name])
+    ->  N = 0,
+        format(string(M), "instruction ~w has no semantics (prec, post and how to do it) in the knowledge base", [Name])
     ;   kb_rules:instruction(I, syntax(Words)),
         member(Slot, Words), compound(Slot),
         Slot =.. [Type, Arg],
         slot_error(Type, Arg, Names, M)
-    ->  true
+    ->  I =.. [_|Args],
+        once(( nth1(N, Args, A), A == Arg ))
     ).
 
 has_semantics(I) :-

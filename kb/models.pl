@@ -257,13 +257,13 @@ same_fact(A = V1, A = V2) :-
 fact_text(V, "_") :- var(V), !.
 fact_text(X, T) :-
     compound(X), compound_name_arity(X, Op, 2),
-    current_op(_, Type, Op), memberchk(Type, [xfx, xfy, yfx]), !,
+    memberchk(Op, [=, <, >, =<, >=, =:=, =\=, +, -, *, /, is]), !,
     arg(1, X, A), arg(2, X, B),
     fact_text(A, TA), fact_text(B, TB),
     format(string(T), "~w ~w ~w", [TA, Op, TB]).
 fact_text(X, T) :-
     compound(X), compound_name_arity(X, Op, 1),
-    current_op(_, Type, Op), memberchk(Type, [fy, fx]), !,
+    memberchk(Op, [not]), !,
     arg(1, X, A), fact_text(A, TA),
     format(string(T), "~w ~w", [Op, TA]).
 fact_text(X, T) :-

@@ -1,24 +1,28 @@
 :- module(reprise,
           [ init_kb/0,
+            error_text/2,           % +Error, -Text:string
             syntax/1,               % -Rows:list(dict)
             check/3,                % +Decls:list(dict), +Instrs:list(dict), -Result:dict
             start_run/5,            % +Run, +Decls, +Instrs, +Readings:dict, -Models:dict
             end_run/1,              % +Run
             preconditions/4,        % +Run, +Source, +Index, -Result:dict
             expect/4,               % +Run, +Source, +Index, -Result:dict
+            sense/2,                % +Run, +Readings:dict
             observe/6,              % +Run, +Source, +Index, +Phase, +Readings:dict, -Result:dict
             plan/2,                 % +Run, -Result:dict
             plan_failed/1,          % +Run
             revise/2,               % +Run, +Index
             verify/2,               % +Run, -Result:dict
             models/2,               % +Run, -Models:dict
-            coverage/3              % +Decls, +Instrs, -Report:list(dict)
+            coverage/3,             % +Decls, +Instrs, -Report:list(dict)
+            setting/2               % +Name, -Value
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, nth1/3, append/3]).
 :- use_module(library(apply), [maplist/3, exclude/3, include/3]).
 :- use_module(library(pairs), [pairs_values/2]).
 :- use_module(library(error), [existence_error/2]).
+:- use_module(settings, [kb_setting/2]).
 :- use_module(world, [declare_world/2, forget_world/1, with_model/3]).
 :- use_module(models, [set_model/3, model/3, forget_models/1, fact_attribute/2,
                        sensed_fact/1, sensor_fact/1, apply_postcondition/5,
@@ -60,6 +64,18 @@ A monitoring cycle for one instruction (Source `program`, Index its
     N = 4.
 */
 
+%!  error_text(+Error, -Text:string) is det.
+%
+%   Error as the message SWI-Prolog would print, for Python (an error term
+%   with unbound variables cannot cross janus).
+error_text(E, Text) :-
+    catch(( '$messages':translate_message(E, Lines, []),
+            with_output_to(string(S0), print_message_lines(current_output, '', Lines)),
+            split_string(S0, "", "\n ", [Text]) ),
+          _, fail), !.
+error_text(E, Text) :-
+    format(string(Text), "~q", [E]).
+
 %!  init_kb is det.
 %
 %   Loads the default knowledge base (once).
@@ -80,12 +96,22 @@ syntax(Rows) :-
 
 %!  check(+Decls:list(dict), +Instrs:list(dict), -Result:dict) is det.
 %
-%   Result has `errors` (each with `line` and `message`) and
-%   `instructions`, the program as the knowledge base reads it.
-check(DeclDicts, InstrDicts, _{errors: Errors, instructions: Texts}) :-
+%   Result has `errors` (each with `line` and `message`), `instructions`,
+%   the program as the knowledge base reads it, and `kinds`, what each
+%   instruction does (`move`, `hand`, or `compound`).
+check(DeclDicts, InstrDicts, _{errors: Errors, instructions: Texts, kinds: Kinds}) :-
     program_terms(DeclDicts, InstrDicts, Decls, Instrs),
     check_program(Decls, Instrs, Errors),
-    findall(T, ( member(_-I, Instrs), instruction_text(I, T) ), Texts).
+    findall(T, ( member(_-I, Instrs), instruction_text(I, T) ), Texts),
+    findall(K, ( member(_-I, Instrs), instruction_kind(I, K) ), Kinds).
+
+% What the robot does for I (the `op` of its robot_command/2), or
+% `compound` for an instruction defined by others.
+instruction_kind(I, Kind) :-
+    (   clause(kb_rules:robot_command(I, Command), _), is_dict(Command)
+    ->  Kind = Command.op
+    ;   Kind = compound
+    ).
 
 %!  start_run(+Run, +Decls, +Instrs, +Readings:dict, -Models:dict) is det.
 %
@@ -157,19 +183,37 @@ step_command(_, stop(Reason), Text, _{op: stop, reason: R}) :- !,
 step_command(Run, I, Text, Command) :-
     model(Run, current, Current),
     set_model(Run, initial, Current),
-    exclude(percept, Current, Base),
-    (   apply_postcondition(Run, I, Base, anticipate, Expected)
-    ->  set_model(Run, expected, Expected)
+    (   apply_postcondition(Run, I, Current, anticipate, Expected0)
+    ->  exclude(percept, Expected0, Expected),
+        set_model(Run, expected, Expected)
     ;   existence_error(postcondition, I)
     ),
     instruction_text(I, Text),
     with_model(Run, Current, kb_rules:robot_command(I, Command)), !.
 
+%!  sense(+Run, +Readings:dict) is det.
+%
+%   Reads the sensors into CurrentModel, comparing nothing (monitor modes
+%   that check only preconditions, or none).
+sense(Run, Readings) :-
+    readings_terms(Readings, Rs),
+    interpret(Run, Rs, Sensed),
+    model(Run, current, Current0),
+    remembered(Current0, Remembered),
+    append(Remembered, Sensed, Current),
+    set_model(Run, current, Current).
+
+%!  setting(+Name, -Value) is det.
+%
+%   A named tolerance or limit of the knowledge base (kb_settings).
+setting(Name, Value) :-
+    kb_setting(Name, Value).
+
 %!  observe(+Run, +Source, +Index, +Phase, +Readings:dict, -Result:dict) is det.
 %
 %   Reads the sensors into CurrentModel and compares it with what was
-%   expected. Phase `during`: while the instruction runs, the facts it does
-%   not change must stay as they were in InitialModel. Phase `after`:
+%   expected. Phase `during`: while the instruction runs, the watched facts
+%   (watched_during/1) it does not change must stay as in InitialModel. Phase `after`:
 %   CurrentModel must match ExpectedModel. Result has `missing` and
 %   `unexpected`; for a program instruction a discrepancy becomes the goals
 %   of a recovery.
@@ -180,8 +224,8 @@ observe(Run, Source, Index, Phase, Readings, _{missing: MT, unexpected: UT}) :-
     model(Run, initial, Initial),
     (   Phase == during
     ->  touched_attributes(Run, I, Touched),
-        exclude(touched_fact(Touched), Initial, Target),
-        exclude(touched_fact(Touched), Sensed, Compared),
+        include(watched(Touched), Initial, Target),
+        include(watched(Touched), Sensed, Compared),
         remembered(Initial, Remembered)
     ;   model(Run, expected, Target),
         (   apply_postcondition(Run, I, Initial, sensed(Sensed), After) -> true ; After = Initial ),
@@ -205,9 +249,11 @@ percept(F) :-
     sensor_fact(F),
     \+ sensed_fact(F).
 
-touched_fact(Touched, F) :-
+% F is watched while an instruction that changes Touched runs.
+watched(Touched, F) :-
     fact_attribute(F, A),
-    memberchk(A, Touched).
+    kb_rules:watched_during(A),
+    \+ memberchk(A, Touched).
 
 remembered(Model, Facts) :-
     exclude(sensor_fact, Model, Facts).
@@ -236,14 +282,14 @@ plan(Run, Result) :-
     findall(S, run_tried(Run, S), Tried),
     retractall(run_plan(Run, _, _)),
     (   Goals == []
-    ->  Result = _{found: false, reason: "nothing to recover"}
+    ->  Result = _{found: @(false), reason: "nothing to recover"}
     ;   plan_recovery(Run, Goals, Current, Tried, Plan)
     ->  Plan = plan(Goal, Steps, Resume, Proof),
         plan_touches(Run, Current, Steps, Touched),
         assertz(run_plan(Run, Plan, Touched)),
         fact_text(Goal, GoalText),
         format(string(ResumeText), "~w", [Resume]),
-        Result = _{found: true, rule: Proof.rule, goal: GoalText,
+        Result = _{found: @(true), rule: Proof.rule, goal: GoalText,
                    bindings: Proof.bindings, proof: Proof,
                    steps: Proof.steps, resume: ResumeText}
     ;   maplist(fact_text, Goals, GTs),
@@ -253,7 +299,7 @@ plan(Run, Result) :-
         ;   length(Tried, N),
             format(string(Reason), "no recovery rule applies to obtain ~w, after ~d failed plan(s)", [GoalsText, N])
         ),
-        Result = _{found: false, reason: Reason}
+        Result = _{found: @(false), reason: Reason}
     ).
 
 % The attributes a plan's steps change: what its verification may leave
@@ -298,18 +344,21 @@ goal_attribute(F, A) :- fact_attribute(F, A).
 %   After the plan was carried out: `succeeded` is true when the goal the
 %   plan was for holds in CurrentModel and no other goal is left unmet
 %   (goals about what the plan itself moved are not asked for again);
-%   `remaining` lists the goals still to obtain.
-verify(Run, _{succeeded: Succeeded, remaining: Texts}) :-
+%   `goal_met` says whether the plan's own goal holds; `remaining` lists
+%   the goals still to obtain.
+verify(Run, _{succeeded: Succeeded, goal_met: GoalMet, remaining: Texts}) :-
     run_plan(Run, plan(Goal, _, _, _), Touched),
     run_goals(Run, Goals),
     model(Run, current, Current),
     (   ( goal_holds(Run, Current, Goal) ; revised_goal(Run, Goal) )
-    ->  exclude(goal_holds(Run, Current), Goals, Unmet),
+    ->  GoalMet = @(true),
+        exclude(goal_holds(Run, Current), Goals, Unmet),
         exclude(touched_goal(Touched), Unmet, Remaining),
         retractall(run_goals(Run, _)),
         assertz(run_goals(Run, Remaining)),
         ( Remaining == [] -> Succeeded = @(true) ; Succeeded = @(false) )
-    ;   Remaining = Goals,
+    ;   GoalMet = @(false),
+        Remaining = Goals,
         Succeeded = @(false)
     ),
     maplist(fact_text, Remaining, Texts).

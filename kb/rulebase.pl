@@ -49,6 +49,7 @@ kind(prec, 2, precondition).
 kind(post, 2, postcondition).
 kind(anticipated, 1, anticipation).
 kind(sensed_attribute, 1, sensed_attribute).
+kind(watched_during, 1, watched_during).
 kind(tolerance, 2, tolerance).
 kind(robot_command, 2, robot_command).
 kind(sensor_rule, 2, sensor_rule).

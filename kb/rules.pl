@@ -1,7 +1,7 @@
 :- module(kb_rules, []).
 :- use_module(world, [ holds/1, frame/1, position/2, normal_place/2, dist/3,
                        value/2, feeder_pitch/1, feeder_slot/1,
-                       feeder_part_size/1, part_expected_at/1, part_near/2,
+                       feeder_part_size/1, part_expected_at/1, part_near/2, part_seen_at/1,
                        approach_point/2, lift_point/2 ]).
 :- use_module(ops, [op(_, _, _)]).
 
@@ -10,6 +10,7 @@
            post/2,                   % Instruction, Effects
            anticipated/1,            % Condition
            sensed_attribute/1,       % Attribute
+           watched_during/1,         % Attribute
            tolerance/2,              % Attribute, SettingName
            robot_command/2,          % Instruction, Command:dict
            sensor_rule/3,            % Name, if Data then Conclusion, VarNames

@@ -23,7 +23,7 @@ Lengths are in metres.
 :- setting(stall_margin, float, 0.003,
            'Fingers stopped this far short of their target are blocked by something: an object is between them.').
 :- setting(feeder_slot_tolerance, float, 0.01,
-           'A position within this of a feeder slot is that slot.').
+           'A position within this of a feeder slot is that slot; a part seen within this of a place is at that place.').
 :- setting(part_search_radius, float, 0.06,
            'How far (horizontally) from where a part was expected the part sensor looks for it.').
 :- setting(part_size_tolerance, float, 0.012,
@@ -53,6 +53,8 @@ Lengths are in metres.
            'How many times a recovery action''s failed precondition may become a new goal, one inside the other.').
 :- setting(max_recovery_attempts, nonneg, 4,
            'Recovery plans tried for one discrepancy before the run stops safely.').
+:- setting(max_recoveries_per_run, nonneg, 8,
+           'Discrepancies one run may recover from before it stops safely: a fault that comes back after every recovery must not loop for ever.').
 :- setting(max_plan_steps, nonneg, 40,
            'A recovery plan longer than this is refused (a rule that expands without end).').
 

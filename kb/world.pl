@@ -15,6 +15,7 @@
             feeder_part_size/1,     % -Size
             part_expected_at/1,     % +Place
             part_near/2,            % +Place, -Position
+            part_seen_at/1,         % +Place
             approach_point/2,       % +Place, -Above:xyz
             lift_point/2            % +Place, -Up:xyz
           ]).
@@ -52,8 +53,9 @@ Places are frame names, xyz(X,Y,Z) positions, or sums `Place + xyz(..)`
 %
 %   Records Declarations as Run's world, replacing any it had. Each is
 %   frame(Name, xyz(X,Y,Z)), frame(Name, relative(Base, xyz(DX,DY,DZ))),
-%   part(Name, Size), or feeder(Name, Part, xyz(X,Y,Z), xyz(DX,DY,DZ),
-%   Count); a feeder also defines the frame Name at its first slot.
+%   part(Name, Size), feeder(Name, Part, xyz(X,Y,Z), xyz(DX,DY,DZ),
+%   Count) or fixture(Name, xyz(X,Y,Z)); a feeder also defines the frame
+%   Name at its first slot, a fixture the frame Name at its top centre.
 declare_world(Run, Declarations) :-
     must_be(atom, Run),
     must_be(list, Declarations),
@@ -89,6 +91,7 @@ frame(Frame) :-
     current_run(Run),
     (   world_declaration(Run, frame(Frame, _))
     ;   world_declaration(Run, feeder(Frame, _, _, _, _))
+    ;   world_declaration(Run, fixture(Frame, _))
     ).
 
 %!  position(+Place, -Position) is semidet.
@@ -115,6 +118,8 @@ frame_position(Run, Frame, Position, Seen) :-
     (   world_declaration(Run, frame(Frame, Spec))
     ->  frame_spec_position(Spec, Run, Position, Seen)
     ;   world_declaration(Run, feeder(Frame, _, Position, _, _))
+    ->  true
+    ;   world_declaration(Run, fixture(Frame, Position))
     ).
 
 frame_spec_position(xyz(X, Y, Z), _, xyz(X, Y, Z), _).
@@ -222,6 +227,15 @@ part_near(Place, Position) :-
             Found),
     msort(Found, Sorted),
     member(_-Position, Sorted).
+
+%!  part_seen_at(+Place) is semidet.
+%
+%   The part sensor sees a part within feeder_slot_tolerance of Place.
+part_seen_at(Place) :-
+    kb_setting(feeder_slot_tolerance, Tol),
+    holds(part_seen(_, P)),
+    dist(Place, P, D),
+    D =< Tol, !.
 
 %!  approach_point(+Place, -Above) is semidet.
 %

@@ -1,0 +1,37 @@
+"""The errors Reprise raises, one small hierarchy (mapped to HTTP codes in ``server/``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+class RepriseError(Exception):
+    """Anything Reprise refuses or cannot do; the message says what and where."""
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One thing wrong with a program, at a place in its text."""
+
+    line: int
+    column: int
+    message: str
+
+    def __str__(self) -> str:
+        return f"line {self.line}, column {self.column}: {self.message}"
+
+
+class ProgramError(RepriseError):
+    """A program that does not parse, or whose instructions the knowledge base cannot run."""
+
+    def __init__(self, problems: list[Problem]) -> None:
+        self.problems = problems
+        super().__init__("; ".join(str(p) for p in problems))
+
+
+class FaultSpecError(RepriseError):
+    """A fault spec that cannot be understood."""
+
+
+class KnowledgeError(RepriseError):
+    """The knowledge base raised an error or could not answer."""

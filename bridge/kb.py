@@ -1,0 +1,131 @@
+"""The typed Python face of the knowledge base in ``kb/`` (SWI-Prolog through janus).
+
+Python never re-implements a rule: it calls the small set of predicates
+exported by ``kb/reprise.pl``, passing data (dicts, lists, strings,
+numbers) as janus inputs. Queries are fixed text; nothing a user wrote is
+pasted into them.
+
+The Prolog engine is process-wide (janus embeds one SWI-Prolog); each
+Python thread gets its own Prolog engine over the shared database, and
+every run's state is keyed by its run id, so runs do not see each other.
+"""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+from typing import Any
+
+from bridge.errors import KnowledgeError
+
+KB_DIR = Path(__file__).resolve().parent.parent / "kb"
+
+_loaded = False
+_lock = threading.Lock()
+
+
+def _janus() -> Any:
+    import janus_swi  # imported here: importing bridge must not start Prolog
+
+    return janus_swi
+
+
+class KnowledgeBase:
+    """The knowledge base of one process. Cheap to build; :meth:`setup` loads Prolog."""
+
+    def setup(self) -> None:
+        """Start SWI-Prolog (once per process) and load the default knowledge base."""
+        global _loaded
+        with _lock:
+            if not _loaded:
+                janus = _janus()
+                janus.consult(str(KB_DIR / "reprise.pl"))
+                self._call("init_kb")
+                _loaded = True
+
+    # -- the calls ------------------------------------------------------
+
+    def _call(self, goal: str, **inputs: Any) -> dict[str, Any]:
+        """Run ``reprise:<goal>`` once; Prolog errors become :class:`KnowledgeError`."""
+        janus = _janus()
+        query = f"catch((reprise:{goal}, Err = none), _E, reprise:error_text(_E, Err))"
+        answer = janus.query_once(query, inputs)
+        if not answer.get("truth"):
+            raise KnowledgeError(f"the knowledge base found no answer to {goal.split('(')[0]}")
+        if answer.get("Err") != "none":
+            raise KnowledgeError(str(answer["Err"]))
+        return dict(answer)
+
+    def syntax(self) -> list[dict[str, Any]]:
+        """The instructions of the language and the words they are written in."""
+        rows: list[dict[str, Any]] = self._call("syntax(R)")["R"]
+        return rows
+
+    def check(self, decls: list[dict[str, Any]], instrs: list[dict[str, Any]]) -> dict[str, Any]:
+        """Check a parsed program: ``errors`` (line, message), ``instructions``, ``kinds``."""
+        result: dict[str, Any] = self._call("check(D, I, R)", D=decls, I=instrs)["R"]
+        return result
+
+    def start_run(
+        self, run: str, decls: list[dict[str, Any]], instrs: list[dict[str, Any]],
+        readings: dict[str, Any],
+    ) -> dict[str, list[str]]:
+        models: dict[str, list[str]] = self._call(
+            "start_run(Run, D, I, S, M)", Run=run, D=decls, I=instrs, S=readings
+        )["M"]
+        return models
+
+    def end_run(self, run: str) -> None:
+        self._call("end_run(Run)", Run=run)
+
+    def preconditions(self, run: str, source: str, index: int) -> list[str]:
+        missing: list[str] = self._call(
+            "preconditions(Run, Src, K, R)", Run=run, Src=source, K=index
+        )["R"]["missing"]
+        return missing
+
+    def expect(self, run: str, source: str, index: int) -> dict[str, Any]:
+        """Set InitialModel and ExpectedModel for a step; returns ``text`` and ``command``."""
+        result: dict[str, Any] = self._call(
+            "expect(Run, Src, K, R)", Run=run, Src=source, K=index
+        )["R"]
+        return result
+
+    def sense(self, run: str, readings: dict[str, Any]) -> None:
+        self._call("sense(Run, S)", Run=run, S=readings)
+
+    def observe(
+        self, run: str, source: str, index: int, phase: str, readings: dict[str, Any]
+    ) -> tuple[list[str], list[str]]:
+        """Read sensors into CurrentModel; returns the (missing, unexpected) facts."""
+        r = self._call(
+            "observe(Run, Src, K, Ph, S, R)", Run=run, Src=source, K=index, Ph=phase, S=readings
+        )["R"]
+        return list(r["missing"]), list(r["unexpected"])
+
+    def plan(self, run: str) -> dict[str, Any]:
+        result: dict[str, Any] = self._call("plan(Run, R)", Run=run)["R"]
+        return result
+
+    def plan_failed(self, run: str) -> None:
+        self._call("plan_failed(Run)", Run=run)
+
+    def revise(self, run: str, index: int) -> None:
+        self._call("revise(Run, K)", Run=run, K=index)
+
+    def verify(self, run: str) -> dict[str, Any]:
+        result: dict[str, Any] = self._call("verify(Run, R)", Run=run)["R"]
+        return result
+
+    def models(self, run: str) -> dict[str, list[str]]:
+        models: dict[str, list[str]] = self._call("models(Run, M)", Run=run)["M"]
+        return models
+
+    def coverage(
+        self, decls: list[dict[str, Any]], instrs: list[dict[str, Any]]
+    ) -> list[dict[str, Any]]:
+        report: list[dict[str, Any]] = self._call("coverage(D, I, R)", D=decls, I=instrs)["R"]
+        return report
+
+    def setting(self, name: str) -> Any:
+        return self._call("setting(N, V)", N=name)["V"]

@@ -1,0 +1,347 @@
+"""The robot language: program text to declarations and instruction terms.
+
+A program is lines; ``#`` starts a comment. Declarations::
+
+    FRAME park AT (0.35, 0.0, 0.45)          # an absolute frame (metres)
+    FRAME above_pickup AT pickup + (0, 0, 0.15)   # relative to another frame
+    PART cube SIZE 0.05                      # a part and its size
+    FEEDER pickup OF cube AT (0.5, -0.2, 0.025) PITCH (0.1, 0, 0) COUNT 3
+    FIXTURE fixture AT (0.45, 0.25, 0.01)    # where parts are placed
+
+A feeder is a row of COUNT parts, each PITCH further on from the last (the
+paper's ``NextPickUp = X + d``); its name is the frame of its first part. A
+fixture's name is the frame of its top centre.
+
+Instructions are whatever the knowledge base declares (``instruction/2`` in
+``kb/default_rules.pl``), by default::
+
+    MOVE ARM TO frame
+    MOVE ARM TO frame DIRECTLY
+    OPEN HAND TO d
+    CLOSE HAND TO d
+
+Keywords are written in capitals; names (of frames, parts, feeders,
+fixtures) are anything else made of letters, digits and ``_``. Parsing
+checks the words; the knowledge base then checks the meaning
+(every instruction has semantics, every frame is declared). Both kinds of
+problem are reported with line and column in one :class:`ProgramError`.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Any
+
+from bridge.errors import Problem, ProgramError
+from bridge.kb import KnowledgeBase
+
+_TOKEN = re.compile(
+    r"\s*(?:(?P<number>[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
+    r"|(?P<name>[A-Za-z_][A-Za-z0-9_]*)|(?P<punct>[(),+])|(?P<bad>\S))"
+)
+DECLARATION_WORDS = ("FRAME", "PART", "FEEDER", "FIXTURE")
+MAX_PROGRAM_LINES = 2000  # a longer program is refused: programs are short, typos are not
+
+
+@dataclass(frozen=True)
+class Token:
+    kind: str  # number, name, punct
+    text: str
+    column: int
+
+    def describe(self) -> str:
+        return f"'{self.text}'"
+
+
+@dataclass(frozen=True)
+class Declaration:
+    """A FRAME, PART, FEEDER or FIXTURE line, as the knowledge base takes it."""
+
+    kind: str
+    name: str
+    line: int
+    fields: dict[str, Any]
+
+    def as_kb(self) -> dict[str, Any]:
+        return {"kind": self.kind, "name": self.name, "line": self.line, **self.fields}
+
+
+@dataclass(frozen=True)
+class Instruction:
+    """One instruction: its term (name and arguments) and where it was written."""
+
+    name: str
+    args: tuple[Any, ...]
+    line: int
+    column: int
+    source: str
+    arg_columns: tuple[int, ...] = ()
+
+    def as_kb(self) -> dict[str, Any]:
+        return {"name": self.name, "args": list(self.args), "line": self.line}
+
+
+@dataclass(frozen=True)
+class Program:
+    """A checked program: its declarations, its instructions, and how the KB reads them."""
+
+    declarations: tuple[Declaration, ...]
+    instructions: tuple[Instruction, ...]
+    texts: tuple[str, ...] = ()  # each instruction as the knowledge base writes it
+    kinds: tuple[str, ...] = ()  # what each does: move, hand, compound
+    source: str = field(default="", repr=False)
+
+    def kb_declarations(self) -> list[dict[str, Any]]:
+        return [d.as_kb() for d in self.declarations]
+
+    def kb_instructions(self) -> list[dict[str, Any]]:
+        return [i.as_kb() for i in self.instructions]
+
+    def declared(self, kind: str) -> list[Declaration]:
+        return [d for d in self.declarations if d.kind == kind]
+
+
+class _Line:
+    """The tokens of one line, consumed left to right, with errors that say where."""
+
+    def __init__(self, number: int, text: str, keywords: frozenset[str]) -> None:
+        self.line_no = number
+        self.keywords = keywords
+        self.tokens: list[Token] = []
+        self.end = len(text.rstrip()) + 1
+        for m in _TOKEN.finditer(text):
+            kind = m.lastgroup
+            if kind is None:
+                continue
+            column = m.start(kind) + 1
+            if kind == "bad":
+                raise self.error(column, f"unexpected character '{m.group(kind)}'")
+            self.tokens.append(Token(kind, m.group(kind), column))
+        self.pos = 0
+
+    def error(self, column: int, message: str) -> ProgramError:
+        return ProgramError([Problem(self.line_no, column, message)])
+
+    def peek(self) -> Token | None:
+        return self.tokens[self.pos] if self.pos < len(self.tokens) else None
+
+    def expected(self, what: str, after: str) -> ProgramError:
+        tok = self.peek()
+        found = f", found {tok.describe()}" if tok else ""
+        column = tok.column if tok else self.end
+        return self.error(column, f"expected {what} after {after}{found}")
+
+    def keyword(self, word: str, after: str) -> None:
+        tok = self.peek()
+        if tok is None or tok.kind != "name" or tok.text != word:
+            raise self.expected(word, after)
+        self.pos += 1
+
+    def name(self, what: str, after: str) -> str:
+        tok = self.peek()
+        if tok is None or tok.kind != "name" or tok.text in self.keywords:
+            raise self.expected(what, after)
+        self.pos += 1
+        return tok.text
+
+    def number(self, what: str, after: str) -> float:
+        tok = self.peek()
+        if tok is None or tok.kind != "number":
+            raise self.expected(what, after)
+        self.pos += 1
+        return float(tok.text)
+
+    def punct(self, p: str, after: str) -> None:
+        tok = self.peek()
+        if tok is None or tok.text != p:
+            raise self.expected(f"'{p}'", after)
+        self.pos += 1
+
+    def vector(self, after: str) -> list[float]:
+        self.punct("(", after)
+        values = [self.number("a number (x)", "'('")]
+        for axis in "yz":
+            self.punct(",", f"the {'x' if axis == 'y' else 'y'} value")
+            values.append(self.number(f"a number ({axis})", "','"))
+        self.punct(")", "the z value")
+        return values
+
+    def done(self, after: str) -> None:
+        tok = self.peek()
+        if tok is not None:
+            raise self.error(tok.column, f"unexpected {tok.describe()} after {after}")
+
+
+_DECLARATION_KEYWORDS = frozenset(DECLARATION_WORDS) | {"AT", "SIZE", "OF", "PITCH", "COUNT"}
+
+
+def parse_program(source: str, kb: KnowledgeBase) -> Program:
+    """Parse and check a program.
+
+    Args:
+        source: The program text.
+        kb: The knowledge base that gives the instructions their syntax and meaning.
+
+    Returns:
+        The program, ready to run.
+
+    Raises:
+        ProgramError: with every problem found, each with line and column.
+    """
+    syntax = kb.syntax()
+    keywords = _DECLARATION_KEYWORDS | {
+        w for row in syntax for w in row["words"] if isinstance(w, str)
+    }
+    lines = source.splitlines()
+    if len(lines) > MAX_PROGRAM_LINES:
+        raise ProgramError(
+            [Problem(MAX_PROGRAM_LINES + 1, 1, f"a program may have at most {MAX_PROGRAM_LINES} lines")]
+        )
+    problems: list[Problem] = []
+    decls: list[Declaration] = []
+    instrs: list[Instruction] = []
+    for number, raw in enumerate(lines, start=1):
+        text = raw.split("#", 1)[0]
+        try:
+            line = _Line(number, text, keywords)
+            if not line.tokens:
+                continue
+            first = line.tokens[0]
+            if first.kind == "name" and first.text in DECLARATION_WORDS:
+                decls.append(_declaration(line))
+            else:
+                instrs.append(_instruction(line, syntax, raw.strip()))
+        except ProgramError as e:
+            problems.extend(e.problems)
+    if not problems and not instrs:
+        problems.append(Problem(max(1, len(lines)), 1, "the program has no instructions"))
+    if problems:
+        raise ProgramError(problems)
+    result = kb.check([d.as_kb() for d in decls], [i.as_kb() for i in instrs])
+    if result["errors"]:
+        by_line = {i.line: i for i in instrs}
+
+        def column(error: dict[str, Any]) -> int:
+            instr = by_line.get(error["line"])
+            if instr is None:
+                return 1
+            arg = int(error.get("arg", 0))
+            return instr.arg_columns[arg - 1] if 0 < arg <= len(instr.arg_columns) else instr.column
+
+        raise ProgramError([Problem(e["line"], column(e), e["message"]) for e in result["errors"]])
+    return Program(
+        tuple(decls), tuple(instrs), tuple(result["instructions"]), tuple(result["kinds"]), source
+    )
+
+
+def _declaration(line: _Line) -> Declaration:
+    word = line.tokens[0].text.upper()
+    line.pos = 1
+    name = line.name(f"a name for the {word.lower()}", word)
+    fields: dict[str, Any]
+    if word == "FRAME":
+        line.keyword("AT", f"FRAME {name}")
+        tok = line.peek()
+        if tok is not None and tok.kind == "name":
+            base = line.name("a frame name", "AT")
+            line.punct("+", f"AT {base}")
+            fields = {"relative_to": base, "offset": line.vector("'+'")}
+        else:
+            fields = {"at": line.vector("AT")}
+    elif word == "PART":
+        line.keyword("SIZE", f"PART {name}")
+        fields = {"size": line.number("the part's size in metres", "SIZE")}
+    elif word == "FIXTURE":
+        line.keyword("AT", f"FIXTURE {name}")
+        fields = {"at": line.vector("AT")}
+    else:
+        line.keyword("OF", f"FEEDER {name}")
+        part = line.name("the name of the part it holds", "OF")
+        line.keyword("AT", f"OF {part}")
+        at = line.vector("AT")
+        line.keyword("PITCH", "the feeder's position")
+        pitch = line.vector("PITCH")
+        line.keyword("COUNT", "the pitch")
+        tok = line.peek()
+        count = line.number("how many parts it holds", "COUNT")
+        if count != int(count) or count < 1:
+            raise line.error(tok.column if tok else line.end, "COUNT must be a whole number from 1")
+        fields = {"part": part, "at": at, "pitch": pitch, "count": int(count)}
+    line.done(f"the {word} declaration")
+    return Declaration(word.lower(), name, line.line_no, fields)
+
+
+def _instruction(line: _Line, syntax: list[dict[str, Any]], source: str) -> Instruction:
+    """Match the line against every instruction's words; the longest match wins."""
+    first = line.tokens[0]
+    candidates = [r for r in syntax if r["words"][0] == first.text]
+    if not candidates:
+        starts = sorted({r["words"][0] for r in syntax} | set(DECLARATION_WORDS))
+        hint = " (keywords are written in capitals)" if first.text.upper() in starts else ""
+        raise line.error(
+            first.column,
+            f"unknown instruction {first.describe()}{hint}; expected one of {', '.join(starts)}",
+        )
+    said: list[str] = []
+    for position in range(len(line.tokens) + 1):
+        tok = line.tokens[position] if position < len(line.tokens) else None
+        if tok is None:
+            complete = [r for r in candidates if len(r["words"]) == position]
+            if complete:
+                return _build(complete[0], line, source)
+            wanted = _wanted(candidates, position)
+            raise line.error(line.end, f"expected {wanted} after {' '.join(said)}")
+        alive = [
+            r for r in candidates
+            if len(r["words"]) > position and _fits(r["words"][position], tok, line.keywords)
+        ]
+        if not alive:
+            if any(len(r["words"]) == position for r in candidates):
+                raise line.error(tok.column, f"unexpected {tok.describe()} after {' '.join(said)}")
+            wanted = _wanted(candidates, position)
+            raise line.error(
+                tok.column, f"expected {wanted} after {' '.join(said)}, found {tok.describe()}"
+            )
+        candidates = alive
+        said.append(tok.text)
+    raise AssertionError("unreachable: every token was matched or refused")
+
+
+def _fits(word: str | dict[str, Any], tok: Token, keywords: frozenset[str]) -> bool:
+    if isinstance(word, str):
+        return tok.kind == "name" and tok.text == word
+    if word["type"] == "width":
+        return tok.kind == "number"
+    return tok.kind == "name" and tok.text not in keywords
+
+
+def _wanted(candidates: list[dict[str, Any]], position: int) -> str:
+    names = []
+    for r in candidates:
+        if len(r["words"]) > position:
+            w = r["words"][position]
+            names.append(w if isinstance(w, str) else _slot_name(w["type"]))
+        else:
+            names.append("the end of the line")
+    unique = list(dict.fromkeys(names))
+    return " or ".join(unique)
+
+
+def _slot_name(slot_type: str) -> str:
+    return {"frame": "a frame name", "width": "a hand opening in metres"}.get(
+        slot_type, f"a {slot_type}"
+    )
+
+
+def _build(row: dict[str, Any], line: _Line, source: str) -> Instruction:
+    args: list[Any] = [None] * int(row["arity"])
+    columns = [0] * int(row["arity"])
+    for word, tok in zip(row["words"], line.tokens, strict=True):
+        if isinstance(word, dict):
+            n = int(word["arg"]) - 1
+            args[n] = float(tok.text) if tok.kind == "number" else tok.text
+            columns[n] = tok.column
+    return Instruction(
+        str(row["name"]), tuple(args), line.line_no, line.tokens[0].column, source, tuple(columns)
+    )

@@ -1,0 +1,361 @@
+"""The monitor: runs a robot program and keeps the world as the program meant it.
+
+It runs beside the program, interleaved with the robot's motion at every
+control period (1/30 s of simulated time), so what it sees during a motion
+it sees then, not at the next instruction. For each instruction it
+
+1. checks the preconditions in CurrentModel (modes ``full`` and ``pre``);
+2. computes ExpectedModel from the postconditions and starts the motion;
+3. reads the sensors every control period into CurrentModel: a fact the
+   instruction does not change that stops holding is an error at once
+   (mode ``full``);
+4. at the end compares CurrentModel with ExpectedModel (mode ``full``).
+
+On a discrepancy it suspends the program, holds the robot still, asks the
+knowledge base for a recovery plan, carries the plan out (each action
+monitored too), checks that the goals now hold, and resumes the program at
+the suspended instruction (or where the rule says); when nothing applies,
+or the bounded attempts run out, it stops the robot safely and says why.
+
+Every decision is an event; the run's events are its trace. One monitor
+owns one physics client and one set of models, keyed by its run id, so
+many can run in one process.
+"""
+
+from __future__ import annotations
+
+import threading
+import uuid
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+from bridge.errors import FaultSpecError, RepriseError
+from bridge.kb import KnowledgeBase
+from bridge.language import Program
+from sim import faults as sim_faults
+from sim.sensors import read_sensors
+from sim.world import TIME_STEP, Layout, World
+
+MONITOR_MODES = ("full", "pre", "none")
+PLACE_TOLERANCE = 0.02  # m: a part is on the fixture when its centre is this close to the fixture's
+
+Event = dict[str, Any]
+EventSink = Callable[[Event], None]
+
+
+@dataclass
+class RunResult:
+    """How a run ended: ``status`` completed or halted, with the reason for a halt."""
+
+    status: str
+    reason: str | None
+    events: list[Event]
+    final_models: dict[str, list[str]]
+    final_world: dict[str, Any]
+
+    def as_json(self) -> dict[str, Any]:
+        return {
+            "status": self.status,
+            "reason": self.reason,
+            "events": self.events,
+            "final_models": self.final_models,
+            "final_world": self.final_world,
+        }
+
+
+@dataclass(frozen=True)
+class _Discrepancy:
+    phase: str  # during, after
+    missing: list[str]
+    unexpected: list[str]
+
+
+class _Halt(Exception):
+    """The run stops safely: the robot is held still, the reason is reported."""
+
+
+def parse_faults(specs: list[str], program: Program) -> list[sim_faults.Fault]:
+    """Parse fault specs against ``program``.
+
+    Raises:
+        FaultSpecError: naming the spec and what is wrong.
+    """
+    result = []
+    for spec in specs:
+        try:
+            result.append(sim_faults.parse_fault(spec, list(program.kinds)))
+        except sim_faults.FaultSpecError as e:
+            raise FaultSpecError(str(e)) from None
+    return result
+
+
+def layout_of(program: Program) -> Layout:
+    """The parts and fixture the program's declarations put on the table."""
+    sizes = {d.name: float(d.fields["size"]) for d in program.declared("part")}
+    parts = []
+    slot = 0
+    numbered: dict[str, int] = {}
+    for feeder in program.declared("feeder"):
+        part = feeder.fields["part"]
+        x, y, z = feeder.fields["at"]
+        dx, dy, dz = feeder.fields["pitch"]
+        size = sizes[part]
+        for k in range(int(feeder.fields["count"])):
+            slot += 1
+            numbered[part] = numbered.get(part, 0) + 1
+            centre = (x + k * dx, y + k * dy, z + k * dz)
+            parts.append((f"{part}{numbered[part]}", centre, size, slot))
+    fixtures = program.declared("fixture")
+    fixture = tuple(fixtures[0].fields["at"]) if fixtures else None
+    return Layout(parts=tuple(parts), fixture=fixture)  # type: ignore[arg-type]
+
+
+@dataclass
+class Monitor:
+    """Runs one program once, monitored.
+
+    Args:
+        kb: The knowledge base (set up).
+        program: The parsed, checked program.
+        faults: Fault specs (``slip@6``) to inject.
+        seed: Seed of the run (faults and world are deterministic for a seed).
+        mode: ``full``, ``pre`` (preconditions only) or ``none``.
+        run_id: The id the run's models are kept under.
+        on_event: Called with each event as it happens.
+        cancel: When set, the run stops safely at the next control period.
+    """
+
+    kb: KnowledgeBase
+    program: Program
+    faults: list[str] = field(default_factory=list)
+    seed: int = 0
+    mode: str = "full"
+    run_id: str = field(default_factory=lambda: f"run_{uuid.uuid4().hex[:12]}")
+    on_event: EventSink | None = None
+    cancel: threading.Event = field(default_factory=threading.Event)
+    events: list[Event] = field(default_factory=list, init=False)
+    world: World | None = field(default=None, init=False)
+
+    def __post_init__(self) -> None:
+        if self.mode not in MONITOR_MODES:
+            raise RepriseError(f"monitor mode {self.mode!r}: expected one of {', '.join(MONITOR_MODES)}")
+        self._faults = parse_faults(self.faults, self.program)
+        self._recoveries = 0
+
+    # -- the run --------------------------------------------------------
+
+    def run(self) -> RunResult:
+        """Run the program to its end or to a safe stop."""
+        world = World(layout_of(self.program))
+        self.world = world
+        status, reason = "completed", None
+        try:
+            world.setup()
+            self.kb.start_run(
+                self.run_id, self.program.kb_declarations(), self.program.kb_instructions(),
+                self._readings(),
+            )
+            self._limits = {
+                name: int(self.kb.setting(name))
+                for name in ("max_recovery_attempts", "max_recoveries_per_run")
+            }
+            try:
+                self._run_program()
+                self._emit("completed")
+            except _Halt as halt:
+                status, reason = "halted", str(halt)
+                world.hold()
+                self._emit("halted", reason=reason)
+            models = self.kb.models(self.run_id)
+            return RunResult(status, reason, self.events, models, self._final_world())
+        finally:
+            self.kb.end_run(self.run_id)
+            world.shutdown()
+
+    def _run_program(self) -> None:
+        n = len(self.program.instructions)
+        i = 1
+        while i <= n:
+            if self.mode != "none":
+                if self.mode == "pre":
+                    self.kb.sense(self.run_id, self._readings())
+                missing = self.kb.preconditions(self.run_id, "program", i)
+                if missing:
+                    self._emit("precondition_failed", instruction=i, missing=missing)
+                    i = self._recover(i, "before")
+                    continue
+            trouble = self._execute("program", i)
+            if trouble is not None and trouble.phase == "during":
+                self._emit("error_detected", instruction=i, phase="during",
+                           missing=trouble.missing, unexpected=trouble.unexpected)
+                i = self._recover(i, "during")
+                continue
+            self._emit("instruction_finished", instruction=i)
+            if trouble is not None:
+                self._emit("error_detected", instruction=i, phase="after",
+                           missing=trouble.missing, unexpected=trouble.unexpected)
+                i = self._recover(i, "after")
+                continue
+            i += 1
+
+    # -- one instruction ------------------------------------------------
+
+    def _execute(self, source: str, index: int) -> _Discrepancy | None:
+        """Carry out one program instruction or plan step, watching it."""
+        assert self.world is not None
+        world = self.world
+        step = self.kb.expect(self.run_id, source, index)
+        command = step["command"]
+        in_program = source == "program"
+        if in_program:
+            self._emit("instruction_started", instruction=index, text=step["text"])
+            for fault in self._faults:
+                self._fault_event(fault.start(world, index), fault, index)
+        motion: Iterator[float]
+        if command["op"] == "move":
+            motion = world.move(tuple(command["target"]), bool(command["directly"]))
+        elif command["op"] == "hand":
+            motion = world.set_hand(float(command["width"]), bool(command["grip"]))
+        else:
+            raise RepriseError(f"{step['text']}: the robot cannot do {command['op']!r}")
+        try:
+            for progress in motion:
+                if self.cancel.is_set():
+                    raise _Halt("cancelled by the user")
+                if in_program:
+                    for fault in self._faults:
+                        self._fault_event(fault.during(world, index, progress), fault, index)
+                if self.mode == "full":
+                    missing, unexpected = self.kb.observe(
+                        self.run_id, source, index, "during", self._readings()
+                    )
+                    if missing or unexpected:
+                        world.hold()
+                        return _Discrepancy("during", missing, unexpected)
+        finally:
+            if in_program:
+                for fault in self._faults:
+                    fault.finish(world, index)
+        readings = self._readings()
+        if self.mode == "full":
+            missing, unexpected = self.kb.observe(self.run_id, source, index, "after", readings)
+            if missing or unexpected:
+                return _Discrepancy("after", missing, unexpected)
+        else:
+            self.kb.sense(self.run_id, readings)
+        return None
+
+    # -- recovery -------------------------------------------------------
+
+    def _recover(self, index: int, phase: str) -> int:
+        """Recover from the discrepancy found at program instruction ``index``.
+
+        Returns:
+            The instruction to resume at.
+
+        Raises:
+            _Halt: when no rule applies or the bounded attempts run out.
+        """
+        self._recoveries += 1
+        if self._recoveries > self._limits["max_recoveries_per_run"]:
+            raise _Halt(
+                f"instruction {index}: {self._limits['max_recoveries_per_run']} recoveries in this "
+                "run already; the fault keeps coming back"
+            )
+        attempts = 0
+        while True:
+            plan = self.kb.plan(self.run_id)
+            if not plan["found"]:
+                raise _Halt(f"instruction {index}: {plan['reason']}")
+            if attempts >= self._limits["max_recovery_attempts"]:
+                raise _Halt(
+                    f"instruction {index}: recovery gave up after {attempts} plans "
+                    f"(max_recovery_attempts)"
+                )
+            attempts += 1
+            self._emit("recovery_planned", instruction=index, rule=plan["rule"],
+                       goal=plan["goal"], bindings=plan["bindings"], proof=plan["proof"],
+                       steps=plan["steps"], attempt=attempts)
+            failure = self._perform(plan)
+            if failure is None:
+                verdict = self.kb.verify(self.run_id)
+                if verdict["succeeded"]:
+                    self._emit("recovery_succeeded", instruction=index, rule=plan["rule"])
+                    at = self._resume_point(plan["resume"], phase, index)
+                    self._emit("resumed", at=at, text=self._text(at))
+                    return at
+                if verdict["goal_met"]:
+                    continue  # the rule did its part; other goals remain
+                failure = f"{plan['goal']} still does not hold"
+            self._emit("recovery_failed", instruction=index, rule=plan["rule"], reason=failure)
+            self.kb.plan_failed(self.run_id)
+
+    def _perform(self, plan: dict[str, Any]) -> str | None:
+        """Carry out a plan's steps; returns why it failed, or None."""
+        for k, text in enumerate(plan["steps"], start=1):
+            if self.mode != "none":
+                missing = self.kb.preconditions(self.run_id, "plan", k)
+                if missing:
+                    return f"{text}: precondition {', '.join(missing)} does not hold"
+            if text.startswith("revise "):
+                self.kb.revise(self.run_id, k)
+                self._emit("recovery_action", step=k, text=text)
+                continue
+            if text.startswith("stop: "):
+                raise _Halt(f"rule {plan['rule']} says stop: {text[len('stop: '):]}")
+            self._emit("recovery_action", step=k, text=text)
+            trouble = self._execute("plan", k)
+            if trouble is not None:
+                facts = ", ".join(trouble.missing) or ", ".join(trouble.unexpected)
+                return f"{text}: {facts} expected but not found ({trouble.phase} the action)"
+        return None
+
+    def _resume_point(self, resume: str, phase: str, index: int) -> int:
+        if resume == "retry" or (resume == "default" and phase in ("during", "before")):
+            return index
+        if resume in ("next", "default"):
+            return index + 1
+        raise _Halt(f"rule asks to resume at {resume}, which this program does not have")
+
+    # -- helpers --------------------------------------------------------
+
+    def _text(self, index: int) -> str:
+        texts = self.program.texts
+        return texts[index - 1] if index <= len(texts) else "(end of program)"
+
+    def _readings(self) -> dict[str, Any]:
+        assert self.world is not None
+        return read_sensors(self.world, self._faults)
+
+    def _fault_event(self, effect: str | None, fault: sim_faults.Fault, index: int) -> None:
+        if effect is not None:
+            self._emit("fault_injected", instruction=index, fault=fault.spec, effect=effect)
+
+    def _emit(self, type_: str, **data: Any) -> None:
+        steps = self.world.steps if self.world is not None else 0
+        event: Event = {"seq": len(self.events) + 1, "type": type_, "t": round(steps * TIME_STEP, 3)}
+        event.update(data)
+        self.events.append(event)
+        if self.on_event is not None:
+            self.on_event(event)
+
+    def _final_world(self) -> dict[str, Any]:
+        assert self.world is not None
+        world = self.world
+        parts = {}
+        for name in sorted(world.parts):
+            (x, y, z), tilt = world.part_pose(name)
+            parts[name] = {
+                "position": [round(x, 4), round(y, 4), round(z, 4)],
+                "tilt": round(tilt, 1),
+                "on_fixture": world.on_fixture(name, PLACE_TOLERANCE),
+            }
+        return {
+            "parts": parts,
+            "on_fixture": [n for n, p in parts.items() if p["on_fixture"]],
+            "held": world.holding(),
+            "arm": [round(v, 4) for v in world.grasp_position()],
+            "gripper_width": round(world.gripper_width(), 4),
+            "fixture_tolerance": PLACE_TOLERANCE,
+        }

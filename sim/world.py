@@ -1,0 +1,385 @@
+"""The simulated work cell: a Franka Panda on a table, a feeder row of parts, a place fixture.
+
+One :class:`World` owns one PyBullet physics client (DIRECT mode), so many
+worlds can live in one process. Construction is cheap; :meth:`World.setup`
+connects and builds the cell, :meth:`World.shutdown` disconnects.
+
+Motions are generators: each ``next()`` advances the physics by one
+control period (:data:`CONTROL_STEPS` steps at :data:`TIME_STEP`) and
+yields the fraction of the motion done, so that a monitor can read the
+sensors while the robot moves, and stop it.
+
+Coordinates are metres in the table frame: the table top is z = 0, the
+robot's base stands at the origin, x points away from the robot.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet
+import pybullet_data
+
+# Physics and control (named here once; see SETUP-NOTES for the probe).
+TIME_STEP = 1.0 / 240.0
+CONTROL_STEPS = 8  # a control period: 1/30 s
+ARM_JOINTS = (0, 1, 2, 3, 4, 5, 6)
+FINGER_JOINTS = (9, 10)  # left, right
+FINGER_NAMES = ("left", "right")
+GRASP_LINK = 11  # panda_grasptarget: between the finger pads
+ARM_FORCE = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)  # the Panda's joint torque limits
+FINGER_FORCE = 20.0  # N per finger: the hand's continuous force
+GRIP_SQUEEZE = 0.01  # closing on a part drives the fingers this much past it, for grip
+HAND_MAX_OPENING = 0.08
+HAND_DOWN = pybullet.getQuaternionFromEuler([math.pi, 0.0, 0.0])
+PARK_JOINTS = (0.0, -0.5, 0.0, -2.2, 0.0, 1.7, 0.785)
+ARM_LOWER = (-2.9, -1.8, -2.9, -3.0, -2.9, -0.05, -2.9)  # inside the URDF limits
+ARM_UPPER = (2.9, 1.8, 2.9, -0.1, 2.9, 3.8, 2.9)
+CARTESIAN_SPEED = 0.25  # m/s along a straight (DIRECTLY) path
+JOINT_SPEED = 1.2  # rad/s of the joint that moves most in a joint-space move
+ARM_SETTLED = 0.0005  # m: the hand is where it was sent when this close and still
+MOVE_TIMEOUT = 6.0  # s past the planned duration before a move gives up settling
+HAND_TIMEOUT = 1.5  # s for the fingers to reach their target or stall
+PART_FRICTION = 1.0
+PART_MASS = 0.08  # kg
+PART_COLOUR = (0.85, 0.45, 0.1, 1.0)
+FIXTURE_SIZE = (0.12, 0.12, 0.01)
+TABLE_HALF = (0.8, 0.8, 0.02)
+
+
+@dataclass(frozen=True)
+class Layout:
+    """What a program's declarations put on the table.
+
+    Attributes:
+        parts: Each part's name, (x, y, z) centre, size (the edge of a cube,
+            metres) and feeder slot (1-based; None for a part elsewhere).
+        fixture: Top centre of the place fixture, or None for no fixture.
+    """
+
+    parts: tuple[tuple[str, tuple[float, float, float], float, int | None], ...]
+    fixture: tuple[float, float, float] | None = None
+
+
+@dataclass
+class Part:
+    name: str
+    body: int
+    size: float
+    slot: int | None
+
+
+@dataclass
+class World:
+    """A Panda work cell in its own physics client.
+
+    Args:
+        layout: Parts and fixture to build.
+        gui: Open the PyBullet GUI instead of DIRECT (needs a display).
+    """
+
+    layout: Layout
+    gui: bool = False
+    client: int = -1
+    robot: int = -1
+    parts: dict[str, Part] = field(default_factory=dict)
+    fixture: int | None = None
+    steps: int = 0
+    hand_target: float = HAND_MAX_OPENING
+    finger_force: float = FINGER_FORCE
+    arm_target: tuple[float, ...] = PARK_JOINTS
+    # Faults (sim.faults) act through these:
+    hand_jammed: bool = False  # the fingers do not move
+    hand_offset: float = 0.0  # added to every hand target
+    arm_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # added to move targets
+
+    # -- set-up ---------------------------------------------------------
+
+    def setup(self) -> None:
+        """Connect a physics client and build the cell."""
+        self.client = pybullet.connect(pybullet.GUI if self.gui else pybullet.DIRECT)
+        c = self.client
+        pybullet.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
+        pybullet.setGravity(0, 0, -9.81, physicsClientId=c)
+        pybullet.setTimeStep(TIME_STEP, physicsClientId=c)
+        table = pybullet.createCollisionShape(
+            pybullet.GEOM_BOX, halfExtents=TABLE_HALF, physicsClientId=c
+        )
+        table_vis = pybullet.createVisualShape(
+            pybullet.GEOM_BOX, halfExtents=TABLE_HALF, rgbaColor=(0.6, 0.5, 0.4, 1),
+            physicsClientId=c,
+        )
+        pybullet.createMultiBody(0, table, table_vis, [0.3, 0, -TABLE_HALF[2]], physicsClientId=c)
+        self.robot = pybullet.loadURDF(
+            "franka_panda/panda.urdf", [0, 0, 0], useFixedBase=True, physicsClientId=c
+        )
+        for link in FINGER_JOINTS:
+            pybullet.changeDynamics(
+                self.robot, link, lateralFriction=PART_FRICTION, physicsClientId=c
+            )
+        for j, q in zip(ARM_JOINTS, PARK_JOINTS, strict=True):
+            pybullet.resetJointState(self.robot, j, q, physicsClientId=c)
+        for j in FINGER_JOINTS:
+            pybullet.resetJointState(self.robot, j, HAND_MAX_OPENING / 2, physicsClientId=c)
+        if self.layout.fixture is not None:
+            x, y, z = self.layout.fixture
+            half = [s / 2 for s in FIXTURE_SIZE]
+            shape = pybullet.createCollisionShape(
+                pybullet.GEOM_BOX, halfExtents=half, physicsClientId=c
+            )
+            vis = pybullet.createVisualShape(
+                pybullet.GEOM_BOX, halfExtents=half, rgbaColor=(0.2, 0.4, 0.8, 1),
+                physicsClientId=c,
+            )
+            self.fixture = pybullet.createMultiBody(
+                0, shape, vis, [x, y, z - half[2]], physicsClientId=c
+            )
+        for name, centre, size, slot in self.layout.parts:
+            self.add_part(name, centre, size, slot)
+        self._drive_arm(self.arm_target)
+        self._drive_hand()
+        for _ in range(60):
+            self._step()
+
+    def shutdown(self) -> None:
+        """Disconnect the physics client (safe to call twice)."""
+        if self.client >= 0:
+            pybullet.disconnect(physicsClientId=self.client)
+            self.client = -1
+
+    def add_part(
+        self, name: str, centre: tuple[float, float, float], size: float, slot: int | None
+    ) -> Part:
+        """Put a cube of edge ``size`` at ``centre`` (replacing a part of that name)."""
+        if name in self.parts:
+            self.remove_part(name)
+        c = self.client
+        half = [size / 2] * 3
+        shape = pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half, physicsClientId=c)
+        vis = pybullet.createVisualShape(
+            pybullet.GEOM_BOX, halfExtents=half, rgbaColor=PART_COLOUR, physicsClientId=c
+        )
+        body = pybullet.createMultiBody(PART_MASS, shape, vis, list(centre), physicsClientId=c)
+        pybullet.changeDynamics(
+            body, -1, lateralFriction=PART_FRICTION, spinningFriction=0.001, physicsClientId=c
+        )
+        part = Part(name, body, size, slot)
+        self.parts[name] = part
+        return part
+
+    def feeder_part(self, slot: int) -> Part | None:
+        """The part that was put in feeder slot ``slot``, if it is still in the world."""
+        return next((p for p in self.parts.values() if p.slot == slot), None)
+
+    def remove_part(self, name: str) -> None:
+        """Take a part out of the world."""
+        part = self.parts.pop(name)
+        pybullet.removeBody(part.body, physicsClientId=self.client)
+
+    # -- motion ---------------------------------------------------------
+
+    def move(self, target: tuple[float, float, float], directly: bool) -> Iterator[float]:
+        """Move the grasp point to ``target``, hand pointing down.
+
+        A joint-space move (``directly`` False) interpolates the joints to
+        an inverse-kinematics solution; a DIRECTLY move follows the straight
+        line, solving inverse kinematics along it. Yields the fraction done
+        each control period; ends when the hand has settled at the target or
+        the move timed out.
+        """
+        goal = np.array(target, dtype=float) + np.array(self.arm_offset)
+        start = np.array(self.grasp_position())
+        start_q = np.array(self.arm_target)
+        if directly:
+            duration = max(float(np.linalg.norm(goal - start)) / CARTESIAN_SPEED, 0.1)
+        else:
+            goal_q = np.array(self._ik(goal))
+            duration = max(float(np.max(np.abs(goal_q - start_q))) / JOINT_SPEED, 0.2)
+        periods = max(1, math.ceil(duration / (TIME_STEP * CONTROL_STEPS)))
+        for k in range(1, periods + 1):
+            s = _smooth(k / periods)
+            if directly:
+                q = self._ik(start + s * (goal - start))
+            else:
+                q = tuple(start_q + s * (goal_q - start_q))
+            self._drive_arm(q)
+            self._run_period()
+            yield k / periods
+        final_q = self._ik(goal)
+        self._drive_arm(final_q)
+        limit = self.steps + int(MOVE_TIMEOUT / TIME_STEP)
+        while self.steps < limit:
+            self._run_period()
+            yield 1.0
+            error = float(np.linalg.norm(np.array(self.grasp_position()) - goal))
+            if error < ARM_SETTLED and self._arm_still():
+                return
+            # Refine: inverse kinematics from where the arm really is.
+            self._drive_arm(self._ik(goal))
+
+    def set_hand(self, width: float, grip: bool) -> Iterator[float]:
+        """Open or close the hand to ``width``.
+
+        Closing (``grip``) drives the fingers :data:`GRIP_SQUEEZE` past the
+        width, so that a part of that width is held with force; the fingers
+        stall on it. Yields each control period until the fingers stop.
+        """
+        self.finger_force = FINGER_FORCE
+        if not self.hand_jammed:
+            target = (width - GRIP_SQUEEZE if grip else width) + self.hand_offset
+            self.hand_target = min(max(target, 0.0), HAND_MAX_OPENING)
+        self._drive_hand()
+        limit = self.steps + int(HAND_TIMEOUT / TIME_STEP)
+        still = 0
+        while self.steps < limit:
+            self._run_period()
+            yield min(1.0, 1.0 - (limit - self.steps) * TIME_STEP / HAND_TIMEOUT)
+            speed = max(abs(self._joint_speed(j)) for j in FINGER_JOINTS)
+            still = still + 1 if speed < 0.002 else 0
+            if still >= 3:
+                return
+
+    def hold(self) -> None:
+        """Stop where the arm is: drive every joint to its present position."""
+        self._drive_arm(tuple(self.arm_joints()))
+        for _ in range(CONTROL_STEPS):
+            self._step()
+
+    def jam_hand(self) -> None:
+        """The fingers stop where they are and no longer move (a fault)."""
+        self.hand_jammed = True
+        self.hand_target = self.gripper_width()
+        self._drive_hand()
+
+    def loosen_grip(self, force: float) -> None:
+        """The hand's grip force drops to ``force`` newtons (a fault)."""
+        self.finger_force = force
+        self._drive_hand()
+
+    # -- sensing --------------------------------------------------------
+
+    def grasp_position(self) -> tuple[float, float, float]:
+        """Where the grasp point (between the finger pads) is."""
+        state = pybullet.getLinkState(
+            self.robot, GRASP_LINK, computeForwardKinematics=True, physicsClientId=self.client
+        )
+        x, y, z = state[4]
+        return (float(x), float(y), float(z))
+
+    def arm_joints(self) -> list[float]:
+        return [
+            float(pybullet.getJointState(self.robot, j, physicsClientId=self.client)[0])
+            for j in ARM_JOINTS
+        ]
+
+    def gripper_width(self) -> float:
+        """The distance between the finger pads."""
+        return float(
+            sum(pybullet.getJointState(self.robot, j, physicsClientId=self.client)[0]
+                for j in FINGER_JOINTS)
+        )
+
+    def finger_contacts(self) -> list[str]:
+        """The fingers (``left``, ``right``) touching some part."""
+        touching = []
+        for name, link in zip(FINGER_NAMES, FINGER_JOINTS, strict=True):
+            for part in self.parts.values():
+                if pybullet.getContactPoints(
+                    self.robot, part.body, linkIndexA=link, physicsClientId=self.client
+                ):
+                    touching.append(name)
+                    break
+        return touching
+
+    def part_pose(self, name: str) -> tuple[tuple[float, float, float], float]:
+        """A part's centre and its tilt from upright, in degrees."""
+        pos, orn = pybullet.getBasePositionAndOrientation(
+            self.parts[name].body, physicsClientId=self.client
+        )
+        # A cube is upright on any face: tilt is the angle of its nearest axis to vertical.
+        axes = np.array(pybullet.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        tilt = math.degrees(math.acos(min(1.0, float(np.max(np.abs(axes[2, :]))))))
+        x, y, z = pos
+        return (float(x), float(y), float(z)), tilt
+
+    def holding(self) -> str | None:
+        """Ground truth: the part both fingers touch and that is off the table, if any."""
+        for part in self.parts.values():
+            left = pybullet.getContactPoints(
+                self.robot, part.body, linkIndexA=FINGER_JOINTS[0], physicsClientId=self.client
+            )
+            right = pybullet.getContactPoints(
+                self.robot, part.body, linkIndexA=FINGER_JOINTS[1], physicsClientId=self.client
+            )
+            (_, _, z), _ = self.part_pose(part.name)
+            if left and right and z > part.size / 2 + 0.005:
+                return part.name
+        return None
+
+    def on_fixture(self, name: str, tolerance: float) -> bool:
+        """Ground truth: the part rests on the fixture, within ``tolerance`` of its centre."""
+        if self.layout.fixture is None:
+            return False
+        (x, y, z), tilt = self.part_pose(name)
+        fx, fy, fz = self.layout.fixture
+        size = self.parts[name].size
+        return (
+            math.hypot(x - fx, y - fy) <= tolerance
+            and abs(z - (fz + size / 2)) <= 0.01
+            and tilt < 10.0
+        )
+
+    # -- internals ------------------------------------------------------
+
+    def _ik(self, position: np.ndarray) -> tuple[float, ...]:
+        """Joint positions that put the grasp point at ``position``, hand down.
+
+        Solved from the arm's present joint state, with the null space
+        pulled towards the park posture so that the elbow stays up.
+        (PyBullet's ``currentPositions`` argument shifts the solution by the
+        grasp link's offset, so it is not used.)
+        """
+        solution = pybullet.calculateInverseKinematics(
+            self.robot, GRASP_LINK, [float(v) for v in position], HAND_DOWN,
+            lowerLimits=list(ARM_LOWER), upperLimits=list(ARM_UPPER),
+            jointRanges=[u - lo for lo, u in zip(ARM_LOWER, ARM_UPPER, strict=True)],
+            restPoses=list(PARK_JOINTS),
+            maxNumIterations=200, residualThreshold=1e-6, physicsClientId=self.client,
+        )
+        return tuple(float(q) for q in solution[: len(ARM_JOINTS)])
+
+    def _drive_arm(self, q: tuple[float, ...]) -> None:
+        self.arm_target = tuple(q)
+        pybullet.setJointMotorControlArray(
+            self.robot, ARM_JOINTS, pybullet.POSITION_CONTROL, targetPositions=list(q),
+            forces=list(ARM_FORCE), physicsClientId=self.client,
+        )
+
+    def _drive_hand(self) -> None:
+        pybullet.setJointMotorControlArray(
+            self.robot, FINGER_JOINTS, pybullet.POSITION_CONTROL,
+            targetPositions=[self.hand_target / 2] * 2, forces=[self.finger_force] * 2,
+            physicsClientId=self.client,
+        )
+
+    def _joint_speed(self, j: int) -> float:
+        return float(pybullet.getJointState(self.robot, j, physicsClientId=self.client)[1])
+
+    def _arm_still(self) -> bool:
+        return max(abs(self._joint_speed(j)) for j in ARM_JOINTS) < 0.01
+
+    def _run_period(self) -> None:
+        for _ in range(CONTROL_STEPS):
+            self._step()
+
+    def _step(self) -> None:
+        pybullet.stepSimulation(physicsClientId=self.client)
+        self.steps += 1
+
+
+def _smooth(s: float) -> float:
+    """Minimum-jerk time scaling: starts and ends at rest."""
+    return s * s * s * (10 - 15 * s + 6 * s * s)
