@@ -67,7 +67,10 @@ class KnowledgeBase:
         return result
 
     def start_run(
-        self, run: str, decls: list[dict[str, Any]], instrs: list[dict[str, Any]],
+        self,
+        run: str,
+        decls: list[dict[str, Any]],
+        instrs: list[dict[str, Any]],
         readings: dict[str, Any],
     ) -> dict[str, list[str]]:
         models: dict[str, list[str]] = self._call(
@@ -86,9 +89,9 @@ class KnowledgeBase:
 
     def expect(self, run: str, source: str, index: int) -> dict[str, Any]:
         """Set InitialModel and ExpectedModel for a step; returns ``text`` and ``command``."""
-        result: dict[str, Any] = self._call(
-            "expect(Run, Src, K, R)", Run=run, Src=source, K=index
-        )["R"]
+        result: dict[str, Any] = self._call("expect(Run, Src, K, R)", Run=run, Src=source, K=index)[
+            "R"
+        ]
         return result
 
     def sense(self, run: str, readings: dict[str, Any]) -> None:

@@ -196,7 +196,13 @@ def parse_program(source: str, kb: KnowledgeBase) -> Program:
     lines = source.splitlines()
     if len(lines) > MAX_PROGRAM_LINES:
         raise ProgramError(
-            [Problem(MAX_PROGRAM_LINES + 1, 1, f"a program may have at most {MAX_PROGRAM_LINES} lines")]
+            [
+                Problem(
+                    MAX_PROGRAM_LINES + 1,
+                    1,
+                    f"a program may have at most {MAX_PROGRAM_LINES} lines",
+                )
+            ]
         )
     problems: list[Problem] = []
     decls: list[Declaration] = []
@@ -293,7 +299,8 @@ def _instruction(line: _Line, syntax: list[dict[str, Any]], source: str) -> Inst
             wanted = _wanted(candidates, position)
             raise line.error(line.end, f"expected {wanted} after {' '.join(said)}")
         alive = [
-            r for r in candidates
+            r
+            for r in candidates
             if len(r["words"]) > position and _fits(r["words"][position], tok, line.keywords)
         ]
         if not alive:

@@ -108,7 +108,7 @@ def layout_of(program: Program) -> Layout:
             parts.append((f"{part}{numbered[part]}", centre, size, slot))
     fixtures = program.declared("fixture")
     fixture = tuple(fixtures[0].fields["at"]) if fixtures else None
-    return Layout(parts=tuple(parts), fixture=fixture)  # type: ignore[arg-type]
+    return Layout(parts=tuple(parts), fixture=fixture)
 
 
 @dataclass
@@ -139,7 +139,9 @@ class Monitor:
 
     def __post_init__(self) -> None:
         if self.mode not in MONITOR_MODES:
-            raise RepriseError(f"monitor mode {self.mode!r}: expected one of {', '.join(MONITOR_MODES)}")
+            raise RepriseError(
+                f"monitor mode {self.mode!r}: expected one of {', '.join(MONITOR_MODES)}"
+            )
         self._faults = parse_faults(self.faults, self.program)
         self._recoveries = 0
 
@@ -153,7 +155,9 @@ class Monitor:
         try:
             world.setup()
             self.kb.start_run(
-                self.run_id, self.program.kb_declarations(), self.program.kb_instructions(),
+                self.run_id,
+                self.program.kb_declarations(),
+                self.program.kb_instructions(),
                 self._readings(),
             )
             self._limits = {
@@ -187,14 +191,24 @@ class Monitor:
                     continue
             trouble = self._execute("program", i)
             if trouble is not None and trouble.phase == "during":
-                self._emit("error_detected", instruction=i, phase="during",
-                           missing=trouble.missing, unexpected=trouble.unexpected)
+                self._emit(
+                    "error_detected",
+                    instruction=i,
+                    phase="during",
+                    missing=trouble.missing,
+                    unexpected=trouble.unexpected,
+                )
                 i = self._recover(i, "during")
                 continue
             self._emit("instruction_finished", instruction=i)
             if trouble is not None:
-                self._emit("error_detected", instruction=i, phase="after",
-                           missing=trouble.missing, unexpected=trouble.unexpected)
+                self._emit(
+                    "error_detected",
+                    instruction=i,
+                    phase="after",
+                    missing=trouble.missing,
+                    unexpected=trouble.unexpected,
+                )
                 i = self._recover(i, "after")
                 continue
             i += 1
@@ -274,9 +288,16 @@ class Monitor:
                     f"(max_recovery_attempts)"
                 )
             attempts += 1
-            self._emit("recovery_planned", instruction=index, rule=plan["rule"],
-                       goal=plan["goal"], bindings=plan["bindings"], proof=plan["proof"],
-                       steps=plan["steps"], attempt=attempts)
+            self._emit(
+                "recovery_planned",
+                instruction=index,
+                rule=plan["rule"],
+                goal=plan["goal"],
+                bindings=plan["bindings"],
+                proof=plan["proof"],
+                steps=plan["steps"],
+                attempt=attempts,
+            )
             failure = self._perform(plan)
             if failure is None:
                 verdict = self.kb.verify(self.run_id)
@@ -303,7 +324,7 @@ class Monitor:
                 self._emit("recovery_action", step=k, text=text)
                 continue
             if text.startswith("stop: "):
-                raise _Halt(f"rule {plan['rule']} says stop: {text[len('stop: '):]}")
+                raise _Halt(f"rule {plan['rule']} says stop: {text[len('stop: ') :]}")
             self._emit("recovery_action", step=k, text=text)
             trouble = self._execute("plan", k)
             if trouble is not None:
@@ -334,7 +355,11 @@ class Monitor:
 
     def _emit(self, type_: str, **data: Any) -> None:
         steps = self.world.steps if self.world is not None else 0
-        event: Event = {"seq": len(self.events) + 1, "type": type_, "t": round(steps * TIME_STEP, 3)}
+        event: Event = {
+            "seq": len(self.events) + 1,
+            "type": type_,
+            "t": round(steps * TIME_STEP, 3),
+        }
         event.update(data)
         self.events.append(event)
         if self.on_event is not None:

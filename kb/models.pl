@@ -202,13 +202,11 @@ about(A, F) :-
 %
 %   The attributes that some part of Instruction's postconditions may
 %   change (any branch): what need not stay as it was while it runs.
-touched_attributes(Run, Instruction, Attributes) :-
-    (   model(Run, initial, Initial) -> true ; Initial = [] ),
-    (   postcondition_effects(Run, Instruction, Initial, Effects)
-    ->  effects_attributes(Effects, As)
-    ;   As = []
-    ),
-    sort(As, Attributes).
+touched_attributes(_Run, Instruction, Attributes) :-
+    % The effects' shape is in the clause head; its body only binds values.
+    findall(A, ( clause(kb_rules:post(Instruction, Effects), _),
+                 effects_attributes(Effects, As), member(A, As) ), All),
+    sort(All, Attributes).
 
 effects_attributes([], []).
 effects_attributes([E|Es], As) :-

@@ -28,7 +28,7 @@
                        sensed_fact/1, sensor_fact/1, apply_postcondition/5,
                        touched_attributes/3, compare_models/5, update_fact/3,
                        fact_text/2]).
-:- use_module(rulebase, [load_rules_file/2]).
+:- use_module(rulebase, [load_rules_file/2, error_text/2]).
 :- use_module(language, [syntax_table/1, program_terms/4, check_program/3,
                          normal_instruction/3, instruction_text/2]).
 :- use_module(sensing, [readings_terms/2, interpret/3]).
@@ -63,18 +63,6 @@ A monitoring cycle for one instruction (Source `program`, Index its
     ?- init_kb, syntax(Rows), length(Rows, N).
     N = 4.
 */
-
-%!  error_text(+Error, -Text:string) is det.
-%
-%   Error as the message SWI-Prolog would print, for Python (an error term
-%   with unbound variables cannot cross janus).
-error_text(E, Text) :-
-    catch(( '$messages':translate_message(E, Lines, []),
-            with_output_to(string(S0), print_message_lines(current_output, '', Lines)),
-            split_string(S0, "", "\n ", [Text]) ),
-          _, fail), !.
-error_text(E, Text) :-
-    format(string(Text), "~q", [E]).
 
 %!  init_kb is det.
 %
@@ -401,8 +389,8 @@ coverage(DeclDicts, InstrDicts, Report) :-
 instruction_coverage(Run, Line, I, _{line: Line, instruction: Text, establishes: ET,
                                      needs: NT, unrecoverable: UT}) :-
     instruction_text(I, Text),
-    with_model(Run, [], ( kb_rules:post(I, Effects) -> true ; Effects = [] )),
-    findall(F, ( effect_fact(Effects, F) ), Es0), sort(Es0, Es),
+    findall(F, ( clause(kb_rules:post(I, Effects), _), effect_fact(Effects, F) ), Es0),
+    sort(Es0, Es),
     with_model(Run, [], ( kb_rules:prec(I, Ps) -> true ; Ps = [] )),
     append(Es, Ps, All),
     include(unrecoverable, All, Us),

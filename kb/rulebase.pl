@@ -3,7 +3,8 @@
             add_rules_text/4,       % +Text, +Origin, -Ids, -Error
             remove_rules/1,         % +Id
             rule_record/5,          % ?Id, ?Kind, ?Name, ?Origin, ?Time
-            rule_kind/2             % +Clause, -Kind
+            rule_kind/2,            % +Clause, -Kind
+            error_text/2            % +Error, -Text:string
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(apply), [maplist/2, maplist/3]).
@@ -88,7 +89,7 @@ add_rules_text(Text, Origin, Ids, Error) :-
             Error = none
           ),
           E,
-          ( Ids = [], message_string(E, Error) )).
+          ( Ids = [], error_text(E, Error) )).
 
 read_clauses(In, Clauses) :-
     read_term(In, T, [variable_names(VNs), syntax_errors(error), module(kb_ops)]),
@@ -152,3 +153,31 @@ new_id(Id) :-
 remove_rules(Id) :-
     retract(rule_record(Id, _, _, _, _)),
     forall(retract(rule_clause(Id, Ref)), erase(Ref)).
+
+%!  error_text(+Error, -Text:string) is det.
+%
+%   Error as a message for the person who wrote the text: syntax errors
+%   as `line L, column C: syntax error: ...`, others as SWI-Prolog prints
+%   them. (An error term with unbound variables cannot cross janus, so
+%   errors are always turned into text on this side.)
+error_text(error(syntax_error(What), stream(_, Line, LinePos, _)), Text) :- !,
+    Column is LinePos + 1,
+    syntax_message(What, Message),
+    format(string(Text), "line ~d, column ~d: syntax error: ~w", [Line, Column, Message]).
+error_text(error(domain_error(rule, Clause), _), Text) :- !,
+    format(string(Text), "~W is not a rule of a known kind (instruction, prec, post, sensor_rule, recovery_rule, knowing_that, anticipated, compound_action, ...)",
+           [Clause, [quoted(true), max_depth(6)]]).
+error_text(E, Text) :-
+    catch(( '$messages':translate_message(E, Lines, []),
+            with_output_to(string(S0), print_message_lines(current_output, '', Lines)),
+            split_string(S0, "", "\n ", [Text]) ),
+          _, fail), !.
+error_text(E, Text) :-
+    format(string(Text), "~q", [E]).
+
+syntax_message(What, Message) :-
+    atom(What), !,
+    atomic_list_concat(Words, '_', What),
+    atomic_list_concat(Words, ' ', Message).
+syntax_message(What, Message) :-
+    format(string(Message), "~w", [What]).

@@ -31,7 +31,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-import pybullet
+from sim.physics import pybullet
 
 if TYPE_CHECKING:
     from sim.world import World
@@ -95,7 +95,9 @@ class Fault:
             (x, y, z), _ = world.part_pose(part.name)
             if self.type == "displaced_part":
                 pybullet.resetBasePositionAndOrientation(
-                    part.body, [x + p["dx"], y + p["dy"], z], [0, 0, 0, 1],
+                    part.body,
+                    [x + p["dx"], y + p["dy"], z],
+                    [0, 0, 0, 1],
                     physicsClientId=world.client,
                 )
                 return self._done(f"{part.name} knocked by ({p['dx']}, {p['dy']}) m")
@@ -112,7 +114,9 @@ class Fault:
             return self._done(f"the hand closes {p['dw']} m too far")
         if self.type == "arm_offset":
             world.arm_offset = (p["dx"], p["dy"], p["dz"])
-            return self._done(f"the arm will end off its frame by ({p['dx']}, {p['dy']}, {p['dz']}) m")
+            return self._done(
+                f"the arm will end off its frame by ({p['dx']}, {p['dy']}, {p['dz']}) m"
+            )
         return None
 
     def during(self, world: World, index: int, progress: float) -> str | None:
@@ -126,7 +130,9 @@ class Fault:
             return self._done("nothing was held: the slip had no effect")
         world.loosen_grip(self.params["force"])
         pybullet.changeDynamics(
-            world.parts[held].body, -1, lateralFriction=self.params["friction"],
+            world.parts[held].body,
+            -1,
+            lateralFriction=self.params["friction"],
             physicsClientId=world.client,
         )
         return self._done(f"grip on {held} loosened to {self.params['force']} N, part oily")

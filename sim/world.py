@@ -20,8 +20,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
-import pybullet
-import pybullet_data
+
+from sim.physics import pybullet, pybullet_data, quiet_stdout
 
 # Physics and control (named here once; see SETUP-NOTES for the probe).
 TIME_STEP = 1.0 / 240.0
@@ -100,7 +100,8 @@ class World:
 
     def setup(self) -> None:
         """Connect a physics client and build the cell."""
-        self.client = pybullet.connect(pybullet.GUI if self.gui else pybullet.DIRECT)
+        with quiet_stdout():
+            self.client = pybullet.connect(pybullet.GUI if self.gui else pybullet.DIRECT)
         c = self.client
         pybullet.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
         pybullet.setGravity(0, 0, -9.81, physicsClientId=c)
@@ -109,7 +110,9 @@ class World:
             pybullet.GEOM_BOX, halfExtents=TABLE_HALF, physicsClientId=c
         )
         table_vis = pybullet.createVisualShape(
-            pybullet.GEOM_BOX, halfExtents=TABLE_HALF, rgbaColor=(0.6, 0.5, 0.4, 1),
+            pybullet.GEOM_BOX,
+            halfExtents=TABLE_HALF,
+            rgbaColor=(0.6, 0.5, 0.4, 1),
             physicsClientId=c,
         )
         pybullet.createMultiBody(0, table, table_vis, [0.3, 0, -TABLE_HALF[2]], physicsClientId=c)
@@ -131,7 +134,9 @@ class World:
                 pybullet.GEOM_BOX, halfExtents=half, physicsClientId=c
             )
             vis = pybullet.createVisualShape(
-                pybullet.GEOM_BOX, halfExtents=half, rgbaColor=(0.2, 0.4, 0.8, 1),
+                pybullet.GEOM_BOX,
+                halfExtents=half,
+                rgbaColor=(0.2, 0.4, 0.8, 1),
                 physicsClientId=c,
             )
             self.fixture = pybullet.createMultiBody(
@@ -158,7 +163,9 @@ class World:
             self.remove_part(name)
         c = self.client
         half = [size / 2] * 3
-        shape = pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half, physicsClientId=c)
+        shape = pybullet.createCollisionShape(
+            pybullet.GEOM_BOX, halfExtents=half, physicsClientId=c
+        )
         vis = pybullet.createVisualShape(
             pybullet.GEOM_BOX, halfExtents=half, rgbaColor=PART_COLOUR, physicsClientId=c
         )
@@ -278,8 +285,10 @@ class World:
     def gripper_width(self) -> float:
         """The distance between the finger pads."""
         return float(
-            sum(pybullet.getJointState(self.robot, j, physicsClientId=self.client)[0]
-                for j in FINGER_JOINTS)
+            sum(
+                pybullet.getJointState(self.robot, j, physicsClientId=self.client)[0]
+                for j in FINGER_JOINTS
+            )
         )
 
     def finger_contacts(self) -> list[str]:
@@ -343,25 +352,38 @@ class World:
         grasp link's offset, so it is not used.)
         """
         solution = pybullet.calculateInverseKinematics(
-            self.robot, GRASP_LINK, [float(v) for v in position], HAND_DOWN,
-            lowerLimits=list(ARM_LOWER), upperLimits=list(ARM_UPPER),
+            self.robot,
+            GRASP_LINK,
+            [float(v) for v in position],
+            HAND_DOWN,
+            lowerLimits=list(ARM_LOWER),
+            upperLimits=list(ARM_UPPER),
             jointRanges=[u - lo for lo, u in zip(ARM_LOWER, ARM_UPPER, strict=True)],
             restPoses=list(PARK_JOINTS),
-            maxNumIterations=200, residualThreshold=1e-6, physicsClientId=self.client,
+            maxNumIterations=200,
+            residualThreshold=1e-6,
+            physicsClientId=self.client,
         )
         return tuple(float(q) for q in solution[: len(ARM_JOINTS)])
 
     def _drive_arm(self, q: tuple[float, ...]) -> None:
         self.arm_target = tuple(q)
         pybullet.setJointMotorControlArray(
-            self.robot, ARM_JOINTS, pybullet.POSITION_CONTROL, targetPositions=list(q),
-            forces=list(ARM_FORCE), physicsClientId=self.client,
+            self.robot,
+            ARM_JOINTS,
+            pybullet.POSITION_CONTROL,
+            targetPositions=list(q),
+            forces=list(ARM_FORCE),
+            physicsClientId=self.client,
         )
 
     def _drive_hand(self) -> None:
         pybullet.setJointMotorControlArray(
-            self.robot, FINGER_JOINTS, pybullet.POSITION_CONTROL,
-            targetPositions=[self.hand_target / 2] * 2, forces=[self.finger_force] * 2,
+            self.robot,
+            FINGER_JOINTS,
+            pybullet.POSITION_CONTROL,
+            targetPositions=[self.hand_target / 2] * 2,
+            forces=[self.finger_force] * 2,
             physicsClientId=self.client,
         )
 

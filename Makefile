@@ -1,0 +1,39 @@
+# Reprise: `make demo` sets up and runs the slip scenario; `make test` sets up
+# and runs every test. Set-up (scripts/setup.sh) is idempotent: seconds when
+# everything is already there.
+
+VENV   := .venv
+PY     := $(VENV)/bin/python
+# Evaluated when used, i.e. after set-up has run: the project's own
+# SWI-Prolog build on Debian 12, the system's on Debian 13.
+SWIPL   = $(shell [ -x .deps/swipl/bin/swipl ] && echo .deps/swipl/bin/swipl || command -v swipl)
+export PATH := $(CURDIR)/.deps/swipl/bin:$(PATH)
+
+.PHONY: setup demo test plunit pytest lint format clean
+
+setup:
+	@scripts/setup.sh
+
+demo: setup
+	$(VENV)/bin/reprise run examples/feeder_pick_place.rp --fault slip@6
+
+test: setup lint plunit pytest
+
+# plunit: the .plt file beside each module of kb/.
+plunit:
+	$(SWIPL) -q -g "use_module(kb/reprise), init_kb, load_test_files([]), (run_tests -> halt(0) ; halt(1))" -t "halt(1)"
+
+pytest:
+	$(PY) -m pytest -q
+
+lint:
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mypy
+
+format:
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .
+
+clean:
+	rm -rf $(VENV) .deps .mypy_cache .ruff_cache .pytest_cache

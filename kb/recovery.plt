@@ -1,0 +1,76 @@
+:- begin_tests(kb_recovery).
+:- use_module(recovery).
+:- use_module(world).
+:- use_module(rulebase).
+:- use_module(ops, [op(_, _, _)]).
+
+setup :-
+    declare_world(r_rec, [ frame(park, xyz(0.3, 0, 0.4)), part(cube, 0.05),
+                           feeder(pickup, cube, xyz(0.45, -0.2, 0.025), xyz(0.1, 0, 0), 3),
+                           frame(place, xyz(0.45, 0.25, 0.036)) ]).
+cleanup :- forget_world(r_rec).
+
+plan(Goals, Current, Rule, Steps, Proof) :-
+    plan_recovery(r_rec, Goals, Current, [], plan(_, Steps, _, Proof)),
+    Rule = Proof.rule.
+
+% Example 1: the object lost during a movement.
+test(object_lost_regrasp_next, [setup(setup), cleanup(cleanup)]) :-
+    plan([object_held], [arm = xyz(0.45, 0, 0.2), hand_opening = 0.04, clear_hand,
+                         object_size = 0.05, object_picked_up_at = pickup], Rule, Steps, Proof),
+    Rule == regrasp_next,
+    Proof.bindings.'P' == "pickup + xyz(0.1, 0, 0)",
+    Proof.bindings.'S' == "0.05",
+    Steps = [open_hand(0.075), move(xyz(0.55, -0.2, 0.145)), move_directly(xyz(0.55, -0.2, 0.025)),
+             close_hand(0.05), move_directly(xyz(0.55, -0.2, 0.145))].
+test(no_next_part_no_plan, [setup(setup), cleanup(cleanup), fail]) :-
+    plan([object_held], [arm = xyz(0.45, 0, 0.2), clear_hand, object_size = 0.05,
+                         object_picked_up_at = pickup + xyz(0.2, 0, 0)], _, _, _).
+test(a_missed_grasp_tries_the_next_slot, [setup(setup), cleanup(cleanup)]) :-
+    plan([object_held], [arm = pickup, hand_opening = 0.04, clear_hand,
+                         grasp_missed_at = pickup], Rule, Steps, _),
+    Rule == regrasp_next,
+    Steps = [move_directly(xyz(0.45, -0.2, 0.12))|_].
+test(a_displaced_part_seen_nearby_is_grasped_there, [setup(setup), cleanup(cleanup)]) :-
+    plan([object_held], [arm = pickup, clear_hand, grasp_missed_at = pickup,
+                         part_seen(cube1, xyz(0.49, -0.2, 0.025))], Rule, Steps, _),
+    Rule == regrasp_displaced,
+    memberchk(move_directly(xyz(0.49, -0.2, 0.025)), Steps).
+% Example 2: the arm not in the right place.
+test(small_arm_error_direct_move, [setup(setup), cleanup(cleanup), true(Rule-Steps == arm_small_error-[move_directly(place)])]) :-
+    plan([arm = place], [arm = xyz(0.458, 0.25, 0.036), clear_hand], Rule, Steps, _).
+test(large_arm_error_full_move, [setup(setup), cleanup(cleanup), true(Rule-Steps == arm_large_error-[move(place)])]) :-
+    plan([arm = place], [arm = xyz(0.5, 0.25, 0.036), clear_hand], Rule, Steps, _).
+% Example 3: the hand too closed.
+test(hand_too_closed, [setup(setup), cleanup(cleanup), true(Rule-Steps == hand_too_closed-[open_hand(0.08)])]) :-
+    plan([hand_opening = 0.08], [arm = pickup, clear_hand, hand_opening = 0.05], Rule, Steps, _).
+test(part_size_varies_revises_the_model, [setup(setup), cleanup(cleanup)]) :-
+    plan([hand_opening = 0.05], [arm = pickup, object_held, hand_opening = 0.056], Rule, Steps, _),
+    Rule == part_size_varies,
+    Steps == [revise(object_size = 0.056), revise(hand_opening = 0.056)].
+test(failed_plans_are_not_tried_again, [setup(setup), cleanup(cleanup), fail]) :-
+    plan_recovery(r_rec, [arm = place], [arm = xyz(0.458, 0.25, 0.036)],
+                  [[move_directly(place)]], plan(_, [move_directly(place)], _, _)).
+
+% Chaining: an action whose precondition fails makes it a goal.
+chain_rules(Ids) :-
+    add_rules_text("recovery_rule(t_close, to_obtain [object_held] when [stuck_hand] do [close_hand(0.05)]).
+                    recovery_rule(t_open, to_obtain [clear_hand] when [stuck_hand] do [open_hand(0.08)]).",
+                   test, Ids, none).
+remove(Ids) :- forall(member(Id, Ids), remove_rules(Id)).
+
+test(precondition_becomes_a_goal, [setup((setup, chain_rules(Ids))), cleanup((cleanup, remove(Ids)))]) :-
+    plan([object_held], [arm = pickup, stuck_hand, hand_opening = 0.03], Rule, Steps, Proof),
+    Rule == t_close,
+    Steps == [open_hand(0.08), close_hand(0.05)],
+    Proof.subgoals = [Sub],
+    Sub.rule == t_open,
+    Sub.goal == "clear_hand".
+test(loop_check, [setup((setup, add_rules_text("recovery_rule(t_loop, to_obtain [clear_hand] when [] do [close_hand(0.05)]).", test, Ids, none))), cleanup((cleanup, remove(Ids))), fail]) :-
+    plan([clear_hand], [arm = park, object_held], _, _, _).
+test(goal_holds_within_tolerance, [setup(setup), cleanup(cleanup)]) :-
+    goal_holds(r_rec, [hand_opening = 0.0512], hand_opening = 0.05),
+    goal_holds(r_rec, [clear_hand], not object_held),
+    \+ goal_holds(r_rec, [hand_opening = 0.04], hand_opening = 0.05).
+
+:- end_tests(kb_recovery).

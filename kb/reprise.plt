@@ -1,0 +1,87 @@
+:- begin_tests(reprise).
+:- use_module(reprise).
+
+decls([_{line: 1, kind: "frame", name: "park", at: [0.3, 0.0, 0.4]},
+       _{line: 2, kind: "part", name: "cube", size: 0.05},
+       _{line: 3, kind: "feeder", name: "pickup", part: "cube", at: [0.45, -0.2, 0.025],
+         pitch: [0.1, 0, 0], count: 3},
+       _{line: 4, kind: "frame", name: "up", relative_to: "pickup", offset: [0, 0, 0.15]}]).
+instrs([_{line: 5, name: "move_directly", args: ["pickup"]},
+        _{line: 6, name: "close_hand", args: [0.05]},
+        _{line: 7, name: "move", args: ["park"]}]).
+
+readings(Touch, W, T, Arm, _{touching: Touch, gripper_width: W, gripper_target: T,
+                              arm_position: Arm, parts: []}).
+
+start(Run) :-
+    init_kb, decls(D), instrs(I),
+    readings([], 0.08, 0.08, [0.45, -0.2, 0.025], R),
+    start_run(Run, D, I, R, _).
+
+test(check_reports_kinds) :-
+    init_kb, decls(D), instrs(I), check(D, I, C),
+    C.errors == [],
+    C.kinds == [move, hand, move].
+test(initial_model_from_sensors, [setup(start(r_api)), cleanup(end_run(r_api))]) :-
+    models(r_api, M),
+    M.current == ["arm = pickup", "hand_opening = 0.08", "clear_hand"],
+    M.initial == M.current.
+test(grasp_goes_as_expected, [setup(start(r_api)), cleanup(end_run(r_api))]) :-
+    preconditions(r_api, program, 2, P), P.missing == [],
+    expect(r_api, program, 2, E),
+    E.command.op == hand,
+    readings([left, right], 0.0509, 0.04, [0.45, -0.2, 0.025], R),
+    observe(r_api, program, 2, after, R, O),
+    O.missing == [], O.unexpected == [],
+    models(r_api, M),
+    memberchk("object_picked_up_at = pickup", M.current).
+test(lost_while_moving_is_recovered, [setup(start(r_api)), cleanup(end_run(r_api))]) :-
+    expect(r_api, program, 2, _),
+    readings([left, right], 0.0509, 0.04, [0.45, -0.2, 0.025], R1),
+    observe(r_api, program, 2, after, R1, _),
+    expect(r_api, program, 3, _),
+    readings([], 0.04, 0.04, [0.4, -0.1, 0.2], R2),
+    observe(r_api, program, 3, during, R2, O),
+    O.missing == ["object_held"],
+    O.unexpected == ["clear_hand"],
+    plan(r_api, P),
+    P.found == @(true),
+    P.rule == regrasp_next,
+    length(P.steps, 5),
+    % carry the plan out as the robot would, ending with the part held
+    readings([left, right], 0.0509, 0.04, [0.55, -0.2, 0.145], R3),
+    sense(r_api, R3),
+    verify(r_api, V),
+    V.succeeded == @(true).
+test(nothing_applies_says_why, [setup(start(r_api)), cleanup(end_run(r_api))]) :-
+    % the part was the last one in the feeder: no next pick-up to take
+    expect(r_api, program, 2, _),
+    readings([left, right], 0.0509, 0.04, [0.45, -0.2, 0.025], R1),
+    observe(r_api, program, 2, after, R1, _),
+    reprise:models(r_api, _),
+    kb_models:model(r_api, current, C0),
+    kb_models:update_fact(object_picked_up_at = pickup + xyz(0.2, 0, 0), C0, C1),
+    kb_models:set_model(r_api, current, C1),
+    expect(r_api, program, 3, _),
+    readings([], 0.04, 0.04, [0.4, -0.1, 0.2], R2),
+    observe(r_api, program, 3, during, R2, _),
+    plan(r_api, P),
+    P.found == @(false),
+    P.reason == "no recovery rule applies to obtain object_held, not clear_hand".
+test(runs_are_isolated, [setup((start(r_one), start(r_two))), cleanup((end_run(r_one), end_run(r_two)))]) :-
+    expect(r_one, program, 2, _),
+    readings([left, right], 0.0509, 0.04, [0.45, -0.2, 0.025], R),
+    observe(r_one, program, 2, after, R, _),
+    models(r_one, M1), models(r_two, M2),
+    memberchk("object_held", M1.current),
+    \+ memberchk("object_held", M2.current),
+    memberchk("clear_hand", M2.current).
+test(unknown_instruction_index, [setup(start(r_api)), cleanup(end_run(r_api)), throws(error(existence_error(instruction, 9), _))]) :-
+    expect(r_api, program, 9, _).
+test(coverage_names_the_gaps) :-
+    init_kb, decls(D), instrs(I),
+    coverage(D, I, [_, Close, _]),
+    memberchk("object_size = 0.05", Close.unrecoverable),
+    \+ memberchk("object_held", Close.unrecoverable).
+
+:- end_tests(reprise).
