@@ -38,7 +38,7 @@
 :- dynamic kb_loaded/0,
            run_instruction/3,        % Run, Index, Instruction
            run_goals/2,              % Run, Goals: what recovery must obtain
-           run_plan/3,               % Run, plan(Goal, Steps, Resume, Proof), Touched
+           run_plan/2,               % Run, plan(Goal, Steps, Resume, Proof)
            run_tried/2.              % Run, Steps of a plan that failed
 
 /** <module> The knowledge base as the monitor sees it
@@ -126,7 +126,7 @@ end_run(Run) :-
     forget_models(Run),
     retractall(run_instruction(Run, _, _)),
     retractall(run_goals(Run, _)),
-    retractall(run_plan(Run, _, _)),
+    retractall(run_plan(Run, _)),
     retractall(run_tried(Run, _)).
 
 instruction(Run, program, I, Instr) :- !,
@@ -134,7 +134,7 @@ instruction(Run, program, I, Instr) :- !,
     ;   existence_error(instruction, I)
     ).
 instruction(Run, plan, K, Step) :-
-    (   run_plan(Run, plan(_, Steps, _, _), _), nth1(K, Steps, Step) -> true
+    (   run_plan(Run, plan(_, Steps, _, _)), nth1(K, Steps, Step) -> true
     ;   existence_error(plan_step, K)
     ).
 
@@ -255,7 +255,7 @@ discrepancy_goals(Missing, Unexpected, Goals) :-
 
 new_goals(Run, Goals) :-
     retractall(run_goals(Run, _)),
-    retractall(run_plan(Run, _, _)),
+    retractall(run_plan(Run, _)),
     retractall(run_tried(Run, _)),
     assertz(run_goals(Run, Goals)).
 
@@ -268,13 +268,12 @@ plan(Run, Result) :-
     (   run_goals(Run, Goals) -> true ; Goals = [] ),
     model(Run, current, Current),
     findall(S, run_tried(Run, S), Tried),
-    retractall(run_plan(Run, _, _)),
+    retractall(run_plan(Run, _)),
     (   Goals == []
     ->  Result = _{found: @(false), reason: "nothing to recover"}
     ;   plan_recovery(Run, Goals, Current, Tried, Plan)
-    ->  Plan = plan(Goal, Steps, Resume, Proof),
-        plan_touches(Run, Current, Steps, Touched),
-        assertz(run_plan(Run, Plan, Touched)),
+    ->  Plan = plan(Goal, _, Resume, Proof),
+        assertz(run_plan(Run, Plan)),
         fact_text(Goal, GoalText),
         format(string(ResumeText), "~w", [Resume]),
         Result = _{found: @(true), rule: Proof.rule, goal: GoalText,
@@ -290,21 +289,11 @@ plan(Run, Result) :-
         Result = _{found: @(false), reason: Reason}
     ).
 
-% The attributes a plan's steps change: what its verification may leave
-% different from the goals it was not chosen for.
-plan_touches(Run, Current, Steps, Touched) :-
-    set_model(Run, initial, Current),
-    findall(A, ( member(S, Steps), S \= revise(_), S \= stop(_),
-                 touched_attributes(Run, S, As), member(A, As) ), As1),
-    findall(A, ( member(revise(F), Steps), fact_attribute(F, A) ), As2),
-    append(As1, As2, As),
-    sort(As, Touched).
-
 %!  plan_failed(+Run) is det.
 %
 %   The plan under way did not work: it will not be tried again.
 plan_failed(Run) :-
-    (   retract(run_plan(Run, plan(_, Steps, _, _), _))
+    (   retract(run_plan(Run, plan(_, Steps, _, _)))
     ->  assertz(run_tried(Run, Steps))
     ;   true
     ).
@@ -319,29 +308,28 @@ revise(Run, K) :-
            ( model(Run, W, M0), update_fact(F, M0, M), set_model(Run, W, M) )),
     (   retract(run_goals(Run, Goals0))
     ->  fact_attribute(F, A),
-        exclude(touched_goal([A]), Goals0, Goals),
+        exclude(goal_about(A), Goals0, Goals),
         assertz(run_goals(Run, Goals))
     ;   true
     ).
 
-goal_attribute(not F, A) :- !, fact_attribute(F, A).
-goal_attribute(F, A) :- fact_attribute(F, A).
+goal_about(A, G) :-
+    (   G = (not F) -> true ; F = G ),
+    fact_attribute(F, A).
 
 %!  verify(+Run, -Result:dict) is det.
 %
-%   After the plan was carried out: `succeeded` is true when the goal the
-%   plan was for holds in CurrentModel and no other goal is left unmet
-%   (goals about what the plan itself moved are not asked for again);
-%   `goal_met` says whether the plan's own goal holds; `remaining` lists
-%   the goals still to obtain.
+%   After the plan was carried out: `succeeded` is true when every goal
+%   holds in CurrentModel; `goal_met` says whether the goal the plan was
+%   for holds; `remaining` lists the goals still to obtain (the goals of
+%   the next plan).
 verify(Run, _{succeeded: Succeeded, goal_met: GoalMet, remaining: Texts}) :-
-    run_plan(Run, plan(Goal, _, _, _), Touched),
+    run_plan(Run, plan(Goal, _, _, _)),
     run_goals(Run, Goals),
     model(Run, current, Current),
     (   ( goal_holds(Run, Current, Goal) ; revised_goal(Run, Goal) )
     ->  GoalMet = @(true),
-        exclude(goal_holds(Run, Current), Goals, Unmet),
-        exclude(touched_goal(Touched), Unmet, Remaining),
+        exclude(goal_holds(Run, Current), Goals, Remaining),
         retractall(run_goals(Run, _)),
         assertz(run_goals(Run, Remaining)),
         ( Remaining == [] -> Succeeded = @(true) ; Succeeded = @(false) )
@@ -351,16 +339,12 @@ verify(Run, _{succeeded: Succeeded, goal_met: GoalMet, remaining: Texts}) :-
     ),
     maplist(fact_text, Remaining, Texts).
 
-touched_goal(Touched, G) :-
-    goal_attribute(G, A),
-    memberchk(A, Touched).
-
 % A goal the plan settled by revising the model.
 revised_goal(Run, Goal) :-
-    run_plan(Run, plan(_, Steps, _, _), _),
-    goal_attribute(Goal, A),
+    run_plan(Run, plan(_, Steps, _, _)),
     member(revise(F), Steps),
-    fact_attribute(F, A), !.
+    fact_attribute(F, A),
+    goal_about(A, Goal), !.
 
 %!  models(+Run, -Models:dict) is det.
 %

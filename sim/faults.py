@@ -205,7 +205,9 @@ def parse_fault(spec: str, kinds: list[str]) -> Fault:
             continue
         key, sep, value = item.partition("=")
         key = key.strip()
-        if not sep or key not in ftype.params:
+        if not sep:
+            raise FaultSpecError(f"fault {spec!r}: expected key=value, found {item.strip()!r}")
+        if key not in ftype.params:
             keys = ", ".join(ftype.params) or "none"
             raise FaultSpecError(f"fault {spec!r}: {name} takes no {key!r} (its keys: {keys})")
         try:

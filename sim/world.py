@@ -329,8 +329,8 @@ class World:
         return None
 
     def on_fixture(self, name: str, tolerance: float) -> bool:
-        """Ground truth: the part rests on the fixture, within ``tolerance`` of its centre."""
-        if self.layout.fixture is None:
+        """Ground truth: the part rests on the fixture, let go, ``tolerance`` from its centre."""
+        if self.layout.fixture is None or self.holding() == name:
             return False
         (x, y, z), tilt = self.part_pose(name)
         fx, fy, fz = self.layout.fixture

@@ -1,0 +1,48 @@
+"""Shared fixtures: the real knowledge base (SWI-Prolog) and the example program."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from bridge.kb import KnowledgeBase
+from bridge.language import Program, parse_program
+from bridge.monitor import Monitor, RunResult
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLE = ROOT / "examples" / "feeder_pick_place.rp"
+
+
+@pytest.fixture(scope="session")
+def kb() -> KnowledgeBase:
+    base = KnowledgeBase()
+    base.setup()
+    return base
+
+
+@pytest.fixture(scope="session")
+def program(kb: KnowledgeBase) -> Program:
+    return parse_program(EXAMPLE.read_text(), kb)
+
+
+RunFn = Callable[..., RunResult]
+
+
+@pytest.fixture(scope="session")
+def run(kb: KnowledgeBase, program: Program) -> RunFn:
+    """Run the example program with faults and a monitor mode; results are cached per arguments."""
+    cache: dict[tuple[tuple[str, ...], str], RunResult] = {}
+
+    def go(*faults: str, mode: str = "full") -> RunResult:
+        key = (faults, mode)
+        if key not in cache:
+            cache[key] = Monitor(kb, program, faults=list(faults), mode=mode).run()
+        return cache[key]
+
+    return go
+
+
+def of_type(result: RunResult, kind: str) -> list[dict[str, object]]:
+    return [e for e in result.events if e["type"] == kind]

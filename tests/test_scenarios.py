@@ -1,0 +1,220 @@
+"""End to end: the example program on the simulated Panda, monitored, with every fault.
+
+Success is judged by the simulator's ground truth (which part ends on the
+fixture, within ``fixture_tolerance``), never by the models; each test
+also names the rule that fired and checks where the program resumed.
+"""
+
+from __future__ import annotations
+
+import threading
+
+from bridge.kb import KnowledgeBase
+from bridge.language import Program
+from bridge.monitor import Monitor, RunResult
+from tests.conftest import RunFn, of_type
+
+
+def rules(result: RunResult) -> list[object]:
+    return [e["rule"] for e in of_type(result, "recovery_planned")]
+
+
+def resumed_at(result: RunResult) -> list[object]:
+    return [e["at"] for e in of_type(result, "resumed")]
+
+
+def placed(result: RunResult) -> list[str]:
+    on: list[str] = result.final_world["on_fixture"]
+    return on
+
+
+def test_no_fault_completes_with_no_recovery(run: RunFn) -> None:
+    r = run()
+    assert r.status == "completed"
+    assert placed(r) == ["cube1"]
+    assert r.final_world["held"] is None
+    assert of_type(r, "error_detected") == [] and rules(r) == []
+    assert [e["instruction"] for e in of_type(r, "instruction_finished")] == list(range(1, 11))
+    assert r.events[-1]["type"] == "completed"
+
+
+# The paper's example 1: the object lost during a movement.
+def test_slip_is_detected_during_the_move_and_regrasped(run: RunFn) -> None:
+    r = run("slip@6")
+    assert r.status == "completed"
+    (error,) = of_type(r, "error_detected")
+    assert (error["instruction"], error["phase"]) == (6, "during")
+    assert "object_held" in error["missing"]
+    (planned,) = of_type(r, "recovery_planned")
+    assert planned["rule"] == "regrasp_next"
+    assert planned["bindings"] == {"P": "pickup + xyz(0.1, 0.0, 0.0)", "S": "0.05"}
+    assert planned["proof"]["conditions"] == ["clear_hand"]
+    assert resumed_at(r) == [6]
+    assert placed(r) == ["cube2"]  # the next part, one pitch further on
+    # detected while the arm was still moving: before instruction 6 would have ended
+    (started,) = [e for e in of_type(r, "instruction_started") if e["instruction"] == 7]
+    assert error["t"] < started["t"]
+
+
+def test_without_a_monitor_the_run_completes_with_nothing_placed(run: RunFn) -> None:
+    r = run("slip@6", mode="none")
+    assert r.status == "completed"
+    assert of_type(r, "error_detected") == []
+    assert placed(r) == []
+    assert r.final_world["held"] is None
+
+
+def test_checking_only_preconditions_misses_the_lost_part(run: RunFn) -> None:
+    full, pre = run("slip@6"), run("slip@6", mode="pre")
+    assert of_type(full, "error_detected")[0]["instruction"] == 6
+    late = [
+        e
+        for e in of_type(pre, "error_detected") + of_type(pre, "precondition_failed")
+        if int(e["instruction"]) <= 6
+    ]
+    assert late == []  # not detected at instruction 6, when it happened
+    assert placed(pre) == []
+
+
+# The paper's example 2: the arm not in the right place.
+def test_small_arm_error_is_corrected_directly(run: RunFn) -> None:
+    r = run("arm_offset@3:dx=0.008")
+    assert r.status == "completed"
+    assert rules(r) == ["arm_small_error"]
+    assert of_type(r, "recovery_planned")[0]["steps"] == ["MOVE ARM TO pickup DIRECTLY"]
+    assert resumed_at(r) == [4]
+    assert placed(r) == ["cube1"]
+
+
+def test_large_arm_error_is_corrected_by_a_full_move(run: RunFn) -> None:
+    r = run("arm_offset@6:dx=0.05")
+    assert r.status == "completed"
+    assert rules(r) == ["arm_large_error"]
+    assert of_type(r, "recovery_planned")[0]["steps"] == ["MOVE ARM TO above_place"]
+    assert resumed_at(r) == [7]
+    assert placed(r) == ["cube1"]
+
+
+# The paper's example 3: the hand too closed.
+def test_hand_too_closed_is_opened(run: RunFn) -> None:
+    r = run("over_close@2")
+    assert r.status == "completed"
+    assert rules(r) == ["hand_too_closed"]
+    assert of_type(r, "recovery_planned")[0]["steps"] == ["OPEN HAND TO 0.08"]
+    assert resumed_at(r) == [3]
+    assert placed(r) == ["cube1"]
+
+
+def test_missing_part_takes_the_next_one(run: RunFn) -> None:
+    r = run("missing_part@3")
+    assert r.status == "completed"
+    (error,) = of_type(r, "error_detected")
+    assert (error["instruction"], error["phase"]) == (4, "after")
+    assert rules(r) == ["regrasp_next"]
+    assert resumed_at(r) == [5]
+    assert placed(r) == ["cube2"]
+
+
+def test_displaced_part_is_grasped_where_the_part_sensor_sees_it(run: RunFn) -> None:
+    r = run("displaced_part@3")
+    assert r.status == "completed"
+    assert rules(r) == ["regrasp_displaced"]
+    assert of_type(r, "recovery_planned")[0]["bindings"]["P"] == "xyz(0.49, -0.2, 0.025)"
+    assert placed(r) == ["cube1"]
+
+
+def test_bigger_part_revises_the_model(run: RunFn) -> None:
+    r = run("size_variation:ds=0.006")
+    assert r.status == "completed"
+    assert rules(r) == ["part_size_varies"]
+    texts = [e["text"] for e in of_type(r, "recovery_action")]
+    assert texts[0].startswith("revise object_size = 0.05")
+    assert float(texts[0].split("= ")[1]) > 0.055
+    assert placed(r) == ["cube1"]
+
+
+def test_smaller_part_revises_the_model(run: RunFn) -> None:
+    r = run("size_variation:ds=-0.006")
+    assert r.status == "completed"
+    assert rules(r) == ["part_size_varies"]
+    assert placed(r) == ["cube1"]
+
+
+def test_failed_touch_sensor_is_caught_by_the_width(kb: KnowledgeBase, program: Program) -> None:
+    seen: dict[str, list[str]] = {}
+    monitor = Monitor(kb, program, faults=["touch_sensor_stuck"])
+
+    def watch(event: dict[str, object]) -> None:
+        if event["type"] == "instruction_finished" and event["instruction"] == 6:
+            seen.update(kb.models(monitor.run_id))
+
+    monitor.on_event = watch
+    r = monitor.run()
+    assert r.status == "completed"
+    assert of_type(r, "error_detected") == []  # no false alarm of a lost part
+    assert "object_held" in seen["current"]
+    assert "touch_sensor_suspect" in seen["current"]
+    assert placed(r) == ["cube1"]
+
+
+def test_failed_plan_is_not_repeated_and_the_next_slot_is_tried(run: RunFn) -> None:
+    r = run("slip@6", "missing_part@5:slot=2")
+    assert r.status == "completed"
+    assert rules(r) == ["regrasp_next", "regrasp_next"]
+    (failed,) = of_type(r, "recovery_failed")
+    assert "CLOSE HAND TO 0.05" in str(failed["reason"])
+    first, second = of_type(r, "recovery_planned")
+    assert first["bindings"]["P"] == "pickup + xyz(0.1, 0.0, 0.0)"
+    assert second["bindings"]["P"].endswith("+ xyz(0.1, 0.0, 0.0)")  # where it missed, plus d
+    assert "MOVE ARM TO xyz(0.65, -0.2, 0.025" in " ".join(second["steps"])  # the third slot
+    assert placed(r) == ["cube3"]
+
+
+def test_uncovered_fault_halts_safely_and_says_why(run: RunFn) -> None:
+    r = run("gripper_jam@8")
+    assert r.status == "halted"
+    assert r.reason == (
+        "instruction 8: no recovery rule applies to obtain clear_hand, hand_opening = 0.08, "
+        "not object_held"
+    )
+    assert r.events[-1]["type"] == "halted"
+    assert of_type(r, "completed") == []
+    assert r.final_world["held"] == "cube1"  # stopped holding it, not dropped
+    assert placed(r) == []
+
+
+def test_empty_feeder_halts_after_bounded_attempts(run: RunFn) -> None:
+    r = run("missing_part@1:slot=1", "missing_part@2:slot=2", "missing_part@3:slot=3")
+    assert r.status == "halted"
+    assert len(of_type(r, "recovery_failed")) == 2
+    # both regrasps fail (nothing in slots 2 and 3); the hand is opened back to
+    # the part's size, and then no rule can get a part into it
+    assert rules(r) == ["regrasp_next", "regrasp_next", "hand_too_closed"]
+    assert r.reason == (
+        "instruction 4: no recovery rule applies to obtain object_held, not clear_hand, "
+        "after 2 failed plan(s)"
+    )
+    assert r.final_world["held"] is None
+
+
+def test_same_seed_same_run(kb: KnowledgeBase, program: Program, run: RunFn) -> None:
+    again = Monitor(kb, program, faults=["slip@6"]).run()
+    assert again.events == run("slip@6").events
+    assert again.final_world == run("slip@6").final_world
+
+
+def test_two_runs_in_one_process_at_once(kb: KnowledgeBase, program: Program) -> None:
+    results: dict[str, RunResult] = {}
+
+    def go(fault: str) -> None:
+        results[fault] = Monitor(kb, program, faults=[fault]).run()
+
+    threads = [threading.Thread(target=go, args=(f,)) for f in ("slip@6", "over_close@2")]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert rules(results["slip@6"]) == ["regrasp_next"]
+    assert placed(results["slip@6"]) == ["cube2"]
+    assert rules(results["over_close@2"]) == ["hand_too_closed"]
+    assert placed(results["over_close@2"]) == ["cube1"]
