@@ -56,6 +56,22 @@ class KnowledgeBase:
             raise KnowledgeError(str(answer["Err"]))
         return dict(answer)
 
+    def add_rules(self, text: str, origin: str) -> list[str]:
+        """Add the clauses in ``text`` (all or none); returns their ids.
+
+        Raises:
+            KnowledgeError: naming what is wrong and where (line and column
+                for syntax errors).
+        """
+        answer = self._call("add_rules(T, O, Ids, E)", T=text, O=origin)
+        if answer["E"] != "none":
+            raise KnowledgeError(str(answer["E"]))
+        return list(answer["Ids"])
+
+    def remove_rules(self, rule_id: str) -> bool:
+        """Remove an added clause; False when there is none with that id."""
+        return bool(self._call("remove_rules(Id, R)", Id=rule_id)["R"])
+
     def syntax(self) -> list[dict[str, Any]]:
         """The instructions of the language and the words they are written in."""
         rows: list[dict[str, Any]] = self._call("syntax(R)")["R"]

@@ -7,6 +7,9 @@ A program is lines; ``#`` starts a comment. Declarations::
     PART cube SIZE 0.05                      # a part and its size
     FEEDER pickup OF cube AT (0.5, -0.2, 0.025) PITCH (0.1, 0, 0) COUNT 3
     FIXTURE fixture AT (0.45, 0.25, 0.01)    # where parts are placed
+    LABEL grasp                              # names the instruction that follows
+
+A recovery rule may resume the program at a label (``resume(at(grasp))``).
 
 A feeder is a row of COUNT parts, each PITCH further on from the last (the
 paper's ``NextPickUp = X + d``); its name is the frame of its first part. A
@@ -40,7 +43,7 @@ _TOKEN = re.compile(
     r"\s*(?:(?P<number>[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
     r"|(?P<name>[A-Za-z_][A-Za-z0-9_]*)|(?P<punct>[(),+])|(?P<bad>\S))"
 )
-DECLARATION_WORDS = ("FRAME", "PART", "FEEDER", "FIXTURE")
+DECLARATION_WORDS = ("FRAME", "PART", "FEEDER", "FIXTURE", "LABEL")
 MAX_PROGRAM_LINES = 2000  # a longer program is refused: programs are short, typos are not
 
 
@@ -90,6 +93,7 @@ class Program:
     instructions: tuple[Instruction, ...]
     texts: tuple[str, ...] = ()  # each instruction as the knowledge base writes it
     kinds: tuple[str, ...] = ()  # what each does: move, hand, compound
+    labels: dict[str, int] = field(default_factory=dict)  # label -> 1-based instruction
     source: str = field(default="", repr=False)
 
     def kb_declarations(self) -> list[dict[str, Any]]:
@@ -207,6 +211,7 @@ def parse_program(source: str, kb: KnowledgeBase) -> Program:
     problems: list[Problem] = []
     decls: list[Declaration] = []
     instrs: list[Instruction] = []
+    labels: dict[str, int] = {}
     for number, raw in enumerate(lines, start=1):
         text = raw.split("#", 1)[0]
         try:
@@ -214,7 +219,14 @@ def parse_program(source: str, kb: KnowledgeBase) -> Program:
             if not line.tokens:
                 continue
             first = line.tokens[0]
-            if first.kind == "name" and first.text in DECLARATION_WORDS:
+            if first.kind == "name" and first.text == "LABEL":
+                line.pos = 1
+                name = line.name("a name for the label", "LABEL")
+                line.done("the LABEL declaration")
+                if name in labels:
+                    raise line.error(first.column, f"label {name} is declared twice")
+                labels[name] = len(instrs) + 1
+            elif first.kind == "name" and first.text in DECLARATION_WORDS:
                 decls.append(_declaration(line))
             else:
                 instrs.append(_instruction(line, syntax, raw.strip()))
@@ -222,6 +234,9 @@ def parse_program(source: str, kb: KnowledgeBase) -> Program:
             problems.extend(e.problems)
     if not problems and not instrs:
         problems.append(Problem(max(1, len(lines)), 1, "the program has no instructions"))
+    for name, index in labels.items():
+        if index > len(instrs):
+            problems.append(Problem(len(lines), 1, f"label {name} marks no instruction"))
     if problems:
         raise ProgramError(problems)
     result = kb.check([d.as_kb() for d in decls], [i.as_kb() for i in instrs])
@@ -237,7 +252,12 @@ def parse_program(source: str, kb: KnowledgeBase) -> Program:
 
         raise ProgramError([Problem(e["line"], column(e), e["message"]) for e in result["errors"]])
     return Program(
-        tuple(decls), tuple(instrs), tuple(result["instructions"]), tuple(result["kinds"]), source
+        tuple(decls),
+        tuple(instrs),
+        tuple(result["instructions"]),
+        tuple(result["kinds"]),
+        labels,
+        source,
     )
 
 

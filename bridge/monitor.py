@@ -303,7 +303,7 @@ class Monitor:
                 verdict = self.kb.verify(self.run_id)
                 if verdict["succeeded"]:
                     self._emit("recovery_succeeded", instruction=index, rule=plan["rule"])
-                    at = self._resume_point(plan["resume"], phase, index)
+                    at = self._resume_point(plan, phase, index)
                     self._emit("resumed", at=at, text=self._text(at))
                     return at
                 if verdict["goal_met"]:
@@ -314,17 +314,17 @@ class Monitor:
 
     def _perform(self, plan: dict[str, Any]) -> str | None:
         """Carry out a plan's steps; returns why it failed, or None."""
-        for k, text in enumerate(plan["steps"], start=1):
+        for k, (text, kind) in enumerate(zip(plan["steps"], plan["kinds"], strict=True), start=1):
+            if kind == "stop":
+                raise _Halt(f"rule {plan['rule']} says stop: {text}")
+            if kind == "revise":
+                self.kb.revise(self.run_id, k)
+                self._emit("recovery_action", step=k, text=text)
+                continue
             if self.mode != "none":
                 missing = self.kb.preconditions(self.run_id, "plan", k)
                 if missing:
                     return f"{text}: precondition {', '.join(missing)} does not hold"
-            if text.startswith("revise "):
-                self.kb.revise(self.run_id, k)
-                self._emit("recovery_action", step=k, text=text)
-                continue
-            if text.startswith("stop: "):
-                raise _Halt(f"rule {plan['rule']} says stop: {text[len('stop: ') :]}")
             self._emit("recovery_action", step=k, text=text)
             trouble = self._execute("plan", k)
             if trouble is not None:
@@ -332,12 +332,23 @@ class Monitor:
                 return f"{text}: {facts} expected but not found ({trouble.phase} the action)"
         return None
 
-    def _resume_point(self, resume: str, phase: str, index: int) -> int:
+    def _resume_point(self, plan: dict[str, Any], phase: str, index: int) -> int:
+        """Where the program goes on: as the rule says, else where it was suspended.
+
+        By default an instruction interrupted (or not yet begun) is done
+        again, and one that had finished is followed by the next.
+        """
+        resume = plan["resume"]
+        if resume == "at":
+            label = str(plan["label"])
+            if label not in self.program.labels:
+                raise _Halt(
+                    f"rule {plan['rule']} resumes at label {label}, which the program lacks"
+                )
+            return self.program.labels[label]
         if resume == "retry" or (resume == "default" and phase in ("during", "before")):
             return index
-        if resume in ("next", "default"):
-            return index + 1
-        raise _Halt(f"rule asks to resume at {resume}, which this program does not have")
+        return index + 1
 
     # -- helpers --------------------------------------------------------
 

@@ -143,9 +143,11 @@ knowing_that(arm_place(P, Place)) :-
 
 % ---------------------------------------------------------------------
 % Recovery rules: to obtain G.. when S.. do R..
-% Rules are tried in this order (then rules added later, in the order
-% they were added); the first whose goals meet a missing fact, whose
-% conditions hold and whose actions can be planned is used.
+% Rules users add are tried first, then these in this order; the first
+% whose goals meet a missing fact, whose conditions hold and whose actions
+% can be planned is used. Besides instructions, actions may be
+% compute(K) (knowing that), revise(Fact) (correct the model), a compound
+% action, resume(retry | next | at(Label)) and stop(Reason).
 % ---------------------------------------------------------------------
 
 % The part was knocked out of place before the grasp, and the part sensor

@@ -12,6 +12,7 @@
                        update_fact/3, compare_models/5, fact_text/2]).
 :- use_module(language, [normal_instruction/3, primitive/1, instruction_text/2]).
 :- use_module(settings, [kb_setting/2]).
+:- use_module(rulebase, [recovery_rule_in_order/3]).
 :- use_module(rules, []).
 
 /** <module> The recovery inference: from a discrepancy to a plan and its proof
@@ -31,9 +32,10 @@ such that
      hold in the model as planned so far makes that precondition a new
      goal, obtained by the same search one level deeper.
 
-Rules are tried in the order the knowledge base holds them (built-in rules
-first, then added ones in the order they were added); goals in the order
-given; the first plan found is the plan. The search is bounded by
+Rules are tried in the order of kb_rulebase:recovery_rule_in_order/3
+(rules users added first, oldest first; then the built-in ones in file
+order); for each rule the goals in the order given; the first plan found
+is the plan. The search is bounded by
 max_recovery_depth (nested goals), a loop check (a goal is never pursued
 inside itself) and max_plan_steps; plans listed in Tried are skipped, so a
 plan that already failed is not tried again.
@@ -60,7 +62,7 @@ plan_recovery(Run, Goals, Current, Tried, plan(Goal, Steps, Resume, Proof)) :-
 % Rules in order, then for each rule the candidate goals in order. Stack
 % holds the goals being pursued (the loop check).
 obtain(Candidates, Stack, Goal, Run, M0, Depth, Steps, M, Resume, Proof) :-
-    kb_rules:recovery_rule(Name, to_obtain Gs when Ss do Rs, VNs),
+    recovery_rule_in_order(Name, to_obtain Gs when Ss do Rs, VNs),
     member(Goal, Candidates),
     member(G, Gs),
     G = Goal,
@@ -146,6 +148,6 @@ step_text(revise(F), T) :- !,
     fact_text(F, FT),
     format(string(T), "revise ~w", [FT]).
 step_text(stop(R), T) :- !,
-    format(string(T), "stop: ~w", [R]).
+    format(string(T), "~w", [R]).
 step_text(I, T) :-
     instruction_text(I, T).

@@ -1,5 +1,7 @@
 :- module(reprise,
           [ init_kb/0,
+            add_rules/4,            % +Text, +Origin, -Ids, -Error
+            remove_rules/2,         % +Id, -Removed:bool
             error_text/2,           % +Error, -Text:string
             syntax/1,               % -Rows:list(dict)
             check/3,                % +Decls:list(dict), +Instrs:list(dict), -Result:dict
@@ -28,7 +30,8 @@
                        sensed_fact/1, sensor_fact/1, apply_postcondition/5,
                        touched_attributes/3, compare_models/5, update_fact/3,
                        fact_text/2]).
-:- use_module(rulebase, [load_rules_file/2, error_text/2]).
+:- use_module(rulebase, [load_rules_file/2, error_text/2, add_rules_text/4]).
+:- use_module(rulebase, [remove_rules/1 as remove_rule]).
 :- use_module(language, [syntax_table/1, program_terms/4, check_program/3,
                          normal_instruction/3, instruction_text/2]).
 :- use_module(sensing, [readings_terms/2, interpret/3]).
@@ -77,6 +80,17 @@ init_kb :-
                    load_rules_file(File, builtin),
                    assertz(kb_loaded)
                )).
+
+%!  add_rules(+Text, +Origin, -Ids:list, -Error) is det.
+%
+%   Adds the clauses of Text, all or none (see kb_rulebase). Error is
+%   `none` or a message naming what is wrong and where.
+add_rules(Text, Origin, Ids, Error) :-
+    add_rules_text(Text, Origin, Ids, Error).
+
+%!  remove_rules(+Id, -Removed) is det.
+remove_rules(Id, Removed) :-
+    (   remove_rule(Id) -> Removed = @(true) ; Removed = @(false) ).
 
 %!  syntax(-Rows:list(dict)) is det.
 syntax(Rows) :-
@@ -158,16 +172,11 @@ preconditions(Run, Source, Index, _{missing: Texts}) :-
 %
 %   InitialModel becomes CurrentModel, ExpectedModel the result of the
 %   instruction's postconditions. Result has `text` and `command` (what
-%   the robot must do: `op` move, hand, revise or stop).
+%   the robot must do: `op` move or hand, and its arguments).
 expect(Run, Source, Index, _{text: Text, command: Command}) :-
     instruction(Run, Source, Index, Step),
     step_command(Run, Step, Text, Command).
 
-step_command(_, revise(F), Text, _{op: revise}) :- !,
-    fact_text(F, FT), format(string(Text), "revise ~w", [FT]).
-step_command(_, stop(Reason), Text, _{op: stop, reason: R}) :- !,
-    format(string(R), "~w", [Reason]),
-    format(string(Text), "stop: ~w", [R]).
 step_command(Run, I, Text, Command) :-
     model(Run, current, Current),
     set_model(Run, initial, Current),
@@ -262,8 +271,10 @@ new_goals(Run, Goals) :-
 %!  plan(+Run, -Result:dict) is det.
 %
 %   Plans a recovery for Run's goals in its CurrentModel. Result.found is
-%   true with `rule`, `goal`, `bindings`, `proof`, `steps` (texts) and
-%   `resume`; or false with `reason`.
+%   true with `rule`, `goal`, `bindings`, `proof`, `steps` (texts),
+%   `kinds` (of each step: `instruction`, `revise` or `stop`), `resume`
+%   (`default`, `retry`, `next`, or `at` a program `label`); or false
+%   with `reason`.
 plan(Run, Result) :-
     (   run_goals(Run, Goals) -> true ; Goals = [] ),
     model(Run, current, Current),
@@ -275,10 +286,13 @@ plan(Run, Result) :-
     ->  Plan = plan(Goal, _, Resume, Proof),
         assertz(run_plan(Run, Plan)),
         fact_text(Goal, GoalText),
-        format(string(ResumeText), "~w", [Resume]),
+        (   Resume = at(Label) -> ResumeText = at ; ResumeText = Resume, Label = "" ),
+        Plan = plan(_, Steps, _, _),
+        maplist(step_kind, Steps, Kinds),
         Result = _{found: @(true), rule: Proof.rule, goal: GoalText,
                    bindings: Proof.bindings, proof: Proof,
-                   steps: Proof.steps, resume: ResumeText}
+                   steps: Proof.steps, kinds: Kinds, resume: ResumeText,
+                   label: Label}
     ;   maplist(fact_text, Goals, GTs),
         atomic_list_concat(GTs, ', ', GoalsText),
         (   Tried == []
@@ -288,6 +302,10 @@ plan(Run, Result) :-
         ),
         Result = _{found: @(false), reason: Reason}
     ).
+
+step_kind(revise(_), revise) :- !.
+step_kind(stop(_), stop) :- !.
+step_kind(_, instruction).
 
 %!  plan_failed(+Run) is det.
 %

@@ -4,7 +4,8 @@
             remove_rules/1,         % +Id
             rule_record/5,          % ?Id, ?Kind, ?Name, ?Origin, ?Time
             rule_kind/2,            % +Clause, -Kind
-            error_text/2            % +Error, -Text:string
+            error_text/2,           % +Error, -Text:string
+            recovery_rule_in_order/3 % -Name, -Rule, -VarNames
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(apply), [maplist/2, maplist/3]).
@@ -149,8 +150,11 @@ new_id(Id) :-
 
 %!  remove_rules(+Id) is semidet.
 %
-%   Removes the clause recorded as Id; fails if there is none.
+%   Removes the added clause recorded as Id; fails if there is none (the
+%   built-in knowledge cannot be removed).
 remove_rules(Id) :-
+    rule_record(Id, _, _, Origin, _),
+    Origin \== builtin,
     retract(rule_record(Id, _, _, _, _)),
     forall(retract(rule_clause(Id, Ref)), erase(Ref)).
 
@@ -181,3 +185,16 @@ syntax_message(What, Message) :-
     atomic_list_concat(Words, ' ', Message).
 syntax_message(What, Message) :-
     format(string(Message), "~w", [What]).
+
+%!  recovery_rule_in_order(-Name, -Rule, -VarNames) is nondet.
+%
+%   The recovery rules in the order recovery tries them: rules users
+%   added first, oldest first (so that a rule added for a situation the
+%   built-in rules also cover is the one used), then the built-in rules
+%   in the order of default_rules.pl.
+recovery_rule_in_order(Name, Rule, VNs) :-
+    (   rule_record(Id, recovery_rule, _, Origin, _), Origin \== builtin
+    ;   rule_record(Id, recovery_rule, _, builtin, _)
+    ),
+    rule_clause(Id, Ref),
+    clause(kb_rules:recovery_rule(Name, Rule, VNs), true, Ref).

@@ -31,11 +31,11 @@ BAD_PROGRAMS = [
     ("CLOSE HAND", "line 2, column 11: expected TO after CLOSE HAND"),
     (
         "JUMP",
-        "line 2, column 1: unknown instruction 'JUMP'; expected one of CLOSE, FEEDER, FIXTURE, FRAME, MOVE, OPEN, PART",
+        "line 2, column 1: unknown instruction 'JUMP'; expected one of CLOSE, FEEDER, FIXTURE, FRAME, LABEL, MOVE, OPEN, PART",
     ),
     (
         "move arm to park",
-        "line 2, column 1: unknown instruction 'move' (keywords are written in capitals); expected one of CLOSE, FEEDER, FIXTURE, FRAME, MOVE, OPEN, PART",
+        "line 2, column 1: unknown instruction 'move' (keywords are written in capitals); expected one of CLOSE, FEEDER, FIXTURE, FRAME, LABEL, MOVE, OPEN, PART",
     ),
     ("OPEN HAND TO $", "line 2, column 14: unexpected character '$'"),
     (
@@ -70,6 +70,8 @@ BAD_PROGRAMS = [
         "line 3, column 53: COUNT must be a whole number from 1",
     ),
     ("# only a comment", "line 2, column 1: the program has no instructions"),
+    ("LABEL a\nLABEL a\nMOVE ARM TO park", "line 3, column 1: label a is declared twice"),
+    ("MOVE ARM TO park\nLABEL end", "line 3, column 1: label end marks no instruction"),
 ]
 
 

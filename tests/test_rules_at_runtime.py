@@ -1,0 +1,95 @@
+"""Knowledge added while the process runs is used by the next run; bad rule text is refused."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+
+from bridge.errors import KnowledgeError
+from bridge.kb import KnowledgeBase
+from bridge.language import parse_program
+from bridge.monitor import Monitor
+from tests.conftest import EXAMPLE, of_type
+
+
+@pytest.fixture
+def added(kb: KnowledgeBase) -> Iterator[list[str]]:
+    ids: list[str] = []
+    yield ids
+    for rule_id in ids:
+        assert kb.remove_rules(rule_id)
+
+
+def test_added_rule_goes_before_the_built_in_ones_and_resumes_at_a_label(
+    kb: KnowledgeBase, added: list[str]
+) -> None:
+    source = EXAMPLE.read_text().replace(
+        "MOVE ARM TO above_pickup             # 1",
+        "LABEL approach\nMOVE ARM TO above_pickup             # 1",
+    )
+    program = parse_program(source, kb)
+    assert program.labels == {"approach": 1}
+    added += kb.add_rules(
+        "recovery_rule(reopen_and_start_over,\n"
+        "    to_obtain [hand_opening = W] when [clear_hand, hand_opening = Now, Now < W]\n"
+        "    do [open_hand(W), resume(at(approach))]).",
+        "test",
+    )
+    r = Monitor(kb, program, faults=["over_close@2"]).run()
+    assert r.status == "completed"
+    assert [e["rule"] for e in of_type(r, "recovery_planned")] == ["reopen_and_start_over"]
+    assert [e["at"] for e in of_type(r, "resumed")] == [1]
+    assert r.final_world["on_fixture"] == ["cube1"]
+
+
+def test_a_rule_may_stop_the_run(kb: KnowledgeBase, added: list[str]) -> None:
+    added += kb.add_rules(
+        "recovery_rule(jammed_hand, to_obtain [clear_hand] when [object_held, hand_opening = W, W < 0.07]\n"
+        "    do [stop('the hand does not open: call maintenance')]).",
+        "test",
+    )
+    program = parse_program(EXAMPLE.read_text(), kb)
+    r = Monitor(kb, program, faults=["gripper_jam@8"]).run()
+    assert r.status == "halted"
+    assert r.reason == "rule jammed_hand says stop: the hand does not open: call maintenance"
+    assert r.final_world["held"] == "cube1"
+
+
+def test_precondition_that_fails_is_detected_before_the_instruction(kb: KnowledgeBase) -> None:
+    program = parse_program(
+        "PART cube SIZE 0.05\n"
+        "FEEDER pickup OF cube AT (0.45, -0.2, 0.025) PITCH (0.1, 0, 0) COUNT 2\n"
+        "FRAME above AT pickup + (0, 0, 0.12)\n"
+        "MOVE ARM TO above\nOPEN HAND TO 0.08\nMOVE ARM TO pickup DIRECTLY\n"
+        "CLOSE HAND TO 0.05\nCLOSE HAND TO 0.05\n",
+        kb,
+    )
+    r = Monitor(kb, program).run()
+    (failed,) = of_type(r, "precondition_failed")
+    assert failed["instruction"] == 5 and failed["missing"] == ["clear_hand"]
+    assert [e["instruction"] for e in of_type(r, "instruction_started")] == [1, 2, 3, 4]
+    assert r.status == "halted"
+    assert r.reason == "instruction 5: no recovery rule applies to obtain clear_hand"
+
+
+@pytest.mark.parametrize(
+    ("text", "error"),
+    [
+        (
+            "recovery_rule(r, to_obtain [x] when [] do []).\nknowing_that(a b).",
+            "line 2, column 16: syntax error: operator expected",
+        ),
+        ("launch(missiles).", "launch(missiles) is not a rule of a known kind"),
+        ("recovery_rule(r, to_obtain x when [] do []).", "recovery_rule_shape"),
+    ],
+)
+def test_bad_rule_text_is_refused_saying_what_and_where(
+    kb: KnowledgeBase, text: str, error: str
+) -> None:
+    with pytest.raises(KnowledgeError, match=error.replace("(", r"\(").replace(")", r"\)")):
+        kb.add_rules(text, "test")
+
+
+def test_built_in_rules_cannot_be_removed(kb: KnowledgeBase) -> None:
+    assert not kb.remove_rules("r1")
