@@ -40,15 +40,19 @@ class KnowledgeBase:
             if not _loaded:
                 janus = _janus()
                 janus.consult(str(KB_DIR / "reprise.pl"))
-                self._call("init_kb")
+                if not janus.query_once("reprise:init_kb")["truth"]:
+                    raise KnowledgeError("the default knowledge base did not load")
                 _loaded = True
 
     # -- the calls ------------------------------------------------------
 
     def _call(self, goal: str, **inputs: Any) -> dict[str, Any]:
-        """Run ``reprise:<goal>`` once; Prolog errors become :class:`KnowledgeError`."""
+        """Run ``reprise:<goal>`` once, within the knowledge base's inference and time
+        limits (``kb/sandbox.pl``); Prolog errors become :class:`KnowledgeError`."""
         janus = _janus()
-        query = f"catch((reprise:{goal}, Err = none), _E, reprise:error_text(_E, Err))"
+        query = (
+            f"catch((reprise:limited(reprise:{goal}), Err = none), _E, reprise:error_text(_E, Err))"
+        )
         answer = janus.query_once(query, inputs)
         if not answer.get("truth"):
             raise KnowledgeError(f"the knowledge base found no answer to {goal.split('(')[0]}")
@@ -148,3 +152,15 @@ class KnowledgeBase:
 
     def setting(self, name: str) -> Any:
         return self._call("setting(N, V)", N=name)["V"]
+
+    def query(self, run: str, text: str, max_answers: int) -> dict[str, Any]:
+        """A read-only, sandboxed query of a run's models: ``answers``, ``truncated``."""
+        result: dict[str, Any] = self._call(
+            "query(Run, T, Max, R)", Run=run, T=text, Max=max_answers
+        )["R"]
+        return result
+
+    def rules(self) -> list[dict[str, Any]]:
+        """Every clause of the knowledge base: ``id``, ``kind``, ``name``, ``origin``, ``time``."""
+        rules: list[dict[str, Any]] = self._call("rules(R)")["R"]
+        return rules

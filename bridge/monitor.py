@@ -30,7 +30,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
-from bridge.errors import FaultSpecError, RepriseError
+from bridge.errors import FaultSpecError, KnowledgeError, RepriseError
 from bridge.kb import KnowledgeBase
 from bridge.language import Program
 from sim import faults as sim_faults
@@ -46,7 +46,8 @@ EventSink = Callable[[Event], None]
 
 @dataclass
 class RunResult:
-    """How a run ended: ``status`` completed or halted, with the reason for a halt."""
+    """How a run ended: ``status`` completed, halted (no recovery) or failed (the
+    knowledge base could not decide, e.g. a rule was cut off), with the reason."""
 
     status: str
     reason: str | None
@@ -169,6 +170,11 @@ class Monitor:
                 self._emit("completed")
             except _Halt as halt:
                 status, reason = "halted", str(halt)
+                world.hold()
+                self._emit("halted", reason=reason)
+            except KnowledgeError as e:
+                # A rule that loops or fails: the knowledge base cannot decide.
+                status, reason = "failed", f"the knowledge base failed: {e}"
                 world.hold()
                 self._emit("halted", reason=reason)
             models = self.kb.models(self.run_id)

@@ -18,7 +18,7 @@
 :- use_module(library(lists), [member/2, append/3]).
 :- use_module(library(apply), [exclude/3, include/3]).
 :- use_module(library(error), [must_be/2]).
-:- use_module(world, [with_model/3, holds/1, value/2, dist/3, normal_place/2]).
+:- use_module(world, [with_model/3, holds/1, value/2, dist/3, normal_place/2, vocabulary/1]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(rules, []).
 
@@ -86,7 +86,7 @@ sensed_fact(Fact) :-
 %
 %   Condition holds in the model being reasoned about: a model fact,
 %   `not C`, a comparison of values (kb_world:value/2), `V is E`, a
-%   "knowing that" fact, or a predicate of kb_world's vocabulary.
+%   "knowing that" fact, or a predicate of kb_world:vocabulary/1.
 condition(C) :-
     var(C), !,
     fail.
@@ -105,8 +105,7 @@ condition(C) :-
     kb_rules:knowing_that(C).
 condition(C) :-
     callable(C),
-    predicate_property(kb_world:C, exported),
-    C \= holds(_), !,
+    \+ \+ vocabulary(C), !,
     call(kb_world:C).
 condition(C) :-
     holds(C).

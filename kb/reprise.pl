@@ -17,7 +17,10 @@
             verify/2,               % +Run, -Result:dict
             models/2,               % +Run, -Models:dict
             coverage/3,             % +Decls, +Instrs, -Report:list(dict)
-            setting/2               % +Name, -Value
+            setting/2,              % +Name, -Value
+            query/4,                % +Run, +Text, +MaxAnswers, -Result:dict
+            rules/1,                % -Rules:list(dict)
+            limited/1               % :Goal
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, nth1/3, append/3]).
@@ -37,6 +40,8 @@
 :- use_module(sensing, [readings_terms/2, interpret/3]).
 :- use_module(recovery, [plan_recovery/5, goal_holds/3]).
 :- use_module(rules, []).
+:- use_module(sandbox, [limited/1, run_query/4]).
+:- use_module(rulebase, [rule_record/5]).
 
 :- dynamic kb_loaded/0,
            run_instruction/3,        % Run, Index, Instruction
@@ -199,6 +204,21 @@ sense(Run, Readings) :-
     remembered(Current0, Remembered),
     append(Remembered, Sensed, Current),
     set_model(Run, current, Current).
+
+%!  query(+Run, +Text, +MaxAnswers, -Result:dict) is det.
+%
+%   A read-only, sandboxed query against Run's models and the knowledge
+%   base (kb_sandbox:run_query/4).
+query(Run, Text, Max, Result) :-
+    run_query(Run, Text, Max, Result).
+
+%!  rules(-Rules:list(dict)) is det.
+%
+%   Every clause of the knowledge base: `id`, `kind`, `name`, `origin`,
+%   `time` (when it was added, seconds since the epoch).
+rules(Rules) :-
+    findall(_{id: Id, kind: K, name: N, origin: O, time: T},
+            rule_record(Id, K, N, O, T), Rules).
 
 %!  setting(+Name, -Value) is det.
 %

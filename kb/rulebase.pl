@@ -8,9 +8,11 @@
             recovery_rule_in_order/3 % -Name, -Rule, -VarNames
           ]).
 :- use_module(ops, [op(_, _, _)]).
-:- use_module(library(apply), [maplist/2, maplist/3]).
+:- use_module(library(apply), [maplist/2, maplist/3, exclude/3]).
+:- use_module(library(lists), [member/2]).
 :- use_module(library(error), [domain_error/2]).
 :- use_module(rules, []).
+:- use_module(sandbox, [safe_clause/1]).
 
 :- dynamic rule_record/5,            % Id, Kind, Name, Origin, Time
            rule_clause/2,            % Id, ClauseRef
@@ -73,9 +75,11 @@ load_rules_file(File, Origin) :-
 
 %!  add_rules_text(+Text, +Origin, -Ids:list, -Error) is det.
 %
-%   Adds the clauses in Text, all or none. Error is `none`, or a string
-%   that names what is wrong and where (line and column for syntax errors,
-%   the clause for a clause of no known kind or a bad shape).
+%   Adds the clauses in Text, all or none. Clause bodies from any Origin
+%   but `builtin` must be safe (kb_sandbox:safe_clause/1). Error is
+%   `none`, or a string that names what is wrong and where (line and
+%   column for syntax errors, the clause for a clause of no known kind or
+%   a bad shape, the goal for an unsafe body).
 add_rules_text(Text, Origin, Ids, Error) :-
     catch(( setup_call_cleanup(
                 open_string(Text, In),
@@ -86,6 +90,9 @@ add_rules_text(Text, Origin, Ids, Error) :-
             ;   true
             ),
             maplist(check_clause, Clauses),
+            (   Origin == builtin -> true
+            ;   forall(member(clause(T, _), Clauses), safe_clause(T))
+            ),
             maplist(add_clause(Origin), Clauses, Ids),
             Error = none
           ),
@@ -171,10 +178,20 @@ error_text(error(syntax_error(What), stream(_, Line, LinePos, _)), Text) :- !,
 error_text(error(domain_error(rule, Clause), _), Text) :- !,
     format(string(Text), "~W is not a rule of a known kind (instruction, prec, post, sensor_rule, recovery_rule, knowing_that, anticipated, compound_action, ...)",
            [Clause, [quoted(true), max_depth(6)]]).
+error_text(error(permission_error(call, sandboxed, Goal), _), Text) :- !,
+    format(string(Text), "unsafe goal refused: ~W (rules may only read the models and the knowledge base)",
+           [Goal, [quoted(true), max_depth(6)]]).
+error_text(error(resource_error(inferences), context(_, N)), Text) :- !,
+    format(string(Text), "cut off after ~D inferences (max_inferences_per_call): a rule that loops?", [N]).
+error_text(error(resource_error(time), context(_, S)), Text) :- !,
+    format(string(Text), "cut off after ~w s (max_seconds_per_call): a rule that loops?", [S]).
 error_text(E, Text) :-
     catch(( '$messages':translate_message(E, Lines, []),
             with_output_to(string(S0), print_message_lines(current_output, '', Lines)),
-            split_string(S0, "", "\n ", [Text]) ),
+            split_string(S0, " \n\t", " \n\t", Words0),
+            exclude(==(""), Words0, Words),
+            atomic_list_concat(Words, ' ', A),
+            atom_string(A, Text) ),
           _, fail), !.
 error_text(E, Text) :-
     format(string(Text), "~q", [E]).

@@ -48,6 +48,14 @@ Lengths are in metres.
 :- setting(part_upright_tilt, float, 15.0,
            'A part tilted more than this (degrees) has fallen over: the part sensor does not offer it for grasping.').
 
+% Limits on every call into the knowledge base (rules from users may loop).
+:- setting(max_inferences_per_call, nonneg, 5000000,
+           'A monitoring decision takes a few thousand inferences; five million means a rule that loops.').
+:- setting(max_seconds_per_call, float, 2.0,
+           'Wall time one call into the knowledge base may take (a control period is 1/30 s of simulated time).').
+:- setting(max_query_answers, nonneg, 50,
+           'Answers a query returns at most.').
+
 % Limits of the recovery search and of recovery at run time.
 :- setting(max_recovery_depth, nonneg, 3,
            'How many times a recovery action''s failed precondition may become a new goal, one inside the other.').

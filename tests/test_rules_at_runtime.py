@@ -93,3 +93,16 @@ def test_bad_rule_text_is_refused_saying_what_and_where(
 
 def test_built_in_rules_cannot_be_removed(kb: KnowledgeBase) -> None:
     assert not kb.remove_rules("r1")
+
+
+def test_a_looping_rule_fails_the_run_safely(kb: KnowledgeBase, added: list[str]) -> None:
+    added += kb.add_rules(
+        "sensor_rule(test_looping, if [test_loops] then test_never).\n"  # read at every sample
+        "knowing_that(test_loops) :- repeat, fail.",
+        "test",
+    )
+    program = parse_program(EXAMPLE.read_text(), kb)
+    r = Monitor(kb, program).run()
+    assert r.status == "failed"
+    assert r.reason is not None and "cut off after" in r.reason
+    assert r.events[-1]["type"] == "halted"
