@@ -50,8 +50,10 @@ class KnowledgeBase:
         """Run ``reprise:<goal>`` once, within the knowledge base's inference and time
         limits (``kb/sandbox.pl``); Prolog errors become :class:`KnowledgeError`."""
         janus = _janus()
+        # Only Err and R come back: every other variable of the goal is an input.
         query = (
-            f"catch((reprise:limited(reprise:{goal}), Err = none), _E, reprise:error_text(_E, Err))"
+            f"catch((reprise:limited(reprise:{goal}), Err = none), _E, reprise:error_text(_E, Err)),"
+            " (var(R) -> R = none ; true)"
         )
         answer = janus.query_once(query, inputs)
         if not answer.get("truth"):
@@ -67,10 +69,10 @@ class KnowledgeBase:
             KnowledgeError: naming what is wrong and where (line and column
                 for syntax errors).
         """
-        answer = self._call("add_rules(T, O, Ids, E)", T=text, O=origin)
-        if answer["E"] != "none":
-            raise KnowledgeError(str(answer["E"]))
-        return list(answer["Ids"])
+        result = self._call("add_rules(T, O, R)", T=text, O=origin)["R"]
+        if result["error"] != "none":
+            raise KnowledgeError(str(result["error"]))
+        return list(result["ids"])
 
     def remove_rules(self, rule_id: str) -> bool:
         """Remove an added clause; False when there is none with that id."""
@@ -94,8 +96,8 @@ class KnowledgeBase:
         readings: dict[str, Any],
     ) -> dict[str, list[str]]:
         models: dict[str, list[str]] = self._call(
-            "start_run(Run, D, I, S, M)", Run=run, D=decls, I=instrs, S=readings
-        )["M"]
+            "start_run(Run, D, I, S, R)", Run=run, D=decls, I=instrs, S=readings
+        )["R"]
         return models
 
     def end_run(self, run: str) -> None:
@@ -141,7 +143,7 @@ class KnowledgeBase:
         return result
 
     def models(self, run: str) -> dict[str, list[str]]:
-        models: dict[str, list[str]] = self._call("models(Run, M)", Run=run)["M"]
+        models: dict[str, list[str]] = self._call("models(Run, R)", Run=run)["R"]
         return models
 
     def coverage(
@@ -151,7 +153,7 @@ class KnowledgeBase:
         return report
 
     def setting(self, name: str) -> Any:
-        return self._call("setting(N, V)", N=name)["V"]
+        return self._call("setting(N, R)", N=name)["R"]
 
     def query(self, run: str, text: str, max_answers: int) -> dict[str, Any]:
         """A read-only, sandboxed query of a run's models: ``answers``, ``truncated``."""

@@ -155,17 +155,17 @@ class Monitor:
         status, reason = "completed", None
         try:
             world.setup()
-            self.kb.start_run(
-                self.run_id,
-                self.program.kb_declarations(),
-                self.program.kb_instructions(),
-                self._readings(),
-            )
             self._limits = {
                 name: int(self.kb.setting(name))
                 for name in ("max_recovery_attempts", "max_recoveries_per_run")
             }
             try:
+                self.kb.start_run(
+                    self.run_id,
+                    self.program.kb_declarations(),
+                    self.program.kb_instructions(),
+                    self._readings(),
+                )
                 self._run_program()
                 self._emit("completed")
             except _Halt as halt:

@@ -1,6 +1,6 @@
 :- module(reprise,
           [ init_kb/0,
-            add_rules/4,            % +Text, +Origin, -Ids, -Error
+            add_rules/3,            % +Text, +Origin, -Result:dict
             remove_rules/2,         % +Id, -Removed:bool
             error_text/2,           % +Error, -Text:string
             syntax/1,               % -Rows:list(dict)
@@ -86,11 +86,11 @@ init_kb :-
                    assertz(kb_loaded)
                )).
 
-%!  add_rules(+Text, +Origin, -Ids:list, -Error) is det.
+%!  add_rules(+Text, +Origin, -Result:dict) is det.
 %
-%   Adds the clauses of Text, all or none (see kb_rulebase). Error is
-%   `none` or a message naming what is wrong and where.
-add_rules(Text, Origin, Ids, Error) :-
+%   Adds the clauses of Text, all or none (see kb_rulebase). Result has
+%   `ids` and `error`: `none` or a message naming what is wrong and where.
+add_rules(Text, Origin, _{ids: Ids, error: Error}) :-
     add_rules_text(Text, Origin, Ids, Error).
 
 %!  remove_rules(+Id, -Removed) is det.
