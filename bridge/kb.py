@@ -52,8 +52,8 @@ class KnowledgeBase:
         janus = _janus()
         # Only Err and R come back: every other variable of the goal is an input.
         query = (
-            f"catch((reprise:limited(reprise:{goal}), Err = none), _E, reprise:error_text(_E, Err)),"
-            " (var(R) -> R = none ; true)"
+            f"catch((reprise:limited(reprise:{goal}), Err = none),"
+            " _E, reprise:error_text(_E, Err)), (var(R) -> R = none ; true)"
         )
         answer = janus.query_once(query, inputs)
         if not answer.get("truth"):
