@@ -35,3 +35,23 @@ class FaultSpecError(RepriseError):
 
 class KnowledgeError(RepriseError):
     """The knowledge base raised an error or could not answer."""
+
+
+class RuleError(KnowledgeError):
+    """Rule text refused: ``kind`` is ``syntax``, ``unsafe`` or ``invalid``."""
+
+    def __init__(self, kind: str, message: str) -> None:
+        self.kind = kind
+        super().__init__(message)
+
+
+class NotFoundError(RepriseError):
+    """No program, run or rule with that id."""
+
+
+class ConflictError(RepriseError):
+    """The request does not fit the state of what it names (a run not started yet, ...)."""
+
+
+class BusyError(RepriseError):
+    """A limit on work at once was reached; try again later."""

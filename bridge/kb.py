@@ -16,7 +16,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from bridge.errors import KnowledgeError
+from bridge.errors import KnowledgeError, RuleError
 
 KB_DIR = Path(__file__).resolve().parent.parent / "kb"
 
@@ -66,12 +66,12 @@ class KnowledgeBase:
         """Add the clauses in ``text`` (all or none); returns their ids.
 
         Raises:
-            KnowledgeError: naming what is wrong and where (line and column
-                for syntax errors).
+            RuleError: naming what is wrong and where (line and column for
+                syntax errors, the goal for an unsafe body).
         """
         result = self._call("add_rules(T, O, R)", T=text, O=origin)["R"]
         if result["error"] != "none":
-            raise KnowledgeError(str(result["error"]))
+            raise RuleError(str(result["error_kind"]), str(result["error"]))
         return list(result["ids"])
 
     def remove_rules(self, rule_id: str) -> bool:
@@ -161,6 +161,12 @@ class KnowledgeBase:
             "query(Run, T, Max, R)", Run=run, T=text, Max=max_answers
         )["R"]
         return result
+
+    def load_models(
+        self, run: str, decls: list[dict[str, Any]], models: dict[str, list[str]]
+    ) -> None:
+        """Put a finished run's models back under ``run``, to query them."""
+        self._call("load_models(Run, D, M)", Run=run, D=decls, M=models)
 
     def rules(self) -> list[dict[str, Any]]:
         """Every clause of the knowledge base: ``id``, ``kind``, ``name``, ``origin``, ``time``."""

@@ -1,6 +1,7 @@
 :- module(reprise,
           [ init_kb/0,
             add_rules/3,            % +Text, +Origin, -Result:dict
+            load_models/3,          % +Run, +Decls, +Models:dict
             remove_rules/2,         % +Id, -Removed:bool
             error_text/2,           % +Error, -Text:string
             syntax/1,               % -Rows:list(dict)
@@ -25,6 +26,7 @@
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, nth1/3, append/3]).
 :- use_module(library(apply), [maplist/3, exclude/3, include/3]).
+:- use_module(library(yall), [(>>)/4]).
 :- use_module(library(pairs), [pairs_values/2]).
 :- use_module(library(error), [existence_error/2]).
 :- use_module(settings, [kb_setting/2]).
@@ -89,9 +91,25 @@ init_kb :-
 %!  add_rules(+Text, +Origin, -Result:dict) is det.
 %
 %   Adds the clauses of Text, all or none (see kb_rulebase). Result has
-%   `ids` and `error`: `none` or a message naming what is wrong and where.
-add_rules(Text, Origin, _{ids: Ids, error: Error}) :-
-    add_rules_text(Text, Origin, Ids, Error).
+%   `ids`, `error` (`none` or a message naming what is wrong and where)
+%   and `error_kind` (`none`, `syntax`, `unsafe` or `invalid`).
+add_rules(Text, Origin, _{ids: Ids, error: Message, error_kind: Kind}) :-
+    add_rules_text(Text, Origin, Ids, Error),
+    (   Error = error(Kind, Message) -> true ; Kind = none, Message = none ).
+
+%!  load_models(+Run, +Decls:list(dict), +Models:dict) is det.
+%
+%   Sets up Run from a finished run's declarations and its three models
+%   (fact texts, as models/2 gives them), so that it can be queried.
+load_models(Run, DeclDicts, Models) :-
+    end_run(Run),
+    program_terms(DeclDicts, [], Decls0, _),
+    pairs_values(Decls0, Decls),
+    declare_world(Run, Decls),
+    forall(member(Which, [initial, expected, current]),
+           ( get_dict(Which, Models, Texts),
+             maplist([T, F]>>term_string(F, T, [module(kb_ops)]), Texts, Facts),
+             set_model(Run, Which, Facts) )).
 
 %!  remove_rules(+Id, -Removed) is det.
 remove_rules(Id, Removed) :-

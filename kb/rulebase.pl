@@ -1,5 +1,6 @@
 :- module(kb_rulebase,
           [ load_rules_file/2,      % +File, +Origin
+            add_rules_text/3,       % +Text, +Origin, -Ids
             add_rules_text/4,       % +Text, +Origin, -Ids, -Error
             remove_rules/1,         % +Id
             rule_record/5,          % ?Id, ?Kind, ?Name, ?Origin, ?Time
@@ -28,7 +29,7 @@ gets a record: its id, kind, name, origin and the time it was added.
 
     ?- add_rules_text("recovery_rule(wait, to_obtain [x] when [] do []).",
                       user, Ids, Error).
-    Ids = [r7], Error = none.
+    Ids = [r57], Error = none.
 
 Recovery and sensor rules keep the names their author gave the variables
 (recovery_rule/3 and sensor_rule/3 in kb_rules), so that a proof can say
@@ -73,31 +74,45 @@ load_rules_file(File, Origin) :-
         close(In)),
     maplist(add_clause(Origin), Clauses, _).
 
-%!  add_rules_text(+Text, +Origin, -Ids:list, -Error) is det.
+%!  add_rules_text(+Text, +Origin, -Ids:list) is det.
 %
 %   Adds the clauses in Text, all or none. Clause bodies from any Origin
-%   but `builtin` must be safe (kb_sandbox:safe_clause/1). Error is
-%   `none`, or a string that names what is wrong and where (line and
-%   column for syntax errors, the clause for a clause of no known kind or
-%   a bad shape, the goal for an unsafe body).
+%   but `builtin` must be safe (kb_sandbox:safe_clause/1).
+%
+%   @error syntax_error (with the stream position), domain_error(rule, C)
+%   for a clause of no known kind or a bad shape, permission_error(call,
+%   sandboxed, Goal) for an unsafe body.
+add_rules_text(Text, Origin, Ids) :-
+    setup_call_cleanup(
+        open_string(Text, In),
+        read_clauses(In, Clauses),
+        close(In)),
+    (   Clauses == []
+    ->  domain_error(rule_text, "no clauses")
+    ;   true
+    ),
+    maplist(check_clause, Clauses),
+    (   Origin == builtin
+    ->  true
+    ;   forall(member(clause(T, _), Clauses), safe_clause(T))
+    ),
+    maplist(add_clause(Origin), Clauses, Ids).
+
+%!  add_rules_text(+Text, +Origin, -Ids:list, -Error) is det.
+%
+%   As add_rules_text/3, but Error is `none` or error(Kind, Message):
+%   Kind `syntax`, `unsafe` or `invalid`, Message naming what is wrong and
+%   where (line and column for syntax errors, the goal for an unsafe body).
 add_rules_text(Text, Origin, Ids, Error) :-
-    catch(( setup_call_cleanup(
-                open_string(Text, In),
-                read_clauses(In, Clauses),
-                close(In)),
-            (   Clauses == []
-            ->  domain_error(rule_text, "no clauses")
-            ;   true
-            ),
-            maplist(check_clause, Clauses),
-            (   Origin == builtin -> true
-            ;   forall(member(clause(T, _), Clauses), safe_clause(T))
-            ),
-            maplist(add_clause(Origin), Clauses, Ids),
-            Error = none
-          ),
+    catch(( add_rules_text(Text, Origin, Ids), Error = none ),
           E,
-          ( Ids = [], error_text(E, Error) )).
+          ( Ids = [], error_kind(E, Kind), error_text(E, Message),
+            Error = error(Kind, Message) )).
+
+error_kind(error(syntax_error(_), _), syntax) :- !.
+error_kind(error(permission_error(call, sandboxed, _), _), unsafe) :- !.
+error_kind(error(_, sandbox(_, _)), unsafe) :- !.   % e.g. call(G) with G unknown
+error_kind(_, invalid).
 
 read_clauses(In, Clauses) :-
     read_term(In, T, [variable_names(VNs), syntax_errors(error), module(kb_ops)]),
@@ -180,6 +195,9 @@ error_text(error(domain_error(rule, Clause), _), Text) :- !,
            [Clause, [quoted(true), max_depth(6)]]).
 error_text(error(permission_error(call, sandboxed, Goal), _), Text) :- !,
     format(string(Text), "unsafe goal refused: ~W (rules may only read the models and the knowledge base)",
+           [Goal, [quoted(true), max_depth(6)]]).
+error_text(error(instantiation_error, sandbox(_, [Goal|_])), Text) :- !,
+    format(string(Text), "unsafe goal refused: ~W calls a goal that cannot be known before it runs",
            [Goal, [quoted(true), max_depth(6)]]).
 error_text(error(resource_error(inferences), context(_, N)), Text) :- !,
     format(string(Text), "cut off after ~D inferences (max_inferences_per_call): a rule that loops?", [N]).

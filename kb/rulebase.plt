@@ -19,12 +19,14 @@ test(removes_a_rule) :-
 test(syntax_error_names_line_and_column) :-
     add_rules_text("knowing_that(a).\nknowing_that(b c).", test, Ids, Error),
     Ids == [],
-    contains(Error, "line 2, column 16: syntax error: operator expected"),
+    Error = error(syntax, Message),
+    contains(Message, "line 2, column 16: syntax error: operator expected"),
     \+ kb_rules:knowing_that(a).
 test(all_or_nothing) :-
     add_rules_text("knowing_that(test_ok). not_a_kind(x).", test, Ids, Error),
     Ids == [],
-    contains(Error, "not_a_kind"),
+    Error = error(invalid, Message),
+    contains(Message, "not_a_kind"),
     \+ kb_rules:knowing_that(test_ok).
 test(bad_shape_is_refused) :-
     add_rules_text("recovery_rule(r, to_obtain object_held when [] do []).", test, [], Error),

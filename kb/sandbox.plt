@@ -6,7 +6,7 @@
 
 refused(Text) :-
     add_rules_text(Text, test, Ids, Error),
-    Ids == [], Error \== none.
+    Ids == [], Error = error(unsafe, _).
 
 test(safe_body_is_accepted, [cleanup(remove_rules(Id))]) :-
     add_rules_text("knowing_that(test_arm(P)) :- holds(arm = P), position(P, _).", test, [Id], none).
