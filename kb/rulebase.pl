@@ -111,7 +111,8 @@ add_rules_text(Text, Origin, Ids, Error) :-
 
 error_kind(error(syntax_error(_), _), syntax) :- !.
 error_kind(error(permission_error(call, sandboxed, _), _), unsafe) :- !.
-error_kind(error(_, sandbox(_, _)), unsafe) :- !.   % e.g. call(G) with G unknown
+error_kind(error(_, Context), unsafe) :-              % e.g. call(G) with G unknown
+    nonvar(Context), Context = sandbox(_, _), !.
 error_kind(_, invalid).
 
 read_clauses(In, Clauses) :-
@@ -196,7 +197,8 @@ error_text(error(domain_error(rule, Clause), _), Text) :- !,
 error_text(error(permission_error(call, sandboxed, Goal), _), Text) :- !,
     format(string(Text), "unsafe goal refused: ~W (rules may only read the models and the knowledge base)",
            [Goal, [quoted(true), max_depth(6)]]).
-error_text(error(instantiation_error, sandbox(_, [Goal|_])), Text) :- !,
+error_text(error(instantiation_error, Context), Text) :-
+    nonvar(Context), Context = sandbox(_, [Goal|_]), !,
     format(string(Text), "unsafe goal refused: ~W calls a goal that cannot be known before it runs",
            [Goal, [quoted(true), max_depth(6)]]).
 error_text(error(resource_error(inferences), context(_, N)), Text) :- !,
