@@ -2,6 +2,7 @@
 
     reprise run PROGRAM [--fault SPEC]... [--seed N] [--monitor full|pre|none] [--json]
     reprise check PROGRAM [--coverage]
+    reprise serve [--host H] [--port P]      (the HTTP service, ``server/``)
 
 Exit codes: 0 the run completed (recovered or not needed), 3 it stopped
 safely with no recovery, 2 bad input (program, fault spec, arguments).
@@ -47,12 +48,17 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument(
         "--coverage", action="store_true", help="list the facts no recovery rule could obtain again"
     )
+    serve = sub.add_parser("serve", help="the HTTP service (settings also from REPRISE_*)")
+    serve.add_argument("--host", default=None, help="default 127.0.0.1")
+    serve.add_argument("--port", type=int, default=None, help="default 8000")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``reprise`` console script."""
     args = _parser().parse_args(argv)
+    if args.command == "serve":
+        return _serve(args)
     kb = KnowledgeBase()
     try:
         kb.setup()
@@ -63,6 +69,19 @@ def main(argv: list[str] | None = None) -> int:
     except RepriseError as e:
         print(f"reprise: {args.program}: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
+
+
+def _serve(args: argparse.Namespace) -> int:
+    from server.main import serve  # the service is only imported when asked for
+    from server.settings import Settings
+
+    overrides = {k: v for k, v in (("host", args.host), ("port", args.port)) if v is not None}
+    try:
+        serve(Settings(**overrides))
+    except RepriseError as e:
+        print(f"reprise: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    return EXIT_OK
 
 
 def _load(path: Path, kb: KnowledgeBase) -> Program:

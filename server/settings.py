@@ -19,7 +19,8 @@ class Settings(BaseSettings):
         default=None, description="Bearer token that mutating requests must carry; unset: none."
     )
     data_dir: Path = Field(
-        default=Path("data"), description="Where the SQLite database of programs, runs and rules lives."
+        default=Path("data"),
+        description="Where the SQLite database of programs, runs and rules lives.",
     )
     host: str = "127.0.0.1"
     port: int = 8000

@@ -83,22 +83,37 @@ class Store:
         self._exec(
             "INSERT INTO runs (id, program_id, source, faults, seed, monitor, status, created)"
             " VALUES (?, ?, ?, ?, ?, ?, 'pending', ?)",
-            (run["id"], run["program_id"], run["source"], json.dumps(run["faults"]),
-             run["seed"], run["monitor"], time.time()),
+            (
+                run["id"],
+                run["program_id"],
+                run["source"],
+                json.dumps(run["faults"]),
+                run["seed"],
+                run["monitor"],
+                time.time(),
+            ),
         )
 
     def set_status(self, rid: str, status: str, reason: str | None = None) -> None:
         now = time.time()
         if status == "running":
-            self._exec("UPDATE runs SET status = ?, started = COALESCE(started, ?) WHERE id = ?",
-                       (status, now, rid))
+            self._exec(
+                "UPDATE runs SET status = ?, started = COALESCE(started, ?) WHERE id = ?",
+                (status, now, rid),
+            )
         else:
             self._exec("UPDATE runs SET status = ? WHERE id = ?", (status, rid))
         if reason is not None:
             self._exec("UPDATE runs SET reason = ? WHERE id = ?", (reason, rid))
 
-    def finish_run(self, rid: str, status: str, reason: str | None,
-                   models: dict[str, Any] | None, world: dict[str, Any] | None) -> None:
+    def finish_run(
+        self,
+        rid: str,
+        status: str,
+        reason: str | None,
+        models: dict[str, Any] | None,
+        world: dict[str, Any] | None,
+    ) -> None:
         self._exec(
             "UPDATE runs SET status = ?, reason = ?, finished = ?, final_models = ?,"
             " final_world = ? WHERE id = ?",
@@ -139,8 +154,14 @@ class Store:
     def add_rule(self, rule: dict[str, Any]) -> None:
         self._exec(
             "INSERT INTO rules (id, text, kind, name, clauses, created) VALUES (?, ?, ?, ?, ?, ?)",
-            (rule["id"], rule["text"], rule["kind"], rule["name"], json.dumps(rule["clauses"]),
-             rule["created"]),
+            (
+                rule["id"],
+                rule["text"],
+                rule["kind"],
+                rule["name"],
+                json.dumps(rule["clauses"]),
+                rule["created"],
+            ),
         )
 
     def delete_rule(self, rule_id: str) -> None:

@@ -1,0 +1,152 @@
+"""Runs: start them, follow them (trace, live events), read their models, query them, cancel."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import AsyncIterator
+from typing import Annotated, Any, Literal
+
+import anyio
+from fastapi import APIRouter, Header
+from fastapi.responses import StreamingResponse
+
+from bridge.errors import NotFoundError, Problem, ProgramError
+from bridge.language import parse_program
+from server import schemas
+from server.deps import Authorized, Config, Runs
+from server.routes.programs import check_length
+
+router = APIRouter(prefix="/runs", tags=["runs"])
+NOT_FOUND: dict[int | str, dict[str, Any]] = {
+    404: {"model": schemas.Error, "description": "No such run"}
+}
+KEEPALIVE_SECONDS = 10.0  # an SSE comment this often, so proxies keep the stream open
+
+
+@router.post(
+    "",
+    status_code=201,
+    response_model=schemas.RunOut,
+    dependencies=[Authorized],
+    responses={422: {"model": schemas.ProgramError}, 429: {"model": schemas.Error}},
+)
+def post_run(body: schemas.RunIn, runs: Runs, config: Config) -> dict[str, Any]:
+    """Start a run in the background: it is ``pending`` until a worker is free."""
+    if len(body.faults) > config.max_faults:
+        raise ProgramError(
+            [Problem(1, 1, f"at most {config.max_faults} faults per run (max_faults)")]
+        )
+    if body.program_id is not None:
+        stored = runs.store.program(body.program_id)
+        if stored is None:
+            raise NotFoundError(f"no program {body.program_id}")
+        source = str(stored["source"])
+    else:
+        assert body.source is not None
+        source = body.source
+        check_length(source, config.max_program_chars)
+    program = parse_program(source, runs.kb)
+    return runs.submit(program, body.program_id, body.faults, body.seed, body.monitor)
+
+
+@router.get("", response_model=list[schemas.RunOut])
+def list_runs(runs: Runs) -> list[dict[str, Any]]:
+    return runs.runs()
+
+
+@router.get("/{run_id}", response_model=schemas.RunOut, responses=NOT_FOUND)
+def get_run(run_id: str, runs: Runs) -> dict[str, Any]:
+    return runs.run(run_id)
+
+
+@router.post(
+    "/{run_id}/cancel",
+    response_model=schemas.RunOut,
+    dependencies=[Authorized],
+    responses={**NOT_FOUND, 409: {"model": schemas.Error}},
+)
+def cancel_run(run_id: str, runs: Runs) -> dict[str, Any]:
+    """Stop the robot safely: the run ends ``halted``, the reason says it was cancelled."""
+    return runs.cancel(run_id)
+
+
+@router.get(
+    "/{run_id}/models",
+    response_model=schemas.ModelsOut,
+    responses={**NOT_FOUND, 409: {"model": schemas.Error}},
+)
+def get_models(run_id: str, runs: Runs) -> dict[str, list[str]]:
+    """InitialModel, ExpectedModel and CurrentModel: live during the run, final after it."""
+    return runs.models(run_id)
+
+
+@router.get(
+    "/{run_id}/models/{which}",
+    response_model=schemas.FactsOut,
+    responses={**NOT_FOUND, 409: {"model": schemas.Error}},
+)
+def get_model(
+    run_id: str, which: Literal["initial", "expected", "current"], runs: Runs
+) -> dict[str, list[str]]:
+    return {"facts": runs.models(run_id)[which]}
+
+
+@router.get("/{run_id}/trace", response_model=schemas.TraceOut, responses=NOT_FOUND)
+def get_trace(run_id: str, runs: Runs) -> dict[str, Any]:
+    runs.run(run_id)
+    return {"events": runs.store.events(run_id)}
+
+
+@router.get(
+    "/{run_id}/events",
+    responses={
+        **NOT_FOUND,
+        200: {
+            "content": {"text/event-stream": {}},
+            "description": "Server-Sent Events: every event of the run from the start (or after "
+            "Last-Event-ID), then live; the stream ends when the run ends.",
+        },
+    },
+)
+async def get_events(
+    run_id: str, runs: Runs, last_event_id: Annotated[str | None, Header()] = None
+) -> StreamingResponse:
+    runs.run(run_id)  # 404 before the stream starts
+    after = int(last_event_id) if last_event_id and last_event_id.isdigit() else 0
+
+    async def stream() -> AsyncIterator[str]:
+        seq = after
+        while True:
+            events, ended = await anyio.to_thread.run_sync(
+                runs.wait_events, run_id, seq, KEEPALIVE_SECONDS
+            )
+            for event in events:
+                seq = int(event["seq"])
+                yield f"id: {seq}\nevent: {event['type']}\ndata: {json.dumps(event)}\n\n"
+            if ended:
+                if not events:
+                    return
+                continue  # drain what came with the end
+            if not events:
+                yield ": keep-alive\n\n"
+
+    return StreamingResponse(
+        stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache"}
+    )
+
+
+@router.post(
+    "/{run_id}/query",
+    response_model=schemas.QueryOut,
+    dependencies=[Authorized],
+    responses={**NOT_FOUND, 422: {"model": schemas.Error}},
+)
+def query_run(run_id: str, body: schemas.QueryIn, runs: Runs) -> dict[str, Any]:
+    """A read-only, sandboxed, time-limited Prolog query of the run's models and the KB.
+
+    ``holds(F)`` reads CurrentModel, ``in_model(Which, F)`` any of the three;
+    the knowledge base's vocabulary (``position/2``, ``dist/3``, ...) and
+    ``knowing_that/1`` are there. At most max_query_answers answers.
+    """
+    limit = int(runs.kb.setting("max_query_answers"))
+    return runs.query(run_id, body.goal, limit)

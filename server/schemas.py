@@ -1,0 +1,156 @@
+"""Request and response bodies of the HTTP API (these are its OpenAPI schemas)."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from bridge.monitor import MONITOR_MODES
+
+MonitorMode = Literal["full", "pre", "none"]
+assert set(MONITOR_MODES) == {"full", "pre", "none"}
+
+Status = Literal["pending", "running", "recovering", "completed", "halted", "failed", "interrupted"]
+
+EXAMPLE_SOURCE = (
+    "FRAME park AT (0.35, 0.0, 0.40)\n"
+    "PART cube SIZE 0.05\n"
+    "FEEDER pickup OF cube AT (0.45, -0.20, 0.025) PITCH (0.10, 0, 0) COUNT 3\n"
+    "FRAME above_pickup AT pickup + (0, 0, 0.15)\n"
+    "MOVE ARM TO above_pickup\nOPEN HAND TO 0.08\nMOVE ARM TO pickup DIRECTLY\nCLOSE HAND TO 0.05\n"
+)
+
+
+class Error(BaseModel):
+    detail: str = Field(description="What was wrong, and where.")
+
+
+class ProgramError(Error):
+    problems: list[dict[str, Any]] = Field(description="Each with line, column and message.")
+
+
+class ProgramIn(BaseModel):
+    model_config = ConfigDict(
+        json_schema_extra={"examples": [{"name": "feeder", "source": EXAMPLE_SOURCE}]}
+    )
+    name: str = Field(min_length=1, max_length=200)
+    source: str = Field(min_length=1, description="Program text (see the README's language).")
+
+
+class ProgramOut(BaseModel):
+    id: str
+    name: str
+    instructions: list[str] = Field(
+        description="The instructions as the knowledge base reads them."
+    )
+    created: float
+
+
+class RunIn(BaseModel):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "program_id": "prog-0123456789ab",
+                    "faults": ["slip@6"],
+                    "seed": 0,
+                    "monitor": "full",
+                }
+            ]
+        }
+    )
+    program_id: str | None = Field(default=None, description="A program posted before ...")
+    source: str | None = Field(default=None, description="... or the program text itself.")
+    faults: list[str] = Field(default_factory=list, description="Fault specs, e.g. slip@6.")
+    seed: int = Field(default=0, ge=0, le=2**31 - 1)
+    monitor: MonitorMode = "full"
+
+    @model_validator(mode="after")
+    def one_program(self) -> RunIn:
+        if (self.program_id is None) == (self.source is None):
+            raise ValueError("give exactly one of program_id and source")
+        return self
+
+
+class RunOut(BaseModel):
+    id: str
+    status: Status
+    reason: str | None = None
+    program_id: str | None = None
+    faults: list[str]
+    seed: int
+    monitor: MonitorMode
+    created: float
+    started: float | None = None
+    finished: float | None = None
+    final_world: dict[str, Any] | None = Field(
+        default=None,
+        description="Ground truth at the end: parts, what is on the fixture, what is held.",
+    )
+
+
+class ModelsOut(BaseModel):
+    initial: list[str]
+    expected: list[str]
+    current: list[str]
+
+
+class FactsOut(BaseModel):
+    facts: list[str] = Field(description="Facts in Prolog syntax, e.g. `arm = pickup`.")
+
+
+class TraceOut(BaseModel):
+    events: list[dict[str, Any]] = Field(
+        description="Each with seq, type and t (simulated seconds)."
+    )
+
+
+class RuleIn(BaseModel):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "text": (
+                        "recovery_rule(reopen, to_obtain [hand_opening = W]\n"
+                        "    when [clear_hand, hand_opening = Now, Now < W] do [open_hand(W)])."
+                    )
+                }
+            ]
+        }
+    )
+    text: str = Field(
+        min_length=1, description="One or more Prolog clauses, each ending with a full stop."
+    )
+
+
+class ClauseOut(BaseModel):
+    id: str
+    kind: str
+    name: str
+
+
+class RuleOut(BaseModel):
+    id: str
+    kind: str
+    name: str
+    origin: Literal["builtin", "user"]
+    created: float
+    text: str | None = None
+    clauses: list[ClauseOut]
+
+
+class QueryIn(BaseModel):
+    model_config = ConfigDict(json_schema_extra={"examples": [{"goal": "holds(arm = A)"}]})
+    goal: str = Field(min_length=1, max_length=4096)
+
+
+class QueryOut(BaseModel):
+    answers: list[dict[str, str]] = Field(description="Bindings of the goal's variables, as text.")
+    truncated: bool
+
+
+class HealthOut(BaseModel):
+    status: Literal["ok"]
+    active_runs: int
+    rules_added: int
