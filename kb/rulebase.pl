@@ -191,6 +191,10 @@ error_text(error(syntax_error(What), stream(_, Line, LinePos, _)), Text) :- !,
     Column is LinePos + 1,
     syntax_message(What, Message),
     format(string(Text), "line ~d, column ~d: syntax error: ~w", [Line, Column, Message]).
+error_text(error(syntax_error(What), string(_, CharNo)), Text) :- !,
+    Column is CharNo + 1,
+    syntax_message(What, Message),
+    format(string(Text), "column ~d: syntax error: ~w", [Column, Message]).
 error_text(error(domain_error(rule, Clause), _), Text) :- !,
     format(string(Text), "~W is not a rule of a known kind (instruction, prec, post, sensor_rule, recovery_rule, knowing_that, anticipated, compound_action, ...)",
            [Clause, [quoted(true), max_depth(6)]]).

@@ -63,6 +63,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             yield
         finally:
             app.state.runs.shutdown()
+            book.unload()
             store.close()
 
     app = FastAPI(

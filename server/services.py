@@ -61,6 +61,12 @@ class RuleBook:
                 broken.append(rule["id"])
         return broken
 
+    def unload(self) -> None:
+        """Take the added rules out of the knowledge base (they stay stored)."""
+        with self._lock:
+            for rule in self.store.rules():
+                self._remove_clauses(rule["id"])
+
     def add(self, text: str) -> dict[str, Any]:
         rule_id = new_id("rule")
         with self._lock:
@@ -166,7 +172,7 @@ class RunManager:
         """Queue a run; raises FaultSpecError for bad faults, BusyError when the queue is full."""
         parse_faults(faults, program)  # bad specs are refused before anything is stored
         with self._lock:
-            waiting = sum(1 for a in self._active.values() if a.status == "pending")
+            waiting = max(0, len(self._active) - self.settings.max_concurrent_runs)
             if waiting >= self.settings.max_pending_runs:
                 raise BusyError(
                     f"{waiting} runs are already waiting (max_pending_runs): "

@@ -1,0 +1,304 @@
+"""Every endpoint of the real app (in process, real Prolog and PyBullet), good and bad inputs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+
+from server.main import create_app
+from server.settings import Settings
+from tests.conftest import EXAMPLE
+from tests.server.conftest import follow
+
+
+def finished(client: TestClient, run_id: str) -> dict[str, object]:
+    follow(client, run_id)  # the stream ends when the run ends
+    run: dict[str, object] = client.get(f"/runs/{run_id}").json()
+    return run
+
+
+# -- programs ----------------------------------------------------------
+
+
+def test_post_program_returns_its_instructions(client: TestClient) -> None:
+    r = client.post("/programs", json={"name": "feeder", "source": EXAMPLE.read_text()})
+    assert r.status_code == 201
+    body = r.json()
+    assert body["instructions"][2] == "MOVE ARM TO pickup DIRECTLY"
+    assert client.get(f"/programs/{body['id']}").json()["name"] == "feeder"
+    assert [p["id"] for p in client.get("/programs").json()] == [body["id"]]
+
+
+def test_bad_program_is_422_with_line_and_column(client: TestClient) -> None:
+    r = client.post(
+        "/programs", json={"name": "bad", "source": "FRAME a AT (0, 0, 0.3)\nMOVE ARM TO b"}
+    )
+    assert r.status_code == 422
+    assert r.json()["detail"].startswith("line 2, column 13: frame b is not declared")
+    assert r.json()["problems"] == [
+        {
+            "line": 2,
+            "column": 13,
+            "message": "frame b is not declared (declare it with FRAME b AT (x, y, z))",
+        }
+    ]
+
+
+@pytest.mark.parametrize(
+    ("body", "detail"),
+    [
+        ('{"name": "x", "source": ', "JSON decode error"),
+        ('{"name": "x"}', "source: Field required"),
+        (
+            '{"name": "", "source": "MOVE ARM TO a"}',
+            "name: String should have at least 1 character",
+        ),
+        ("[1, 2]", "Input should be a valid dictionary"),
+    ],
+)
+def test_malformed_requests_are_422_saying_what(client: TestClient, body: str, detail: str) -> None:
+    r = client.post("/programs", content=body, headers={"content-type": "application/json"})
+    assert r.status_code == 422
+    assert detail in r.json()["detail"]
+
+
+def test_unknown_ids_are_404(client: TestClient) -> None:
+    for path in (
+        "/programs/prog-nope",
+        "/runs/run-nope",
+        "/runs/run-nope/models",
+        "/runs/run-nope/models/current",
+        "/runs/run-nope/trace",
+        "/runs/run-nope/events",
+    ):
+        r = client.get(path)
+        assert r.status_code == 404, path
+        assert "no " in r.json()["detail"]
+    assert client.post("/runs", json={"program_id": "prog-nope"}).status_code == 404
+    assert client.post("/runs/run-nope/cancel").status_code == 404
+    assert client.post("/runs/run-nope/query", json={"goal": "true"}).status_code == 404
+    assert client.delete("/rules/rule-nope").status_code == 404
+
+
+# -- runs --------------------------------------------------------------
+
+
+def test_run_with_a_slip_recovers_and_keeps_its_trace(client: TestClient, program_id: str) -> None:
+    r = client.post("/runs", json={"program_id": program_id, "faults": ["slip@6"]})
+    assert r.status_code == 201
+    assert r.json()["status"] in ("pending", "running")
+    run_id = r.json()["id"]
+    streamed = follow(client, run_id)
+    run = client.get(f"/runs/{run_id}").json()
+    assert run["status"] == "completed"
+    assert run["final_world"]["on_fixture"] == ["cube2"]
+    trace = client.get(f"/runs/{run_id}/trace").json()["events"]
+    assert trace == streamed
+    planned = [e for e in trace if e["type"] == "recovery_planned"]
+    assert [e["rule"] for e in planned] == ["regrasp_next"]
+    assert planned[0]["rules_in_force"] == []
+    models = client.get(f"/runs/{run_id}/models").json()
+    assert set(models) == {"initial", "expected", "current"}
+    assert "arm = park" in client.get(f"/runs/{run_id}/models/current").json()["facts"]
+    assert client.get(f"/runs/{run_id}/models/nowhere").status_code == 422
+    assert run_id in [x["id"] for x in client.get("/runs").json()]
+
+
+def test_run_from_source_without_monitor(client: TestClient) -> None:
+    r = client.post(
+        "/runs", json={"source": EXAMPLE.read_text(), "faults": ["slip@6"], "monitor": "none"}
+    )
+    assert r.status_code == 201
+    run = finished(client, r.json()["id"])
+    assert run["status"] == "completed"
+    assert run["final_world"]["on_fixture"] == []  # type: ignore[index]
+
+
+def test_uncovered_fault_ends_halted_with_the_reason(client: TestClient, program_id: str) -> None:
+    r = client.post("/runs", json={"program_id": program_id, "faults": ["gripper_jam@8"]})
+    run = finished(client, r.json()["id"])
+    assert run["status"] == "halted"
+    assert "no recovery rule applies" in str(run["reason"])
+
+
+@pytest.mark.parametrize(
+    ("body", "status", "detail"),
+    [
+        (
+            {"faults": ["slip@4"]},
+            422,
+            "slip happens during a MOVE instruction; instruction 4 is not one",
+        ),
+        ({"faults": ["nonsense"]}, 422, "unknown type 'nonsense'"),
+        ({"faults": ["slip@6"] * 17}, 422, "at most 16 faults per run"),
+        ({"monitor": "sometimes"}, 422, "monitor: Input should be 'full', 'pre' or 'none'"),
+        ({"seed": -1}, 422, "seed: Input should be greater than or equal to 0"),
+        ({"source": "MOVE ARM TO nowhere"}, 422, "give exactly one of program_id and source"),
+    ],
+)
+def test_bad_runs_are_refused(
+    client: TestClient, program_id: str, body: dict[str, object], status: int, detail: str
+) -> None:
+    r = client.post("/runs", json={"program_id": program_id, **body})
+    assert r.status_code == status
+    assert detail in r.json()["detail"]
+    assert client.get("/runs").json() == []  # nothing was started or kept
+
+
+def test_cancel_stops_the_run_safely(client: TestClient, program_id: str) -> None:
+    run_id = client.post("/runs", json={"program_id": program_id}).json()["id"]
+    assert client.post(f"/runs/{run_id}/cancel").status_code == 200
+    run = finished(client, run_id)
+    assert run["status"] == "halted"
+    assert "cancelled by the user" in str(run["reason"])
+    assert client.post(f"/runs/{run_id}/cancel").status_code == 409
+
+
+def test_query_reads_the_models_and_refuses_unsafe_goals(
+    client: TestClient, program_id: str
+) -> None:
+    run_id = client.post("/runs", json={"program_id": program_id}).json()["id"]
+    finished(client, run_id)
+    r = client.post(f"/runs/{run_id}/query", json={"goal": "holds(arm = A), position(A, P)"})
+    assert r.status_code == 200
+    assert r.json() == {"answers": [{"A": "park", "P": "xyz(0.35, 0.0, 0.4)"}], "truncated": False}
+    r = client.post(f"/runs/{run_id}/query", json={"goal": "between(1, 1000, N)"})
+    assert len(r.json()["answers"]) == 50 and r.json()["truncated"] is True
+    r = client.post(f"/runs/{run_id}/query", json={"goal": "shell('ls')"})
+    assert r.status_code == 422 and "unsafe goal refused: shell" in r.json()["detail"]
+    r = client.post(f"/runs/{run_id}/query", json={"goal": "holds(arm = "})
+    assert r.status_code == 422 and "syntax error" in r.json()["detail"]
+    r = client.post(f"/runs/{run_id}/query", json={"goal": "repeat, fail"})
+    assert r.status_code == 422 and "cut off after" in r.json()["detail"]
+
+
+# -- rules -------------------------------------------------------------
+
+REOPEN = (
+    "recovery_rule(reopen_user,\n"
+    "    to_obtain [hand_opening = W] when [clear_hand, hand_opening = Now, Now < W]\n"
+    "    do [open_hand(W)])."
+)
+
+
+def test_added_rule_is_listed_used_by_the_next_run_and_removable(
+    client: TestClient, program_id: str
+) -> None:
+    r = client.post("/rules", json={"text": REOPEN})
+    assert r.status_code == 201
+    rule = r.json()
+    assert (rule["kind"], rule["name"], rule["origin"]) == ("recovery_rule", "reopen_user", "user")
+    listing = client.get("/rules").json()
+    assert listing[0]["id"] == rule["id"]
+    assert any(x["origin"] == "builtin" and x["name"] == "regrasp_next" for x in listing)
+    run_id = client.post(
+        "/runs", json={"program_id": program_id, "faults": ["over_close@2"]}
+    ).json()["id"]
+    trace = follow(client, run_id)
+    planned = [e for e in trace if e["type"] == "recovery_planned"]
+    assert [e["rule"] for e in planned] == ["reopen_user"]
+    assert planned[0]["rules_in_force"] == [rule["id"]]
+    assert client.delete(f"/rules/{rule['id']}").status_code == 204
+    assert client.delete(f"/rules/{rule['id']}").status_code == 404
+    run_id = client.post(
+        "/runs", json={"program_id": program_id, "faults": ["over_close@2"]}
+    ).json()["id"]
+    assert [e["rule"] for e in follow(client, run_id) if e["type"] == "recovery_planned"] == [
+        "hand_too_closed"
+    ]
+
+
+def test_new_instruction_defined_from_existing_ones(client: TestClient) -> None:
+    semantics = (
+        "instruction(pick_up(F), syntax(['PICK', 'UP', 'AT', frame(F)])).\n"
+        "prec(pick_up(_), []).\n"
+        "post(pick_up(F), [upd(arm = F)]).\n"
+        "compound_action(pick_up(F), [open_hand(0.08), move_directly(F), close_hand(0.05)]).\n"
+    )
+    assert client.post("/rules", json={"text": semantics}).status_code == 201
+    r = client.post(
+        "/programs", json={"name": "new words", "source": "FRAME a AT (0.4, 0, 0.2)\nPICK UP AT a"}
+    )
+    assert r.status_code == 201, r.text
+    assert r.json()["instructions"] == ["PICK UP AT a"]
+
+
+def test_built_in_rules_cannot_be_deleted(client: TestClient) -> None:
+    builtin = next(x for x in client.get("/rules").json() if x["origin"] == "builtin")
+    r = client.delete(f"/rules/{builtin['id']}")
+    assert r.status_code == 409 and "built in" in r.json()["detail"]
+
+
+@pytest.mark.parametrize(
+    ("text", "detail"),
+    [
+        ("knowing_that(a b).", "line 1, column 16: syntax error: operator expected"),
+        ("knowing_that(x) :- shell('rm -rf /').", "unsafe goal refused: shell("),
+        ("launch(missiles).", "launch(missiles) is not a rule of a known kind"),
+        ("x" * 20000, "at most 16384 are accepted (max_rule_chars)"),
+    ],
+)
+def test_bad_rules_are_refused(client: TestClient, text: str, detail: str) -> None:
+    r = client.post("/rules", json={"text": text})
+    assert r.status_code == 422
+    assert detail in r.json()["detail"]
+    assert all(x["origin"] == "builtin" for x in client.get("/rules").json())
+
+
+# -- security and limits -----------------------------------------------
+
+
+def test_token_is_required_for_changes_when_set(tmp_path: Path) -> None:
+    with TestClient(create_app(Settings(data_dir=tmp_path, token="s3cret"))) as c:
+        body = {"name": "feeder", "source": EXAMPLE.read_text()}
+        assert c.post("/programs", json=body).status_code == 401
+        r = c.post("/programs", json=body, headers={"Authorization": "Bearer wrong"})
+        assert r.status_code == 401 and "Authorization: Bearer" in r.json()["detail"]
+        assert c.post("/rules", json={"text": REOPEN}).status_code == 401
+        assert c.delete("/rules/r1").status_code == 401
+        r = c.post("/programs", json=body, headers={"Authorization": "Bearer s3cret"})
+        assert r.status_code == 201
+        assert c.get("/programs").status_code == 200  # reading needs no token
+
+
+def test_request_size_is_limited(client: TestClient) -> None:
+    r = client.post(
+        "/programs",
+        content=b'{"name": "x", "source": "' + b"#" * 300_000 + b'"}',
+        headers={"content-type": "application/json"},
+    )
+    assert r.status_code == 413
+    assert "max_request_bytes" in r.json()["detail"]
+    r = client.post("/programs", json={"name": "x", "source": "#" * 70_000 + "\nMOVE ARM TO a"})
+    assert r.status_code == 422 and "max_program_chars" in r.json()["detail"]
+
+
+def test_too_many_runs_waiting_is_429(tmp_path: Path) -> None:
+    config = Settings(data_dir=tmp_path, max_concurrent_runs=1, max_pending_runs=1)
+    with TestClient(create_app(config)) as c:
+        body = {"source": EXAMPLE.read_text()}
+        first, second = c.post("/runs", json=body), c.post("/runs", json=body)
+        assert (first.status_code, second.status_code) == (201, 201)
+        third = c.post("/runs", json=body)
+        assert third.status_code == 429
+        assert "max_pending_runs" in third.json()["detail"]
+        for r in (first, second):
+            follow(c, r.json()["id"])
+
+
+def test_health(client: TestClient) -> None:
+    assert client.get("/health").json() == {"status": "ok", "active_runs": 0, "rules_added": 0}
+
+
+def test_openapi_has_real_schemas(client: TestClient) -> None:
+    spec = client.get("/openapi.json").json()
+    post_runs = spec["paths"]["/runs"]["post"]
+    assert post_runs["requestBody"]["content"]["application/json"]["schema"]["$ref"].endswith(
+        "/RunIn"
+    )
+    assert "examples" in spec["components"]["schemas"]["RunIn"]
+    assert post_runs["responses"]["201"]["content"]["application/json"]["schema"]["$ref"].endswith(
+        "/RunOut"
+    )
