@@ -38,6 +38,10 @@ end is cut off with an error, never hangs a run or the server.
     E = error(permission_error(call, sandboxed, retract(knowing_that(_))), _).
 */
 
+:- multifile sandbox:safe_primitive/1.
+% Every clause of knowing_that/1 was checked when it was added.
+sandbox:safe_primitive(kb_rules:knowing_that(_)).
+
 %!  safe_clause(+Clause) is det.
 %
 %   Clause's body may be called by the reasoning: it must not name a

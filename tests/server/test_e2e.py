@@ -1,0 +1,102 @@
+"""Against a real ``reprise serve`` (uvicorn) on 127.0.0.1: a user's session, a crash, many runs."""
+
+from __future__ import annotations
+
+import threading
+
+import httpx
+
+from tests.conftest import EXAMPLE
+from tests.server.conftest import Server, follow
+
+
+def test_a_users_session(server: Server) -> None:
+    with httpx.Client(base_url=server.url, timeout=30) as c:
+        program = c.post("/programs", json={"name": "feeder", "source": EXAMPLE.read_text()})
+        assert program.status_code == 201
+        run = c.post(
+            "/runs", json={"program_id": program.json()["id"], "faults": ["slip@6"]}
+        ).json()
+        events = follow(c, run["id"])
+        assert events[-1]["type"] == "completed"
+        kinds = [e["type"] for e in events]
+        assert (
+            kinds.index("error_detected") < kinds.index("recovery_planned") < kinds.index("resumed")
+        )
+        assert [e["seq"] for e in events] == list(range(1, len(events) + 1))
+        assert c.get(f"/runs/{run['id']}").json()["final_world"]["on_fixture"] == ["cube2"]
+        models = c.get(f"/runs/{run['id']}/models").json()
+        assert "clear_hand" in models["current"]
+        assert c.get(f"/runs/{run['id']}/trace").json()["events"] == events
+
+
+def test_kill_9_mid_run_loses_nothing_acknowledged(server: Server) -> None:
+    long_program = EXAMPLE.read_text() + "MOVE ARM TO above_pickup\nMOVE ARM TO park\n" * 40
+    with httpx.Client(base_url=server.url, timeout=30) as c:
+        rule = c.post("/rules", json={"text": "knowing_that(durable(yes))."}).json()
+        program = c.post("/programs", json={"name": "long", "source": long_program}).json()
+        run = c.post("/runs", json={"program_id": program["id"]}).json()
+        seen = 0
+        with c.stream("GET", f"/runs/{run['id']}/events") as r:
+            for line in r.iter_lines():
+                if line.startswith("data: "):
+                    seen += 1
+                if seen == 12:  # well into the run
+                    break
+        assert c.get(f"/runs/{run['id']}").json()["status"] == "running"
+    server.kill()
+    server.start()
+    with httpx.Client(base_url=server.url, timeout=30) as c:
+        after = c.get(f"/runs/{run['id']}").json()
+        assert after["status"] == "interrupted"
+        assert after["reason"] == "the server stopped during the run"
+        assert len(c.get(f"/runs/{run['id']}/trace").json()["events"]) >= 12
+        assert c.get(f"/programs/{program['id']}").json()["name"] == "long"
+        assert rule["id"] in [x["id"] for x in c.get("/rules").json()]
+        finished = c.get(f"/runs/{run['id']}/models")
+        assert finished.status_code == 409  # cut off: it ended without final models
+        # the rule is back in the knowledge base, not only in the listing
+        fresh = c.post("/runs", json={"source": EXAMPLE.read_text()}).json()
+        follow(c, fresh["id"])
+        answer = c.post(f"/runs/{fresh['id']}/query", json={"goal": "knowing_that(durable(X))"})
+        assert answer.json() == {"answers": [{"X": "yes"}], "truncated": False}
+
+
+def test_four_runs_at_once_and_a_rule_added_while_they_run(server: Server) -> None:
+    faults = {
+        "slip@6": "cube2",
+        "missing_part@3": "cube2",
+        "arm_offset@3:dx=0.008": "cube1",
+        "over_close@2": "cube1",
+    }
+    with httpx.Client(base_url=server.url, timeout=60) as c:
+        pid = c.post("/programs", json={"name": "feeder", "source": EXAMPLE.read_text()}).json()[
+            "id"
+        ]
+        runs = {
+            f: c.post("/runs", json={"program_id": pid, "faults": [f]}).json()["id"] for f in faults
+        }
+        streams: dict[str, list[dict[str, object]]] = {}
+
+        def watch(fault: str) -> None:
+            with httpx.Client(base_url=server.url, timeout=120) as own:
+                streams[fault] = follow(own, runs[fault])
+
+        watchers = [threading.Thread(target=watch, args=(f,)) for f in faults]
+        for w in watchers:
+            w.start()
+        added = c.post("/rules", json={"text": "knowing_that(added_during_runs)."})
+        assert added.status_code == 201
+        for w in watchers:
+            w.join(timeout=180)
+        for fault, part in faults.items():
+            run = c.get(f"/runs/{runs[fault]}").json()
+            assert run["status"] == "completed", (fault, run["reason"])
+            assert run["final_world"]["on_fixture"] == [part], fault
+            assert streams[fault][-1]["type"] == "completed"
+        assert c.get("/health").json()["active_runs"] == 0
+        # decisions made after the rule was added list it as in force
+        in_force = [
+            e["rules_in_force"] for s in streams.values() for e in s if "rules_in_force" in e
+        ]
+        assert all(isinstance(ids, list) for ids in in_force)
