@@ -1,5 +1,6 @@
-# Reprise: `make demo` sets up and runs the slip scenario; `make test` sets up
-# and runs every test. Set-up (scripts/setup.sh) is idempotent: seconds when
+# Reprise: `make serve` sets up and runs the HTTP service on 127.0.0.1:8000;
+# `make test` sets up and runs every test; `make demo` runs the slip scenario
+# on the command line. Set-up (scripts/setup.sh) is idempotent: seconds when
 # everything is already there.
 
 VENV   := .venv
@@ -9,10 +10,13 @@ PY     := $(VENV)/bin/python
 SWIPL   = $(shell [ -x .deps/swipl/bin/swipl ] && echo .deps/swipl/bin/swipl || command -v swipl)
 export PATH := $(CURDIR)/.deps/swipl/bin:$(PATH)
 
-.PHONY: setup demo test plunit pytest lint format clean
+.PHONY: setup serve demo test plunit pytest lint format clean
 
 setup:
 	@scripts/setup.sh
+
+serve: setup
+	$(VENV)/bin/reprise serve
 
 demo: setup
 	$(VENV)/bin/reprise run examples/feeder_pick_place.rp --fault slip@6
