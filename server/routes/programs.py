@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+import anyio
+from fastapi import APIRouter, Request
 
 from bridge.errors import NotFoundError, Problem, ProgramError
 from bridge.language import parse_program
 from server import schemas
+from server.bodies import body_doc, json_or_text
 from server.deps import Authorized, Config, Runs
-from server.services import new_id
+from server.services import RunManager, new_id
+from server.settings import Settings
 
 router = APIRouter(prefix="/programs", tags=["programs"])
 
@@ -19,9 +22,19 @@ router = APIRouter(prefix="/programs", tags=["programs"])
     response_model=schemas.ProgramOut,
     dependencies=[Authorized],
     responses={422: {"model": schemas.ProgramError, "description": "Parse or semantics error"}},
+    openapi_extra=body_doc(schemas.ProgramIn, "source"),
 )
-def post_program(body: schemas.ProgramIn, runs: Runs, config: Config) -> dict[str, object]:
-    """Check a program (parse, and meaning in the knowledge base) and keep it."""
+async def post_program(request: Request, runs: Runs, config: Config) -> dict[str, object]:
+    """Check a program (parse, and meaning in the knowledge base) and keep it.
+
+    The body is JSON ``{name, source}``, or the program text itself as
+    ``text/plain`` with ``?name=`` (``curl --data-binary @prog.rp``).
+    """
+    body = await json_or_text(request, schemas.ProgramIn, "source", name="program")
+    return await anyio.to_thread.run_sync(store_program, body, runs, config)
+
+
+def store_program(body: schemas.ProgramIn, runs: RunManager, config: Settings) -> dict[str, object]:
     check_length(body.source, config.max_program_chars)
     program = parse_program(body.source, runs.kb)
     pid = new_id("prog")

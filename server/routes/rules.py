@@ -4,11 +4,15 @@ from __future__ import annotations
 
 from typing import Any
 
-from fastapi import APIRouter, Response
+import anyio
+from fastapi import APIRouter, Request, Response
 
 from bridge.errors import RuleError
 from server import schemas
+from server.bodies import body_doc, json_or_text
 from server.deps import Authorized, Config, Rules
+from server.services import RuleBook
+from server.settings import Settings
 
 router = APIRouter(prefix="/rules", tags=["rules"])
 
@@ -24,14 +28,21 @@ router = APIRouter(prefix="/rules", tags=["rules"])
             "description": "Syntax error (line, column), unsafe goal, or not a rule",
         }
     },
+    openapi_extra=body_doc(schemas.RuleIn, "text"),
 )
-def post_rule(body: schemas.RuleIn, rules: Rules, config: Config) -> dict[str, Any]:
+async def post_rule(request: Request, rules: Rules, config: Config) -> dict[str, Any]:
     """Add sensor rules, recovery rules, background knowledge or instruction semantics.
 
     The text is read as Prolog terms with the knowledge base's operators;
     bodies must be safe (library(sandbox)); all clauses are added or none.
-    Runs already going use it from their next monitoring decision.
+    Runs already going use it from their next monitoring decision. The body
+    is JSON ``{text}``, or the rule text itself as ``text/plain``.
     """
+    body = await json_or_text(request, schemas.RuleIn, "text")
+    return await anyio.to_thread.run_sync(add_rule, body, rules, config)
+
+
+def add_rule(body: schemas.RuleIn, rules: RuleBook, config: Settings) -> dict[str, Any]:
     if len(body.text) > config.max_rule_chars:
         raise RuleError(
             "invalid",

@@ -302,3 +302,15 @@ def test_openapi_has_real_schemas(client: TestClient) -> None:
     assert post_runs["responses"]["201"]["content"]["application/json"]["schema"]["$ref"].endswith(
         "/RunOut"
     )
+
+
+def test_program_and_rule_as_plain_text(client: TestClient) -> None:
+    r = client.post(
+        "/programs?name=plain", content=EXAMPLE.read_bytes(), headers={"content-type": "text/plain"}
+    )
+    assert r.status_code == 201 and r.json()["name"] == "plain"
+    r = client.post("/rules", content=REOPEN.encode(), headers={"content-type": "text/plain"})
+    assert r.status_code == 201 and r.json()["name"] == "reopen_user"
+    assert client.delete(f"/rules/{r.json()['id']}").status_code == 204
+    r = client.post("/programs", content=b"\xff\xfe", headers={"content-type": "text/plain"})
+    assert r.status_code == 422 and "not UTF-8" in r.json()["detail"]

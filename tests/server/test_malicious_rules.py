@@ -33,9 +33,16 @@ REFUSED = [
 
 CUT_OFF = [
     ("infinite loop", "knowing_that(evil_loop) :- repeat, fail.", "knowing_that(evil_loop)"),
-    ("deep recursion", "knowing_that(evil_deep(N)) :- M is N + 1, knowing_that(evil_deep(M)).",
-     "knowing_that(evil_deep(0))"),
-    ("huge term", "knowing_that(evil_huge(L)) :- numlist(1, 200000000, L).", "knowing_that(evil_huge(_))"),
+    (
+        "deep recursion",
+        "knowing_that(evil_deep(N)) :- M is N + 1, knowing_that(evil_deep(M)).",
+        "knowing_that(evil_deep(0))",
+    ),
+    (
+        "huge term",
+        "knowing_that(evil_huge(L)) :- numlist(1, 200000000, L).",
+        "knowing_that(evil_huge(_))",
+    ),
 ]
 
 
@@ -65,7 +72,9 @@ def test_cut_off(client: TestClient, finished_run: str, what: str, text: str, go
 
 
 def test_a_looping_rule_cannot_hang_a_run(client: TestClient) -> None:
-    text = "sensor_rule(evil, if [evil_spin] then nothing).\nknowing_that(evil_spin) :- repeat, fail."
+    text = (
+        "sensor_rule(evil, if [evil_spin] then nothing).\nknowing_that(evil_spin) :- repeat, fail."
+    )
     assert client.post("/rules", json={"text": text}).status_code == 201
     run_id = client.post("/runs", json={"source": EXAMPLE.read_text()}).json()["id"]
     follow(client, run_id)

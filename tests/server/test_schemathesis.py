@@ -35,8 +35,13 @@ def test_no_server_errors(api_schema: schemathesis.BaseSchema) -> None:
         operation = result.ok()
 
         @given(case=operation.as_strategy())
-        @settings(max_examples=25, deadline=None, derandomize=True, database=None,
-                  suppress_health_check=list(HealthCheck))
+        @settings(
+            max_examples=25,
+            deadline=None,
+            derandomize=True,
+            database=None,
+            suppress_health_check=list(HealthCheck),
+        )
         def no_5xx(case: schemathesis.Case) -> None:
             response = case.call(timeout=30)
             assert response.status_code < 500, (
