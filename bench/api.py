@@ -19,7 +19,7 @@ from pathlib import Path
 import httpx
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from tests.server.conftest import Server  # noqa: E402  (the same server the tests start)
+from tests.server.conftest import Server
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "feeder_pick_place.rp"
 RULE = "knowing_that(bench_fact(X)) :- holds(arm = X)."
