@@ -196,26 +196,17 @@ class Monitor:
                     i = self._recover(i, "before")
                     continue
             trouble = self._execute("program", i)
-            if trouble is not None and trouble.phase == "during":
-                self._emit(
-                    "error_detected",
-                    instruction=i,
-                    phase="during",
-                    missing=trouble.missing,
-                    unexpected=trouble.unexpected,
-                )
-                i = self._recover(i, "during")
-                continue
-            self._emit("instruction_finished", instruction=i)
+            if trouble is None or trouble.phase == "after":  # not cut short
+                self._emit("instruction_finished", instruction=i)
             if trouble is not None:
                 self._emit(
                     "error_detected",
                     instruction=i,
-                    phase="after",
+                    phase=trouble.phase,
                     missing=trouble.missing,
                     unexpected=trouble.unexpected,
                 )
-                i = self._recover(i, "after")
+                i = self._recover(i, trouble.phase)
                 continue
             i += 1
 

@@ -46,6 +46,8 @@ HAND_TIMEOUT = 1.5  # s for the fingers to reach their target or stall
 PART_FRICTION = 1.0
 PART_MASS = 0.08  # kg
 PART_COLOUR = (0.85, 0.45, 0.1, 1.0)
+TABLE_COLOUR = (0.6, 0.5, 0.4, 1.0)
+FIXTURE_COLOUR = (0.2, 0.4, 0.8, 1.0)
 FIXTURE_SIZE = (0.12, 0.12, 0.01)
 TABLE_HALF = (0.8, 0.8, 0.02)
 
@@ -106,16 +108,7 @@ class World:
         pybullet.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=c)
         pybullet.setGravity(0, 0, -9.81, physicsClientId=c)
         pybullet.setTimeStep(TIME_STEP, physicsClientId=c)
-        table = pybullet.createCollisionShape(
-            pybullet.GEOM_BOX, halfExtents=TABLE_HALF, physicsClientId=c
-        )
-        table_vis = pybullet.createVisualShape(
-            pybullet.GEOM_BOX,
-            halfExtents=TABLE_HALF,
-            rgbaColor=(0.6, 0.5, 0.4, 1),
-            physicsClientId=c,
-        )
-        pybullet.createMultiBody(0, table, table_vis, [0.3, 0, -TABLE_HALF[2]], physicsClientId=c)
+        self._box(TABLE_HALF, TABLE_COLOUR, 0.0, (0.3, 0.0, -TABLE_HALF[2]))
         self.robot = pybullet.loadURDF(
             "franka_panda/panda.urdf", [0, 0, 0], useFixedBase=True, physicsClientId=c
         )
@@ -129,19 +122,8 @@ class World:
             pybullet.resetJointState(self.robot, j, HAND_MAX_OPENING / 2, physicsClientId=c)
         if self.layout.fixture is not None:
             x, y, z = self.layout.fixture
-            half = [s / 2 for s in FIXTURE_SIZE]
-            shape = pybullet.createCollisionShape(
-                pybullet.GEOM_BOX, halfExtents=half, physicsClientId=c
-            )
-            vis = pybullet.createVisualShape(
-                pybullet.GEOM_BOX,
-                halfExtents=half,
-                rgbaColor=(0.2, 0.4, 0.8, 1),
-                physicsClientId=c,
-            )
-            self.fixture = pybullet.createMultiBody(
-                0, shape, vis, [x, y, z - half[2]], physicsClientId=c
-            )
+            half = tuple(s / 2 for s in FIXTURE_SIZE)
+            self.fixture = self._box(half, FIXTURE_COLOUR, 0.0, (x, y, z - half[2]))
         for name, centre, size, slot in self.layout.parts:
             self.add_part(name, centre, size, slot)
         self._drive_arm(self.arm_target)
@@ -161,17 +143,13 @@ class World:
         """Put a cube of edge ``size`` at ``centre`` (replacing a part of that name)."""
         if name in self.parts:
             self.remove_part(name)
-        c = self.client
-        half = [size / 2] * 3
-        shape = pybullet.createCollisionShape(
-            pybullet.GEOM_BOX, halfExtents=half, physicsClientId=c
-        )
-        vis = pybullet.createVisualShape(
-            pybullet.GEOM_BOX, halfExtents=half, rgbaColor=PART_COLOUR, physicsClientId=c
-        )
-        body = pybullet.createMultiBody(PART_MASS, shape, vis, list(centre), physicsClientId=c)
+        body = self._box((size / 2,) * 3, PART_COLOUR, PART_MASS, centre)
         pybullet.changeDynamics(
-            body, -1, lateralFriction=PART_FRICTION, spinningFriction=0.001, physicsClientId=c
+            body,
+            -1,
+            lateralFriction=PART_FRICTION,
+            spinningFriction=0.001,
+            physicsClientId=self.client,
         )
         part = Part(name, body, size, slot)
         self.parts[name] = part
@@ -365,6 +343,23 @@ class World:
             physicsClientId=self.client,
         )
         return tuple(float(q) for q in solution[: len(ARM_JOINTS)])
+
+    def _box(
+        self,
+        half: tuple[float, ...],
+        colour: tuple[float, ...],
+        mass: float,
+        centre: tuple[float, float, float],
+    ) -> int:
+        """A box body (mass 0: fixed in place)."""
+        c = self.client
+        shape = pybullet.createCollisionShape(
+            pybullet.GEOM_BOX, halfExtents=half, physicsClientId=c
+        )
+        vis = pybullet.createVisualShape(
+            pybullet.GEOM_BOX, halfExtents=half, rgbaColor=colour, physicsClientId=c
+        )
+        return int(pybullet.createMultiBody(mass, shape, vis, list(centre), physicsClientId=c))
 
     def _drive_arm(self, q: tuple[float, ...]) -> None:
         self.arm_target = tuple(q)
