@@ -9,7 +9,7 @@
             conditions/1,           % +Conditions:list
             postcondition_effects/4,% +Run, +Instruction, +Initial, -Effects
             apply_postcondition/5,  % +Run, +Instruction, +Initial, +Mode, -Result
-            touched_attributes/3,   % +Run, +Instruction, -Attributes
+            touched_attributes/2,   % +Instruction, -Attributes
             compare_models/5,       % +Run, +Expected, +Current, -Missing, -Unexpected
             update_fact/3,          % +Fact, +Facts, -Facts
             fact_text/2             % +Fact, -Text:string
@@ -197,11 +197,11 @@ update_fact(Fact, M0, M) :-
 about(A, F) :-
     fact_attribute(F, A).
 
-%!  touched_attributes(+Run, +Instruction, -Attributes) is det.
+%!  touched_attributes(+Instruction, -Attributes) is det.
 %
 %   The attributes that some part of Instruction's postconditions may
 %   change (any branch): what need not stay as it was while it runs.
-touched_attributes(_Run, Instruction, Attributes) :-
+touched_attributes(Instruction, Attributes) :-
     % The effects' shape is in the clause head; its body only binds values.
     findall(A, ( clause(kb_rules:post(Instruction, Effects), _),
                  effects_attributes(Effects, As), member(A, As) ), All),

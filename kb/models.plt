@@ -44,7 +44,7 @@ test(compare_finds_the_lost_object, [setup(setup), cleanup(cleanup)]) :-
 test(compare_finds_the_arm_off_its_frame, [setup(setup), cleanup(cleanup), true(Missing == [arm = pickup])]) :-
     compare_models(r_models, [arm = pickup], [arm = xyz(0.458, -0.2, 0.025)], Missing, _).
 test(touched_attributes_of_close_hand, [setup(setup), cleanup(cleanup)]) :-
-    touched_attributes(r_models, close_hand(0.05), As),
+    touched_attributes(close_hand(0.05), As),
     memberchk(object_held, As), memberchk(hand_opening, As), \+ memberchk(arm, As).
 test(models_per_run, [cleanup((forget_models(r_a), forget_models(r_b)))]) :-
     set_model(r_a, current, [object_held]),

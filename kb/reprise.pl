@@ -33,7 +33,7 @@
 :- use_module(world, [declare_world/2, forget_world/1, with_model/3]).
 :- use_module(models, [set_model/3, model/3, forget_models/1, fact_attribute/2,
                        sensed_fact/1, sensor_fact/1, apply_postcondition/5,
-                       touched_attributes/3, compare_models/5, update_fact/3,
+                       touched_attributes/2, compare_models/5, update_fact/3,
                        fact_text/2]).
 :- use_module(rulebase, [load_rules_file/2, error_text/2, add_rules_text/4]).
 :- use_module(rulebase, [remove_rules/1 as remove_rule]).
@@ -166,11 +166,12 @@ end_run(Run) :-
     retractall(run_plan(Run, _)),
     retractall(run_tried(Run, _)).
 
-instruction(Run, program, I, Instr) :- !,
+% step(+Run, +Source, +Index, -Step): a program instruction or a plan step.
+step(Run, program, I, Instr) :- !,
     (   run_instruction(Run, I, Instr) -> true
     ;   existence_error(instruction, I)
     ).
-instruction(Run, plan, K, Step) :-
+step(Run, plan, K, Step) :-
     (   run_plan(Run, plan(_, Steps, _, _)), nth1(K, Steps, Step) -> true
     ;   existence_error(plan_step, K)
     ).
@@ -181,7 +182,7 @@ instruction(Run, plan, K, Step) :-
 %   in CurrentModel. For a program instruction they become the goals of a
 %   recovery.
 preconditions(Run, Source, Index, _{missing: Texts}) :-
-    instruction(Run, Source, Index, I),
+    step(Run, Source, Index, I),
     model(Run, current, Current),
     (   with_model(Run, Current, kb_rules:prec(I, Precs)) -> true ; Precs = [] ),
     exclude(goal_holds(Run, Current), Precs, Missing),
@@ -197,7 +198,7 @@ preconditions(Run, Source, Index, _{missing: Texts}) :-
 %   instruction's postconditions. Result has `text` and `command` (what
 %   the robot must do: `op` move or hand, and its arguments).
 expect(Run, Source, Index, _{text: Text, command: Command}) :-
-    instruction(Run, Source, Index, Step),
+    step(Run, Source, Index, Step),
     step_command(Run, Step, Text, Command).
 
 step_command(Run, I, Text, Command) :-
@@ -253,12 +254,12 @@ setting(Name, Value) :-
 %   `unexpected`; for a program instruction a discrepancy becomes the goals
 %   of a recovery.
 observe(Run, Source, Index, Phase, Readings, _{missing: MT, unexpected: UT}) :-
-    instruction(Run, Source, Index, I),
+    step(Run, Source, Index, I),
     readings_terms(Readings, Rs),
     interpret(Run, Rs, Sensed),
     model(Run, initial, Initial),
     (   Phase == during
-    ->  touched_attributes(Run, I, Touched),
+    ->  touched_attributes(I, Touched),
         include(watched(Touched), Initial, Target),
         include(watched(Touched), Sensed, Compared),
         remembered(Initial, Remembered)
@@ -359,7 +360,7 @@ plan_failed(Run) :-
 %   Carries out plan step Index, `revise(Fact)`: Fact replaces what
 %   ExpectedModel and CurrentModel had about its attribute.
 revise(Run, K) :-
-    instruction(Run, plan, K, revise(F)),
+    step(Run, plan, K, revise(F)),
     forall(member(W, [expected, current]),
            ( model(Run, W, M0), update_fact(F, M0, M), set_model(Run, W, M) )),
     (   retract(run_goals(Run, Goals0))
