@@ -49,8 +49,9 @@ their attribute.
 %!  set_model(+Run, +Which, +Facts:list) is det.
 set_model(Run, Which, Facts) :-
     must_be(oneof([initial, expected, current]), Which),
-    retractall(model_fact(Run, Which, _)),
-    assertz(model_fact(Run, Which, Facts)).
+    % one transaction: a reader in another thread never sees the model missing
+    transaction(( retractall(model_fact(Run, Which, _)),
+                  assertz(model_fact(Run, Which, Facts)) )).
 
 %!  model(+Run, ?Which, -Facts:list) is nondet.
 model(Run, Which, Facts) :-

@@ -35,15 +35,14 @@
                        sensed_fact/1, sensor_fact/1, apply_postcondition/5,
                        touched_attributes/2, compare_models/5, update_fact/3,
                        fact_text/2]).
-:- use_module(rulebase, [load_rules_file/2, error_text/2, add_rules_text/4]).
-:- use_module(rulebase, [remove_rules/1 as remove_rule]).
+:- use_module(rulebase, [load_rules_file/2, error_text/2, add_rules_text/4, rule_record/5,
+                         remove_rules/1 as remove_rule]).
 :- use_module(language, [syntax_table/1, program_terms/4, check_program/3,
                          normal_instruction/3, instruction_text/2]).
 :- use_module(sensing, [readings_terms/2, interpret/3]).
 :- use_module(recovery, [plan_recovery/5, goal_holds/3]).
 :- use_module(rules, []).
 :- use_module(sandbox, [limited/1, run_query/4]).
-:- use_module(rulebase, [rule_record/5]).
 
 :- dynamic kb_loaded/0,
            run_instruction/3,        % Run, Index, Instruction
