@@ -124,7 +124,8 @@ class Monitor:
         mode: ``full``, ``pre`` (preconditions only) or ``none``.
         run_id: The id the run's models are kept under.
         on_event: Called with each event as it happens.
-        cancel: When set, the run stops safely at the next control period.
+        cancel: When set, the run stops safely at the next control period,
+            with ``cancel_reason`` as the reason.
     """
 
     kb: KnowledgeBase
@@ -135,6 +136,7 @@ class Monitor:
     run_id: str = field(default_factory=lambda: f"run_{uuid.uuid4().hex[:12]}")
     on_event: EventSink | None = None
     cancel: threading.Event = field(default_factory=threading.Event)
+    cancel_reason: str = "cancelled by the user"
     events: list[Event] = field(default_factory=list, init=False)
     world: World | None = field(default=None, init=False)
 
@@ -233,7 +235,7 @@ class Monitor:
         try:
             for progress in motion:
                 if self.cancel.is_set():
-                    raise _Halt("cancelled by the user")
+                    raise _Halt(self.cancel_reason)
                 if in_program:
                     for fault in self._faults:
                         self._fault_event(fault.during(world, index, progress), fault, index)

@@ -206,6 +206,7 @@ class RunManager:
     def shutdown(self) -> None:
         """Stop every run safely and wait for the workers."""
         for active in list(self._active.values()):
+            active.monitor.cancel_reason = "the server is stopping"
             active.monitor.cancel.set()
         self._pool.shutdown(wait=True, cancel_futures=False)
 

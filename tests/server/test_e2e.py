@@ -62,19 +62,27 @@ def test_kill_9_mid_run_loses_nothing_acknowledged(server: Server) -> None:
         assert answer.json() == {"answers": [{"X": "yes"}], "truncated": False}
 
 
+REOPEN = (
+    "recovery_rule(reopen_user, to_obtain [hand_opening = W]\n"
+    "    when [clear_hand, hand_opening = Now, Now < W] do [open_hand(W)])."
+)
+
+
 def test_four_runs_at_once_and_a_rule_added_while_they_run(server: Server) -> None:
-    faults = {
-        "slip@6": "cube2",
-        "missing_part@3": "cube2",
-        "arm_offset@3:dx=0.008": "cube1",
-        "over_close@2": "cube1",
+    # three short runs, and a long one whose fault comes at its very last instruction
+    long_source = EXAMPLE.read_text() + "MOVE ARM TO above_place\nMOVE ARM TO park\n" * 30
+    long_source += "OPEN HAND TO 0.08\n"
+    last = 10 + 60 + 1
+    cases = {
+        "slip@6": (EXAMPLE.read_text(), "cube2"),
+        "missing_part@3": (EXAMPLE.read_text(), "cube2"),
+        "arm_offset@3:dx=0.008": (EXAMPLE.read_text(), "cube1"),
+        f"over_close@{last}": (long_source, "cube1"),
     }
     with httpx.Client(base_url=server.url, timeout=60) as c:
-        pid = c.post("/programs", json={"name": "feeder", "source": EXAMPLE.read_text()}).json()[
-            "id"
-        ]
         runs = {
-            f: c.post("/runs", json={"program_id": pid, "faults": [f]}).json()["id"] for f in faults
+            f: c.post("/runs", json={"source": src, "faults": [f]}).json()["id"]
+            for f, (src, _) in cases.items()
         }
         streams: dict[str, list[dict[str, object]]] = {}
 
@@ -82,21 +90,30 @@ def test_four_runs_at_once_and_a_rule_added_while_they_run(server: Server) -> No
             with httpx.Client(base_url=server.url, timeout=120) as own:
                 streams[fault] = follow(own, runs[fault])
 
-        watchers = [threading.Thread(target=watch, args=(f,)) for f in faults]
+        watchers = [threading.Thread(target=watch, args=(f,)) for f in cases]
         for w in watchers:
             w.start()
-        added = c.post("/rules", json={"text": "knowing_that(added_during_runs)."})
-        assert added.status_code == 201
+        long_run = runs[f"over_close@{last}"]
+        with c.stream("GET", f"/runs/{long_run}/events") as r:  # wait for it to be going
+            for line in r.iter_lines():
+                if line.startswith("event: instruction_started"):
+                    break
+        rule = c.post("/rules", json={"text": REOPEN})
+        assert rule.status_code == 201
         for w in watchers:
-            w.join(timeout=180)
-        for fault, part in faults.items():
+            w.join(timeout=300)
+        for fault, (_, part) in cases.items():
             run = c.get(f"/runs/{runs[fault]}").json()
             assert run["status"] == "completed", (fault, run["reason"])
             assert run["final_world"]["on_fixture"] == [part], fault
-            assert streams[fault][-1]["type"] == "completed"
+        # the long run decided after the rule was added: it used it, and says so
+        (planned,) = [e for e in streams[f"over_close@{last}"] if e["type"] == "recovery_planned"]
+        assert planned["rule"] == "reopen_user"
+        assert planned["rules_in_force"] == [rule.json()["id"]]
+        # in every run, once a decision has the rule in force, every later one does
+        for events in streams.values():
+            marks = [
+                e["rules_in_force"] == [rule.json()["id"]] for e in events if "rules_in_force" in e
+            ]
+            assert marks == sorted(marks)
         assert c.get("/health").json()["active_runs"] == 0
-        # decisions made after the rule was added list it as in force
-        in_force = [
-            e["rules_in_force"] for s in streams.values() for e in s if "rules_in_force" in e
-        ]
-        assert all(isinstance(ids, list) for ids in in_force)
