@@ -213,7 +213,8 @@ class RunManager:
     def _work(self, rid: str) -> None:
         active = self._active[rid]
         if active.monitor.cancel.is_set():
-            self._finish(rid, "halted", "cancelled by the user before it started", None, None)
+            reason = f"{active.monitor.cancel_reason} before it started"
+            self._finish(rid, "halted", reason, None, None)
             return
         self._set_status(rid, "running")
         try:
