@@ -116,6 +116,11 @@ class KnowledgeBase:
         ]
         return result
 
+    def expand(self, run: str, index: int) -> list[str]:
+        """The parts of a compound program instruction, as steps of source ``part``."""
+        parts: list[str] = self._call("expand(Run, K, R)", Run=run, K=index)["R"]
+        return parts
+
     def sense(self, run: str, readings: dict[str, Any]) -> None:
         self._call("sense(Run, S)", Run=run, S=readings)
 

@@ -76,6 +76,12 @@ class _Halt(Exception):
     """The run stops safely: the robot is held still, the reason is reported."""
 
 
+def _go_on(how: tuple[str, int], i: int) -> int:
+    """The program instruction after ``i`` as ``how`` says (see Monitor._monitored)."""
+    kind, target = how
+    return {"next": i + 1, "retry": i, "goto": target}[kind]
+
+
 def parse_faults(specs: list[str], program: Program) -> list[sim_faults.Fault]:
     """Parse fault specs against ``program``.
 
@@ -147,6 +153,7 @@ class Monitor:
             )
         self._faults = parse_faults(self.faults, self.program)
         self._recoveries = 0
+        self._parts = 0  # parts of the compound instruction under way
 
     # -- the run --------------------------------------------------------
 
@@ -189,42 +196,81 @@ class Monitor:
         n = len(self.program.instructions)
         i = 1
         while i <= n:
-            if self.mode != "none":
-                if self.mode == "pre":
-                    self.kb.sense(self.run_id, self._readings())
-                missing = self.kb.preconditions(self.run_id, "program", i)
-                if missing:
-                    self._emit("precondition_failed", instruction=i, missing=missing)
-                    i = self._recover(i, "before")
-                    continue
-            trouble = self._execute("program", i)
-            if trouble is None or trouble.phase == "after":  # not cut short
-                self._emit("instruction_finished", instruction=i)
-            if trouble is not None:
-                self._emit(
-                    "error_detected",
-                    instruction=i,
-                    phase=trouble.phase,
-                    missing=trouble.missing,
-                    unexpected=trouble.unexpected,
-                )
-                i = self._recover(i, trouble.phase)
-                continue
-            i += 1
+            if self.program.kinds[i - 1] == "compound":
+                i = self._run_compound(i)
+            else:
+                i = _go_on(self._monitored("program", i, i), i)
+
+    def _run_compound(self, i: int) -> int:
+        """An instruction defined by others: its parts, each monitored as an instruction.
+
+        Returns:
+            The program instruction to go on at.
+        """
+        if self.mode != "none":
+            missing = self.kb.preconditions(self.run_id, "program", i)
+            if missing:
+                self._emit("precondition_failed", instruction=i, missing=missing)
+                return _go_on(self._recover(i, "before"), i)
+        parts = self.kb.expand(self.run_id, i)
+        self._parts = len(parts)
+        self._emit("instruction_started", instruction=i, text=self._text(i), parts=parts)
+        k = 1
+        while k <= len(parts):
+            how, where = self._monitored("part", k, i, part=k)
+            if how == "goto":
+                return where
+            k += how == "next"
+        self._emit("instruction_finished", instruction=i)
+        return i + 1
+
+    def _monitored(
+        self, source: str, index: int, instruction: int, part: int | None = None
+    ) -> tuple[str, int]:
+        """One program instruction (or part of one): check, do, watch, recover.
+
+        Returns:
+            How to go on: ``("next", _)``, ``("retry", _)`` or ``("goto", i)``.
+        """
+        at: dict[str, int] = {"instruction": instruction} | ({"part": part} if part else {})
+        if self.mode != "none":
+            if self.mode == "pre":
+                self.kb.sense(self.run_id, self._readings())
+            missing = self.kb.preconditions(self.run_id, source, index)
+            if missing:
+                self._emit("precondition_failed", **at, missing=missing)
+                return self._recover(instruction, "before", part)
+        trouble = self._execute(source, index, at)
+        if trouble is None or trouble.phase == "after":  # not cut short
+            self._emit("instruction_finished", **at)
+        if trouble is None:
+            return ("next", index)
+        self._emit(
+            "error_detected",
+            **at,
+            phase=trouble.phase,
+            missing=trouble.missing,
+            unexpected=trouble.unexpected,
+        )
+        return self._recover(instruction, trouble.phase, part)
 
     # -- one instruction ------------------------------------------------
 
-    def _execute(self, source: str, index: int) -> _Discrepancy | None:
-        """Carry out one program instruction or plan step, watching it."""
+    def _execute(
+        self, source: str, index: int, at: dict[str, int] | None = None
+    ) -> _Discrepancy | None:
+        """Carry out one step, watching it: a program instruction or a part of one
+        (``at`` says which, for the events and the faults), or a plan step."""
         assert self.world is not None
         world = self.world
         step = self.kb.expect(self.run_id, source, index)
         command = step["command"]
-        in_program = source == "program"
-        if in_program:
-            self._emit("instruction_started", instruction=index, text=step["text"])
+        in_program = at is not None
+        fault_index = at["instruction"] if at is not None else 0
+        if at is not None:
+            self._emit("instruction_started", **at, text=step["text"])
             for fault in self._faults:
-                self._fault_event(fault.start(world, index), fault, index)
+                self._fault_event(fault.start(world, fault_index), fault, fault_index)
         motion: Iterator[float]
         if command["op"] == "move":
             motion = world.move(tuple(command["target"]), bool(command["directly"]))
@@ -238,7 +284,8 @@ class Monitor:
                     raise _Halt(self.cancel_reason)
                 if in_program:
                     for fault in self._faults:
-                        self._fault_event(fault.during(world, index, progress), fault, index)
+                        effect = fault.during(world, fault_index, progress)
+                        self._fault_event(effect, fault, fault_index)
                 if self.mode == "full":
                     missing, unexpected = self.kb.observe(
                         self.run_id, source, index, "during", self._readings()
@@ -249,7 +296,7 @@ class Monitor:
         finally:
             if in_program:
                 for fault in self._faults:
-                    fault.finish(world, index)
+                    fault.finish(world, fault_index)
         readings = self._readings()
         if self.mode == "full":
             missing, unexpected = self.kb.observe(self.run_id, source, index, "after", readings)
@@ -261,11 +308,11 @@ class Monitor:
 
     # -- recovery -------------------------------------------------------
 
-    def _recover(self, index: int, phase: str) -> int:
-        """Recover from the discrepancy found at program instruction ``index``.
+    def _recover(self, index: int, phase: str, part: int | None = None) -> tuple[str, int]:
+        """Recover from the discrepancy found at program instruction ``index`` (its ``part``).
 
         Returns:
-            The instruction to resume at.
+            How to go on (see :meth:`_monitored`).
 
         Raises:
             _Halt: when no rule applies or the bounded attempts run out.
@@ -302,9 +349,9 @@ class Monitor:
                 verdict = self.kb.verify(self.run_id)
                 if verdict["succeeded"]:
                     self._emit("recovery_succeeded", instruction=index, rule=plan["rule"])
-                    at = self._resume_point(plan, phase, index)
-                    self._emit("resumed", at=at, text=self._text(at))
-                    return at
+                    how = self._resume_point(plan, phase)
+                    self._resumed(how, index, part)
+                    return how
                 if verdict["goal_met"]:
                     continue  # the rule did its part; other goals remain
                 failure = f"{plan['goal']} still does not hold"
@@ -331,7 +378,7 @@ class Monitor:
                 return f"{text}: {facts} expected but not found ({trouble.phase} the action)"
         return None
 
-    def _resume_point(self, plan: dict[str, Any], phase: str, index: int) -> int:
+    def _resume_point(self, plan: dict[str, Any], phase: str) -> tuple[str, int]:
         """Where the program goes on: as the rule says, else where it was suspended.
 
         By default an instruction interrupted (or not yet begun) is done
@@ -344,10 +391,27 @@ class Monitor:
                 raise _Halt(
                     f"rule {plan['rule']} resumes at label {label}, which the program lacks"
                 )
-            return self.program.labels[label]
+            return ("goto", self.program.labels[label])
         if resume == "retry" or (resume == "default" and phase in ("during", "before")):
-            return index
-        return index + 1
+            return ("retry", 0)
+        return ("next", 0)
+
+    def _resumed(self, how: tuple[str, int], index: int, part: int | None) -> None:
+        kind, target = how
+        if kind == "goto":
+            self._emit("resumed", at=target, text=self._text(target))
+        elif part is None:
+            at = index if kind == "retry" else index + 1
+            self._emit("resumed", at=at, text=self._text(at))
+        elif kind == "retry" or part < self._parts:
+            self._emit(
+                "resumed",
+                at=index,
+                part=part if kind == "retry" else part + 1,
+                text=self._text(index),
+            )
+        else:  # after the last part: the instruction is done
+            self._emit("resumed", at=index + 1, text=self._text(index + 1))
 
     # -- helpers --------------------------------------------------------
 

@@ -10,6 +10,7 @@
             end_run/1,              % +Run
             preconditions/4,        % +Run, +Source, +Index, -Result:dict
             expect/4,               % +Run, +Source, +Index, -Result:dict
+            expand/3,               % +Run, +Index, -Texts:list
             sense/2,                % +Run, +Readings:dict
             observe/6,              % +Run, +Source, +Index, +Phase, +Readings:dict, -Result:dict
             plan/2,                 % +Run, -Result:dict
@@ -48,7 +49,8 @@
            run_instruction/3,        % Run, Index, Instruction
            run_goals/2,              % Run, Goals: what recovery must obtain
            run_plan/2,               % Run, plan(Goal, Steps, Resume, Proof)
-           run_tried/2.              % Run, Steps of a plan that failed
+           run_tried/2,              % Run, Steps of a plan that failed
+           run_part/3.               % Run, K, the K-th part of a compound instruction
 
 /** <module> The knowledge base as the monitor sees it
 
@@ -60,7 +62,8 @@ three models, the goals of a recovery under way, the plan and the plans
 that failed.
 
 A monitoring cycle for one instruction (Source `program`, Index its
-1-based position; Source `plan` for the steps of a recovery plan):
+1-based position; Source `plan` for the steps of a recovery plan, `part`
+for the parts of a compound instruction, see expand/3):
 
     preconditions(Run, program, 3, R)   % R.missing: unmet preconditions
     expect(Run, program, 3, R)          % R.command: what the robot does
@@ -163,17 +166,51 @@ end_run(Run) :-
     retractall(run_instruction(Run, _, _)),
     retractall(run_goals(Run, _)),
     retractall(run_plan(Run, _)),
-    retractall(run_tried(Run, _)).
+    retractall(run_tried(Run, _)),
+    retractall(run_part(Run, _, _)).
 
 % step(+Run, +Source, +Index, -Step): a program instruction or a plan step.
 step(Run, program, I, Instr) :- !,
     (   run_instruction(Run, I, Instr) -> true
     ;   existence_error(instruction, I)
     ).
-step(Run, plan, K, Step) :-
+step(Run, plan, K, Step) :- !,
     (   run_plan(Run, plan(_, Steps, _, _)), nth1(K, Steps, Step) -> true
     ;   existence_error(plan_step, K)
     ).
+step(Run, part, K, Step) :-
+    (   run_part(Run, K, Step) -> true
+    ;   existence_error(instruction_part, K)
+    ).
+
+%!  expand(+Run, +Index, -Texts:list) is det.
+%
+%   Program instruction Index is defined by others (compound_action/2):
+%   its parts, worked out in CurrentModel, become steps of Source `part`
+%   (1-based), each carried out and monitored like an instruction of its
+%   own. Texts are the parts as the program would write them.
+expand(Run, Index, Texts) :-
+    step(Run, program, Index, I),
+    model(Run, current, Current),
+    (   primitive_parts(Run, Current, [I], Parts, 0), Parts \== []
+    ->  true
+    ;   existence_error(compound_action, I)
+    ),
+    retractall(run_part(Run, _, _)),
+    forall(nth1(K, Parts, P), assertz(run_part(Run, K, P))),
+    maplist(instruction_text, Parts, Texts).
+
+primitive_parts(_, _, [], [], _).
+primitive_parts(Run, M, [A|As], Parts, Depth) :-
+    Depth < 8,
+    (   with_model(Run, M, kb_rules:compound_action(A, Sub))
+    ->  D1 is Depth + 1,
+        primitive_parts(Run, M, Sub, P1, D1)
+    ;   normal_instruction(Run, A, N),
+        P1 = [N]
+    ),
+    primitive_parts(Run, M, As, P2, Depth),
+    append(P1, P2, Parts).
 
 %!  preconditions(+Run, +Source, +Index, -Result:dict) is det.
 %
@@ -186,7 +223,7 @@ preconditions(Run, Source, Index, _{missing: Texts}) :-
     (   with_model(Run, Current, kb_rules:prec(I, Precs)) -> true ; Precs = [] ),
     exclude(goal_holds(Run, Current), Precs, Missing),
     maplist(fact_text, Missing, Texts),
-    (   Missing \== [], Source == program
+    (   Missing \== [], Source \== plan
     ->  new_goals(Run, Missing)
     ;   true
     ).
@@ -272,7 +309,7 @@ observe(Run, Source, Index, Phase, Readings, _{missing: MT, unexpected: UT}) :-
     compare_models(Run, Target, Compared, Missing, Unexpected),
     maplist(fact_text, Missing, MT),
     maplist(fact_text, Unexpected, UT),
-    (   Source == program, Missing-Unexpected \== []-[]
+    (   Source \== plan, Missing-Unexpected \== []-[]
     ->  discrepancy_goals(Missing, Unexpected, Goals),
         new_goals(Run, Goals)
     ;   true

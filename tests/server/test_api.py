@@ -210,19 +210,55 @@ def test_added_rule_is_listed_used_by_the_next_run_and_removable(
     ]
 
 
-def test_new_instruction_defined_from_existing_ones(client: TestClient) -> None:
-    semantics = (
-        "instruction(pick_up(F), syntax(['PICK', 'UP', 'AT', frame(F)])).\n"
-        "prec(pick_up(_), []).\n"
-        "post(pick_up(F), [upd(arm = F)]).\n"
-        "compound_action(pick_up(F), [open_hand(0.08), move_directly(F), close_hand(0.05)]).\n"
-    )
-    assert client.post("/rules", json={"text": semantics}).status_code == 201
-    r = client.post(
-        "/programs", json={"name": "new words", "source": "FRAME a AT (0.4, 0, 0.2)\nPICK UP AT a"}
-    )
+NEW_WORDS = (
+    "instruction(pick_up(F), syntax(['PICK', 'UP', 'AT', frame(F)])).\n"
+    "prec(pick_up(_), []).\n"
+    "post(pick_up(F), [upd(arm = F)]).\n"
+    "compound_action(pick_up(F), [open_hand(0.08), move_directly(F), close_hand(0.05)]).\n"
+    "instruction(put_down(F), syntax(['PUT', 'DOWN', 'AT', frame(F)])).\n"
+    "prec(put_down(_), [object_held]).\n"
+    "post(put_down(F), [upd(arm = F)]).\n"
+    "compound_action(put_down(F), [move_directly(F), open_hand(0.08)]).\n"
+)
+DECLARATIONS = EXAMPLE.read_text().split("MOVE ARM TO above_pickup             # 1")[0]
+WITH_NEW_WORDS = DECLARATIONS + (
+    "MOVE ARM TO above_pickup\nPICK UP AT pickup\nMOVE ARM TO above_pickup DIRECTLY\n"
+    "MOVE ARM TO above_place\nPUT DOWN AT place\nMOVE ARM TO above_place DIRECTLY\n"
+)
+
+
+def test_new_instructions_defined_from_existing_ones_run(client: TestClient) -> None:
+    assert client.post("/rules", json={"text": NEW_WORDS}).status_code == 201
+    r = client.post("/programs", json={"name": "new words", "source": WITH_NEW_WORDS})
     assert r.status_code == 201, r.text
-    assert r.json()["instructions"] == ["PICK UP AT a"]
+    assert r.json()["instructions"][1:5] == [
+        "PICK UP AT pickup",
+        "MOVE ARM TO above_pickup DIRECTLY",
+        "MOVE ARM TO above_place",
+        "PUT DOWN AT place",
+    ]
+    run = client.post("/runs", json={"program_id": r.json()["id"]}).json()
+    events = follow(client, run["id"])
+    assert client.get(f"/runs/{run['id']}").json()["final_world"]["on_fixture"] == ["cube1"]
+    started = [e for e in events if e["type"] == "instruction_started" and e["instruction"] == 2]
+    assert started[0]["parts"] == [
+        "OPEN HAND TO 0.08",
+        "MOVE ARM TO pickup DIRECTLY",
+        "CLOSE HAND TO 0.05",
+    ]
+    assert [e["part"] for e in started[1:]] == [1, 2, 3]  # each part monitored on its own
+
+
+def test_a_fault_inside_a_new_instruction_is_recovered(client: TestClient) -> None:
+    assert client.post("/rules", json={"text": NEW_WORDS}).status_code == 201
+    run = client.post("/runs", json={"source": WITH_NEW_WORDS, "faults": ["missing_part@2"]}).json()
+    events = follow(client, run["id"])
+    (error,) = [e for e in events if e["type"] == "error_detected"]
+    assert (error["instruction"], error["part"], error["phase"]) == (2, 3, "after")
+    assert [e["rule"] for e in events if e["type"] == "recovery_planned"] == ["regrasp_next"]
+    (resumed,) = [e for e in events if e["type"] == "resumed"]
+    assert resumed["at"] == 3 and "part" not in resumed  # the grasp was its last part
+    assert client.get(f"/runs/{run['id']}").json()["final_world"]["on_fixture"] == ["cube2"]
 
 
 def test_built_in_rules_cannot_be_deleted(client: TestClient) -> None:
