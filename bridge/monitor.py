@@ -30,6 +30,8 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from bridge.errors import FaultSpecError, KnowledgeError, RepriseError
 from bridge.kb import KnowledgeBase
 from bridge.language import Program
@@ -126,7 +128,7 @@ class Monitor:
         kb: The knowledge base (set up).
         program: The parsed, checked program.
         faults: Fault specs (``slip@6``) to inject.
-        seed: Seed of the run (faults and world are deterministic for a seed).
+        seed: Seed of the run's sensor noise: a run is the same for the same seed.
         mode: ``full``, ``pre`` (preconditions only) or ``none``.
         run_id: The id the run's models are kept under.
         on_event: Called with each event as it happens.
@@ -152,6 +154,7 @@ class Monitor:
                 f"monitor mode {self.mode!r}: expected one of {', '.join(MONITOR_MODES)}"
             )
         self._faults = parse_faults(self.faults, self.program)
+        self._rng = np.random.default_rng(self.seed)  # sensor noise: the same for the same seed
         self._recoveries = 0
         self._parts = 0  # parts of the compound instruction under way
 
@@ -421,7 +424,7 @@ class Monitor:
 
     def _readings(self) -> dict[str, Any]:
         assert self.world is not None
-        return read_sensors(self.world, self._faults)
+        return read_sensors(self.world, self._faults, self._rng)
 
     def _fault_event(self, effect: str | None, fault: sim_faults.Fault, index: int) -> None:
         if effect is not None:

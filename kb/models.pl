@@ -11,12 +11,13 @@
             apply_postcondition/5,  % +Run, +Instruction, +Initial, +Mode, -Result
             touched_attributes/2,   % +Instruction, -Attributes
             compare_models/5,       % +Run, +Expected, +Current, -Missing, -Unexpected
+            settle/4,               % +Run, +Expected, +Sensed, -Settled
             update_fact/3,          % +Fact, +Facts, -Facts
             fact_text/2             % +Fact, -Text:string
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, append/3]).
-:- use_module(library(apply), [exclude/3, include/3]).
+:- use_module(library(apply), [exclude/3, include/3, maplist/3]).
 :- use_module(library(error), [must_be/2]).
 :- use_module(world, [with_model/3, holds/1, value/2, dist/3, normal_place/2, vocabulary/1]).
 :- use_module(settings, [kb_setting/2]).
@@ -233,6 +234,21 @@ compare_models(Run, Expected, Current, Missing, Unexpected) :-
     with_model(Run, Current,
                ( exclude(matched_in(C), E, Missing),
                  exclude(matched_in(E), C, Unexpected) )).
+
+%!  settle(+Run, +Expected, +Sensed, -Settled) is det.
+%
+%   Settled is Sensed with each fact that agrees, within tolerance, with a
+%   fact of Expected replaced by that fact: where nothing went wrong,
+%   CurrentModel is ExpectedModel (the paper's words), not ExpectedModel
+%   plus sensor noise.
+settle(Run, Expected, Sensed, Settled) :-
+    with_model(Run, Sensed, maplist(settled_fact(Expected), Sensed, Settled)).
+
+settled_fact(Expected, F, E) :-
+    sensed_fact(F),
+    member(E, Expected),
+    same_fact(E, F), !.
+settled_fact(_, F, F).
 
 matched_in(Facts, F) :-
     member(G, Facts),

@@ -34,7 +34,7 @@
 :- use_module(world, [declare_world/2, forget_world/1, with_model/3]).
 :- use_module(models, [set_model/3, model/3, forget_models/1, fact_attribute/2,
                        sensed_fact/1, sensor_fact/1, apply_postcondition/5,
-                       touched_attributes/2, compare_models/5, update_fact/3,
+                       touched_attributes/2, compare_models/5, update_fact/3, settle/4,
                        fact_text/2]).
 :- use_module(rulebase, [load_rules_file/2, error_text/2, add_rules_text/4, rule_record/5,
                          remove_rules/1 as remove_rule]).
@@ -254,7 +254,9 @@ step_command(Run, I, Text, Command) :-
 %   that check only preconditions, or none).
 sense(Run, Readings) :-
     readings_terms(Readings, Rs),
-    interpret(Run, Rs, Sensed),
+    interpret(Run, Rs, Sensed0),
+    model(Run, expected, Expected),
+    settle(Run, Expected, Sensed0, Sensed),
     model(Run, current, Current0),
     remembered(Current0, Remembered),
     append(Remembered, Sensed, Current),
@@ -292,14 +294,16 @@ setting(Name, Value) :-
 observe(Run, Source, Index, Phase, Readings, _{missing: MT, unexpected: UT}) :-
     step(Run, Source, Index, I),
     readings_terms(Readings, Rs),
-    interpret(Run, Rs, Sensed),
+    interpret(Run, Rs, Sensed0),
     model(Run, initial, Initial),
     (   Phase == during
     ->  touched_attributes(I, Touched),
         include(watched(Touched), Initial, Target),
+        settle(Run, Initial, Sensed0, Sensed),
         include(watched(Touched), Sensed, Compared),
         remembered(Initial, Remembered)
     ;   model(Run, expected, Target),
+        settle(Run, Target, Sensed0, Sensed),
         (   apply_postcondition(Run, I, Initial, sensed(Sensed), After) -> true ; After = Initial ),
         remembered(After, Remembered),
         Compared = Sensed

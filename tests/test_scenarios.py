@@ -119,7 +119,9 @@ def test_displaced_part_is_grasped_where_the_part_sensor_sees_it(run: RunFn) -> 
     r = run("displaced_part@3")
     assert r.status == "completed"
     assert rules(r) == ["regrasp_displaced"]
-    assert of_type(r, "recovery_planned")[0]["bindings"]["P"] == "xyz(0.49, -0.2, 0.025)"
+    seen = of_type(r, "recovery_planned")[0]["bindings"]["P"]  # where the camera saw it
+    x, y, z = (float(v) for v in str(seen).removeprefix("xyz(").removesuffix(")").split(","))
+    assert abs(x - 0.49) < 0.004 and abs(y + 0.2) < 0.004 and abs(z - 0.025) < 0.004
     assert placed(r) == ["cube1"]
 
 
@@ -201,6 +203,15 @@ def test_same_seed_same_run(kb: KnowledgeBase, program: Program, run: RunFn) -> 
     again = Monitor(kb, program, faults=["slip@6"]).run()
     assert again.events == run("slip@6").events
     assert again.final_world == run("slip@6").final_world
+
+
+def test_another_seed_other_noise_same_recovery(
+    kb: KnowledgeBase, program: Program, run: RunFn
+) -> None:
+    other = Monitor(kb, program, faults=["slip@6"], seed=7).run()
+    assert other.final_models != run("slip@6").final_models  # the readings differ ...
+    assert rules(other) == ["regrasp_next"]  # ... the decisions do not
+    assert placed(other) == ["cube2"]
 
 
 def test_two_runs_in_one_process_at_once(kb: KnowledgeBase, program: Program) -> None:
