@@ -17,6 +17,10 @@ missing_part           any (default 1)            the part in feeder slot ``slot
 displaced_part         any (default 1)            that part is knocked ``dx``, ``dy`` m
 size_variation         any (default 1)            that part is ``ds`` m bigger (or smaller)
 arm_offset             a MOVE                     the arm ends off its frame by dx, dy, dz
+obstacle               a MOVE                     a block of edge ``size`` stands where the
+                                                  hand's body would be at the move's goal
+                                                  (``rise`` above it), and is taken away when
+                                                  the move ends (a person's hand, a tool)
 over_close             OPEN/CLOSE HAND            the fingers go ``dw`` m further closed
 touch_sensor_stuck     any (default 1)            from then on the touch sensors read
                                                   ``value`` (0: nothing; 1: contact)
@@ -57,6 +61,7 @@ FAULT_TYPES: dict[str, FaultType] = {
         FaultType("displaced_part", {"slot": 1, "dx": 0.04, "dy": 0.0}, default_index=1),
         FaultType("size_variation", {"slot": 1, "ds": 0.006}, default_index=1),
         FaultType("arm_offset", {"dx": 0.008, "dy": 0.0, "dz": 0.0}, needs="move"),
+        FaultType("obstacle", {"size": 0.06, "rise": 0.09}, needs="move"),
         FaultType("over_close", {"dw": 0.03}, needs="hand"),
         FaultType("touch_sensor_stuck", {"value": 0}, default_index=1),
         FaultType("gripper_jam", {}, default_index=1),
@@ -76,6 +81,7 @@ class Fault:
     params: dict[str, float]
     happened: bool = False
     effect: str = ""
+    body: int | None = None  # what the fault put into the world, while it is there
     _saved: dict[str, float] = field(default_factory=dict, repr=False)
 
     # -- how each type acts ---------------------------------------------
@@ -121,7 +127,16 @@ class Fault:
 
     def during(self, world: World, index: int, progress: float) -> str | None:
         """Called each control period of instruction ``index``."""
-        if self.type != "slip" or index != self.index or self.happened:
+        if index != self.index or self.happened:
+            return None
+        if self.type == "obstacle" and world.move_goal is not None:
+            # where the hand's body (not its fingers) would be at the goal
+            x, y, z = world.move_goal
+            z += self.params["rise"]
+            self.body = world.add_obstacle((x, y, z), self.params["size"])
+            x, y, z = round(x, 3), round(y, 3), round(z, 3)
+            return self._done(f"a {self.params['size']} m block stands at ({x}, {y}, {z})")
+        if self.type != "slip":
             return None
         if progress < self.params["at"]:
             return None
@@ -145,6 +160,9 @@ class Fault:
             world.hand_offset = 0.0
         if self.type == "arm_offset":
             world.arm_offset = (0.0, 0.0, 0.0)
+        if self.body is not None:
+            world.remove_body(self.body)
+            self.body = None
 
     def filter_touch(self, touching: list[str]) -> list[str]:
         """What the touch sensors report, given what they touch."""

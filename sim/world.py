@@ -48,6 +48,7 @@ PART_MASS = 0.08  # kg
 PART_COLOUR = (0.85, 0.45, 0.1, 1.0)
 TABLE_COLOUR = (0.6, 0.5, 0.4, 1.0)
 FIXTURE_COLOUR = (0.2, 0.4, 0.8, 1.0)
+OBSTACLE_COLOUR = (0.3, 0.3, 0.3, 1.0)
 FIXTURE_SIZE = (0.12, 0.12, 0.01)
 TABLE_HALF = (0.8, 0.8, 0.02)
 
@@ -97,6 +98,7 @@ class World:
     hand_jammed: bool = False  # the fingers do not move
     hand_offset: float = 0.0  # added to every hand target
     arm_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # added to move targets
+    move_goal: tuple[float, float, float] | None = None  # where the move under way goes
 
     # -- set-up ---------------------------------------------------------
 
@@ -159,6 +161,13 @@ class World:
         """The part that was put in feeder slot ``slot``, if it is still in the world."""
         return next((p for p in self.parts.values() if p.slot == slot), None)
 
+    def add_obstacle(self, centre: tuple[float, float, float], size: float) -> int:
+        """A fixed block of edge ``size`` at ``centre``: something in the robot's way."""
+        return self._box((size / 2,) * 3, OBSTACLE_COLOUR, 0.0, centre)
+
+    def remove_body(self, body: int) -> None:
+        pybullet.removeBody(body, physicsClientId=self.client)
+
     def remove_part(self, name: str) -> None:
         """Take a part out of the world."""
         part = self.parts.pop(name)
@@ -176,6 +185,7 @@ class World:
         the move timed out.
         """
         goal = np.array(target, dtype=float) + np.array(self.arm_offset)
+        self.move_goal = (float(goal[0]), float(goal[1]), float(goal[2]))
         start = np.array(self.grasp_position())
         start_q = np.array(self.arm_target)
         if directly:

@@ -91,6 +91,19 @@ def test_arm_offset_leaves_the_arm_off_its_frame(world: World) -> None:
     assert world.grasp_position()[0] == pytest.approx(0.45, abs=0.001)
 
 
+def test_obstacle_leaves_the_arm_short_and_is_taken_away(world: World) -> None:
+    fault = parse_fault("obstacle@1", ["move"])
+    goal = (0.45, 0.0, 0.3)
+    finish(world.move(goal, directly=False), fault, world, 1)
+    assert fault.body is not None
+    x, y, z = world.grasp_position()
+    assert ((x - goal[0]) ** 2 + (y - goal[1]) ** 2 + (z - goal[2]) ** 2) ** 0.5 > 0.02
+    fault.finish(world, 1)
+    assert fault.body is None
+    finish(world.move(goal, directly=False))
+    assert world.grasp_position() == pytest.approx(goal, abs=0.001)
+
+
 def test_over_close_closes_the_hand_further(world: World) -> None:
     fault = parse_fault("over_close@2", KINDS)
     fault.start(world, 2)

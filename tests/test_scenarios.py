@@ -95,6 +95,16 @@ def test_large_arm_error_is_corrected_by_a_full_move(run: RunFn) -> None:
     assert placed(r) == ["cube1"]
 
 
+def test_obstacle_in_the_way_is_gone_round_by_a_full_move(run: RunFn) -> None:
+    r = run("obstacle@10")
+    assert r.status == "completed"
+    (error,) = of_type(r, "error_detected")
+    assert error["missing"] == ["arm = park"]
+    assert rules(r) == ["arm_large_error"]
+    assert resumed_at(r) == [11]  # the last instruction had finished: the program is done
+    assert placed(r) == ["cube1"]
+
+
 # The paper's example 3: the hand too closed.
 def test_hand_too_closed_is_opened(run: RunFn) -> None:
     r = run("over_close@2")
