@@ -462,10 +462,12 @@ model_texts(Run, Which, Texts) :-
 coverage(DeclDicts, InstrDicts, Report) :-
     program_terms(DeclDicts, InstrDicts, Decls0, Instrs),
     pairs_values(Decls0, Decls),
-    Run = '$coverage',
-    declare_world(Run, Decls),
-    findall(R, ( member(Line-I, Instrs), instruction_coverage(Run, Line, I, R) ), Report),
-    forget_world(Run).
+    thread_self(Me),
+    format(atom(Run), "coverage-~w", [Me]),   % a world of its own: calls may run at once
+    setup_call_cleanup(
+        declare_world(Run, Decls),
+        findall(R, ( member(Line-I, Instrs), instruction_coverage(Run, Line, I, R) ), Report),
+        forget_world(Run)).
 
 instruction_coverage(Run, Line, I, _{line: Line, instruction: Text, establishes: ET,
                                      needs: NT, unrecoverable: UT}) :-
