@@ -34,7 +34,15 @@ class FaultSpecError(RepriseError):
 
 
 class KnowledgeError(RepriseError):
-    """The knowledge base raised an error or could not answer."""
+    """The knowledge base raised an error or could not answer.
+
+    ``rule`` names the rule a limit cut off while it ran (``id``, ``kind``,
+    ``name``, ``limit``), when one did.
+    """
+
+    def __init__(self, message: str, rule: dict[str, str] | None = None) -> None:
+        self.rule = rule
+        super().__init__(message)
 
 
 class RuleError(KnowledgeError):
@@ -55,3 +63,7 @@ class ConflictError(RepriseError):
 
 class BusyError(RepriseError):
     """A limit on work at once was reached; try again later."""
+
+
+class StorageError(RepriseError):
+    """The store cannot be written (disk full, database file gone, read-only data dir)."""

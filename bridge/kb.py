@@ -13,12 +13,25 @@ every run's state is keyed by its run id, so runs do not see each other.
 from __future__ import annotations
 
 import threading
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from bridge.errors import KnowledgeError, RuleError
+from bridge.errors import ConflictError, KnowledgeError, RuleError
 
 KB_DIR = Path(__file__).resolve().parent.parent / "kb"
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What a look at the sensors found: facts ExpectedModel (or InitialModel, while
+    an instruction runs) has and CurrentModel lacks, facts it should not have, and the
+    version of the rule set the decision was made with."""
+
+    missing: list[str]
+    unexpected: list[str]
+    rules_version: int
+
 
 _loaded = False
 _lock = threading.Lock()
@@ -47,36 +60,66 @@ class KnowledgeBase:
     # -- the calls ------------------------------------------------------
 
     def _call(self, goal: str, **inputs: Any) -> dict[str, Any]:
-        """Run ``reprise:<goal>`` once, within the knowledge base's inference and time
-        limits (``kb/sandbox.pl``); Prolog errors become :class:`KnowledgeError`."""
+        """Run ``reprise:<goal>`` once, within the knowledge base's limits
+        (``kb/sandbox.pl``); Prolog errors become :class:`KnowledgeError`, naming the
+        rule a limit cut off when one was running."""
         janus = _janus()
-        # Only Err and R come back: every other variable of the goal is an input.
+        # Only Err, Rule and R come back: every other variable of the goal is an input.
         query = (
-            f"catch((reprise:limited(reprise:{goal}), Err = none),"
-            " _E, reprise:error_text(_E, Err)), (var(R) -> R = none ; true)"
+            f"catch((reprise:limited(reprise:{goal}), Err = none, Rule = none),"
+            " _E, reprise:error_info(_E, Err, Rule)), (var(R) -> R = none ; true)"
         )
         answer = janus.query_once(query, inputs)
         if not answer.get("truth"):
             raise KnowledgeError(f"the knowledge base found no answer to {goal.split('(')[0]}")
         if answer.get("Err") != "none":
-            raise KnowledgeError(str(answer["Err"]))
+            rule = answer.get("Rule")
+            raise KnowledgeError(str(answer["Err"]), rule if isinstance(rule, dict) else None)
         return dict(answer)
 
-    def add_rules(self, text: str, origin: str) -> list[str]:
-        """Add the clauses in ``text`` (all or none); returns their ids.
+    def add_rules(self, text: str, origin: str, version: int) -> list[str]:
+        """Add the clauses in ``text`` (all or none) as rule set ``version``; their ids.
 
         Raises:
             RuleError: naming what is wrong and where (line and column for
                 syntax errors, the goal for an unsafe body).
+            ConflictError: a clash with rules already there (a name, an
+                instruction's semantics).
         """
-        result = self._call("add_rules(T, O, R)", T=text, O=origin)["R"]
+        result = self._call("add_rules(T, O, V, R)", T=text, O=origin, V=version)["R"]
         if result["error"] != "none":
+            if result["error_kind"] == "clash":
+                raise ConflictError(str(result["error"]))
             raise RuleError(str(result["error_kind"]), str(result["error"]))
         return list(result["ids"])
 
-    def remove_rules(self, rule_id: str) -> bool:
-        """Remove an added clause; False when there is none with that id."""
-        return bool(self._call("remove_rules(Id, R)", Id=rule_id)["R"])
+    def remove_rules(self, origin: str, version: int) -> bool:
+        """Remove the clauses added as ``origin``, as rule set ``version``; False when
+        there are none.
+
+        Raises:
+            ConflictError: rules that stay need them.
+        """
+        result = self._call("remove_rules(O, V, R)", O=origin, V=version)["R"]
+        if result["error"] != "none":
+            raise ConflictError(str(result["error"]))
+        return bool(result["removed"])
+
+    def rule_set_version(self) -> int:
+        return int(self._call("rule_set_version(R)")["R"])
+
+    def set_rule_set_version(self, version: int) -> None:
+        self._call("set_rule_set_version(V)", V=version)
+
+    def vocabulary(self) -> list[dict[str, Any]]:
+        """The words rules and queries may call: ``name``, ``arity``, ``category``, ``summary``."""
+        words: list[dict[str, Any]] = self._call("vocabulary(R)")["R"]
+        return words
+
+    def sensor_strata(self) -> list[list[str]]:
+        """The sensor rules' names, stratum by stratum, in the order they are applied."""
+        strata: list[list[str]] = self._call("sensor_strata(R)")["R"]
+        return strata
 
     def syntax(self) -> list[dict[str, Any]]:
         """The instructions of the language and the words they are written in."""
@@ -103,11 +146,10 @@ class KnowledgeBase:
     def end_run(self, run: str) -> None:
         self._call("end_run(Run)", Run=run)
 
-    def preconditions(self, run: str, source: str, index: int) -> list[str]:
-        missing: list[str] = self._call(
-            "preconditions(Run, Src, K, R)", Run=run, Src=source, K=index
-        )["R"]["missing"]
-        return missing
+    def preconditions(self, run: str, source: str, index: int) -> Observation:
+        """The step's preconditions that do not hold in CurrentModel (as ``missing``)."""
+        r = self._call("preconditions(Run, Src, K, R)", Run=run, Src=source, K=index)["R"]
+        return Observation(list(r["missing"]), [], int(r["rules_version"]))
 
     def expect(self, run: str, source: str, index: int) -> dict[str, Any]:
         """Set InitialModel and ExpectedModel for a step; returns ``text`` and ``command``."""
@@ -126,12 +168,12 @@ class KnowledgeBase:
 
     def observe(
         self, run: str, source: str, index: int, phase: str, readings: dict[str, Any]
-    ) -> tuple[list[str], list[str]]:
-        """Read sensors into CurrentModel; returns the (missing, unexpected) facts."""
+    ) -> Observation:
+        """Read sensors into CurrentModel and compare it with what was expected."""
         r = self._call(
             "observe(Run, Src, K, Ph, S, R)", Run=run, Src=source, K=index, Ph=phase, S=readings
         )["R"]
-        return list(r["missing"]), list(r["unexpected"])
+        return Observation(list(r["missing"]), list(r["unexpected"]), int(r["rules_version"]))
 
     def plan(self, run: str) -> dict[str, Any]:
         result: dict[str, Any] = self._call("plan(Run, R)", Run=run)["R"]

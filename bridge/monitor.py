@@ -17,9 +17,11 @@ monitored too), checks that the goals now hold, and resumes the program at
 the suspended instruction (or where the rule says); when nothing applies,
 or the bounded attempts run out, it stops the robot safely and says why.
 
-Every decision is an event; the run's events are its trace. One monitor
-owns one physics client and one set of models, keyed by its run id, so
-many can run in one process.
+Every decision is an event; the run's events are its trace. Each decision
+event (``precondition_failed``, ``error_detected``, ``recovery_planned``)
+carries ``rules_in_force``, the version of the rule set the knowledge base
+made it with. One monitor owns one physics client and one set of models,
+keyed by its run id, so many can run in one process.
 """
 
 from __future__ import annotations
@@ -72,6 +74,7 @@ class _Discrepancy:
     phase: str  # during, after
     missing: list[str]
     unexpected: list[str]
+    rules_version: int
 
 
 class _Halt(Exception):
@@ -188,6 +191,8 @@ class Monitor:
                 # A rule that loops or fails: the knowledge base cannot decide.
                 status, reason = "failed", f"the knowledge base failed: {e}"
                 world.hold()
+                if e.rule is not None:
+                    self._emit("rule_cut_off", **e.rule, reason=str(e))
                 self._emit("halted", reason=reason)
             models = self.kb.models(self.run_id)
             return RunResult(status, reason, self.events, models, self._final_world())
@@ -211,9 +216,14 @@ class Monitor:
             The program instruction to go on at.
         """
         if self.mode != "none":
-            missing = self.kb.preconditions(self.run_id, "program", i)
-            if missing:
-                self._emit("precondition_failed", instruction=i, missing=missing)
+            check = self.kb.preconditions(self.run_id, "program", i)
+            if check.missing:
+                self._emit(
+                    "precondition_failed",
+                    instruction=i,
+                    missing=check.missing,
+                    rules_in_force=check.rules_version,
+                )
                 return _go_on(self._recover(i, "before"), i)
         parts = self.kb.expand(self.run_id, i)
         self._parts = len(parts)
@@ -239,9 +249,14 @@ class Monitor:
         if self.mode != "none":
             if self.mode == "pre":
                 self.kb.sense(self.run_id, self._readings())
-            missing = self.kb.preconditions(self.run_id, source, index)
-            if missing:
-                self._emit("precondition_failed", **at, missing=missing)
+            check = self.kb.preconditions(self.run_id, source, index)
+            if check.missing:
+                self._emit(
+                    "precondition_failed",
+                    **at,
+                    missing=check.missing,
+                    rules_in_force=check.rules_version,
+                )
                 return self._recover(instruction, "before", part)
         trouble = self._execute(source, index, at)
         if trouble is None or trouble.phase == "after":  # not cut short
@@ -254,6 +269,7 @@ class Monitor:
             phase=trouble.phase,
             missing=trouble.missing,
             unexpected=trouble.unexpected,
+            rules_in_force=trouble.rules_version,
         )
         return self._recover(instruction, trouble.phase, part)
 
@@ -290,21 +306,21 @@ class Monitor:
                         effect = fault.during(world, fault_index, progress)
                         self._fault_event(effect, fault, fault_index)
                 if self.mode == "full":
-                    missing, unexpected = self.kb.observe(
-                        self.run_id, source, index, "during", self._readings()
-                    )
-                    if missing or unexpected:
+                    seen = self.kb.observe(self.run_id, source, index, "during", self._readings())
+                    if seen.missing or seen.unexpected:
                         world.hold()
-                        return _Discrepancy("during", missing, unexpected)
+                        return _Discrepancy(
+                            "during", seen.missing, seen.unexpected, seen.rules_version
+                        )
         finally:
             if in_program:
                 for fault in self._faults:
                     fault.finish(world, fault_index)
         readings = self._readings()
         if self.mode == "full":
-            missing, unexpected = self.kb.observe(self.run_id, source, index, "after", readings)
-            if missing or unexpected:
-                return _Discrepancy("after", missing, unexpected)
+            seen = self.kb.observe(self.run_id, source, index, "after", readings)
+            if seen.missing or seen.unexpected:
+                return _Discrepancy("after", seen.missing, seen.unexpected, seen.rules_version)
         else:
             self.kb.sense(self.run_id, readings)
         return None
@@ -346,6 +362,7 @@ class Monitor:
                 proof=plan["proof"],
                 steps=plan["steps"],
                 attempt=attempts,
+                rules_in_force=plan["rules_version"],
             )
             failure = self._perform(plan)
             if failure is None:
@@ -371,7 +388,7 @@ class Monitor:
                 self._emit("recovery_action", step=k, text=text)
                 continue
             if self.mode != "none":
-                missing = self.kb.preconditions(self.run_id, "plan", k)
+                missing = self.kb.preconditions(self.run_id, "plan", k).missing
                 if missing:
                     return f"{text}: precondition {', '.join(missing)} does not hold"
             self._emit("recovery_action", step=k, text=text)

@@ -7,20 +7,25 @@
             sensor_fact/1,          % +Fact
             condition/1,            % +Condition
             conditions/1,           % +Conditions:list
+            condition_reads/2,      % +Conditions:list, -Reads:list
+            in_model/2,             % +Which, ?Fact
             postcondition_effects/4,% +Run, +Instruction, +Initial, -Effects
             apply_postcondition/5,  % +Run, +Instruction, +Initial, +Mode, -Result
             touched_attributes/2,   % +Instruction, -Attributes
             compare_models/5,       % +Run, +Expected, +Current, -Missing, -Unexpected
             settle/4,               % +Run, +Expected, +Sensed, -Settled
             update_fact/3,          % +Fact, +Facts, -Facts
-            fact_text/2             % +Fact, -Text:string
+            fact_text/2,            % +Fact, -Text:string
+            shrunk/3                % +Term, +Nodes, -Small
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, append/3]).
 :- use_module(library(apply), [exclude/3, include/3, maplist/3]).
 :- use_module(library(error), [must_be/2]).
-:- use_module(world, [with_model/3, holds/1, value/2, dist/3, normal_place/2, vocabulary/1]).
+:- use_module(world, [with_model/3, holds/1, value/2, dist/3, normal_place/2, current_run/1]).
 :- use_module(settings, [kb_setting/2]).
+:- use_module(vocabulary, [vocabulary_goal/2, goal_reads/2]).
+:- use_module(ops, [op(_, _, _)]).
 :- use_module(rules, []).
 
 :- dynamic model_fact/3.             % Run, Which, Facts
@@ -84,11 +89,22 @@ sensed_fact(Fact) :-
     fact_attribute(Fact, A),
     kb_rules:sensed_attribute(A), !.
 
+%!  in_model(+Which, ?Fact) is nondet.
+%
+%   Fact is in the initial, expected or current model of the run being
+%   reasoned about (a word of the rule vocabulary).
+in_model(Which, Fact) :-
+    current_run(Run),
+    model(Run, Which, Facts),
+    member(Fact, Facts).
+
 %!  condition(+Condition) is semidet.
 %
-%   Condition holds in the model being reasoned about: a model fact,
-%   `not C`, a comparison of values (kb_world:value/2), `V is E`, a
-%   "knowing that" fact, or a predicate of kb_world:vocabulary/1.
+%   Condition holds in the model being reasoned about: `not C`, a
+%   comparison of values (kb_world:value/2: numbers, setting names,
+%   dist(A, B)), `V is E`, a model fact (`Attribute = Value`, a flag such
+%   as `clear_hand`), a word of the rule vocabulary (kb_vocabulary), or a
+%   "knowing that" fact. Nothing else is called.
 condition(C) :-
     var(C), !,
     fail.
@@ -103,14 +119,20 @@ condition(C) :-
     value(B, VB),
     compare_values(Op, VA, VB).
 condition(C) :-
-    \+ \+ clause(kb_rules:knowing_that(C), _), !,
+    C = (_ = _), !,
+    holds(C).
+condition(C) :-
+    vocabulary_goal(C, Goal), !,
+    call(Goal).
+condition(C) :-
+    knowledge(C), !,
     kb_rules:knowing_that(C).
 condition(C) :-
-    callable(C),
-    \+ \+ vocabulary(C), !,
-    call(kb_world:C).
-condition(C) :-
     holds(C).
+
+% There is knowledge about C (knowing_that heads are never model facts).
+knowledge(C) :-
+    \+ \+ clause(kb_rules:knowing_that(C), _).
 
 %!  conditions(+Conditions:list) is nondet.
 %
@@ -119,6 +141,56 @@ conditions([]).
 conditions([C|Cs]) :-
     condition(C),
     conditions(Cs).
+
+%!  condition_reads(+Conditions:list, -Reads:list) is det.
+%
+%   What Conditions read of the model, each pos(Fact) or neg(Fact) (read
+%   under negation or as a whole), following knowing_that into the
+%   clauses of the knowledge it uses: what kb_sensing orders sensor rules
+%   by. It takes conditions apart exactly as condition/1 does.
+condition_reads(Conditions, Reads) :-
+    phrase(items_reads(Conditions, pos, []), Reads).
+
+items_reads([], _, _) --> [].
+items_reads([C|Cs], S, Seen) --> item_reads(C, S, Seen), items_reads(Cs, S, Seen).
+
+item_reads(C, _, _) --> { var(C) }, !.
+item_reads(not C, _, Seen) --> !, item_reads(C, neg, Seen).
+item_reads(_ is _, _, _) --> !.
+item_reads(C, _, _) --> { comparison(C, _, _, _) }, !.
+item_reads(C, S, _) --> { C = (_ = _) }, !, read_as(S, C).
+item_reads(C, S, Seen) --> { vocabulary_goal(C, Goal) }, !, goal_reads_(Goal, S, Seen).
+item_reads(C, S, Seen) --> { knowledge(C) }, !, knowledge_reads(C, S, Seen).
+item_reads(C, S, _) --> read_as(S, C).
+
+read_as(pos, F) --> [pos(F)].
+read_as(neg, F) --> [neg(F)].
+
+goal_reads_(Goal, S, Seen) -->
+    { goal_reads(Goal, Reads) },
+    reads_(Reads, S, Seen).
+
+reads_([], _, _) --> [].
+reads_([R|Rs], S, Seen) --> read_(R, S, Seen), reads_(Rs, S, Seen).
+
+read_(pos(F), S, _) --> read_as(S, F).
+read_(neg(F), _, _) --> read_as(neg, F).
+read_(knowing_that(S1, K), S, Seen) -->
+    { ( S == neg -> S2 = neg ; S2 = S1 ) },
+    knowledge_reads(K, S2, Seen).
+
+% Through every clause of the knowledge K, each clause once on a path.
+knowledge_reads(K, S, Seen) -->
+    { findall(Ref-Body,
+              ( clause(kb_rules:knowing_that(K1), Body, Ref),
+                \+ K1 \= K, \+ memberchk(Ref, Seen) ),
+              Clauses) },
+    clauses_reads(Clauses, S, Seen).
+
+clauses_reads([], _, _) --> [].
+clauses_reads([Ref-Body|Cs], S, Seen) -->
+    goal_reads_(Body, S, [Ref|Seen]),
+    clauses_reads(Cs, S, Seen).
 
 comparison(A < B, <, A, B).
 comparison(A > B, >, A, B).
@@ -266,19 +338,73 @@ same_fact(A = V1, A = V2) :-
 
 %!  fact_text(+Fact, -Text:string) is det.
 %
-%   Fact in Prolog syntax as users read it: `arm = pickup`,
-%   `arm = xyz(0.5, 0.1, 0.2)`; an unbound variable prints as `_`.
-fact_text(V, "_") :- var(V), !.
+%   Fact in Prolog syntax as users read it, and as it reads back with the
+%   operators of kb_ops: `arm = pickup`, `arm = xyz(0.5, 0, 0.1)`,
+%   `x = 1 - (2 - 3)`; an unbound variable prints as `_`. Parts deeper
+%   than max_fact_depth print as `...` (rules may build terms of any
+%   depth; what is shown stays small).
 fact_text(X, T) :-
+    kb_setting(max_fact_depth, Depth),
+    kb_setting(max_fact_nodes, Nodes),
+    shrunk(X, Nodes, Small),
+    term_text(Small, 1200, Depth, T).
+
+%!  shrunk(+Term, +Nodes, -Small) is det.
+%
+%   Small is Term with at most Nodes of its nodes (in depth-first order),
+%   the rest replaced by `...`. Printing a term takes time in the size of
+%   the tree it stands for, which a term with shared parts or cycles makes
+%   as large as it likes (X = f(X, X)); Small is as large as Nodes at most.
+shrunk(Term, Nodes, Small) :-
+    shrink(Term, Nodes, _, Small).
+
+shrink(_, B, 0, '...') :- B =< 0, !.
+shrink(T, B0, B, T) :- \+ compound(T), !, B is B0 - 1.
+shrink(T, B0, B, C) :-
+    compound_name_arity(T, N, A),
+    B1 is B0 - 1,
+    (   A > B1
+    ->  C = '...', B = 0
+    ;   compound_name_arity(C, N, A),
+        shrink_args(1, A, T, C, B1, B)
+    ).
+
+shrink_args(I, A, _, _, B, B) :- I > A, !.
+shrink_args(I, A, T, C, B0, B) :-
+    arg(I, T, X),
+    shrink(X, B0, B1, Y),
+    arg(I, C, Y),
+    I1 is I + 1,
+    shrink_args(I1, A, T, C, B1, B).
+
+term_text(V, _, _, "_") :- var(V), !.
+term_text(_, _, 0, "...") :- !.
+term_text(X, Max, Depth, T) :-
     compound(X), compound_name_arity(X, Op, 2),
-    memberchk(Op, [=, <, >, =<, >=, =:=, =\=, +, -, *, /, is]), !,
+    spaced_operator(Op, P, Type), !,
     arg(1, X, A), arg(2, X, B),
-    fact_text(A, TA), fact_text(B, TB),
-    format(string(T), "~w ~w ~w", [TA, Op, TB]).
-fact_text(X, T) :-
-    compound(X), compound_name_arity(X, Op, 1),
-    memberchk(Op, [not]), !,
-    arg(1, X, A), fact_text(A, TA),
-    format(string(T), "~w ~w", [Op, TA]).
-fact_text(X, T) :-
-    format(string(T), "~W", [X, [quoted(true), spacing(next_argument)]]).
+    argument_priorities(Type, P, PA, PB),
+    D1 is Depth - 1,
+    term_text(A, PA, D1, TA), term_text(B, PB, D1, TB),
+    bracketed(P, Max, "~w ~w ~w", [TA, Op, TB], T).
+term_text(not X, Max, Depth, T) :- !,
+    D1 is Depth - 1,
+    term_text(X, 900, D1, TX),
+    bracketed(900, Max, "not ~w", [TX], T).
+term_text(X, Max, Depth, T) :-
+    format(string(T), "~W", [X, [quoted(true), spacing(next_argument), priority(Max),
+                                 max_depth(Depth), module(kb_ops)]]).
+
+bracketed(P, Max, Format, Args, T) :-
+    format(string(T0), Format, Args),
+    (   P > Max -> format(string(T), "(~w)", [T0]) ; T = T0 ).
+
+% Infix operators printed with a space on each side, as rules are written.
+spaced_operator(Op, P, Type) :-
+    memberchk(Op, [=, <, >, =<, >=, =:=, =\=, +, -, *, /, is]),
+    current_op(P, Type, Op),
+    memberchk(Type, [xfx, xfy, yfx]), !.
+
+argument_priorities(xfx, P, A, A) :- A is P - 1.
+argument_priorities(xfy, P, A, P) :- A is P - 1.
+argument_priorities(yfx, P, P, B) :- B is P - 1.

@@ -59,4 +59,18 @@ test(conditions_share_bindings, [nondet, setup(setup), cleanup(cleanup), true(N 
     with_model(r_models, [clear_hand, hand_opening = 0.03],
                conditions([clear_hand, hand_opening = N, N < 0.08, not object_held])).
 
+test(fact_text_reads_back) :-
+    forall(member(F, [x = 1-(2-3), x = (1-2)-3, arm = xyz(0.5, -0.2, 0.0), not clear_hand,
+                      a = (b :- c), p = pickup + xyz(0.1, 0, 0) + xyz(0.1, 0, 0)]),
+           ( fact_text(F, T), term_string(G, T, [module(kb_ops)]), G =@= F )),
+    fact_text(x = 1-(2-3), T1), T1 == "x = 1 - (2 - 3)".
+test(fact_text_stays_small_for_shared_and_cyclic_terms) :-
+    X = f(X, X),
+    fact_text(X, T1), string_length(T1, L1), L1 < 20000,
+    dag(80, D),
+    fact_text(a = D, T2), string_length(T2, L2), L2 < 20000.
+
+dag(0, x) :- !.
+dag(N, f(T, T)) :- M is N - 1, dag(M, T).
+
 :- end_tests(kb_models).

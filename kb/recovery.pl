@@ -12,7 +12,8 @@
                        update_fact/3, compare_models/5, fact_text/2]).
 :- use_module(language, [normal_instruction/3, primitive/1, instruction_text/2]).
 :- use_module(settings, [kb_setting/2]).
-:- use_module(rulebase, [recovery_rule_in_order/3]).
+:- use_module(rulebase, [recovery_rule_in_order/4, rule_public_id/2, rule_set_version/1]).
+:- use_module(vocabulary, [enter_rule/2, leave_rule/1]).
 :- use_module(rules, []).
 
 /** <module> The recovery inference: from a discrepancy to a plan and its proof
@@ -32,7 +33,7 @@ such that
      hold in the model as planned so far makes that precondition a new
      goal, obtained by the same search one level deeper.
 
-Rules are tried in the order of kb_rulebase:recovery_rule_in_order/3
+Rules are tried in the order of kb_rulebase:recovery_rule_in_order/4
 (rules users added first, oldest first; then the built-in ones in file
 order); for each rule the goals in the order given; the first plan found
 is the plan. The search is bounded by
@@ -40,9 +41,11 @@ max_recovery_depth (nested goals), a loop check (a goal is never pursued
 inside itself) and max_plan_steps; plans listed in Tried are skipped, so a
 plan that already failed is not tried again.
 
-The plan comes with its proof: the rule, the bindings of the rule's
-variables (by the names its author gave them), the conditions that held,
-the knowledge computed and the proofs of nested goals.
+The plan comes with its proof: the rule (its name, `rule_id` as GET /rules
+lists it, and `rules_version`, the version of the rule set it was found
+in), the bindings of the rule's variables (by the names its author gave
+them), the conditions that held, the knowledge computed and the proofs of
+nested goals.
 */
 
 %!  plan_recovery(+Run, +Goals:list, +Current:list, +Tried:list, -Plan) is semidet.
@@ -62,18 +65,23 @@ plan_recovery(Run, Goals, Current, Tried, plan(Goal, Steps, Resume, Proof)) :-
 % Rules in order, then for each rule the candidate goals in order. Stack
 % holds the goals being pursued (the loop check).
 obtain(Candidates, Stack, Goal, Run, M0, Depth, Steps, M, Resume, Proof) :-
-    recovery_rule_in_order(Name, to_obtain Gs when Ss do Rs, VNs),
+    recovery_rule_in_order(Name, to_obtain Gs when Ss do Rs, VNs, Id),
     member(Goal, Candidates),
     member(G, Gs),
     G = Goal,
+    enter_rule(Id, Outer),
     with_model(Run, M0, conditions(Ss)),
     actions(Rs, Run, M0, Depth, Stack, Steps, M, default, Resume, Computed, Subproofs),
+    leave_rule(Outer),
+    rule_public_id(Id, RuleId),
+    rule_set_version(Version),
     maplist(fact_text, Ss, Held),
     maplist(fact_text, Computed, ComputedText),
     bindings_dict(VNs, Bindings),
     fact_text(Goal, GoalText),
     maplist(step_text, Steps, StepTexts),
-    Proof = _{rule: Name, goal: GoalText, bindings: Bindings,
+    Proof = _{rule: Name, rule_id: RuleId, rules_version: Version,
+              goal: GoalText, bindings: Bindings,
               conditions: Held, computed: ComputedText,
               steps: StepTexts, subgoals: Subproofs}.
 

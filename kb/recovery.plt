@@ -56,7 +56,7 @@ test(failed_plans_are_not_tried_again, [setup(setup), cleanup(cleanup), fail]) :
 chain_rules(Ids) :-
     add_rules_text("recovery_rule(t_close, to_obtain [object_held] when [stuck_hand] do [close_hand(0.05)]).
                     recovery_rule(t_open, to_obtain [clear_hand] when [stuck_hand] do [open_hand(0.08)]).",
-                   test, Ids, none).
+                   test, 0, Ids, none).
 remove(Ids) :- forall(member(Id, Ids), remove_rules(Id)).
 
 test(precondition_becomes_a_goal, [setup((setup, chain_rules(Ids))), cleanup((cleanup, remove(Ids)))]) :-
@@ -66,7 +66,7 @@ test(precondition_becomes_a_goal, [setup((setup, chain_rules(Ids))), cleanup((cl
     Proof.subgoals = [Sub],
     Sub.rule == t_open,
     Sub.goal == "clear_hand".
-test(loop_check, [setup((setup, add_rules_text("recovery_rule(t_loop, to_obtain [clear_hand] when [] do [close_hand(0.05)]).", test, Ids, none))), cleanup((cleanup, remove(Ids))), fail]) :-
+test(loop_check, [setup((setup, add_rules_text("recovery_rule(t_loop, to_obtain [clear_hand] when [] do [close_hand(0.05)]).", test, 0, Ids, none))), cleanup((cleanup, remove(Ids))), fail]) :-
     plan([clear_hand], [arm = park, object_held], _, _, _).
 test(goal_holds_within_tolerance, [setup(setup), cleanup(cleanup)]) :-
     goal_holds(r_rec, [hand_opening = 0.0512], hand_opening = 0.05),

@@ -1,9 +1,13 @@
 :- module(reprise,
           [ init_kb/0,
-            add_rules/3,            % +Text, +Origin, -Result:dict
+            add_rules/4,            % +Text, +Origin, +Version, -Result:dict
             load_models/3,          % +Run, +Decls, +Models:dict
-            remove_rules/2,         % +Id, -Removed:bool
-            error_text/2,           % +Error, -Text:string
+            remove_rules/3,         % +Origin, +Version, -Result:dict
+            rule_set_version/1,     % -Version
+            set_rule_set_version/1, % +Version
+            error_info/3,           % +Error, -Text:string, -Rule
+            vocabulary/1,           % -Words:list(dict)
+            sensor_strata/1,        % -Strata:list(list)
             syntax/1,               % -Rows:list(dict)
             check/3,                % +Decls:list(dict), +Instrs:list(dict), -Result:dict
             start_run/5,            % +Run, +Decls, +Instrs, +Readings:dict, -Models:dict
@@ -27,7 +31,7 @@
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, nth1/3, append/3]).
 :- use_module(library(apply), [maplist/3, exclude/3, include/3]).
-:- use_module(library(yall), [(>>)/4]).
+:- use_module(library(yall), [(>>)/2, (>>)/4]).
 :- use_module(library(pairs), [pairs_values/2]).
 :- use_module(library(error), [existence_error/2]).
 :- use_module(settings, [kb_setting/2]).
@@ -36,11 +40,13 @@
                        sensed_fact/1, sensor_fact/1, apply_postcondition/5,
                        touched_attributes/2, compare_models/5, update_fact/3, settle/4,
                        fact_text/2]).
-:- use_module(rulebase, [load_rules_file/2, error_text/2, add_rules_text/4, rule_record/5,
-                         remove_rules/1 as remove_rule]).
+:- use_module(rulebase, [load_rules_file/2, error_text/2, error_rule/2, add_rules_text/5,
+                         rule_record/5, remove_origin/3, rule_set_version/1,
+                         set_rule_set_version/1]).
+:- use_module(vocabulary, [vocabulary/4]).
 :- use_module(language, [syntax_table/1, program_terms/4, check_program/3,
                          normal_instruction/3, instruction_text/2]).
-:- use_module(sensing, [readings_terms/2, interpret/3]).
+:- use_module(sensing, [readings_terms/2, interpret/3, sensor_strata/1 as strata]).
 :- use_module(recovery, [plan_recovery/5, goal_holds/3]).
 :- use_module(rules, []).
 :- use_module(sandbox, [limited/1, run_query/4]).
@@ -90,14 +96,50 @@ init_kb :-
                    assertz(kb_loaded)
                )).
 
-%!  add_rules(+Text, +Origin, -Result:dict) is det.
+%!  add_rules(+Text, +Origin, +Version, -Result:dict) is det.
 %
-%   Adds the clauses of Text, all or none (see kb_rulebase). Result has
-%   `ids`, `error` (`none` or a message naming what is wrong and where)
-%   and `error_kind` (`none`, `syntax`, `unsafe` or `invalid`).
-add_rules(Text, Origin, _{ids: Ids, error: Message, error_kind: Kind}) :-
-    add_rules_text(Text, Origin, Ids, Error),
+%   Adds the clauses of Text, all or none, as rule set Version (see
+%   kb_rulebase). Result has `ids`, `error` (`none` or a message naming
+%   what is wrong and where) and `error_kind` (`none`, `syntax`,
+%   `unsafe`, `clash` or `invalid`).
+add_rules(Text, Origin, Version, _{ids: Ids, error: Message, error_kind: Kind}) :-
+    add_rules_text(Text, Origin, Version, Ids, Error),
     (   Error = error(Kind, Message) -> true ; Kind = none, Message = none ).
+
+%!  remove_rules(+Origin, +Version, -Result:dict) is det.
+%
+%   Removes the clauses added from Origin, all or none, as rule set
+%   Version. Result has `removed` (true, or false when there were none)
+%   and `error` and `error_kind` as add_rules/4 (`clash` when rules that
+%   stay need them).
+remove_rules(Origin, Version, _{removed: Removed, error: Message, error_kind: Kind}) :-
+    remove_origin(Origin, Version, Error),
+    (   Error == none -> Removed = @(true), Kind = none, Message = none
+    ;   Error == not_found -> Removed = @(false), Kind = none, Message = none
+    ;   Error = error(Kind, Message), Removed = @(false)
+    ).
+
+%!  error_info(+Error, -Text:string, -Rule) is det.
+%
+%   Text says what Error is; Rule is `none`, or the rule a limit cut off
+%   (`id`, `kind`, `name`, `limit`).
+error_info(E, Text, Rule) :-
+    error_text(E, Text),
+    (   error_rule(E, Rule0) -> Rule = Rule0 ; Rule = none ).
+
+%!  vocabulary(-Words:list(dict)) is det.
+%
+%   The rule vocabulary: `name`, `arity`, `category`, `summary`.
+vocabulary(Words) :-
+    findall(_{name: N, arity: A, category: C, summary: S}, vocabulary(N, A, C, S), Words).
+
+%!  sensor_strata(-Strata:list(list)) is det.
+%
+%   The names of the sensor rules, stratum by stratum, in the order they
+%   are applied.
+sensor_strata(Strata) :-
+    strata(S0),
+    maplist([stratum(_, Names), Names]>>true, S0, Strata).
 
 %!  load_models(+Run, +Decls:list(dict), +Models:dict) is det.
 %
@@ -112,10 +154,6 @@ load_models(Run, DeclDicts, Models) :-
            ( get_dict(Which, Models, Texts),
              maplist([T, F]>>term_string(F, T, [module(kb_ops)]), Texts, Facts),
              set_model(Run, Which, Facts) )).
-
-%!  remove_rules(+Id, -Removed) is det.
-remove_rules(Id, Removed) :-
-    (   remove_rule(Id) -> Removed = @(true) ; Removed = @(false) ).
 
 %!  syntax(-Rows:list(dict)) is det.
 syntax(Rows) :-
@@ -216,8 +254,9 @@ primitive_parts(Run, M, [A|As], Parts, Depth) :-
 %
 %   Result.missing: the preconditions of the instruction that do not hold
 %   in CurrentModel. For a program instruction they become the goals of a
-%   recovery.
-preconditions(Run, Source, Index, _{missing: Texts}) :-
+%   recovery. Result.rules_version: the rule set the decision was made with.
+preconditions(Run, Source, Index, _{missing: Texts, rules_version: Version}) :-
+    rule_set_version(Version),
     step(Run, Source, Index, I),
     model(Run, current, Current),
     (   with_model(Run, Current, kb_rules:prec(I, Precs)) -> true ; Precs = [] ),
@@ -289,9 +328,11 @@ setting(Name, Value) :-
 %   expected. Phase `during`: while the instruction runs, the watched facts
 %   (watched_during/1) it does not change must stay as in InitialModel. Phase `after`:
 %   CurrentModel must match ExpectedModel. Result has `missing` and
-%   `unexpected`; for a program instruction a discrepancy becomes the goals
-%   of a recovery.
-observe(Run, Source, Index, Phase, Readings, _{missing: MT, unexpected: UT}) :-
+%   `unexpected`, and `rules_version`; for a program instruction a
+%   discrepancy becomes the goals of a recovery.
+observe(Run, Source, Index, Phase, Readings,
+        _{missing: MT, unexpected: UT, rules_version: Version}) :-
+    rule_set_version(Version),
     step(Run, Source, Index, I),
     readings_terms(Readings, Rs),
     interpret(Run, Rs, Sensed0),
@@ -353,8 +394,13 @@ new_goals(Run, Goals) :-
 %   true with `rule`, `goal`, `bindings`, `proof`, `steps` (texts),
 %   `kinds` (of each step: `instruction`, `revise` or `stop`), `resume`
 %   (`default`, `retry`, `next`, or `at` a program `label`); or false
-%   with `reason`.
-plan(Run, Result) :-
+%   with `reason`. Either way `rules_version` is the rule set searched.
+plan(Run, Result0) :-
+    rule_set_version(Version),
+    plan_(Run, Result),
+    Result0 = Result.put(rules_version, Version).
+
+plan_(Run, Result) :-
     (   run_goals(Run, Goals) -> true ; Goals = [] ),
     model(Run, current, Current),
     findall(S, run_tried(Run, S), Tried),

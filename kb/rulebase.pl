@@ -1,34 +1,69 @@
 :- module(kb_rulebase,
           [ load_rules_file/2,      % +File, +Origin
             add_rules_text/3,       % +Text, +Origin, -Ids
-            add_rules_text/4,       % +Text, +Origin, -Ids, -Error
+            add_rules_text/5,       % +Text, +Origin, +Version, -Ids, -Error
+            remove_origin/3,        % +Origin, +Version, -Error
             remove_rules/1,         % +Id
             rule_record/5,          % ?Id, ?Kind, ?Name, ?Origin, ?Time
             rule_kind/2,            % +Clause, -Kind
+            rule_set_version/1,     % -Version
+            set_rule_set_version/1, % +Version
+            rule_public_id/2,       % +Id, -PublicId
             error_text/2,           % +Error, -Text:string
-            recovery_rule_in_order/3 % -Name, -Rule, -VarNames
+            error_rule/2,           % +Error, -Rule:dict
+            recovery_rule_in_order/4 % -Name, -Rule, -VarNames, -Id
           ]).
 :- use_module(ops, [op(_, _, _)]).
-:- use_module(library(apply), [maplist/2, maplist/3, exclude/3]).
-:- use_module(library(lists), [member/2]).
-:- use_module(library(error), [domain_error/2]).
+:- use_module(library(apply), [maplist/2, maplist/3, exclude/3, include/3, foldl/4]).
+:- use_module(library(lists), [member/2, append/3, last/2, subtract/3]).
+:- use_module(library(error), [domain_error/2, permission_error/3]).
+:- use_module(library(pairs), [pairs_values/2]).
 :- use_module(rules, []).
-:- use_module(sandbox, [safe_clause/1]).
+:- use_module(settings, [kb_setting/2]).
+:- use_module(sandbox, [checked_body/2, read_user_term/4]).
+:- use_module(models, [shrunk/3]).
+:- use_module(vocabulary, [vocabulary_goal/2]).
+:- use_module(sensing, [reading/1, set_sensor_rules/1]).
 
 :- dynamic rule_record/5,            % Id, Kind, Name, Origin, Time
            rule_clause/2,            % Id, ClauseRef
-           next_rule_id/1.
+           next_rule_id/1,
+           version/1.                % the rule set's version
 
 /** <module> Reading rules into the knowledge base
 
 Every piece of knowledge, the default rules of default_rules.pl and the
 rules users add at run time alike, comes in through here: read as Prolog
-terms with the operators of kb_ops, checked for its kind and shape, and
-asserted into module kb_rules, where the reasoning finds it. Each clause
-gets a record: its id, kind, name, origin and the time it was added.
+terms with the operators of kb_ops, checked for its kind and shape, its
+body compiled against the rule vocabulary (kb_sandbox:checked_body/2),
+and asserted into module kb_rules, where the reasoning finds it. Each
+clause gets a record: its id, kind, name, origin and the time it was
+added.
+
+A text is added all or none, in one transaction: after its clauses are
+in, the knowledge base as a whole must still keep its rules in their
+place, or the transaction is undone:
+
+  - names of recovery and sensor rules are unique;
+  - an instruction has its syntax and semantics (instruction/2, prec/2,
+    post/2, robot_command/2, compound_action/2) from one text only, and
+    no two instructions are written with the same words;
+  - a knowing_that head is never a fact a model holds (a sensed fact,
+    a sensor rule's conclusion, a postcondition's fact, a reading) nor
+    a word of the vocabulary, so knowledge cannot stand in for the
+    sensors;
+  - every action of a recovery rule (and every step a compound action
+    lists) is an instruction, a compound action, or one of compute/1,
+    revise/1, resume/1, stop/1;
+  - a tolerance names a setting, one per attribute;
+  - the sensor rules can be ordered in strata (kb_sensing).
+
+Removing the clauses of a text is one transaction too, checked the same
+way. The rule set has a version, set by the caller with every change, so
+that a decision can say which rule set it was made with.
 
     ?- add_rules_text("recovery_rule(wait, to_obtain [x] when [] do []).",
-                      user, Ids, Error).
+                      user, 1, Ids, Error).
     Ids = [r57], Error = none.
 
 Recovery and sensor rules keep the names their author gave the variables
@@ -47,42 +82,80 @@ rule_kind(Head, Kind) :-
 head_kind(Head, Kind) :-
     callable(Head),
     functor(Head, Name, Arity),
-    kind(Name, Arity, Kind).
+    kind(Name, Arity, Kind, _).
 
-kind(instruction, 2, instruction).
-kind(prec, 2, precondition).
-kind(post, 2, postcondition).
-kind(anticipated, 1, anticipation).
-kind(sensed_attribute, 1, sensed_attribute).
-kind(watched_during, 1, watched_during).
-kind(tolerance, 2, tolerance).
-kind(robot_command, 2, robot_command).
-kind(sensor_rule, 2, sensor_rule).
-kind(recovery_rule, 2, recovery_rule).
-kind(knowing_that, 1, knowing_that).
-kind(compound_action, 2, compound_action).
+% kind(Name, Arity, Kind, MayHaveBody)
+kind(instruction, 2, instruction, false).
+kind(prec, 2, precondition, true).
+kind(post, 2, postcondition, true).
+kind(anticipated, 1, anticipation, true).
+kind(sensed_attribute, 1, sensed_attribute, false).
+kind(watched_during, 1, watched_during, false).
+kind(tolerance, 2, tolerance, false).
+kind(robot_command, 2, robot_command, true).
+kind(sensor_rule, 2, sensor_rule, false).
+kind(recovery_rule, 2, recovery_rule, false).
+kind(knowing_that, 1, knowing_that, true).
+kind(compound_action, 2, compound_action, true).
+
+% The kinds that give an instruction its syntax and semantics.
+semantics_kind(instruction).
+semantics_kind(precondition).
+semantics_kind(postcondition).
+semantics_kind(robot_command).
+semantics_kind(compound_action).
+
+%!  rule_set_version(-Version) is det.
+rule_set_version(V) :-
+    (   version(V0) -> V = V0 ; V = 0 ).
+
+%!  set_rule_set_version(+Version) is det.
+set_rule_set_version(V) :-
+    must_be_version(V),
+    transaction(( retractall(version(_)), assertz(version(V)) )).
+
+must_be_version(V) :-
+    (   integer(V), V >= 0 -> true ; domain_error(rule_set_version, V) ).
 
 %!  load_rules_file(+File, +Origin) is det.
 %
-%   Adds every clause of File.
+%   Adds every clause of File, all or none.
 %
-%   @error syntax_error or domain_error(rule, Clause) on the first bad clause.
+%   @error syntax_error or the first violated rule of the module doc.
 load_rules_file(File, Origin) :-
     setup_call_cleanup(
         open(File, read, In),
         read_clauses(In, Clauses),
         close(In)),
-    maplist(add_clause(Origin), Clauses, _).
+    rule_set_version(V),
+    add_clauses(Clauses, Origin, V, _).
 
 %!  add_rules_text(+Text, +Origin, -Ids:list) is det.
 %
-%   Adds the clauses in Text, all or none. Clause bodies from any Origin
-%   but `builtin` must be safe (kb_sandbox:safe_clause/1).
-%
-%   @error syntax_error (with the stream position), domain_error(rule, C)
-%   for a clause of no known kind or a bad shape, permission_error(call,
-%   sandboxed, Goal) for an unsafe body.
+%   As add_rules_text/5, keeping the version, raising the error.
 add_rules_text(Text, Origin, Ids) :-
+    rule_set_version(V),
+    text_clauses(Text, Clauses),
+    add_clauses(Clauses, Origin, V, Ids).
+
+%!  add_rules_text(+Text, +Origin, +Version, -Ids:list, -Error) is det.
+%
+%   Adds the clauses in Text, all or none, and sets the rule set's
+%   version to Version. Error is `none` or error(Kind, Message): Kind
+%   `syntax`, `unsafe` (a goal outside the vocabulary), `clash` (with
+%   rules already there) or `invalid`; Message says what and where (line
+%   and column for syntax errors, the goal for an unsafe body).
+add_rules_text(Text, Origin, Version, Ids, Error) :-
+    catch(( must_be_version(Version),
+            text_clauses(Text, Clauses),
+            add_clauses(Clauses, Origin, Version, Ids0),
+            Result = ok(Ids0) ),
+          E,
+          ( error_kind(E, Kind), error_text(E, Message),
+            Result = error(Kind, Message) )),
+    (   Result = ok(Ids1) -> Ids = Ids1, Error = none ; Ids = [], Error = Result ).
+
+text_clauses(Text, Clauses) :-
     setup_call_cleanup(
         open_string(Text, In),
         read_clauses(In, Clauses),
@@ -90,38 +163,55 @@ add_rules_text(Text, Origin, Ids) :-
     (   Clauses == []
     ->  domain_error(rule_text, "no clauses")
     ;   true
-    ),
-    maplist(check_clause, Clauses),
-    (   Origin == builtin
-    ->  true
-    ;   forall(member(clause(T, _), Clauses), safe_clause(T))
-    ),
-    maplist(add_clause(Origin), Clauses, Ids).
-
-%!  add_rules_text(+Text, +Origin, -Ids:list, -Error) is det.
-%
-%   As add_rules_text/3, but Error is `none` or error(Kind, Message):
-%   Kind `syntax`, `unsafe` or `invalid`, Message naming what is wrong and
-%   where (line and column for syntax errors, the goal for an unsafe body).
-add_rules_text(Text, Origin, Ids, Error) :-
-    catch(( add_rules_text(Text, Origin, Ids), Error = none ),
-          E,
-          ( Ids = [], error_kind(E, Kind), error_text(E, Message),
-            Error = error(Kind, Message) )).
-
-error_kind(error(syntax_error(_), _), syntax) :- !.
-error_kind(error(permission_error(call, sandboxed, _), _), unsafe) :- !.
-error_kind(error(_, Context), unsafe) :-              % e.g. call(G) with G unknown
-    nonvar(Context), Context = sandbox(_, _), !.
-error_kind(_, invalid).
+    ).
 
 read_clauses(In, Clauses) :-
-    read_term(In, T, [variable_names(VNs), syntax_errors(error), module(kb_ops)]),
-    (   T == end_of_file
+    read_user_term(In, T, VNs, End),
+    (   End == true
     ->  Clauses = []
     ;   Clauses = [clause(T, VNs)|Rest],
         read_clauses(In, Rest)
     ).
+
+% All or none: the clauses, the checks of the whole, the version, in one
+% transaction (undone on any error, a limit cutting the call off included).
+add_clauses(Clauses, Origin, Version, Ids) :-
+    transaction(( maplist(add_clause(Origin), Clauses, Ids),
+                  check_knowledge(Ids),
+                  retractall(version(_)),
+                  assertz(version(Version)) )).
+
+%!  remove_origin(+Origin, +Version, -Error) is det.
+%
+%   Removes every clause added from Origin (a user's text), in one
+%   transaction, and sets the version. Error is `none`, `not_found`, or
+%   error(clash, Message) when rules that stay need what would go (a
+%   compound action a recovery rule uses, say).
+remove_origin(Origin, Version, Error) :-
+    (   Origin == builtin
+    ->  Error = not_found
+    ;   \+ rule_record(_, _, _, Origin, _)
+    ->  Error = not_found
+    ;   catch(( transaction(( forall(rule_record(Id, _, _, Origin, _), remove_rules(Id)),
+                              check_knowledge([]),
+                              retractall(version(_)),
+                              assertz(version(Version)) )),
+                Error = none ),
+              E,
+              ( error_text(E, Message0),
+                format(string(Message), "~w cannot be removed: rules that stay need it: ~w",
+                       [Origin, Message0]),
+                Error = error(clash, Message) ))
+    ).
+
+error_kind(error(syntax_error(_), _), syntax) :- !.
+error_kind(error(permission_error(call, vocabulary, _), _), unsafe) :- !.
+error_kind(error(permission_error(call, sandboxed, _), _), unsafe) :- !.
+error_kind(error(instantiation_error, vocabulary(_)), unsafe) :- !.
+error_kind(error(_, Context), unsafe) :-              % library(sandbox) as the second wall
+    nonvar(Context), Context = sandbox(_, _), !.
+error_kind(error(permission_error(add, rule, _), _), clash) :- !.
+error_kind(_, invalid).
 
 check_clause(clause(T, _)) :-
     (   rule_kind(T, Kind)
@@ -129,6 +219,12 @@ check_clause(clause(T, _)) :-
     ;   domain_error(rule, T)
     ).
 
+check_shape(Kind, (Head :- _)) :-
+    kind_of(Kind, false), !,
+    functor(Head, Name, Arity),
+    format(atom(What), "~w/~w is a fact: it has no body (its conditions go in its lists)",
+           [Name, Arity]),
+    domain_error(rule_without_body, What).
 check_shape(recovery_rule, T) :- !,
     (   T = recovery_rule(Name, to_obtain G when S do R),
         atom(Name), is_list(G), is_list(S), is_list(R)
@@ -136,26 +232,65 @@ check_shape(recovery_rule, T) :- !,
     ;   domain_error(recovery_rule_shape, T)
     ).
 check_shape(sensor_rule, T) :- !,
-    (   T = sensor_rule(Name, if D then _), atom(Name), is_list(D)
+    (   T = sensor_rule(Name, if D then C), atom(Name), is_list(D), callable(C)
     ->  true
     ;   domain_error(sensor_rule_shape, T)
     ).
+check_shape(knowing_that, T) :- !,
+    (   T = (Head :- _) -> true ; Head = T ),
+    arg(1, Head, K),
+    knowledge_head(K).
+check_shape(tolerance, tolerance(A, Setting)) :- !,
+    (   atom(A), atom(Setting), catch(kb_setting(Setting, V), _, fail), number(V)
+    ->  true
+    ;   domain_error(tolerance_setting, tolerance(A, Setting))
+    ).
 check_shape(_, _).
+
+kind_of(Kind, MayHaveBody) :-
+    kind(_, _, Kind, MayHaveBody), !.
+
+% What knowledge may be about: not a variable (knowing_that(_) would make
+% anything hold), not a model fact written as `Attribute = Value`, not a
+% word of the vocabulary or a condition of the rule language.
+knowledge_head(K) :-
+    (   var(K)
+    ->  domain_error(knowing_that_head, "a variable: knowledge must say what it is about")
+    ;   \+ callable(K)
+    ->  domain_error(knowing_that_head, K)
+    ;   K = (_ = _)
+    ->  domain_error(knowing_that_head, "Attribute = Value is a model fact: the sensors and the semantics decide it, not knowledge")
+    ;   ( K = (not _) ; K = (_ is _) ; vocabulary_goal(K, _) )
+    ->  functor(K, N, A),
+        format(atom(M), "~w/~w is a word of the rule vocabulary or a condition", [N, A]),
+        domain_error(knowing_that_head, M)
+    ;   true
+    ).
 
 add_clause(Origin, clause(T, VNs), Id) :-
     check_clause(clause(T, VNs)),
     rule_kind(T, Kind),
-    stored_clause(T, VNs, Stored, Name),
-    assertz(kb_rules:Stored, Ref),
     new_id(Id),
+    stored_clause(T, VNs, Origin, Id, Stored, Name),
+    assertz(kb_rules:Stored, Ref),
     get_time(Now),
     assertz(rule_record(Id, Kind, Name, Origin, Now)),
     assertz(rule_clause(Id, Ref)).
 
-stored_clause(recovery_rule(Name, Rule), VNs, recovery_rule(Name, Rule, VNs), Name) :- !.
-stored_clause(sensor_rule(Name, Rule), VNs, sensor_rule(Name, Rule, VNs), Name) :- !.
-stored_clause(T, _, T, Name) :-
-    (   T = (Head :- _) -> true ; Head = T ),
+stored_clause(recovery_rule(Name, Rule), VNs, _, _, recovery_rule(Name, Rule, VNs), Name) :- !.
+stored_clause(sensor_rule(Name, Rule), VNs, _, _, sensor_rule(Name, Rule, VNs), Name) :- !.
+stored_clause((Head :- Body), _, Origin, Id, (Head :- Stored), Name) :- !,
+    checked_body(Body, Compiled),
+    (   Origin == builtin
+    ->  Stored = Compiled
+    ;   Stored = ( kb_vocabulary:enter_rule(Id, Outer), Compiled,
+                   kb_vocabulary:leave_rule(Outer) )
+    ),
+    clause_name(Head, Name).
+stored_clause(Head, _, _, _, Head, Name) :-
+    clause_name(Head, Name).
+
+clause_name(Head, Name) :-
     functor(Head, F, _),
     arg(1, Head, First),
     (   callable(First)
@@ -174,42 +309,249 @@ new_id(Id) :-
 %!  remove_rules(+Id) is semidet.
 %
 %   Removes the added clause recorded as Id; fails if there is none (the
-%   built-in knowledge cannot be removed).
+%   built-in knowledge cannot be removed). Use remove_origin/3 to remove
+%   a text with the checks of the whole.
 remove_rules(Id) :-
     rule_record(Id, _, _, Origin, _),
     Origin \== builtin,
     retract(rule_record(Id, _, _, _, _)),
     forall(retract(rule_clause(Id, Ref)), erase(Ref)).
 
+%!  rule_public_id(+Id, -PublicId) is det.
+%
+%   The id users know a clause by: the id of the text it came with (for
+%   rules added over HTTP), or its own id for built-in clauses.
+rule_public_id(Id, Public) :-
+    (   rule_record(Id, _, _, Origin, _), Origin \== builtin
+    ->  Public = Origin
+    ;   Public = Id
+    ).
+
+% ---------------------------------------------------------------------
+% Rules keep their place: the checks of the whole knowledge base
+% ---------------------------------------------------------------------
+
+% New: the ids just added (all are checked when removing).
+check_knowledge(New) :-
+    maplist(unique_name, New),
+    maplist(own_semantics, New),
+    knowledge_is_not_a_model_fact,
+    recovery_actions_known,
+    one_tolerance_each,
+    order_sensor_rules.
+
+unique_name(Id) :-
+    rule_record(Id, Kind, Name, _, _),
+    (   memberchk(Kind, [recovery_rule, sensor_rule]),
+        rule_record(Other, Kind, Name, OtherOrigin, _), Other \== Id
+    ->  where(OtherOrigin, Where),
+        format(atom(M), "a ~w named ~w already exists (~w)", [Kind, Name, Where]),
+        permission_error(add, rule, M)
+    ;   true
+    ).
+
+where(builtin, "built in") :- !.
+where(Origin, Where) :-
+    format(string(Where), "added as ~w", [Origin]).
+
+% Syntax and semantics of an instruction come from one text.
+own_semantics(Id) :-
+    rule_record(Id, Kind, _, Origin, _),
+    (   semantics_kind(Kind)
+    ->  rule_clause(Id, Ref),
+        clause(kb_rules:Head, _, Ref),
+        arg(1, Head, I),
+        (   callable(I)
+        ->  functor(I, F, A),
+            (   rule_record(Other, Kind, _, OtherOrigin, _), OtherOrigin \== Origin,
+                rule_clause(Other, ORef), clause(kb_rules:OHead, _, ORef),
+                arg(1, OHead, OI), callable(OI), functor(OI, F, A)
+            ->  where(OtherOrigin, Where),
+                format(atom(M), "instruction ~w/~w already has its ~w (~w)", [F, A, Kind, Where]),
+                permission_error(add, rule, M)
+            ;   true
+            ),
+            same_words_check(Kind, Head, Origin)
+        ;   domain_error(instruction, I)
+        )
+    ;   true
+    ).
+
+same_words_check(instruction, instruction(I, syntax(Words)), Origin) :- !,
+    (   is_list(Words) -> true ; domain_error(instruction_syntax, Words) ),
+    (   clause(kb_rules:instruction(J, syntax(Other)), true, Ref),
+        rule_clause(OId, Ref), rule_record(OId, _, _, OtherOrigin, _), OtherOrigin \== Origin,
+        same_words(Words, Other)
+    ->  where(OtherOrigin, Where),
+        functor(J, JF, JA), functor(I, IF, IA),
+        format(atom(M), "~w/~w would be written with the same words as ~w/~w (~w)",
+               [IF, IA, JF, JA, Where]),
+        permission_error(add, rule, M)
+    ;   true
+    ).
+same_words_check(_, _, _).
+
+same_words(A, B) :-
+    maplist(word_shape, A, SA),
+    maplist(word_shape, B, SB),
+    SA == SB.
+
+word_shape(W, slot(T)) :- compound(W), !, functor(W, T, _).
+word_shape(W, W).
+
+% The facts a model may hold, as Name/Arity: `Attribute = Value` facts,
+% sensed and watched attributes, what sensor rules conclude, what
+% postconditions add, delete or update, and the raw readings.
+model_fact_functor((=)/2).
+model_fact_functor(F) :-
+    (   kb_rules:sensed_attribute(A), F = A/0
+    ;   kb_rules:watched_during(A), F = A/0
+    ;   kb_rules:sensor_rule(_, if _ then C, _), callable(C), functor(C, N, Ar), F = N/Ar
+    ;   clause(kb_rules:post(_, Effects), _), effect_fact(Effects, Fact),
+        callable(Fact), functor(Fact, N, Ar), F = N/Ar
+    ;   reading(R), functor(R, N, Ar), F = N/Ar
+    ).
+
+effect_fact(Effects, F) :-
+    is_list(Effects),
+    member(E, Effects),
+    (   E = (if _ then T else Else) -> ( effect_fact(T, F) ; effect_fact(Else, F) )
+    ;   E = (if _ then T) -> effect_fact(T, F)
+    ;   ( E = add(F) ; E = del(F) ; E = upd(F) )
+    ).
+
+knowledge_is_not_a_model_fact :-
+    (   clause(kb_rules:knowing_that(K), _, Ref), callable(K),
+        functor(K, N, A),
+        model_fact_functor(N/A)
+    ->  rule_clause(Id, Ref), rule_record(Id, _, _, Origin, _), where(Origin, Where),
+        format(atom(M), "knowing_that(~w) (~w) is about ~w/~w, a fact the models hold: the sensors and the semantics decide it, not knowledge",
+               [N, Where, N, A]),
+        misplaced(M)
+    ;   true
+    ).
+
+recovery_actions_known :-
+    forall(kb_rules:recovery_rule(Name, to_obtain _ when _ do Actions, _),
+           forall(member(A, Actions), known_action(A, recovery_rule(Name)))),
+    forall(clause(kb_rules:compound_action(C, Steps), _),
+           (   is_list(Steps)
+           ->  forall(member(S, Steps), known_action(S, compound_action(C)))
+           ;   true
+           )).
+
+known_action(A, In) :-
+    (   var(A)
+    ->  in_text(In, IT),
+        format(atom(M), "~w has a variable as an action", [IT]),
+        misplaced(M)
+    ;   recovery_action(A)
+    ->  true
+    ;   callable(A), functor(A, F, N), functor(T, F, N),
+        (   clause(kb_rules:instruction(T, _), true)
+        ;   clause(kb_rules:compound_action(T, _), _)
+        )
+    ->  true
+    ;   in_text(In, IT),
+        copy_term(A, Shown), numbervars(Shown, 0, _),
+        format(atom(M), "~w does ~W, which is neither an instruction, a compound action nor compute/1, revise/1, resume/1 or stop/1",
+               [IT, Shown, [quoted(true), numbervars(true)]]),
+        misplaced(M)
+    ).
+
+% A rule that would not keep its place (422; a clash with another is 409).
+misplaced(Message) :-
+    throw(error(domain_error(rule_in_place, Message), _)).
+
+in_text(recovery_rule(N), T) :- format(atom(T), "recovery rule ~w", [N]).
+in_text(compound_action(C), T) :- format(atom(T), "compound action ~q", [C]).
+
+recovery_action(compute(_)).
+recovery_action(revise(_)).
+recovery_action(resume(_)).
+recovery_action(stop(_)).
+
+one_tolerance_each :-
+    (   kb_rules:tolerance(A, S1), kb_rules:tolerance(A, S2), S1 \== S2
+    ->  format(atom(M), "attribute ~w has two tolerances, ~w and ~w", [A, S1, S2]),
+        permission_error(add, rule, M)
+    ;   true
+    ).
+
+% The sensor rules, with their ids and knowledge, go to kb_sensing to be
+% put in strata (an error when they cannot be).
+order_sensor_rules :-
+    findall(sensor(Name, Id, Data, Conclusion, Origin),
+            ( rule_record(Id, sensor_rule, Name, Origin, _),
+              rule_clause(Id, Ref),
+              clause(kb_rules:sensor_rule(Name, if Data then Conclusion, _), true, Ref) ),
+            Rules0),
+    % built-in rules first, then added ones, oldest first
+    include([sensor(_, _, _, _, O)]>>(O == builtin), Rules0, Builtin),
+    subtract(Rules0, Builtin, Added),
+    append(Builtin, Added, Rules),
+    maplist([sensor(N, I, D, C, _), sensor(N, I, D, C)]>>true, Rules, Plain),
+    set_sensor_rules(Plain).
+
+% ---------------------------------------------------------------------
+% Errors as text
+% ---------------------------------------------------------------------
+
 %!  error_text(+Error, -Text:string) is det.
 %
 %   Error as a message for the person who wrote the text: syntax errors
 %   as `line L, column C: syntax error: ...`, others as SWI-Prolog prints
 %   them. (An error term with unbound variables cannot cross janus, so
-%   errors are always turned into text on this side.)
-error_text(error(syntax_error(What), stream(_, Line, LinePos, _)), Text) :- !,
+%   errors are always turned into text on this side; what an error holds
+%   of a user's terms is shrunk first, kb_models:shrunk/3, so that
+%   printing it stays small.)
+error_text(Error, Text) :-
+    shrunk(Error, 400, Small),
+    message(Small, Text).
+
+message(error(syntax_error(What), stream(_, Line, LinePos, _)), Text) :- !,
     Column is LinePos + 1,
     syntax_message(What, Message),
     format(string(Text), "line ~d, column ~d: syntax error: ~w", [Line, Column, Message]).
-error_text(error(syntax_error(What), string(_, CharNo)), Text) :- !,
+message(error(syntax_error(What), string(_, CharNo)), Text) :- !,
     Column is CharNo + 1,
     syntax_message(What, Message),
     format(string(Text), "column ~d: syntax error: ~w", [Column, Message]).
-error_text(error(domain_error(rule, Clause), _), Text) :- !,
+message(error(domain_error(rule, Clause), _), Text) :- !,
     format(string(Text), "~W is not a rule of a known kind (instruction, prec, post, sensor_rule, recovery_rule, knowing_that, anticipated, compound_action, ...)",
            [Clause, [quoted(true), max_depth(6)]]).
-error_text(error(permission_error(call, sandboxed, Goal), _), Text) :- !,
+message(error(permission_error(call, vocabulary, Goal), _), Text) :- !,
+    goal_name(Goal, Name),
+    format(string(Text), "~w is not in the rule vocabulary: refused ~W (rules and queries may call only the words of GET /rules/vocabulary)",
+           [Name, Goal, [quoted(true), max_depth(6)]]).
+message(error(permission_error(call, sandboxed, Goal), _), Text) :- !,
     format(string(Text), "unsafe goal refused: ~W (rules may only read the models and the knowledge base)",
            [Goal, [quoted(true), max_depth(6)]]).
-error_text(error(instantiation_error, Context), Text) :-
+message(error(instantiation_error, vocabulary(_)), Text) :- !,
+    Text = "a variable is called as a goal: rules and queries may call only goals written out in them (no call/N of a goal made at run time)".
+message(error(instantiation_error, Context), Text) :-
     nonvar(Context), Context = sandbox(_, [Goal|_]), !,
     format(string(Text), "unsafe goal refused: ~W calls a goal that cannot be known before it runs",
            [Goal, [quoted(true), max_depth(6)]]).
-error_text(error(resource_error(inferences), context(_, N)), Text) :- !,
-    format(string(Text), "cut off after ~D inferences (max_inferences_per_call): a rule that loops?", [N]).
-error_text(error(resource_error(time), context(_, S)), Text) :- !,
-    format(string(Text), "cut off after ~w s (max_seconds_per_call): a rule that loops?", [S]).
-error_text(E, Text) :-
+message(error(permission_error(add, rule, Message), _), Text) :- !,
+    format(string(Text), "~w", [Message]).
+message(error(domain_error(rule_in_place, Message), _), Text) :- !,
+    format(string(Text), "~w", [Message]).
+message(error(domain_error(Domain, What), _), Text) :-
+    memberchk(Domain, [knowing_that_head, rule_without_body, tolerance_setting,
+                       text_without_quasi_quotations, sensor_strata]), !,
+    domain_message(Domain, Lead),
+    (   atomic(What)
+    ->  format(string(Text), "~w: ~w", [Lead, What])
+    ;   format(string(Text), "~w: ~W", [Lead, What, [quoted(true), max_depth(6)]])
+    ).
+message(error(resource_error(R), Context), Text) :-
+    nonvar(Context), Context = cut_off(Limit, Rules), !,
+    cut_off_text(R, Limit, Rules, Text).
+message(error(resource_error(Setting), Context), Text) :-
+    nonvar(Context), Context = bounded(Limit), !,
+    format(string(Text), "refused: more than ~D in one step (~w)", [Limit, Setting]).
+message(E, Text) :-
     catch(( '$messages':translate_message(E, Lines, []),
             with_output_to(string(S0), print_message_lines(current_output, '', Lines)),
             split_string(S0, " \n\t", " \n\t", Words0),
@@ -217,8 +559,65 @@ error_text(E, Text) :-
             atomic_list_concat(Words, ' ', A),
             atom_string(A, Text) ),
           _, fail), !.
-error_text(E, Text) :-
-    format(string(Text), "~q", [E]).
+message(E, Text) :-
+    format(string(Text), "~W", [E, [quoted(true), max_depth(8)]]).
+
+domain_message(knowing_that_head, "knowing_that may not be about this").
+domain_message(rule_without_body, "not a clause with a body").
+domain_message(tolerance_setting, "a tolerance names a setting of numbers (kb/settings.pl)").
+domain_message(text_without_quasi_quotations, "quasi-quotations are not read").
+domain_message(sensor_strata, "the sensor rules cannot be ordered").
+
+goal_name(G, Name) :-
+    (   callable(G), G = M:G1, atom(M), callable(G1)
+    ->  functor(G1, N, A), format(atom(Name), "~w:~w/~w (a module-qualified goal)", [M, N, A])
+    ;   callable(G)
+    ->  functor(G, N, A), format(atom(Name), "~w/~w", [N, A])
+    ;   format(atom(Name), "~W", [G, [quoted(true), max_depth(4)]])
+    ).
+
+cut_off_text(R, Limit, Rules, Text) :-
+    (   R == time
+    ->  format(string(Cut), "cut off after ~w s (max_seconds_per_call)", [Limit])
+    ;   format(string(Cut), "cut off after ~D inferences (max_inferences_per_call)", [Limit])
+    ),
+    (   culprit(Rules, Id)
+    ->  rule_record(Id, Kind, Name, Origin, _),
+        rule_public_id(Id, Public),
+        rule_label(Kind, Name, Label),
+        (   Origin == builtin
+        ->  format(string(Text), "~w in built-in ~w", [Cut, Label])
+        ;   format(string(Text), "~w in rule ~w (~w)", [Cut, Public, Label])
+        )
+    ;   format(string(Text), "~w: a rule that loops?", [Cut])
+    ).
+
+% Sensor and recovery rules have names of their own; other clauses are
+% named by their kind and what they are about (knowing_that next_pickup/1).
+rule_label(Kind, Name, Label) :-
+    (   memberchk(Kind, [sensor_rule, recovery_rule])
+    ->  format(atom(Label), "~w ~w", [Kind, Name])
+    ;   Label = Name
+    ).
+
+% The rule to blame: the innermost added rule running, else the innermost one.
+culprit(Rules, Id) :-
+    (   member(Id, Rules), rule_record(Id, _, _, O, _), O \== builtin
+    ->  true
+    ;   member(Id, Rules), rule_record(Id, _, _, _, _)
+    ->  true
+    ).
+
+%!  error_rule(+Error, -Rule:dict) is semidet.
+%
+%   Error is a limit that cut a call off while a rule was running: Rule
+%   has its `id` (as users know it), `kind`, `name` and `limit` (`time`
+%   or `inferences`).
+error_rule(error(resource_error(R), Context), _{id: Public, kind: Kind, name: Name, limit: R}) :-
+    nonvar(Context), Context = cut_off(_, Rules),
+    culprit(Rules, Id),
+    rule_record(Id, Kind, Name, _, _),
+    rule_public_id(Id, Public).
 
 syntax_message(What, Message) :-
     atom(What), !,
@@ -227,13 +626,13 @@ syntax_message(What, Message) :-
 syntax_message(What, Message) :-
     format(string(Message), "~w", [What]).
 
-%!  recovery_rule_in_order(-Name, -Rule, -VarNames) is nondet.
+%!  recovery_rule_in_order(-Name, -Rule, -VarNames, -Id) is nondet.
 %
 %   The recovery rules in the order recovery tries them: rules users
 %   added first, oldest first (so that a rule added for a situation the
 %   built-in rules also cover is the one used), then the built-in rules
 %   in the order of default_rules.pl.
-recovery_rule_in_order(Name, Rule, VNs) :-
+recovery_rule_in_order(Name, Rule, VNs, Id) :-
     (   rule_record(Id, recovery_rule, _, Origin, _), Origin \== builtin
     ;   rule_record(Id, recovery_rule, _, builtin, _)
     ),

@@ -1,8 +1,4 @@
 :- module(kb_rules, []).
-:- use_module(world, [ holds/1, frame/1, position/2, normal_place/2, dist/3,
-                       value/2, feeder_pitch/1, feeder_slot/1,
-                       feeder_part_size/1, part_expected_at/1, part_near/2, part_seen_at/1,
-                       approach_point/2, lift_point/2 ]).
 :- use_module(ops, [op(_, _, _)]).
 
 :- dynamic instruction/2,            % Instruction, syntax(Words)
@@ -22,8 +18,8 @@
 
 This module holds every clause of the knowledge base: the semantics of the
 robot language, sensor rules, recovery rules and "knowing that" background
-knowledge. It has no code of its own; kb_rulebase fills it (from
-default_rules.pl and from users), and the reasoning modules query it.
-Clause bodies may use kb_world's vocabulary (holds/1, position/2, dist/3,
-feeder_pitch/1, ...), imported here.
+knowledge. It has no code of its own and imports nothing: kb_rulebase
+fills it (from default_rules.pl and from users) with clauses whose bodies
+are compiled against the rule vocabulary (kb_vocabulary), every goal
+module-qualified, and the reasoning modules query it.
 */

@@ -1,128 +1,195 @@
 :- module(kb_sandbox,
-          [ safe_clause/1,          % +Clause
+          [ checked_body/2,         % +Body, -Compiled
+            read_user_term/4,       % +Stream, -Term, -VarNames, -End
             limited/1,              % :Goal
             run_query/4             % +Run, +Text, +MaxAnswers, -Result:dict
           ]).
 :- use_module(library(sandbox), [safe_goal/1]).
-:- use_module(library(time), [call_with_time_limit/2]).
+:- use_module(library(time), [alarm/4, remove_alarm/1]).
 :- use_module(library(solution_sequences), [limit/2]).
-:- use_module(library(lists), [member/2, append/3]).
-:- use_module(library(apply), [maplist/3, exclude/3]).
-:- use_module(library(yall), [(>>)/3, (>>)/4]).
-:- use_module(library(error), [domain_error/2, existence_error/2, permission_error/3]).
-:- use_module(library(occurs), [sub_term/2]).
+:- use_module(library(lists), [reverse/2]).
+:- use_module(library(apply), [maplist/3, exclude/3, foldl/4]).
+:- use_module(library(yall), [(>>)/3, (>>)/4, (>>)/5]).
+:- use_module(library(error), [domain_error/2, existence_error/2]).
 :- use_module(settings, [kb_setting/2]).
-:- use_module(world, [vocabulary/1, with_model/3, holds/1, current_run/1]).
+:- use_module(vocabulary, [compile_body/2]).
+:- use_module(world, [with_model/3]).
 :- use_module(models, [model/3, fact_text/2]).
 :- use_module(ops, [op(_, _, _)]).
-:- use_module(rules, []).
 
 :- meta_predicate limited(0).
 
 /** <module> Rules and queries from users are untrusted code
 
-A clause a user adds may have a body: it must be a safe goal in the sense
-of SWI-Prolog's library(sandbox) (no I/O, no changes to the database, no
-calls to anything not known to be harmless), where the knowledge base's
-own vocabulary (kb_world:vocabulary/1) and the "knowing that" knowledge
-(whose clauses were all checked when added) count as safe.
+Two walls stand between a user's text and the machine:
 
-Whatever it calls, every call into the knowledge base from the monitor or
-a query runs under limited/1: at most max_inferences_per_call inferences
-and max_seconds_per_call seconds, so a rule that loops or recurses without
-end is cut off with an error, never hangs a run or the server.
+  1. The allow-list (kb_vocabulary): a clause body or a query may call
+     only the rule vocabulary. checked_body/2 compiles it, replacing
+     each word by its implementation, so what is stored calls exactly
+     the vocabulary's predicates, module and all.
+  2. library(sandbox) then checks the compiled body once more, so that a
+     mistake in the vocabulary table cannot open a way to I/O or the
+     database.
 
-    ?- safe_clause((knowing_that(x(P)) :- holds(arm = P))).
-    true.
-    ?- catch(safe_clause((knowing_that(x) :- retract(knowing_that(_)))), E, true).
-    E = error(permission_error(call, sandboxed, retract(knowing_that(_))), _).
+And every call into the knowledge base from the monitor or a query runs
+under limited/1: at most max_inferences_per_call inferences and
+max_seconds_per_call seconds, its own stacks at most
+max_stack_bytes_per_call, integers at most max_integer_bytes. The
+vocabulary has no way to catch the exceptions that cut a call off
+(catch/3 and the *cleanup* predicates are not in it), and every word does
+a bounded amount of work in one step, so the limits are checked at the
+next inference whatever the goal does. When a limit cuts a call off, the
+error names the user rules that were running, innermost first (see
+kb_vocabulary:enter_rule/2).
+
+    ?- checked_body((holds(arm = P), position(P, _)), B).
+    B = (kb_world:holds(arm=P), kb_world:position(P, _)).
+    ?- catch(checked_body(shell(ls), _), E, true).
+    E = error(permission_error(call, vocabulary, shell(ls)), _).
 */
 
+%!  checked_body(+Body, -Compiled) is det.
+%
+%   Compiled is the body a user's Body runs as.
+%
+%   @error permission_error(call, vocabulary, Goal) naming the first
+%   goal outside the rule vocabulary; instantiation_error in context
+%   vocabulary(_) for a goal that is a variable.
+checked_body(Body, Compiled) :-
+    compile_body(Body, Compiled),
+    safe_goal(Compiled).
+
+% library(sandbox) cannot see into dynamic predicates and global
+% variables: the vocabulary's model and world words are declared safe, as
+% what they are (they read the model being reasoned about, the run's world
+% and the settings). kb_sandbox.plt checks that every word passes.
 :- multifile sandbox:safe_primitive/1.
-% Every clause of knowing_that/1 was checked when it was added.
 sandbox:safe_primitive(kb_rules:knowing_that(_)).
+sandbox:safe_primitive(kb_models:in_model(_, _)).
+sandbox:safe_primitive(kb_world:holds(_)).
+sandbox:safe_primitive(kb_world:frame(_)).
+sandbox:safe_primitive(kb_world:position(_, _)).
+sandbox:safe_primitive(kb_world:normal_place(_, _)).
+sandbox:safe_primitive(kb_world:dist(_, _, _)).
+sandbox:safe_primitive(kb_world:value(_, _)).
+sandbox:safe_primitive(kb_world:feeder_pitch(_)).
+sandbox:safe_primitive(kb_world:feeder_slot(_)).
+sandbox:safe_primitive(kb_world:feeder_part_size(_)).
+sandbox:safe_primitive(kb_world:part_expected_at(_)).
+sandbox:safe_primitive(kb_world:part_near(_, _)).
+sandbox:safe_primitive(kb_world:part_seen_at(_)).
+sandbox:safe_primitive(kb_world:approach_point(_, _)).
+sandbox:safe_primitive(kb_world:lift_point(_, _)).
 
-%!  safe_clause(+Clause) is det.
+%!  read_user_term(+Stream, -Term, -VarNames, -End) is det.
 %
-%   Clause's body may be called by the reasoning: it must not name a
-%   module (`M:G` reaches past kb_rules), must not change the database or
-%   global state (even kb_rules' own clauses: a rule may not remove
-%   another), and must be a safe goal for library(sandbox).
+%   Reads the next term of a user's text with the knowledge base's
+%   operators and nothing else, and no quasi-quotations (their parsers
+%   would run while reading). End is true at the end of the text.
 %
-%   @error permission_error(call, sandboxed, Goal) naming the first
-%   unsafe goal of Clause's body.
-safe_clause((_ :- Body)) :- !,
-    (   sub_term(Sub, Body), compound(Sub), Sub = _:_
-    ->  permission_error(call, sandboxed, Sub)
-    ;   sub_term(Sub, Body), callable(Sub), functor(Sub, Name, Arity),
-        changes_state(Name, Arity)
-    ->  permission_error(call, sandboxed, Sub)
-    ;   safe_goal(kb_rules:Body)
-    ).
-safe_clause(_).
+%   @error syntax_error with the stream position.
+read_user_term(In, Term, VNs, End) :-
+    read_term(In, Term, [variable_names(VNs), syntax_errors(error), module(kb_ops),
+                         quasi_quotations(QQ)]),
+    no_quasi_quotations(QQ),
+    (   Term == end_of_file -> End = true ; End = false ).
 
-% What changes the database, flags, operators or global variables.
-changes_state(Name, _) :-
-    memberchk(Name, [assert, asserta, assertz, retract, retractall, abolish, erase,
-                     recorda, recordz, flag, nb_setval, b_setval, nb_linkval,
-                     set_prolog_flag, create_prolog_flag, op, dynamic, compile_predicates,
-                     set_stream, set_flag, setting, set_setting, nb_setarg, nb_linkarg]).
+% A query is one term; the full stop may be left out.
+read_query(Text, Goal, VNs) :-
+    term_string(Goal, Text, [variable_names(VNs), syntax_errors(error), module(kb_ops),
+                             quasi_quotations(QQ)]),
+    no_quasi_quotations(QQ),
+    (   var(Goal) -> throw(error(instantiation_error, vocabulary(Goal))) ; true ).
+
+no_quasi_quotations(QQ) :-
+    (   QQ == [] -> true ; domain_error(text_without_quasi_quotations, QQ) ).
 
 %!  limited(:Goal) is semidet.
 %
-%   Calls Goal (once) within the inference and time limits.
+%   Calls Goal once, within the limits.
 %
-%   @error resource_error(inferences) or resource_error(time) when Goal
-%   goes past a limit.
+%   @error resource_error(inferences) or resource_error(time) in context
+%   cut_off(Limit, RuleIds) when Goal goes past a limit (RuleIds the user
+%   rules that were running, innermost first; [] when none was).
 limited(Goal) :-
     kb_setting(max_inferences_per_call, Inferences),
     kb_setting(max_seconds_per_call, Seconds),
-    catch(call_with_time_limit(Seconds,
-                               call_with_inference_limit(Goal, Inferences, Result)),
-          time_limit_exceeded,
-          throw(error(resource_error(time), context(limited/1, Seconds)))),
+    thread_limits,
+    b_setval(reprise_limited, true),
+    b_setval(reprise_rule_stack, []),
+    catch(setup_call_cleanup(
+              alarm(Seconds, time_up, Alarm, [remove(false)]),
+              call_with_inference_limit(once(Goal), Inferences, Result),
+              remove_alarm(Alarm)),
+          cut_off(Kind, Rules),
+          cut_off(Kind, Rules, Seconds, Inferences)),
     (   Result == inference_limit_exceeded
-    ->  throw(error(resource_error(inferences), context(limited/1, Inferences)))
+    ->  cut_off(inferences, [], Seconds, Inferences)
     ;   true
     ).
+
+cut_off(time, Rules, Seconds, _) :-
+    throw(error(resource_error(time), cut_off(Seconds, Rules))).
+cut_off(inferences, Rules, _, Inferences) :-
+    throw(error(resource_error(inferences), cut_off(Inferences, Rules))).
+
+% The alarm's handler runs in the thread it interrupts, where the rule
+% stack is as it was at that moment.
+time_up :-
+    kb_vocabulary:rule_stack(Rules),
+    throw(cut_off(time, Rules)).
+
+:- multifile prolog:prolog_exception_hook/5.
+:- dynamic prolog:prolog_exception_hook/5.
+% The inference limit is an exception raised where the goal is; before it
+% unwinds the stack, note which user rules were running.
+prolog:prolog_exception_hook(inference_limit_exceeded, cut_off(inferences, Rules), _, _, _) :-
+    nb_current(reprise_limited, true),
+    kb_vocabulary:rule_stack(Rules).
+
+:- thread_local limits_set/0.
+
+% Stack and integer limits are per thread: set them once in each.
+thread_limits :-
+    limits_set, !.
+thread_limits :-
+    kb_setting(max_stack_bytes_per_call, Stack),
+    kb_setting(max_integer_bytes, Integer),
+    set_prolog_flag(stack_limit, Stack),
+    set_prolog_flag(max_integer_size, Integer),
+    assertz(limits_set).
 
 %!  run_query(+Run, +Text, +MaxAnswers, -Result:dict) is det.
 %
 %   Answers the query Text against Run: holds/1 reads its CurrentModel,
-%   in_model(Which, Fact) any of its three models, and the whole
-%   vocabulary and "knowing that" knowledge is there. Read-only: the goal
-%   must be safe (library(sandbox)). Result has `answers`, a list of dicts
-%   from variable name to value (text), at most MaxAnswers of them, and
-%   `truncated`.
+%   in_model(Which, Fact) any of its three models, and the rest of the
+%   rule vocabulary is there; nothing else (the goal is compiled like a
+%   rule's body). Result has `answers`, a list of dicts from variable
+%   name to value (text), at most MaxAnswers of them and at most
+%   max_query_answer_bytes characters in all, and `truncated`.
 run_query(Run, Text, Max, _{answers: Answers, truncated: Truncated}) :-
-    term_string(Goal, Text, [variable_names(VNs), module(kb_ops), syntax_errors(error)]),
-    (   var(Goal) -> domain_error(query, Text) ; true ),
-    safe_goal(kb_sandbox:Goal),
+    read_query(Text, Goal, VNs),
+    checked_body(Goal, Compiled),
     (   model(Run, current, Current) -> true ; existence_error(run, Run) ),
     exclude([N=_]>>sub_atom(N, 0, 1, _, '_'), VNs, Named),
     Max1 is Max + 1,
-    findall(Named, limit(Max1, with_model(Run, Current, Goal)), All0),
-    length(All0, N0),
-    (   N0 > Max -> Truncated = @(true), length(All, Max), append(All, _, All0)
-    ;   Truncated = @(false), All = All0
-    ),
-    maplist(answer_dict, All, Answers).
+    findall(Pairs,
+            limit(Max1, ( with_model(Run, Current, Compiled),
+                          maplist([N=V, N-T]>>fact_text(V, T), Named, Pairs) )),
+            All),
+    kb_setting(max_query_answer_bytes, Bytes),
+    foldl(within_budget(Max), All, state(0, Bytes, []), state(_, _, Kept0)),
+    reverse(Kept0, Kept),
+    length(All, NAll), length(Kept, NKept),
+    (   NKept < NAll -> Truncated = @(true) ; Truncated = @(false) ),
+    maplist([Ps, D]>>dict_pairs(D, _, Ps), Kept, Answers).
 
-answer_dict(Bindings, Dict) :-
-    maplist([N=V, N-T]>>fact_text(V, T), Bindings, Pairs),
-    dict_pairs(Dict, _, Pairs).
-
-%!  in_model(+Which, ?Fact) is nondet.
-%
-%   For queries: Fact is in the run's initial, expected or current model.
-in_model(Which, Fact) :-
-    current_run(Run),
-    model(Run, Which, Facts),
-    member(Fact, Facts).
-
-% The query's goal may call the vocabulary and knowing_that directly.
-:- use_module(world, [frame/1, position/2, normal_place/2, dist/3, value/2,
-                      feeder_pitch/1, feeder_slot/1, feeder_part_size/1,
-                      part_expected_at/1, part_near/2, part_seen_at/1,
-                      approach_point/2, lift_point/2]).
-knowing_that(F) :- kb_rules:knowing_that(F).
+% Keep answers while there is room: at most Max, within the byte budget.
+within_budget(Max, Pairs, state(N, Left, Kept), State) :-
+    (   N < Max,
+        foldl([_-T, S0, S]>>(string_length(T, L), S is S0 + L), Pairs, 0, Size),
+        Size =< Left
+    ->  N1 is N + 1, Left1 is Left - Size,
+        State = state(N1, Left1, [Pairs|Kept])
+    ;   State = state(Max, 0, Kept)
+    ).

@@ -5,19 +5,33 @@
 :- use_module(models).
 
 refused(Text) :-
-    add_rules_text(Text, test, Ids, Error),
+    add_rules_text(Text, test, 0, Ids, Error),
     Ids == [], Error = error(unsafe, _).
 
 test(safe_body_is_accepted, [cleanup(remove_rules(Id))]) :-
-    add_rules_text("knowing_that(test_arm(P)) :- holds(arm = P), position(P, _).", test, [Id], none).
-test(shell_io_network_threads_halt_are_refused) :-
+    add_rules_text("knowing_that(test_arm(P)) :- holds(arm = P), position(P, _).", test, 0, [Id], none).
+test(the_stored_body_calls_only_the_vocabulary, [cleanup(remove_rules(Id))]) :-
+    add_rules_text("knowing_that(test_len(N)) :- findall(F, holds(F), Fs), length(Fs, N).", test, 0, [Id], none),
+    clause(kb_rules:knowing_that(test_len(_)), Body),
+    Body = (kb_vocabulary:enter_rule(Id, _), findall(_, kb_world:holds(_), _),
+            kb_vocabulary:bounded_length(_, _), kb_vocabulary:leave_rule(_)).
+test(every_word_passes_the_second_wall) :-
+    forall(kb_vocabulary:vocabulary(Name, Arity, Category, _),
+           (   Category == control
+           ->  true
+           ;   functor(G, Name, Arity),
+               checked_body(G, _)
+           )).
+test(io_processes_network_threads_halt_are_refused) :-
     forall(member(T, ["knowing_that(a) :- shell('rm -rf /').",
                       "knowing_that(a) :- open('/etc/passwd', read, _).",
                       "knowing_that(a) :- read_term(user_input, _, []).",
                       "knowing_that(a) :- tcp_connect(localhost:80, _, []).",
                       "knowing_that(a) :- thread_create(true, _, []).",
                       "knowing_that(a) :- halt.",
-                      "knowing_that(a) :- G = halt, call(G)."]),
+                      "knowing_that(a) :- format('~w', [x]).",
+                      "knowing_that(a) :- G = halt, call(G).",
+                      "knowing_that(a) :- system:halt."]),
            refused(T)).
 test(database_and_global_state_are_refused) :-
     forall(member(T, ["knowing_that(a) :- assertz(knowing_that(b)).",
@@ -25,26 +39,73 @@ test(database_and_global_state_are_refused) :-
                       "knowing_that(a) :- findall(x, retract(knowing_that(_)), _).",
                       "knowing_that(a) :- kb_world:forget_world(r1).",
                       "knowing_that(a) :- nb_setval(k, 1).",
+                      "knowing_that(a) :- b_setval(reprise_model, model(r, [])).",
                       "knowing_that(a) :- set_prolog_flag(stack_limit, 1).",
-                      "knowing_that(a) :- op(700, xfx, ===>)."]),
+                      "knowing_that(a) :- op(700, xfx, ===>).",
+                      "knowing_that(a) :- tabled_call(between(1, 9, _)).",
+                      "knowing_that(a) :- clause(knowing_that(_), _)."]),
            refused(T)).
-test(looping_rule_is_cut_off, [cleanup(remove_rules(Id)), throws(error(resource_error(_), _))]) :-
-    add_rules_text("knowing_that(test_loop) :- repeat, fail.", test, [Id], none),
+test(coroutining_catching_sleeping_and_reading_are_refused) :-
+    forall(member(T, ["knowing_that(a) :- put_attr(X, freeze, true), X = 1.",
+                      "knowing_that(a) :- freeze(X, true), X = 1.",
+                      "knowing_that(a) :- when(ground(X), true), X = 1.",
+                      "knowing_that(a) :- dif(X, 1), X = 2.",
+                      "knowing_that(a) :- catch(true, _, true).",
+                      "knowing_that(a) :- setup_call_cleanup(true, true, true).",
+                      "knowing_that(a) :- call_cleanup(true, true).",
+                      "knowing_that(a) :- sleep(1).",
+                      "knowing_that(a) :- term_to_atom(_, 'x').",
+                      "knowing_that(a) :- forall(member(G, [true]), G)."]),
+           refused(T)).
+test(a_quasi_quotation_is_not_read, [true(Kind == invalid)]) :-
+    add_rules_text("knowing_that(a) :- X = {|html||<b>x</b>|}.", test, 0, [], error(Kind, _)).
+test(looping_rule_is_cut_off_naming_it,
+     [cleanup(remove_rules(Id)), throws(error(resource_error(_), cut_off(_, [Id|_])))]) :-
+    add_rules_text("knowing_that(test_loop) :- repeat, fail.", test, 0, [Id], none),
     limited(kb_rules:knowing_that(test_loop)).
 test(deep_recursion_is_cut_off, [cleanup(remove_rules(Id)), throws(error(resource_error(_), _))]) :-
-    add_rules_text("knowing_that(test_deep(N)) :- M is N + 1, knowing_that(test_deep(M)).", test, [Id], none),
+    add_rules_text("knowing_that(test_deep(N)) :- M is N + 1, knowing_that(test_deep(M)).", test, 0, [Id], none),
     limited(kb_rules:knowing_that(test_deep(0))).
+test(time_limit_names_the_inner_rule, [cleanup(maplist(remove_rules, Ids))]) :-
+    add_rules_text("knowing_that(test_outer) :- knowing_that(test_inner).
+                    knowing_that(test_inner) :- between(1, inf, _), fail.", test, 0, Ids, none),
+    Ids = [_, Inner],
+    kb_settings:kb_setting(max_seconds_per_call, S),
+    get_time(T0),
+    catch(limited(kb_rules:knowing_that(test_outer)), error(resource_error(R), cut_off(_, Rules)), true),
+    get_time(T1),
+    memberchk(R, [time, inferences]),
+    Rules = [Inner|_],
+    T1 - T0 < S + 0.5.
+test(big_integers_are_refused, [throws(error(resource_error(_), _))]) :-
+    limited(_ is 7 ** 100000).
+test(building_a_long_list_in_one_step_is_refused, [throws(error(resource_error(_), _))]) :-
+    limited(kb_vocabulary:bounded_length(_, 50000000)).
 test(query_reads_the_models, [setup(setup_run), cleanup(cleanup_run)]) :-
     run_query(r_sandbox, "holds(arm = A), in_model(expected, hand_opening = W)", 10, R),
     R.answers = [Answer],
     Answer.'A' == "park", Answer.'W' == "0.08",
     R.truncated == @(false).
-test(query_answers_are_bounded, [setup(setup_run), cleanup(cleanup_run)]) :-
+test(query_answers_are_bounded_in_count, [setup(setup_run), cleanup(cleanup_run)]) :-
     run_query(r_sandbox, "between(1, 100, N)", 5, R),
     length(R.answers, 5),
     R.truncated == @(true).
-test(query_must_be_safe, [setup(setup_run), cleanup(cleanup_run), throws(error(permission_error(call, sandboxed, _), _))]) :-
+test(query_answers_are_bounded_in_bytes, [setup(setup_run), cleanup(cleanup_run)]) :-
+    run_query(r_sandbox, "between(1, 20, _), numlist(1, 3000, L), atomic_list_concat(L, A)", 50, R),
+    R.truncated == @(true),
+    length(R.answers, N), N < 20.
+test(query_must_be_in_the_vocabulary, [setup(setup_run), cleanup(cleanup_run),
+                                       throws(error(permission_error(call, vocabulary, shell(ls)), _))]) :-
     run_query(r_sandbox, "shell(ls)", 5, _).
+test(query_cannot_read_the_internals, [setup(setup_run), cleanup(cleanup_run)]) :-
+    forall(member(Q, ["model(R, current, F)", "kb_world:world_declaration(R, D)",
+                      "clause(knowing_that(X), B)", "current_prolog_flag(F, V)",
+                      "statistics(S, V)", "kb_models:model_fact(R, W, F)"]),
+           catch(( run_query(r_sandbox, Q, 5, _), fail ),
+                 error(permission_error(call, vocabulary, _), _), true)).
+test(query_sees_its_own_run_only, [setup((setup_run, other_run)), cleanup((cleanup_run, forget_models(r_other)))]) :-
+    run_query(r_sandbox, "in_model(current, F)", 50, R),
+    forall(member(A, R.answers), A.'F' \== "secret_fact").
 
 setup_run :-
     declare_world(r_sandbox, [frame(park, xyz(0.3, 0, 0.4))]),
@@ -52,5 +113,7 @@ setup_run :-
     set_model(r_sandbox, expected, [arm = park, hand_opening = 0.08]).
 cleanup_run :-
     forget_world(r_sandbox), forget_models(r_sandbox).
+other_run :-
+    set_model(r_other, current, [secret_fact]).
 
 :- end_tests(kb_sandbox).

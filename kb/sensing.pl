@@ -1,21 +1,43 @@
 :- module(kb_sensing,
           [ readings_terms/2,       % +Readings:dict, -Terms:list
+            reading/1,              % ?Reading
+            set_sensor_rules/1,     % +Rules:list
+            sensor_strata/1,        % -Strata:list
             interpret/3             % +Run, +Readings:list, -Facts:list
           ]).
 :- use_module(ops, [op(_, _, _)]).
-:- use_module(library(lists), [member/2, append/3]).
-:- use_module(library(apply), [foldl/4]).
+:- use_module(library(lists), [member/2, append/3, nth1/3]).
+:- use_module(library(apply), [foldl/4, maplist/3, exclude/3]).
+:- use_module(library(pairs), [pairs_values/2, group_pairs_by_key/2]).
+:- use_module(library(assoc), [list_to_assoc/2, get_assoc/3]).
+:- use_module(library(yall), [(>>)/2, (>>)/3]).
+:- use_module(library(error), [domain_error/2]).
 :- use_module(world, [with_model/3]).
-:- use_module(models, [conditions/1]).
+:- use_module(models, [conditions/1, condition_reads/2]).
+:- use_module(vocabulary, [enter_rule/2, leave_rule/1]).
 :- use_module(rules, []).
+
+:- dynamic sensor_plan/1.            % list of stratum(Recursive, Rules)
 
 /** <module> From raw sensor readings to model facts
 
 The robot's raw readings arrive as a dict (from Python); readings_terms/2
 turns them into terms, and interpret/3 applies the sensor rules
-`if D.. then C` of kb_rules, in order, each seeing the readings and what
-earlier rules concluded. The conclusions are the sensed part of
+`if D.. then C` of kb_rules. The conclusions are the sensed part of
 CurrentModel.
+
+Sensor rules are evaluated in strata, so that every rule sees all there
+is to see of what it asks about: a rule that reads a fact comes after
+every rule that can conclude it, and a rule that reads a fact under
+negation (`not object_held`), or through findall/forall, comes in a
+later stratum than every rule that can conclude it. So a rule a user adds
+that concludes `object_held` is seen by the built-in `clear_hand` rule,
+whatever the order the rules were added in. Rules that read each other's
+conclusions only positively, in a circle, share a stratum and are applied
+until nothing new follows. A set of rules that reads its own conclusions
+under negation has no strata: adding the rule that would make it so is
+refused (kb_rulebase). Within a stratum, the order is the order the rules
+were added in; the facts come out in that order too.
 
     ?- readings_terms(_{touching: ["left", "right"], gripper_width: 0.05,
                         gripper_target: 0.04, arm_position: [0.5, 0, 0.1],
@@ -26,6 +48,15 @@ CurrentModel.
 Any sensor can be added by giving its readings a term here and its
 interpretation as sensor rules.
 */
+
+%!  reading(?Reading) is nondet.
+%
+%   The raw readings there are (the terms readings_terms/2 makes).
+reading(finger_touch(_)).
+reading(gripper_width(_)).
+reading(gripper_target(_)).
+reading(arm_position(_)).
+reading(part_pose(_, _, _)).
 
 %!  readings_terms(+Readings:dict, -Terms:list) is det.
 %
@@ -43,18 +74,155 @@ readings_terms(R, Terms) :-
              arm_position(xyz(X, Y, Z))],
             Parts], Terms).
 
+%!  set_sensor_rules(+Rules:list) is det.
+%
+%   Rules (each sensor(Name, Id, Data, Conclusion), in the order they were
+%   added) become the rules interpret/3 applies, in strata.
+%
+%   @error domain_error(sensor_strata, Message) naming the rules that read
+%   their own conclusions under negation.
+set_sensor_rules(Rules) :-
+    strata(Rules, Strata),
+    retractall(sensor_plan(_)),
+    assertz(sensor_plan(Strata)).
+
+%!  sensor_strata(-Strata:list) is det.
+%
+%   The strata in force, each stratum(Recursive, Names): the names of its
+%   rules in the order they are applied.
+sensor_strata(Strata) :-
+    (   sensor_plan(Plan) -> true ; Plan = [] ),
+    maplist([stratum(R, Rs), stratum(R, Ns)]>>maplist([rule(_, N, _, _, _), N]>>true, Rs, Ns),
+            Plan, Strata).
+
 %!  interpret(+Run, +Readings:list, -Facts:list) is det.
 %
-%   Facts are the conclusions of the sensor rules over Readings, in the
-%   order the rules gave them, without duplicates.
+%   Facts are the conclusions of the sensor rules over Readings, without
+%   duplicates, in the order of the rules that concluded them.
 interpret(Run, Readings, Facts) :-
-    findall(Name-Rule, kb_rules:sensor_rule(Name, Rule, _), Rules),
-    foldl(apply_sensor_rule(Run, Readings), Rules, [], Facts).
+    (   sensor_plan(Plan) -> true ; Plan = [] ),
+    foldl(apply_stratum(Run, Readings), Plan, [], Concluded),
+    keysort(Concluded, Sorted),
+    pairs_values(Sorted, Facts).
 
-apply_sensor_rule(Run, Readings, _Name-(if Data then Conclusion), Facts0, Facts) :-
+% Concluded: Position-Fact pairs, newest first.
+apply_stratum(Run, Readings, stratum(false, Rules), C0, C) :- !,
+    foldl(apply_sensor_rule(Run, Readings), Rules, C0, C).
+apply_stratum(Run, Readings, stratum(true, Rules), C0, C) :-
+    foldl(apply_sensor_rule(Run, Readings), Rules, C0, C1),
+    (   C1 == C0 -> C = C1 ; apply_stratum(Run, Readings, stratum(true, Rules), C1, C) ).
+
+apply_sensor_rule(Run, Readings, rule(Pos, _, Id, Data, Conclusion), C0, C) :-
+    pairs_values(C0, Facts0),
     append(Readings, Facts0, Known),
-    findall(Conclusion, with_model(Run, Known, conditions(Data)), Cs),
-    foldl(add_new, Cs, Facts0, Facts).
+    findall(Conclusion,
+            ( enter_rule(Id, Outer),
+              with_model(Run, Known, conditions(Data)),
+              leave_rule(Outer) ),
+            Cs),
+    foldl(add_new(Pos), Cs, C0, C).
 
-add_new(F, Fs0, Fs) :-
-    (   memberchk(F, Fs0) -> Fs = Fs0 ; append(Fs0, [F], Fs) ).
+add_new(Pos, F, C0, C) :-
+    (   memberchk(_-F, C0) -> C = C0 ; C = [Pos-F|C0] ).
+
+% ---------------------------------------------------------------------
+% Strata
+% ---------------------------------------------------------------------
+
+% Strata: a list of stratum(Recursive, Rules), Rules each
+% rule(Position, Name, Id, Data, Conclusion).
+strata([], []) :- !.
+strata(Rules0, Strata) :-
+    findall(rule(Pos, Name, Id, Data, C),
+            nth1(Pos, Rules0, sensor(Name, Id, Data, C)), Rules),
+    length(Rules, N),
+    producers(Rules, Producers),
+    maplist(rule_deps(Producers), Rules, Deps),     % each a list of dep(pos|neg, Position)
+    Deps1 =.. [deps|Deps],
+    functor(Levels0, levels, N),
+    forall(between(1, N, I), nb_setarg(I, Levels0, 0)),
+    catch(levels(Deps1, N, Levels0, Levels), negative_cycle(Bad), circle(Rules, Bad)),
+    findall(L-R, ( nth1(I, Rules, R), arg(I, Levels, L) ), ByLevel0),
+    keysort(ByLevel0, ByLevel),        % stable: the order the rules came in
+    group_levels(ByLevel, Groups),
+    maplist(stratum(Deps1), Groups, Strata).
+
+% Conclusions by name and arity, to find who can conclude a fact.
+producers(Rules, Producers) :-
+    findall(F/A-Pos, ( member(rule(Pos, _, _, _, C), Rules), functor(C, F, A) ), Pairs),
+    msort(Pairs, Sorted),
+    group_pairs_by_key(Sorted, Grouped),
+    list_to_assoc(Grouped, Producers).
+
+rule_deps(Producers, rule(_, _, _, Data, _), Deps) :-
+    condition_reads(Data, Reads),
+    % by name and arity: a conclusion is a pattern (part_seen(Part, P))
+    findall(dep(Sign, P),
+            ( member(Read, Reads), Read =.. [Sign, F], callable(F),
+              functor(F, Name, Arity),
+              get_assoc(Name/Arity, Producers, Ps),
+              member(P, Ps) ),
+            Deps0),
+    sort(Deps0, Deps).
+
+% Each rule's level: at least that of what it reads, above that of what
+% it reads under negation. A level above the number of rules means a
+% circle through negation.
+levels(Deps, N, L0, L) :-
+    functor(L1, levels, N),
+    forall(between(1, N, I),
+           ( arg(I, Deps, Ds),
+             foldl(dep_level(L0), Ds, 0, V),
+             nb_setarg(I, L1, V) )),
+    (   L1 == L0
+    ->  L = L1
+    ;   arg(_, L1, V), V > N
+    ->  findall(I, ( arg(I, L1, VI), VI > N ), Bad),
+        throw(negative_cycle(Bad))
+    ;   levels(Deps, N, L1, L)
+    ).
+
+circle(Rules, Positions) :-
+    findall(Name, ( member(P, Positions), memberchk(rule(P, Name, _, _, _), Rules) ), Names),
+    atomic_list_concat(Names, ', ', List),
+    format(atom(M), "sensor rules ~w read what they conclude under negation (not, findall, forall): no order gives each all it asks about", [List]),
+    domain_error(sensor_strata, M).
+
+dep_level(Levels, dep(Sign, P), V0, V) :-
+    arg(P, Levels, LP),
+    (   Sign == neg -> V is max(V0, LP + 1) ; V is max(V0, LP) ).
+
+group_levels([], []).
+group_levels([L-R|T], [[R|Rs]|Gs]) :-
+    same_level(L, T, Rs, Rest),
+    group_levels(Rest, Gs).
+
+same_level(L, [L1-R|T], [R|Rs], Rest) :- L1 == L, !, same_level(L, T, Rs, Rest).
+same_level(_, Rest, [], Rest).
+
+% Producers before the rules that read them, else the order they came in;
+% a circle of positive reads is applied until nothing new follows.
+stratum(Deps, Rules, stratum(Recursive, Ordered)) :-
+    maplist([rule(P, _, _, _, _), P]>>true, Rules, Members),
+    kahn(Rules, Deps, Members, [], Ordered, false, Recursive0),
+    (   Recursive0 == false,
+        member(rule(P, _, _, _, _), Rules), arg(P, Deps, Ds), memberchk(dep(pos, P), Ds)
+    ->  Recursive = true                       % a rule that reads its own conclusion
+    ;   Recursive = Recursive0
+    ).
+
+kahn([], _, _, _, [], R, R) :- !.
+kahn(Rules, Deps, Members, Done, [R|Rest], R0, Recursive) :-
+    (   member(R, Rules), ready(R, Deps, Members, Done)
+    ->  R1 = R0
+    ;   Rules = [R|_], R1 = true               % a circle: take the first
+    ),
+    R = rule(P, _, _, _, _),
+    exclude(at_position(P), Rules, Left),
+    kahn(Left, Deps, Members, [P|Done], Rest, R1, Recursive).
+
+at_position(P, rule(Q, _, _, _, _)) :- Q == P.
+
+ready(rule(P, _, _, _, _), Deps, Members, Done) :-
+    arg(P, Deps, Ds),
+    \+ ( member(dep(pos, Q), Ds), Q \== P, memberchk(Q, Members), \+ memberchk(Q, Done) ).

@@ -43,4 +43,42 @@ test(fallen_part_is_not_offered, [setup(setup), cleanup(cleanup)]) :-
     memberchk(part_seen(cube1, _), Facts),
     \+ memberchk(part_seen(cube2, _), Facts).
 
+test(strata_put_producers_first, [nondet]) :-
+    sensor_strata(Strata),
+    nth1(I, Strata, stratum(_, S1)), memberchk(touch_held, S1),
+    nth1(J, Strata, stratum(_, S2)), memberchk(clear_hand, S2),
+    I < J.
+test(a_rule_added_later_is_seen_by_clear_hand,
+     [setup(setup), cleanup((cleanup, kb_rulebase:remove_origin(t_strata, 0, _)))]) :-
+    kb_rulebase:add_rules_text("sensor_rule(t_vacuum, if [t_suction_on] then object_held).
+                                sensor_rule(t_suction, if [gripper_width(W), W < 0.001] then t_suction_on).",
+                               t_strata, 0, _, none),
+    readings([], 0.0005, 0.0, [0.3, 0, 0.4], Facts),
+    memberchk(object_held, Facts),
+    \+ memberchk(clear_hand, Facts).
+test(reading_its_own_conclusion_under_negation_is_refused, [nondet]) :-
+    kb_rulebase:add_rules_text("sensor_rule(t_odd, if [not t_even] then t_odd).
+                                sensor_rule(t_even, if [not t_odd] then t_even).",
+                               t_cycle, 0, [], error(invalid, Message)),
+    sub_string(Message, _, _, _, "cannot be ordered").
+test(knowledge_counts_as_what_it_reads,
+     [nondet, setup(setup), cleanup((cleanup, kb_rulebase:remove_origin(t_know, 0, _)))]) :-
+    kb_rulebase:add_rules_text("knowing_that(t_empty_handed) :- \\+ holds(object_held).
+                                sensor_rule(t_free, if [t_empty_handed] then t_free_hand).",
+                               t_know, 0, _, none),
+    sensor_strata(Strata),
+    nth1(I, Strata, stratum(_, S1)), memberchk(width_held, S1),
+    nth1(J, Strata, stratum(_, S2)), memberchk(t_free, S2),
+    I < J,
+    readings([], 0.0401, 0.04, [0.3, 0, 0.4], Facts),
+    memberchk(t_free_hand, Facts).
+test(positive_circles_run_to_a_fixpoint,
+     [setup(setup), cleanup((cleanup, kb_rulebase:remove_origin(t_circle, 0, _)))]) :-
+    kb_rulebase:add_rules_text("sensor_rule(t_b, if [t_a] then t_b).
+                                sensor_rule(t_a, if [gripper_target(T), T < 0.05] then t_a).
+                                sensor_rule(t_c, if [t_b] then t_c).",
+                               t_circle, 0, _, none),
+    readings([], 0.0401, 0.04, [0.3, 0, 0.4], Facts),
+    memberchk(t_a, Facts), memberchk(t_b, Facts), memberchk(t_c, Facts).
+
 :- end_tests(kb_sensing).

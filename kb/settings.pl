@@ -53,8 +53,22 @@ Lengths are in metres.
            'A monitoring decision takes a few thousand inferences; five million means a rule that loops.').
 :- setting(max_seconds_per_call, float, 2.0,
            'Wall time one call into the knowledge base may take (a control period is 1/30 s of simulated time).').
+:- setting(max_stack_bytes_per_call, nonneg, 268435456,
+           'Prolog stacks one call may use (per thread, 256 MB): the models of a run take a few kB, and a garbage collection of this much stays well inside max_seconds_per_call.').
+:- setting(max_integer_bytes, nonneg, 4096,
+           'Largest integer arithmetic may build (about 10,000 digits): 7**(10**9) would take the machine for minutes in one step.').
+:- setting(max_list_length, nonneg, 100000,
+           'Longest list length/2, numlist/3 or the sorting predicates handle in one step (10,000 rules make lists of 10,000).').
+:- setting(max_text_length, nonneg, 65536,
+           'Longest atom or string a rule builds in one step (rule texts are at most 16 Ki characters).').
 :- setting(max_query_answers, nonneg, 50,
            'Answers a query returns at most.').
+:- setting(max_query_answer_bytes, nonneg, 65536,
+           'Characters of answer text a query returns at most, all answers together.').
+:- setting(max_fact_nodes, nonneg, 2000,
+           'Most nodes of a term that are printed (a term with shared parts or cycles may stand for a tree larger than memory); the rest print as ...').
+:- setting(max_fact_depth, nonneg, 32,
+           'Deepest term a fact prints in full; deeper parts print as ... (a rule may build terms of any depth, text must stay small).').
 
 % Limits of the recovery search and of recovery at run time.
 :- setting(max_recovery_depth, nonneg, 3,

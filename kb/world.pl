@@ -17,8 +17,7 @@
             part_near/2,            % +Place, -Position
             part_seen_at/1,         % +Place
             approach_point/2,       % +Place, -Above:xyz
-            lift_point/2,           % +Place, -Up:xyz
-            vocabulary/1            % ?Head
+            lift_point/2            % +Place, -Up:xyz
           ]).
 :- use_module(library(lists), [member/2]).
 :- use_module(library(apply), [maplist/3]).
@@ -28,26 +27,6 @@
 :- meta_predicate with_model(+, +, 0).
 
 :- dynamic world_declaration/2.
-
-%!  vocabulary(?Head) is nondet.
-%
-%   The predicates rules may call: they only read the model being
-%   reasoned about, the run's world and the settings. (Rules from users
-%   are checked against this list by kb_sandbox.)
-vocabulary(holds(_)).
-vocabulary(frame(_)).
-vocabulary(position(_, _)).
-vocabulary(normal_place(_, _)).
-vocabulary(dist(_, _, _)).
-vocabulary(value(_, _)).
-vocabulary(feeder_pitch(_)).
-vocabulary(feeder_slot(_)).
-vocabulary(feeder_part_size(_)).
-vocabulary(part_expected_at(_)).
-vocabulary(part_near(_, _)).
-vocabulary(part_seen_at(_)).
-vocabulary(approach_point(_, _)).
-vocabulary(lift_point(_, _)).
 
 /** <module> The world a run's program declares, and reasoning about places
 

@@ -26,13 +26,8 @@ def rules(request: Request) -> RuleBook:
     return b
 
 
-def authorized(
-    config: Annotated[Settings, Depends(settings)],
-    authorization: Annotated[str | None, Header()] = None,
-) -> None:
-    """Mutating requests carry ``Authorization: Bearer $REPRISE_TOKEN`` when a token is set."""
-    if config.token is None:
-        return
+def _check_token(config: Settings, authorization: str | None) -> None:
+    assert config.token is not None
     expected = f"Bearer {config.token}"
     if authorization is None or not hmac.compare_digest(authorization.encode(), expected.encode()):
         raise HTTPException(
@@ -42,7 +37,27 @@ def authorized(
         )
 
 
+def authorized(
+    config: Annotated[Settings, Depends(settings)],
+    authorization: Annotated[str | None, Header()] = None,
+) -> None:
+    """Mutating requests carry ``Authorization: Bearer $REPRISE_TOKEN`` when a token is set."""
+    if config.token is not None:
+        _check_token(config, authorization)
+
+
+def read_access(
+    request: Request,
+    config: Annotated[Settings, Depends(settings)],
+    authorization: Annotated[str | None, Header(include_in_schema=False)] = None,
+) -> None:
+    """With ``REPRISE_TOKEN_FOR_READS``, reading needs the token too."""
+    if config.token is not None and config.token_for_reads and request.method in ("GET", "HEAD"):
+        _check_token(config, authorization)
+
+
 Runs = Annotated[RunManager, Depends(runs)]
 Rules = Annotated[RuleBook, Depends(rules)]
 Config = Annotated[Settings, Depends(settings)]
 Authorized = Depends(authorized)
+ReadAccess = Depends(read_access)

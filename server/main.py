@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import asyncio
 import logging
-from collections.abc import AsyncIterator, Awaitable, Callable, MutableMapping
+from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Any
 
@@ -19,9 +20,12 @@ from bridge.errors import (
     NotFoundError,
     ProgramError,
     RepriseError,
+    StorageError,
 )
 from bridge.kb import KnowledgeBase
 from server import schemas
+from server.deps import ReadAccess
+from server.guards import GuardedH11, RequestGuard
 from server.routes import programs, rules, runs
 from server.services import RuleBook, RunManager
 from server.settings import Settings
@@ -36,6 +40,7 @@ STATUS = {  # the one place bridge errors become HTTP codes
     NotFoundError: 404,
     ConflictError: 409,
     BusyError: 429,
+    StorageError: 503,
 }
 
 
@@ -50,19 +55,22 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         store = Store(config.data_dir)
         store.open()
         interrupted = store.interrupt_active_runs()
-        book = RuleBook(kb, store)
+        book = RuleBook(kb, store, config)
         broken = book.restore()
         if interrupted:
             log.warning("runs cut off when the server last stopped: %s", ", ".join(interrupted))
         if broken:
-            log.warning("stored rules that no longer load: %s", ", ".join(broken))
+            log.warning("stored rules that no longer load, taken out: %s", ", ".join(broken))
+        manager = RunManager(kb, store, config)
+        manager.attach(asyncio.get_running_loop())
         app.state.settings = config
         app.state.rules = book
-        app.state.runs = RunManager(kb, store, book, config)
+        app.state.runs = manager
+        app.state.store = store
         try:
             yield
         finally:
-            app.state.runs.shutdown()
+            manager.shutdown()
             book.unload()
             store.close()
 
@@ -74,19 +82,29 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         "and the inference traces.",
         lifespan=lifespan,
     )
-    app.add_middleware(BodyLimit, limit=config.max_request_bytes)
-    app.include_router(programs.router)
-    app.include_router(runs.router)
-    app.include_router(rules.router)
+    app.add_middleware(RequestGuard, settings=config)
+    app.include_router(programs.router, dependencies=[ReadAccess])
+    app.include_router(runs.router, dependencies=[ReadAccess])
+    app.include_router(rules.router, dependencies=[ReadAccess])
 
-    @app.get("/health", response_model=schemas.HealthOut, tags=["health"])
-    def health(request: Request) -> dict[str, Any]:
+    @app.get(
+        "/health",
+        response_model=schemas.HealthOut,
+        tags=["health"],
+        responses={503: {"model": schemas.HealthOut, "description": "The store cannot be written"}},
+    )
+    async def health(request: Request) -> JSONResponse:
+        """Answered on the event loop, without a thread or a call into Prolog."""
         manager: RunManager = request.app.state.runs
-        return {
-            "status": "ok",
+        store: Store = request.app.state.store
+        problem = store.problem()
+        body = {
+            "status": "ok" if problem is None else "degraded",
             "active_runs": manager.active_count(),
-            "rules_added": len(request.app.state.rules.in_force()),
+            "rules_version": request.app.state.rules.version(),
+            "storage": problem or "ok",
         }
+        return JSONResponse(body, status_code=200 if problem is None else 503)
 
     @app.exception_handler(RepriseError)
     async def reprise_error(request: Request, exc: RepriseError) -> JSONResponse:
@@ -104,63 +122,24 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             parts.append(f"{where}: {error.get('msg', 'invalid')}")
         return JSONResponse({"detail": "; ".join(parts)}, status_code=422)
 
+    @app.exception_handler(Exception)
+    async def unexpected(request: Request, exc: Exception) -> JSONResponse:
+        log.exception("unexpected error in %s %s", request.method, request.url.path)
+        return JSONResponse(
+            {"detail": f"internal error ({type(exc).__name__}); the service stays up"},
+            status_code=500,
+        )
+
     return app
 
 
-Scope = MutableMapping[str, Any]
-Message = MutableMapping[str, Any]
-Receive = Callable[[], Awaitable[Message]]
-Send = Callable[[Message], Awaitable[None]]
-
-
-class BodyLimit:
-    """Refuse request bodies over ``limit`` bytes with 413, whatever Content-Length says."""
-
-    def __init__(self, app: Callable[[Scope, Receive, Send], Awaitable[None]], limit: int) -> None:
-        self.app = app
-        self.limit = limit
-
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
-        declared = dict(scope.get("headers", [])).get(b"content-length")
-        if declared is not None and declared.isdigit() and int(declared) > self.limit:
-            await self._refuse(send)
-            return
-        seen = 0
-
-        async def counting() -> Message:
-            nonlocal seen
-            message = await receive()
-            seen += len(message.get("body", b""))
-            if seen > self.limit:
-                raise _TooLarge
-            return message
-
-        try:
-            await self.app(scope, counting, send)
-        except _TooLarge:
-            await self._refuse(send)
-
-    async def _refuse(self, send: Send) -> None:
-        body = f'{{"detail": "request body over {self.limit} bytes (max_request_bytes)"}}'.encode()
-        await send(
-            {
-                "type": "http.response.start",
-                "status": 413,
-                "headers": [(b"content-type", b"application/json")],
-            }
-        )
-        await send({"type": "http.response.body", "body": body})
-
-
-class _TooLarge(Exception):
-    pass
-
-
 def serve(settings: Settings) -> None:
-    """Run the service on uvicorn; refuses an open interface without a token."""
+    """Run the service on uvicorn.
+
+    Raises:
+        RepriseError: an open interface without a token, or a data dir that
+            cannot be written (said before anything starts).
+    """
     import uvicorn
 
     if settings.unauthenticated_on_open_interface():
@@ -168,6 +147,9 @@ def serve(settings: Settings) -> None:
             f"refusing to serve on {settings.host} without REPRISE_TOKEN: anyone could add rules. "
             "Set REPRISE_TOKEN, or serve on 127.0.0.1"
         )
+    probe = Store(settings.data_dir)
+    probe.open()  # StorageError with the reason, before uvicorn starts
+    probe.close()
     if settings.token is None:
         print(
             "reprise: no REPRISE_TOKEN set: serving on loopback only, requests are not "
@@ -175,4 +157,13 @@ def serve(settings: Settings) -> None:
             flush=True,
         )
     print(f"reprise: API docs at http://{settings.host}:{settings.port}/docs", flush=True)
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="info")
+    GuardedH11.header_timeout = settings.header_timeout_seconds
+    uvicorn.run(
+        create_app(settings),
+        host=settings.host,
+        port=settings.port,
+        log_level="info",
+        http=GuardedH11,
+        timeout_keep_alive=settings.keep_alive_seconds,
+        limit_concurrency=settings.max_connections,
+    )

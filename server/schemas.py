@@ -138,6 +138,30 @@ class RuleOut(BaseModel):
     created: float
     text: str | None = None
     clauses: list[ClauseOut]
+    version: int | None = Field(
+        default=None, description="The rule set version the rule was added as (on POST)."
+    )
+
+
+class WordOut(BaseModel):
+    name: str
+    arity: int
+    category: str = Field(description="model, world, arithmetic, term, list, text or control")
+    summary: str
+
+
+class RuleSetRuleOut(BaseModel):
+    id: str
+    kind: str
+    name: str
+    text: str
+    created: float
+
+
+class RuleSetOut(BaseModel):
+    version: int
+    since: float | None = Field(description="When this version began (none for version 0).")
+    rules: list[RuleSetRuleOut] = Field(description="The added rules in force.")
 
 
 class QueryIn(BaseModel):
@@ -151,6 +175,7 @@ class QueryOut(BaseModel):
 
 
 class HealthOut(BaseModel):
-    status: Literal["ok"]
+    status: Literal["ok", "degraded"]
     active_runs: int
-    rules_added: int
+    rules_version: int = Field(description="The rule set in force now.")
+    storage: str = Field(description="ok, or why the store cannot be written.")

@@ -18,17 +18,46 @@ class Settings(BaseSettings):
     token: str | None = Field(
         default=None, description="Bearer token that mutating requests must carry; unset: none."
     )
+    token_for_reads: bool = Field(
+        default=False,
+        description="With a token set, GET requests need it too (runs, models and traces "
+        "are then private to who holds it).",
+    )
     data_dir: Path = Field(
         default=Path("data"),
         description="Where the SQLite database of programs, runs and rules lives.",
     )
     host: str = "127.0.0.1"
     port: int = 8000
+    allowed_hosts: list[str] = Field(
+        default_factory=list,
+        description="Host names (the Host header) the service answers to besides loopback and "
+        "--host: a browser page on any other name (DNS rebinding) is refused.",
+    )
     max_concurrent_runs: int = Field(
         default=4, description="Runs simulated at once: each takes a physics client and a thread."
     )
     max_pending_runs: int = Field(
         default=32, description="Runs waiting for a free slot; more are refused (429)."
+    )
+    max_concurrent_queries: int = Field(
+        default=2,
+        description="Queries evaluated at once (each may take up to the knowledge base's "
+        "max_seconds_per_call of one core); more are refused (429).",
+    )
+    rule_lock_seconds: float = Field(
+        default=5.0,
+        description="How long adding or removing a rule waits for another one to finish "
+        "(each takes at most max_seconds_per_call) before it is refused (429).",
+    )
+    max_subscribers_per_run: int = Field(
+        default=16, description="Live followers (SSE) of one run; more are refused (429)."
+    )
+    max_subscribers: int = Field(
+        default=256, description="Live followers (SSE) of all runs together (429 beyond)."
+    )
+    keepalive_seconds: float = Field(
+        default=10.0, description="An SSE comment this often, so proxies keep the stream open."
     )
     max_request_bytes: int = Field(
         default=256 * 1024, description="Largest request body; programs and rules are small."
@@ -36,7 +65,25 @@ class Settings(BaseSettings):
     max_program_chars: int = Field(default=64 * 1024, description="Longest program text.")
     max_rule_chars: int = Field(default=16 * 1024, description="Longest rule text in one POST.")
     max_faults: int = Field(default=16, description="Faults one run may inject.")
+    header_timeout_seconds: float = Field(
+        default=10.0,
+        description="A connection must send a whole request head within this of opening "
+        "(or of its last response): idle and slow clients are cut off.",
+    )
+    body_timeout_seconds: float = Field(
+        default=30.0, description="A request body must arrive within this."
+    )
+    keep_alive_seconds: int = Field(
+        default=5, description="An idle keep-alive connection is closed after this."
+    )
+    max_connections: int = Field(
+        default=512, description="Open connections at once; more are answered 503."
+    )
 
     def unauthenticated_on_open_interface(self) -> bool:
         """True when the service would accept unauthenticated writes from other machines."""
         return self.token is None and self.host not in LOOPBACK
+
+    def host_names(self) -> set[str]:
+        """The names the Host header may give (without port)."""
+        return {*LOOPBACK, self.host, *self.allowed_hosts}

@@ -5,16 +5,28 @@ as they happen, each in its own transaction (WAL journal), so that after
 the server is killed everything it had acknowledged is still there. A run
 the server was in the middle of when it stopped is marked ``interrupted``
 when it starts again.
+
+The rule set has versions: every rule added or removed makes a new one,
+recorded in ``rule_versions`` in the same transaction as the rule, so a
+decision's ``rules_in_force`` can be resolved to the rules in force then.
+
+Every failure to read or write is a :class:`StorageError` (503), never a
+half-done change. The database file is watched: if it is deleted or
+replaced while the server runs, every later write is refused (and
+``/health`` says so) rather than going to a file nobody will open again.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sqlite3
 import threading
 import time
 from pathlib import Path
 from typing import Any
+
+from bridge.errors import StorageError
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS programs (
@@ -31,8 +43,12 @@ CREATE TABLE IF NOT EXISTS events (
 CREATE TABLE IF NOT EXISTS rules (
     id TEXT PRIMARY KEY, text TEXT NOT NULL, kind TEXT NOT NULL, name TEXT NOT NULL,
     clauses TEXT NOT NULL, created REAL NOT NULL, deleted REAL);
+CREATE TABLE IF NOT EXISTS rule_versions (
+    version INTEGER PRIMARY KEY, rule_id TEXT NOT NULL, op TEXT NOT NULL,
+    reason TEXT, time REAL NOT NULL);
 """
 ACTIVE = ("pending", "running", "recovering")
+RULE_OPS = ("add", "delete", "unload")  # unload: a stored rule that no longer loads
 
 
 class Store:
@@ -42,25 +58,87 @@ class Store:
         self.path = data_dir / "reprise.sqlite3"
         self._db: sqlite3.Connection | None = None
         self._lock = threading.Lock()
+        self._identity: tuple[int, int] | None = None
+        self._lost: str | None = None
 
     def open(self) -> None:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
-        db.row_factory = sqlite3.Row
-        db.execute("PRAGMA journal_mode=WAL")
-        db.execute("PRAGMA synchronous=NORMAL")  # durable against a killed process
-        db.executescript(SCHEMA)
+        """Open (or create) the database.
+
+        Raises:
+            StorageError: the data dir cannot be made or written, or the file opened.
+        """
+        directory = self.path.parent
+        try:
+            directory.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise StorageError(
+                f"cannot create the data dir {directory}: {e.strerror} (REPRISE_DATA_DIR)"
+            ) from None
+        if not os.access(directory, os.W_OK | os.X_OK):
+            raise StorageError(
+                f"the data dir {directory} cannot be written: the database and its journal "
+                "live there (REPRISE_DATA_DIR must name a writable directory)"
+            )
+        try:
+            db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
+            db.row_factory = sqlite3.Row
+            db.execute("PRAGMA journal_mode=WAL")
+            db.execute("PRAGMA synchronous=NORMAL")  # durable against a killed process
+            db.executescript(SCHEMA)
+        except sqlite3.Error as e:
+            raise StorageError(f"cannot open the database {self.path}: {e}") from None
         self._db = db
+        self._identity = self._file_identity()
 
     def close(self) -> None:
         if self._db is not None:
             self._db.close()
             self._db = None
 
+    def problem(self) -> str | None:
+        """Why the store cannot be written, or None when it can."""
+        if self._lost is None and self._db is not None and self._file_identity() != self._identity:
+            self._lost = (
+                f"the database file {self.path} was removed or replaced while the server ran: "
+                "writes are refused until the server is restarted"
+            )
+        return self._lost
+
+    def _file_identity(self) -> tuple[int, int] | None:
+        try:
+            st = os.stat(self.path)
+        except OSError:
+            return None
+        return (st.st_dev, st.st_ino)
+
     def _exec(self, sql: str, args: tuple[Any, ...] = ()) -> list[sqlite3.Row]:
+        return self._transaction([(sql, args)])
+
+    def _transaction(self, statements: list[tuple[str, tuple[Any, ...]]]) -> list[sqlite3.Row]:
+        """Run the statements in one transaction; the rows of the last one."""
         assert self._db is not None, "Store.open() first"
+        writes = any(not sql.lstrip().upper().startswith("SELECT") for sql, _ in statements)
         with self._lock:
-            return self._db.execute(sql, args).fetchall()
+            if writes and self.problem() is not None:
+                raise StorageError(str(self._lost))
+            try:
+                if len(statements) == 1:
+                    sql, args = statements[0]
+                    return self._db.execute(sql, args).fetchall()
+                self._db.execute("BEGIN IMMEDIATE")
+                try:
+                    rows: list[sqlite3.Row] = []
+                    for sql, args in statements:
+                        rows = self._db.execute(sql, args).fetchall()
+                    self._db.execute("COMMIT")
+                except BaseException:
+                    self._db.execute("ROLLBACK")
+                    raise
+                return rows
+            except sqlite3.Error as e:
+                raise StorageError(
+                    f"the database cannot be {'written' if writes else 'read'}: {e}"
+                ) from None
 
     # -- programs -------------------------------------------------------
 
@@ -94,17 +172,14 @@ class Store:
             ),
         )
 
-    def set_status(self, rid: str, status: str, reason: str | None = None) -> None:
-        now = time.time()
+    def set_status(self, rid: str, status: str) -> None:
         if status == "running":
             self._exec(
                 "UPDATE runs SET status = ?, started = COALESCE(started, ?) WHERE id = ?",
-                (status, now, rid),
+                (status, time.time(), rid),
             )
         else:
             self._exec("UPDATE runs SET status = ? WHERE id = ?", (status, rid))
-        if reason is not None:
-            self._exec("UPDATE runs SET reason = ? WHERE id = ?", (reason, rid))
 
     def finish_run(
         self,
@@ -151,25 +226,73 @@ class Store:
 
     # -- rules ----------------------------------------------------------
 
-    def add_rule(self, rule: dict[str, Any]) -> None:
-        self._exec(
-            "INSERT INTO rules (id, text, kind, name, clauses, created) VALUES (?, ?, ?, ?, ?, ?)",
-            (
-                rule["id"],
-                rule["text"],
-                rule["kind"],
-                rule["name"],
-                json.dumps(rule["clauses"]),
-                rule["created"],
-            ),
+    def rule_version(self) -> int:
+        """The version of the rule set now (0: only the built-in rules, ever)."""
+        rows = self._exec("SELECT COALESCE(MAX(version), 0) AS v FROM rule_versions")
+        return int(rows[0]["v"])
+
+    def add_rule(self, rule: dict[str, Any], version: int) -> None:
+        """Store an added rule as rule set ``version``."""
+        self._transaction(
+            [
+                (
+                    "INSERT INTO rules (id, text, kind, name, clauses, created)"
+                    " VALUES (?, ?, ?, ?, ?, ?)",
+                    (
+                        rule["id"],
+                        rule["text"],
+                        rule["kind"],
+                        rule["name"],
+                        json.dumps(rule["clauses"]),
+                        rule["created"],
+                    ),
+                ),
+                _version_row(version, rule["id"], "add"),
+            ]
         )
 
-    def delete_rule(self, rule_id: str) -> None:
-        self._exec("UPDATE rules SET deleted = ? WHERE id = ?", (time.time(), rule_id))
+    def delete_rule(
+        self, rule_id: str, version: int, op: str = "delete", reason: str | None = None
+    ) -> None:
+        """Mark a rule deleted (``op`` delete), or no longer loading (``unload``), as
+        rule set ``version``."""
+        self._transaction(
+            [
+                ("UPDATE rules SET deleted = ? WHERE id = ?", (time.time(), rule_id)),
+                _version_row(version, rule_id, op, reason),
+            ]
+        )
 
     def rules(self) -> list[dict[str, Any]]:
         rows = self._exec("SELECT * FROM rules WHERE deleted IS NULL ORDER BY created, id")
         return [dict(r) | {"clauses": json.loads(r["clauses"])} for r in rows]
+
+    def rule_set(self, version: int) -> dict[str, Any] | None:
+        """The rules in force in rule set ``version``, or None if there is no such version."""
+        if version < 0 or version > self.rule_version():
+            return None
+        rows = self._exec(
+            "SELECT r.id, r.kind, r.name, r.text, r.created FROM rules r WHERE"
+            " (SELECT op FROM rule_versions v WHERE v.rule_id = r.id AND v.version <= ?"
+            "  ORDER BY v.version DESC LIMIT 1) = 'add' ORDER BY r.created, r.id",
+            (version,),
+        )
+        when = self._exec("SELECT time FROM rule_versions WHERE version = ?", (version,))
+        return {
+            "version": version,
+            "since": when[0]["time"] if when else None,
+            "rules": [dict(r) for r in rows],
+        }
+
+
+def _version_row(
+    version: int, rule_id: str, op: str, reason: str | None = None
+) -> tuple[str, tuple[Any, ...]]:
+    assert op in RULE_OPS
+    return (
+        "INSERT INTO rule_versions (version, rule_id, op, reason, time) VALUES (?, ?, ?, ?, ?)",
+        (version, rule_id, op, reason, time.time()),
+    )
 
 
 def _program(row: sqlite3.Row) -> dict[str, Any]:

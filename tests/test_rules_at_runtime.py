@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import uuid
 from collections.abc import Iterator
 
 import pytest
@@ -13,16 +14,30 @@ from bridge.monitor import Monitor
 from tests.conftest import EXAMPLE, of_type
 
 
+class Added:
+    """Rule texts added for one test, each as its own origin; removed after it."""
+
+    def __init__(self, kb: KnowledgeBase) -> None:
+        self.kb = kb
+        self.origins: list[str] = []
+
+    def __call__(self, text: str) -> str:
+        origin = f"test-{uuid.uuid4().hex[:8]}"
+        self.kb.add_rules(text, origin, self.kb.rule_set_version())
+        self.origins.append(origin)
+        return origin
+
+
 @pytest.fixture
-def added(kb: KnowledgeBase) -> Iterator[list[str]]:
-    ids: list[str] = []
-    yield ids
-    for rule_id in ids:
-        assert kb.remove_rules(rule_id)
+def added(kb: KnowledgeBase) -> Iterator[Added]:
+    rules = Added(kb)
+    yield rules
+    for origin in reversed(rules.origins):
+        assert kb.remove_rules(origin, kb.rule_set_version())
 
 
 def test_added_rule_goes_before_the_built_in_ones_and_resumes_at_a_label(
-    kb: KnowledgeBase, added: list[str]
+    kb: KnowledgeBase, added: Added
 ) -> None:
     source = EXAMPLE.read_text().replace(
         "MOVE ARM TO above_pickup             # 1",
@@ -30,11 +45,10 @@ def test_added_rule_goes_before_the_built_in_ones_and_resumes_at_a_label(
     )
     program = parse_program(source, kb)
     assert program.labels == {"approach": 1}
-    added += kb.add_rules(
+    added(
         "recovery_rule(reopen_and_start_over,\n"
         "    to_obtain [hand_opening = W] when [clear_hand, hand_opening = Now, Now < W]\n"
-        "    do [open_hand(W), resume(at(approach))]).",
-        "test",
+        "    do [open_hand(W), resume(at(approach))])."
     )
     r = Monitor(kb, program, faults=["over_close@2"]).run()
     assert r.status == "completed"
@@ -43,11 +57,10 @@ def test_added_rule_goes_before_the_built_in_ones_and_resumes_at_a_label(
     assert r.final_world["on_fixture"] == ["cube1"]
 
 
-def test_a_rule_may_stop_the_run(kb: KnowledgeBase, added: list[str]) -> None:
-    added += kb.add_rules(
+def test_a_rule_may_stop_the_run(kb: KnowledgeBase, added: Added) -> None:
+    added(
         "recovery_rule(jammed_hand, to_obtain [clear_hand] when [object_held, hand_opening = W, W < 0.07]\n"
-        "    do [stop('the hand does not open: call maintenance')]).",
-        "test",
+        "    do [stop('the hand does not open: call maintenance')])."
     )
     program = parse_program(EXAMPLE.read_text(), kb)
     r = Monitor(kb, program, faults=["gripper_jam@8"]).run()
@@ -88,21 +101,26 @@ def test_bad_rule_text_is_refused_saying_what_and_where(
     kb: KnowledgeBase, text: str, error: str
 ) -> None:
     with pytest.raises(KnowledgeError, match=error.replace("(", r"\(").replace(")", r"\)")):
-        kb.add_rules(text, "test")
+        kb.add_rules(text, "test-refused", kb.rule_set_version())
 
 
 def test_built_in_rules_cannot_be_removed(kb: KnowledgeBase) -> None:
-    assert not kb.remove_rules("r1")
+    assert not kb.remove_rules("builtin", kb.rule_set_version())
+    assert any(r["id"] == "r1" for r in kb.rules())
 
 
-def test_a_looping_rule_fails_the_run_safely(kb: KnowledgeBase, added: list[str]) -> None:
-    added += kb.add_rules(
+def test_a_looping_rule_fails_the_run_safely_naming_the_rule(
+    kb: KnowledgeBase, added: Added
+) -> None:
+    origin = added(
         "sensor_rule(test_looping, if [test_loops] then test_never).\n"  # read at every sample
-        "knowing_that(test_loops) :- repeat, fail.",
-        "test",
+        "knowing_that(test_loops) :- repeat, fail."
     )
     program = parse_program(EXAMPLE.read_text(), kb)
     r = Monitor(kb, program).run()
     assert r.status == "failed"
     assert r.reason is not None and "cut off after" in r.reason
+    assert f"in rule {origin} (knowing_that test_loops/0)" in r.reason
+    (cut,) = of_type(r, "rule_cut_off")
+    assert cut["id"] == origin and cut["kind"] == "knowing_that"
     assert r.events[-1]["type"] == "halted"

@@ -6,8 +6,8 @@ import json
 from collections.abc import AsyncIterator
 from typing import Annotated, Any, Literal
 
-import anyio
 from fastapi import APIRouter, Header
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import StreamingResponse
 
 from bridge.errors import NotFoundError, Problem, ProgramError
@@ -20,7 +20,6 @@ router = APIRouter(prefix="/runs", tags=["runs"])
 NOT_FOUND: dict[int | str, dict[str, Any]] = {
     404: {"model": schemas.Error, "description": "No such run"}
 }
-KEEPALIVE_SECONDS = 10.0  # an SSE comment this often, so proxies keep the stream open
 
 
 @router.post(
@@ -101,6 +100,8 @@ def get_trace(run_id: str, runs: Runs) -> dict[str, Any]:
     "/{run_id}/events",
     responses={
         **NOT_FOUND,
+        422: {"model": schemas.Error, "description": "Last-Event-ID is not a seq"},
+        429: {"model": schemas.Error, "description": "Too many live followers"},
         200: {
             "content": {"text/event-stream": {}},
             "description": "Server-Sent Events: every event of the run from the start (or after "
@@ -111,42 +112,57 @@ def get_trace(run_id: str, runs: Runs) -> dict[str, Any]:
 async def get_events(
     run_id: str, runs: Runs, last_event_id: Annotated[str | None, Header()] = None
 ) -> StreamingResponse:
-    runs.run(run_id)  # 404 before the stream starts
-    after = int(last_event_id) if last_event_id and last_event_id.isdigit() else 0
+    after = _last_seq(last_event_id)
+    follower = runs.follow(run_id, after)
+    first = await anext(follower, None)  # 404 and 429 before the stream starts
 
     async def stream() -> AsyncIterator[str]:
-        seq = after
-        while True:
-            events, ended = await anyio.to_thread.run_sync(
-                runs.wait_events, run_id, seq, KEEPALIVE_SECONDS
-            )
-            for event in events:
-                seq = int(event["seq"])
-                yield f"id: {seq}\nevent: {event['type']}\ndata: {json.dumps(event)}\n\n"
-            if ended:
-                if not events:
-                    return
-                continue  # drain what came with the end
-            if not events:
+        batch = first
+        while batch is not None:
+            if not batch:
                 yield ": keep-alive\n\n"
+            for event in batch:
+                yield f"id: {event['seq']}\nevent: {event['type']}\ndata: {json.dumps(event)}\n\n"
+            batch = await anext(follower, None)
 
     return StreamingResponse(
         stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache"}
     )
 
 
+MAX_SEQ_DIGITS = 9  # a run has far fewer events than a billion
+
+
+def _last_seq(header: str | None) -> int:
+    """The seq in a Last-Event-ID header (0 without one)."""
+    if header is None or header == "":
+        return 0
+    if not header.isascii() or not header.isdigit() or len(header) > MAX_SEQ_DIGITS:
+        raise RequestValidationError(
+            [
+                {
+                    "loc": ("header", "Last-Event-ID"),
+                    "msg": f"must be the seq of an event, at most {MAX_SEQ_DIGITS} digits; "
+                    f"not {header[:20]!r}",
+                }
+            ]
+        )
+    return int(header)
+
+
 @router.post(
     "/{run_id}/query",
     response_model=schemas.QueryOut,
     dependencies=[Authorized],
-    responses={**NOT_FOUND, 422: {"model": schemas.Error}},
+    responses={**NOT_FOUND, 422: {"model": schemas.Error}, 429: {"model": schemas.Error}},
 )
 def query_run(run_id: str, body: schemas.QueryIn, runs: Runs) -> dict[str, Any]:
     """A read-only, sandboxed, time-limited Prolog query of the run's models and the KB.
 
     ``holds(F)`` reads CurrentModel, ``in_model(Which, F)`` any of the three;
-    the knowledge base's vocabulary (``position/2``, ``dist/3``, ...) and
-    ``knowing_that/1`` are there. At most max_query_answers answers.
+    the rest of the rule vocabulary (``GET /rules/vocabulary``) is there, and
+    nothing else. At most max_query_answers answers, max_query_answer_bytes
+    of text; cut off after max_seconds_per_call (422 saying so).
     """
     limit = int(runs.kb.setting("max_query_answers"))
     return runs.query(run_id, body.goal, limit)

@@ -21,10 +21,17 @@ from server.main import create_app
 from server.settings import Settings
 from tests.conftest import EXAMPLE, ROOT
 
+TEST_HOST = "testserver"  # the Host header TestClient sends
+
+
+def settings_for(data_dir: Path, **values: Any) -> Settings:
+    """Settings of an app under TestClient (which names itself testserver)."""
+    return Settings(data_dir=data_dir, allowed_hosts=[TEST_HOST], **values)
+
 
 @pytest.fixture
 def client(tmp_path: Path) -> Iterator[TestClient]:
-    with TestClient(create_app(Settings(data_dir=tmp_path))) as c:
+    with TestClient(create_app(settings_for(tmp_path))) as c:
         yield c
 
 

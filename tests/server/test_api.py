@@ -8,9 +8,8 @@ import pytest
 from fastapi.testclient import TestClient
 
 from server.main import create_app
-from server.settings import Settings
 from tests.conftest import EXAMPLE
-from tests.server.conftest import follow
+from tests.server.conftest import follow, settings_for
 
 
 def finished(client: TestClient, run_id: str) -> dict[str, object]:
@@ -98,7 +97,8 @@ def test_run_with_a_slip_recovers_and_keeps_its_trace(client: TestClient, progra
     assert trace == streamed
     planned = [e for e in trace if e["type"] == "recovery_planned"]
     assert [e["rule"] for e in planned] == ["regrasp_next"]
-    assert planned[0]["rules_in_force"] == []
+    assert planned[0]["rules_in_force"] == 0  # the built-in rules only
+    assert planned[0]["proof"]["rule_id"].startswith("r")  # as GET /rules lists it
     models = client.get(f"/runs/{run_id}/models").json()
     assert set(models) == {"initial", "expected", "current"}
     assert "arm = park" in client.get(f"/runs/{run_id}/models/current").json()["facts"]
@@ -167,7 +167,7 @@ def test_query_reads_the_models_and_refuses_unsafe_goals(
     r = client.post(f"/runs/{run_id}/query", json={"goal": "between(1, 1000, N)"})
     assert len(r.json()["answers"]) == 50 and r.json()["truncated"] is True
     r = client.post(f"/runs/{run_id}/query", json={"goal": "shell('ls')"})
-    assert r.status_code == 422 and "unsafe goal refused: shell" in r.json()["detail"]
+    assert r.status_code == 422 and "shell/1 is not in the rule vocabulary" in r.json()["detail"]
     r = client.post(f"/runs/{run_id}/query", json={"goal": "holds(arm = "})
     assert r.status_code == 422 and "syntax error" in r.json()["detail"]
     r = client.post(f"/runs/{run_id}/query", json={"goal": "repeat, fail"})
@@ -199,8 +199,15 @@ def test_added_rule_is_listed_used_by_the_next_run_and_removable(
     trace = follow(client, run_id)
     planned = [e for e in trace if e["type"] == "recovery_planned"]
     assert [e["rule"] for e in planned] == ["reopen_user"]
-    assert planned[0]["rules_in_force"] == [rule["id"]]
+    assert planned[0]["rules_in_force"] == rule["version"]
+    assert planned[0]["proof"]["rule_id"] == rule["id"]
+    in_force = client.get(f"/rules/versions/{rule['version']}").json()
+    assert [x["id"] for x in in_force["rules"]] == [rule["id"]]
+    assert in_force["rules"][0]["text"] == REOPEN
     assert client.delete(f"/rules/{rule['id']}").status_code == 204
+    assert client.get(f"/rules/versions/{rule['version'] + 1}").json()["rules"] == []
+    assert client.get(f"/rules/versions/{rule['version']}").json()["rules"] != []  # history stays
+    assert client.get(f"/rules/versions/{rule['version'] + 2}").status_code == 404
     assert client.delete(f"/rules/{rule['id']}").status_code == 404
     run_id = client.post(
         "/runs", json={"program_id": program_id, "faults": ["over_close@2"]}
@@ -271,7 +278,7 @@ def test_built_in_rules_cannot_be_deleted(client: TestClient) -> None:
     ("text", "detail"),
     [
         ("knowing_that(a b).", "line 1, column 16: syntax error: operator expected"),
-        ("knowing_that(x) :- shell('rm -rf /').", "unsafe goal refused: shell("),
+        ("knowing_that(x) :- shell('rm -rf /').", "shell/1 is not in the rule vocabulary"),
         ("launch(missiles).", "launch(missiles) is not a rule of a known kind"),
         ("x" * 20000, "at most 16384 are accepted (max_rule_chars)"),
     ],
@@ -287,7 +294,7 @@ def test_bad_rules_are_refused(client: TestClient, text: str, detail: str) -> No
 
 
 def test_token_is_required_for_changes_when_set(tmp_path: Path) -> None:
-    with TestClient(create_app(Settings(data_dir=tmp_path, token="s3cret"))) as c:
+    with TestClient(create_app(settings_for(tmp_path, token="s3cret"))) as c:
         body = {"name": "feeder", "source": EXAMPLE.read_text()}
         assert c.post("/programs", json=body).status_code == 401
         r = c.post("/programs", json=body, headers={"Authorization": "Bearer wrong"})
@@ -312,7 +319,7 @@ def test_request_size_is_limited(client: TestClient) -> None:
 
 
 def test_too_many_runs_waiting_is_429(tmp_path: Path) -> None:
-    config = Settings(data_dir=tmp_path, max_concurrent_runs=1, max_pending_runs=1)
+    config = settings_for(tmp_path, max_concurrent_runs=1, max_pending_runs=1)
     with TestClient(create_app(config)) as c:
         body = {"source": EXAMPLE.read_text()}
         first, second = c.post("/runs", json=body), c.post("/runs", json=body)
@@ -325,7 +332,12 @@ def test_too_many_runs_waiting_is_429(tmp_path: Path) -> None:
 
 
 def test_health(client: TestClient) -> None:
-    assert client.get("/health").json() == {"status": "ok", "active_runs": 0, "rules_added": 0}
+    assert client.get("/health").json() == {
+        "status": "ok",
+        "active_runs": 0,
+        "rules_version": 0,
+        "storage": "ok",
+    }
 
 
 def test_openapi_has_real_schemas(client: TestClient) -> None:

@@ -109,11 +109,13 @@ def test_four_runs_at_once_and_a_rule_added_while_they_run(server: Server) -> No
         # the long run decided after the rule was added: it used it, and says so
         (planned,) = [e for e in streams[f"over_close@{last}"] if e["type"] == "recovery_planned"]
         assert planned["rule"] == "reopen_user"
-        assert planned["rules_in_force"] == [rule.json()["id"]]
+        version = rule.json()["version"]
+        assert planned["rules_in_force"] == version
+        in_force = c.get(f"/rules/versions/{version}").json()["rules"]
+        assert [x["id"] for x in in_force] == [rule.json()["id"]]
         # in every run, once a decision has the rule in force, every later one does
         for events in streams.values():
-            marks = [
-                e["rules_in_force"] == [rule.json()["id"]] for e in events if "rules_in_force" in e
-            ]
+            marks = [e["rules_in_force"] for e in events if "rules_in_force" in e]
             assert marks == sorted(marks)
+            assert set(marks) <= {0, version}
         assert c.get("/health").json()["active_runs"] == 0

@@ -1,0 +1,151 @@
+"""When the store fails (disk full, database file gone, data dir unusable), the service says
+so with 503 ``{"detail"}``, leaves nothing half-done behind, and keeps answering."""
+
+from __future__ import annotations
+
+import json
+import os
+import sqlite3
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import httpx
+import pytest
+from fastapi.testclient import TestClient
+
+from server.main import create_app
+from server.store import Store
+from tests.conftest import EXAMPLE, ROOT
+from tests.server.conftest import follow, settings_for
+
+
+@pytest.fixture
+def app_client(tmp_path: Path) -> Iterator[TestClient]:
+    with TestClient(create_app(settings_for(tmp_path, max_pending_runs=2))) as c:
+        yield c
+
+
+def refuse_writes(store: Store, refuse: bool = True) -> None:
+    """Make every write of the database fail, as a full disk or a read-only mount does."""
+    db = store._db
+    assert db is not None
+    with store._lock:
+        db.execute(f"PRAGMA query_only = {'ON' if refuse else 'OFF'}")
+
+
+def json_error(r: httpx.Response, status: int) -> str:
+    assert r.status_code == status, r.text
+    assert r.headers["content-type"] == "application/json"
+    return str(r.json()["detail"])
+
+
+def test_refused_writes_are_503_and_leave_no_ghost(app_client: TestClient) -> None:
+    store: Store = app_client.app.state.store  # type: ignore[attr-defined]
+    refuse_writes(store)
+    detail = json_error(
+        app_client.post("/programs", json={"name": "x", "source": EXAMPLE.read_text()}), 503
+    )
+    assert "database" in detail
+    for _ in range(4):  # more than max_pending_runs: a ghost would make these 429
+        json_error(app_client.post("/runs", json={"source": EXAMPLE.read_text()}), 503)
+    json_error(app_client.post("/rules", json={"text": "knowing_that(stored(no))."}), 503)
+    assert app_client.get("/health").json()["active_runs"] == 0
+    assert app_client.get("/runs").json() == []
+    assert all(r["origin"] == "builtin" for r in app_client.get("/rules").json())
+    assert app_client.get("/health").json()["rules_version"] == 0  # the rule left nothing
+    refuse_writes(store, False)
+    runs = [app_client.post("/runs", json={"source": EXAMPLE.read_text()}) for _ in range(2)]
+    assert [r.status_code for r in runs] == [201, 201]
+    for r in runs:
+        follow(app_client, r.json()["id"])
+
+
+def test_a_run_whose_writes_fail_ends_failed_not_running(app_client: TestClient) -> None:
+    store: Store = app_client.app.state.store  # type: ignore[attr-defined]
+    long_program = EXAMPLE.read_text() + "MOVE ARM TO above_pickup\nMOVE ARM TO park\n" * 20
+    run_id = app_client.post("/runs", json={"source": long_program}).json()["id"]
+    with app_client.stream("GET", f"/runs/{run_id}/events") as r:
+        for line in r.iter_lines():
+            if line.startswith("event: instruction_started"):
+                break
+    refuse_writes(store)
+    try:
+        deadline = time.monotonic() + 60
+        while app_client.get("/health").json()["active_runs"] and time.monotonic() < deadline:
+            time.sleep(0.05)  # polling for the run to end, bounded by the deadline
+        run = app_client.get(f"/runs/{run_id}").json()
+        assert run["status"] == "failed"
+        assert "database" in run["reason"]
+        assert [x["status"] for x in app_client.get("/runs").json()] == ["failed"]
+    finally:
+        refuse_writes(store, False)
+
+
+def test_a_deleted_database_is_noticed(app_client: TestClient) -> None:
+    store: Store = app_client.app.state.store  # type: ignore[attr-defined]
+    os.remove(store.path)
+    detail = json_error(
+        app_client.post("/programs", json={"name": "x", "source": EXAMPLE.read_text()}), 503
+    )
+    assert "was removed or replaced" in detail
+    health = app_client.get("/health")
+    assert health.status_code == 503
+    assert health.json()["status"] == "degraded"
+    assert "removed or replaced" in health.json()["storage"]
+    json_error(app_client.post("/runs", json={"source": EXAMPLE.read_text()}), 503)
+    assert app_client.get("/health").json()["active_runs"] == 0
+
+
+def test_a_stored_rule_that_no_longer_loads_is_taken_out_saying_why(tmp_path: Path) -> None:
+    store = Store(tmp_path)
+    store.open()
+    store.add_rule(
+        {
+            "id": "rule-napping",
+            "text": "knowing_that(nap) :- sleep(3600).",
+            "kind": "knowing_that",
+            "name": "knowing_that nap/0",
+            "clauses": [],
+            "created": time.time(),
+        },
+        1,
+    )
+    store.close()
+    with TestClient(create_app(settings_for(tmp_path))) as c:
+        assert all(r["origin"] == "builtin" for r in c.get("/rules").json())
+        assert c.get("/health").json()["rules_version"] == 2
+        assert c.get("/rules/versions/1").json()["rules"][0]["id"] == "rule-napping"
+        assert c.get("/rules/versions/2").json()["rules"] == []
+    with sqlite3.connect(tmp_path / "reprise.sqlite3") as db:
+        op, reason = db.execute("SELECT op, reason FROM rule_versions WHERE version = 2").fetchone()
+    assert op == "unload" and "sleep/1 is not in the rule vocabulary" in reason
+
+
+@pytest.mark.parametrize("where", ["file", "under a file"])
+def test_an_unusable_data_dir_is_said_before_serving(tmp_path: Path, where: str) -> None:
+    blocker = tmp_path / "not-a-dir"
+    blocker.write_text("")
+    data_dir = blocker if where == "file" else blocker / "data"
+    done = subprocess.run(
+        [sys.executable, "-m", "bridge.cli", "serve", "--port", "1"],
+        cwd=ROOT,
+        env={**os.environ, "REPRISE_DATA_DIR": str(data_dir)},
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 2
+    assert f"cannot create the data dir {data_dir}" in done.stderr
+    assert "Traceback" not in done.stderr
+
+
+def test_reads_can_need_the_token(tmp_path: Path) -> None:
+    with TestClient(create_app(settings_for(tmp_path, token="s3cret", token_for_reads=True))) as c:
+        for path in ("/runs", "/programs", "/rules", "/rules/vocabulary"):
+            assert c.get(path).status_code == 401, path
+            assert c.get(path, headers={"Authorization": "Bearer s3cret"}).status_code == 200
+        assert c.get("/health").status_code == 200  # for monitoring, says nothing private
+        assert json.loads(c.get("/health").text)["status"] == "ok"
