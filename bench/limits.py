@@ -23,7 +23,12 @@ from bridge.kb import KnowledgeBase
 GOALS = [
     ("holds(F)", "nothing: the baseline"),
     ("repeat, fail", "inferences"),
-    ("numlist(1, 100000, L), between(1, inf, _), msort(L, _), fail", "time: long C steps"),
+    ("numlist(1, 100000, L), between(1, inf, _), msort(L, _), fail", "inferences: a sort checks"),
+    (
+        "numlist(1, 1000, L), atomic_list_concat(L, A), atom_string(A, S), "
+        'between(1, inf, _), sub_string(S, _, _, _, "999x"), fail',
+        "searching long texts",
+    ),
     ("numlist(1, 50000, L), between(1, inf, _), copy_term(L-L-L-L, _), fail", "time"),
     ("numlist(1, 100000, L), findall(L, between(1, inf, _), _)", "stacks"),
     ("between(1, inf, N), X is 2 ** 8000 * N, fail", "inferences, big integers"),

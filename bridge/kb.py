@@ -69,7 +69,10 @@ class KnowledgeBase:
             f"catch((reprise:limited(reprise:{goal}), Err = none, Rule = none),"
             " _E, reprise:error_info(_E, Err, Rule)), (var(R) -> R = none ; true)"
         )
-        answer = janus.query_once(query, inputs)
+        try:
+            answer = janus.query_once(query, inputs)
+        except janus.PrologError as e:  # the query itself broke, past the catch above
+            raise KnowledgeError(f"the knowledge base failed: {e}") from None
         if not answer.get("truth"):
             raise KnowledgeError(f"the knowledge base found no answer to {goal.split('(')[0]}")
         if answer.get("Err") != "none":

@@ -55,6 +55,11 @@ their attribute.
 %!  set_model(+Run, +Which, +Facts:list) is det.
 set_model(Run, Which, Facts) :-
     must_be(oneof([initial, expected, current]), Which),
+    kb_setting(max_facts_per_model, Max),
+    (   length(Facts, N), N > Max
+    ->  throw(error(resource_error(max_facts_per_model), bounded(Max)))
+    ;   true
+    ),
     % one transaction: a reader in another thread never sees the model missing
     transaction(( retractall(model_fact(Run, Which, _)),
                   assertz(model_fact(Run, Which, Facts)) )).
@@ -345,24 +350,47 @@ same_fact(A = V1, A = V2) :-
 %   depth; what is shown stays small).
 fact_text(X, T) :-
     kb_setting(max_fact_depth, Depth),
-    kb_setting(max_fact_nodes, Nodes),
-    shrunk(X, Nodes, Small),
+    kb_setting(max_fact_chars, Chars),
+    shrunk(X, Chars, Small),
     term_text(Small, 1200, Depth, T).
 
-%!  shrunk(+Term, +Nodes, -Small) is det.
+%!  shrunk(+Term, +Chars, -Small) is det.
 %
-%   Small is Term with at most Nodes of its nodes (in depth-first order),
-%   the rest replaced by `...`. Printing a term takes time in the size of
-%   the tree it stands for, which a term with shared parts or cycles makes
-%   as large as it likes (X = f(X, X)); Small is as large as Nodes at most.
-shrunk(Term, Nodes, Small) :-
-    shrink(Term, Nodes, _, Small).
+%   Small is Term cut down to about Chars characters as text: its nodes in
+%   depth-first order, each text counted by its length, the rest replaced
+%   by `...` (a text too long for what is left is cut short and ends in
+%   `...`). Printing a term takes time in the size of the tree it stands
+%   for, which shared parts or cycles make as large as they like
+%   (X = f(X, X)); Small is as large as Chars at most.
+shrunk(Term, Chars, Small) :-
+    shrink(Term, Chars, _, Small).
 
 shrink(_, B, 0, '...') :- B =< 0, !.
-shrink(T, B0, B, T) :- \+ compound(T), !, B is B0 - 1.
+shrink(T, B0, B, T) :- var(T), !, B is B0 - 2.
+shrink(T, B0, B, T) :-
+    blob(T, Type), \+ memberchk(Type, [text, reserved_symbol]), !,   % a stream, a clause, ...
+    B is B0 - 20.
+shrink(T, B0, B, S) :-
+    atomic(T), !,
+    atom_length(T, N),
+    (   N + 2 =< B0
+    ->  S = T, B is B0 - N - 2
+    ;   ( atom(T) ; string(T) )
+    ->  Keep is max(0, B0 - 5), sub_atom(T, 0, Keep, _, Start),
+        atom_concat(Start, '...', S0),
+        ( string(T) -> atom_string(S0, S) ; S = S0 ),
+        B = 0
+    ;   S = '...', B = 0
+    ).
+shrink(T, B0, B, C) :-
+    is_dict(T), !,
+    dict_pairs(T, Tag, Pairs),
+    shrink(Pairs, B0, B, Small),
+    (   is_list(Small) -> dict_pairs(C, Tag, Small) ; C = '...' ).
 shrink(T, B0, B, C) :-
     compound_name_arity(T, N, A),
-    B1 is B0 - 1,
+    atom_length(N, NL),
+    B1 is B0 - NL - 2,
     (   A > B1
     ->  C = '...', B = 0
     ;   compound_name_arity(C, N, A),

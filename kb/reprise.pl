@@ -124,8 +124,10 @@ remove_rules(Origin, Version, _{removed: Removed, error: Message, error_kind: Ki
 %   Text says what Error is; Rule is `none`, or the rule a limit cut off
 %   (`id`, `kind`, `name`, `limit`).
 error_info(E, Text, Rule) :-
-    error_text(E, Text),
-    (   error_rule(E, Rule0) -> Rule = Rule0 ; Rule = none ).
+    (   catch(error_text(E, Text0), _, fail) -> Text = Text0
+    ;   Text = "the knowledge base failed, with an error it cannot describe"
+    ),
+    (   catch(error_rule(E, Rule0), _, fail) -> Rule = Rule0 ; Rule = none ).
 
 %!  vocabulary(-Words:list(dict)) is det.
 %

@@ -14,10 +14,10 @@
             recovery_rule_in_order/4 % -Name, -Rule, -VarNames, -Id
           ]).
 :- use_module(ops, [op(_, _, _)]).
-:- use_module(library(apply), [maplist/2, maplist/3, exclude/3, include/3, foldl/4]).
-:- use_module(library(lists), [member/2, append/3, last/2, subtract/3]).
+:- use_module(library(apply), [maplist/2, maplist/3, exclude/3, include/3]).
+:- use_module(library(lists), [member/2, append/3, subtract/3]).
 :- use_module(library(error), [domain_error/2, permission_error/3]).
-:- use_module(library(pairs), [pairs_values/2]).
+:- use_module(library(yall), [(>>)/2, (>>)/3]).
 :- use_module(rules, []).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(sandbox, [checked_body/2, read_user_term/4]).
@@ -27,7 +27,7 @@
 
 :- dynamic rule_record/5,            % Id, Kind, Name, Origin, Time
            rule_clause/2,            % Id, ClauseRef
-           next_rule_id/1,
+           rule_key/3,               % Key, Origin, Id: what a text defines
            version/1.                % the rule set's version
 
 /** <module> Reading rules into the knowledge base
@@ -45,9 +45,11 @@ in, the knowledge base as a whole must still keep its rules in their
 place, or the transaction is undone:
 
   - names of recovery and sensor rules are unique;
-  - an instruction has its syntax and semantics (instruction/2, prec/2,
-    post/2, robot_command/2, compound_action/2) from one text only, and
-    no two instructions are written with the same words;
+  - what a text defines, only it defines: an instruction's syntax and
+    semantics (instruction/2, prec/2, post/2, robot_command/2,
+    compound_action/2), a piece of knowledge by name and arity, an
+    anticipation, a tolerance, a sensed or watched attribute; and no two
+    instructions are written with the same words;
   - a knowing_that head is never a fact a model holds (a sensed fact,
     a sensor rule's conclusion, a postcondition's fact, a reading) nor
     a word of the vocabulary, so knowledge cannot stand in for the
@@ -146,12 +148,13 @@ add_rules_text(Text, Origin, Ids) :-
 %   rules already there) or `invalid`; Message says what and where (line
 %   and column for syntax errors, the goal for an unsafe body).
 add_rules_text(Text, Origin, Version, Ids, Error) :-
+    % errors only: a limit that cuts the call off goes on to kb_sandbox:limited/1
     catch(( must_be_version(Version),
             text_clauses(Text, Clauses),
             add_clauses(Clauses, Origin, Version, Ids0),
             Result = ok(Ids0) ),
-          E,
-          ( error_kind(E, Kind), error_text(E, Message),
+          error(Formal, Context),
+          ( E = error(Formal, Context), error_kind(E, Kind), error_text(E, Message),
             Result = error(Kind, Message) )),
     (   Result = ok(Ids1) -> Ids = Ids1, Error = none ; Ids = [], Error = Result ).
 
@@ -197,8 +200,8 @@ remove_origin(Origin, Version, Error) :-
                               retractall(version(_)),
                               assertz(version(Version)) )),
                 Error = none ),
-              E,
-              ( error_text(E, Message0),
+              error(Formal, Context),
+              ( error_text(error(Formal, Context), Message0),
                 format(string(Message), "~w cannot be removed: rules that stay need it: ~w",
                        [Origin, Message0]),
                 Error = error(clash, Message) ))
@@ -240,12 +243,33 @@ check_shape(knowing_that, T) :- !,
     (   T = (Head :- _) -> true ; Head = T ),
     arg(1, Head, K),
     knowledge_head(K).
+check_shape(postcondition, T) :- !,
+    (   T = (Head :- _) -> true ; Head = T ),
+    arg(2, Head, Effects),
+    (   effects_written(Effects) -> true ; domain_error(postcondition_effects, Effects) ).
+check_shape(precondition, T) :- !,
+    (   T = (Head :- _) -> true ; Head = T ),
+    arg(2, Head, Conditions),
+    (   is_list(Conditions) -> true ; domain_error(precondition_list, Conditions) ).
 check_shape(tolerance, tolerance(A, Setting)) :- !,
     (   atom(A), atom(Setting), catch(kb_setting(Setting, V), _, fail), number(V)
     ->  true
     ;   domain_error(tolerance_setting, tolerance(A, Setting))
     ).
 check_shape(_, _).
+
+% The effects of a postcondition are written out in its head (what it may
+% change is known before it runs); its body only computes values.
+effects_written(Effects) :-
+    is_list(Effects),
+    maplist(effect_written, Effects).
+
+effect_written(E) :- var(E), !, fail.
+effect_written(add(F)) :- !, nonvar(F).
+effect_written(del(F)) :- !, nonvar(F).
+effect_written(upd(A = _)) :- !, atom(A).
+effect_written(if _ then T else E) :- !, effects_written(T), effects_written(E).
+effect_written(if _ then T) :- effects_written(T).
 
 kind_of(Kind, MayHaveBody) :-
     kind(_, _, Kind, MayHaveBody), !.
@@ -299,11 +323,11 @@ clause_name(Head, Name) :-
     ;   format(atom(Name), "~w ~q", [F, First])
     ).
 
+% A flag, not a clause: ids are taken outside the transaction that adds a
+% text, so two texts added at once never share one.
 new_id(Id) :-
-    with_mutex(kb_rulebase,
-               ( ( retract(next_rule_id(N)) -> true ; N = 1 ),
-                 N1 is N + 1,
-                 assertz(next_rule_id(N1)) )),
+    flag(kb_rule_id, N0, N0 + 1),
+    N is N0 + 1,
     format(atom(Id), "r~d", [N]).
 
 %!  remove_rules(+Id) is semidet.
@@ -315,6 +339,7 @@ remove_rules(Id) :-
     rule_record(Id, _, _, Origin, _),
     Origin \== builtin,
     retract(rule_record(Id, _, _, _, _)),
+    retractall(rule_key(_, _, Id)),
     forall(retract(rule_clause(Id, Ref)), erase(Ref)).
 
 %!  rule_public_id(+Id, -PublicId) is det.
@@ -334,7 +359,7 @@ rule_public_id(Id, Public) :-
 % New: the ids just added (all are checked when removing).
 check_knowledge(New) :-
     maplist(unique_name, New),
-    maplist(own_semantics, New),
+    maplist(own_knowledge, New),
     knowledge_is_not_a_model_fact,
     recovery_actions_known,
     one_tolerance_each,
@@ -354,28 +379,51 @@ where(builtin, "built in") :- !.
 where(Origin, Where) :-
     format(string(Where), "added as ~w", [Origin]).
 
-% Syntax and semantics of an instruction come from one text.
-own_semantics(Id) :-
+% What a clause defines, which one text only may define: an instruction's
+% syntax and semantics (and a compound action's steps), a piece of
+% knowledge by its name and arity, an anticipation, an attribute's
+% tolerance, a sensed or watched attribute. Another text adds knowledge of
+% other names; it does not add clauses to what this one defined (so a
+% text cannot change what the built-in knowledge concludes).
+knowledge_key(Kind, Head, instruction(F/A)) :-
+    semantics_kind(Kind), !,
+    arg(1, Head, I),
+    (   callable(I) -> functor(I, F, A) ; domain_error(instruction, I) ).
+knowledge_key(knowing_that, knowing_that(K), knowledge(F/A)) :- !,
+    functor(K, F, A).
+knowledge_key(anticipation, anticipated(C), anticipation(Key)) :- !,
+    (   nonvar(C), C = sensed(F), callable(F) -> functor(F, N, A), Key = sensed(N/A)
+    ;   callable(C) -> functor(C, N, A), Key = N/A
+    ;   domain_error(anticipation, C)
+    ).
+knowledge_key(tolerance, tolerance(A, _), tolerance(A)) :- !.
+knowledge_key(sensed_attribute, sensed_attribute(A), sensed_attribute(A)) :- !.
+knowledge_key(watched_during, watched_during(A), watched_during(A)) :- !.
+
+% The key of each new clause is the text's own.
+own_knowledge(Id) :-
     rule_record(Id, Kind, _, Origin, _),
-    (   semantics_kind(Kind)
-    ->  rule_clause(Id, Ref),
-        clause(kb_rules:Head, _, Ref),
-        arg(1, Head, I),
-        (   callable(I)
-        ->  functor(I, F, A),
-            (   rule_record(Other, Kind, _, OtherOrigin, _), OtherOrigin \== Origin,
-                rule_clause(Other, ORef), clause(kb_rules:OHead, _, ORef),
-                arg(1, OHead, OI), callable(OI), functor(OI, F, A)
-            ->  where(OtherOrigin, Where),
-                format(atom(M), "instruction ~w/~w already has its ~w (~w)", [F, A, Kind, Where]),
-                permission_error(add, rule, M)
-            ;   true
-            ),
-            same_words_check(Kind, Head, Origin)
-        ;   domain_error(instruction, I)
-        )
+    rule_clause(Id, Ref),
+    clause(kb_rules:Head, _, Ref),
+    (   knowledge_key(Kind, Head, Key)
+    ->  (   rule_key(Key, OtherOrigin, _), OtherOrigin \== Origin
+        ->  where(OtherOrigin, Where),
+            key_text(Key, What),
+            format(atom(M), "~w is defined by another text (~w): a text may add knowledge of its own, not clauses to another's",
+                   [What, Where]),
+            permission_error(add, rule, M)
+        ;   assertz(rule_key(Key, Origin, Id))
+        ),
+        same_words_check(Kind, Head, Origin)
     ;   true
     ).
+
+key_text(instruction(F/A), T) :- format(atom(T), "instruction ~w/~w", [F, A]).
+key_text(knowledge(F/A), T) :- format(atom(T), "knowledge ~w/~w", [F, A]).
+key_text(anticipation(K), T) :- format(atom(T), "the anticipation of ~w", [K]).
+key_text(tolerance(A), T) :- format(atom(T), "the tolerance of ~w", [A]).
+key_text(sensed_attribute(A), T) :- format(atom(T), "sensed attribute ~w", [A]).
+key_text(watched_during(A), T) :- format(atom(T), "watched attribute ~w", [A]).
 
 same_words_check(instruction, instruction(I, syntax(Words)), Origin) :- !,
     (   is_list(Words) -> true ; domain_error(instruction_syntax, Words) ),
@@ -539,7 +587,8 @@ message(error(domain_error(rule_in_place, Message), _), Text) :- !,
     format(string(Text), "~w", [Message]).
 message(error(domain_error(Domain, What), _), Text) :-
     memberchk(Domain, [knowing_that_head, rule_without_body, tolerance_setting,
-                       text_without_quasi_quotations, sensor_strata]), !,
+                       text_without_quasi_quotations, sensor_strata, postcondition_effects,
+                       precondition_list]), !,
     domain_message(Domain, Lead),
     (   atomic(What)
     ->  format(string(Text), "~w: ~w", [Lead, What])
@@ -551,6 +600,13 @@ message(error(resource_error(R), Context), Text) :-
 message(error(resource_error(Setting), Context), Text) :-
     nonvar(Context), Context = bounded(Limit), !,
     format(string(Text), "refused: more than ~D in one step (~w)", [Limit, Setting]).
+message(error(resource_error(Setting), Context), Text) :-
+    nonvar(Context), Context = rule_limit(Limit, Id), !,
+    rule_record(Id, Kind, Name, _, _),
+    rule_public_id(Id, Public),
+    rule_label(Kind, Name, Label),
+    format(string(Text), "rule ~w (~w) concluded more than ~D facts from one reading (~w)",
+           [Public, Label, Limit, Setting]).
 message(E, Text) :-
     catch(( '$messages':translate_message(E, Lines, []),
             with_output_to(string(S0), print_message_lines(current_output, '', Lines)),
@@ -567,6 +623,8 @@ domain_message(rule_without_body, "not a clause with a body").
 domain_message(tolerance_setting, "a tolerance names a setting of numbers (kb/settings.pl)").
 domain_message(text_without_quasi_quotations, "quasi-quotations are not read").
 domain_message(sensor_strata, "the sensor rules cannot be ordered").
+domain_message(postcondition_effects, "the effects of a postcondition are written out in its head, a list of add(F), del(F), upd(A = V) and if C then [...] else [...]; its body may only compute values, not").
+domain_message(precondition_list, "the conditions of a precondition are a list written out in its head, not").
 
 goal_name(G, Name) :-
     (   callable(G), G = M:G1, atom(M), callable(G1)
@@ -579,6 +637,9 @@ goal_name(G, Name) :-
 cut_off_text(R, Limit, Rules, Text) :-
     (   R == time
     ->  format(string(Cut), "cut off after ~w s (max_seconds_per_call)", [Limit])
+    ;   R == stack
+    ->  MB is Limit // (1024 * 1024),
+        format(string(Cut), "cut off at ~D MB of Prolog stacks (max_stack_bytes_per_call)", [MB])
     ;   format(string(Cut), "cut off after ~D inferences (max_inferences_per_call)", [Limit])
     ),
     (   culprit(Rules, Id)
@@ -589,7 +650,7 @@ cut_off_text(R, Limit, Rules, Text) :-
         ->  format(string(Text), "~w in built-in ~w", [Cut, Label])
         ;   format(string(Text), "~w in rule ~w (~w)", [Cut, Public, Label])
         )
-    ;   format(string(Text), "~w: a rule that loops?", [Cut])
+    ;   format(string(Text), "~w: a goal that loops or grows without end?", [Cut])
     ).
 
 % Sensor and recovery rules have names of their own; other clauses are
@@ -614,8 +675,10 @@ culprit(Rules, Id) :-
 %   has its `id` (as users know it), `kind`, `name` and `limit` (`time`
 %   or `inferences`).
 error_rule(error(resource_error(R), Context), _{id: Public, kind: Kind, name: Name, limit: R}) :-
-    nonvar(Context), Context = cut_off(_, Rules),
-    culprit(Rules, Id),
+    nonvar(Context),
+    (   Context = cut_off(_, Rules) -> culprit(Rules, Id)
+    ;   Context = rule_limit(_, Id)
+    ),
     rule_record(Id, Kind, Name, _, _),
     rule_public_id(Id, Public).
 

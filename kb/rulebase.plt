@@ -68,11 +68,22 @@ test(an_action_defined_in_the_same_text_is_known, [cleanup(remove(Ids))]) :-
     add("compound_action(t_wiggle(F), [move(F), move_directly(F)]).
          recovery_rule(t_wiggle, to_obtain [arm = F] when [] do [t_wiggle(F)]).", Ids).
 test(semantics_of_an_instruction_come_from_one_text) :-
-    refused("post(move(_), [upd(object_held = x)]).", clash, "instruction move/1 already has its postcondition (built in)"),
+    refused("post(move(_), [upd(object_held = x)]).", clash, "instruction move/1 is defined by another text (built in)"),
+    refused("compound_action(move(F), [move_directly(F)]).", clash, "instruction move/1 is defined by another text"),
     refused("instruction(t_move(F), syntax(['MOVE', 'ARM', 'TO', frame(F)])).", clash, "same words").
 test(a_tolerance_names_a_setting) :-
     refused("tolerance(t_attr, no_such_setting).", invalid, "setting"),
-    refused("tolerance(arm, part_search_radius).", clash, "two tolerances").
+    refused("tolerance(arm, part_search_radius).", clash, "the tolerance of arm is defined by another text"),
+    refused("tolerance(t_new, part_search_radius). tolerance(t_new, small_arm_error).", clash, "two tolerances").
+test(knowledge_of_another_text_is_not_extended) :-
+    refused("knowing_that(arm_place(P, F)) :- frame(F), dist(P, F, D), D < 0.02.", clash,
+            "knowledge arm_place/2 is defined by another text (built in)"),
+    refused("anticipated(sensed(object_held)).", clash, "anticipation"),
+    refused("sensed_attribute(arm).", clash, "sensed attribute arm").
+test(effects_are_written_out) :-
+    refused("instruction(t_flag, syntax(['FLAG'])). post(t_flag, E) :- E = [add(lamp_on)].", invalid,
+            "written out in its head"),
+    refused("prec(t_flag, P) :- P = [].", invalid, "written out in its head").
 test(removing_what_others_need_is_refused, [cleanup((remove_origin(t_b, 0, _), remove_origin(t_a, 0, _)))]) :-
     add_rules_text("compound_action(t_nudge(F), [move(F)]).", t_a, 0, _, none),
     add_rules_text("recovery_rule(t_nudge, to_obtain [arm = F] when [] do [t_nudge(F)]).", t_b, 0, _, none),

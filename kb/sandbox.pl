@@ -12,7 +12,7 @@
 :- use_module(library(yall), [(>>)/3, (>>)/4, (>>)/5]).
 :- use_module(library(error), [domain_error/2, existence_error/2]).
 :- use_module(settings, [kb_setting/2]).
-:- use_module(vocabulary, [compile_body/2]).
+:- use_module(vocabulary, [compile_body/2, forget_rules/0]).
 :- use_module(world, [with_model/3]).
 :- use_module(models, [model/3, fact_text/2]).
 :- use_module(ops, [op(_, _, _)]).
@@ -108,18 +108,21 @@ no_quasi_quotations(QQ) :-
 %
 %   Calls Goal once, within the limits.
 %
-%   @error resource_error(inferences) or resource_error(time) in context
-%   cut_off(Limit, RuleIds) when Goal goes past a limit (RuleIds the user
-%   rules that were running, innermost first; [] when none was).
+%   @error resource_error(inferences), resource_error(time) or
+%   resource_error(stack) in context cut_off(Limit, RuleIds) when Goal goes
+%   past a limit (RuleIds the rules that were running, innermost first,
+%   then the rule entered last; [] when none ran).
 limited(Goal) :-
     kb_setting(max_inferences_per_call, Inferences),
     kb_setting(max_seconds_per_call, Seconds),
     thread_limits,
     b_setval(reprise_limited, true),
-    b_setval(reprise_rule_stack, []),
+    forget_rules,
     catch(setup_call_cleanup(
               alarm(Seconds, time_up, Alarm, [remove(false)]),
-              call_with_inference_limit(once(Goal), Inferences, Result),
+              catch(call_with_inference_limit(once(Goal), Inferences, Result),
+                    error(resource_error(What), Context),
+                    stack_cut_off(What, Context)),
               remove_alarm(Alarm)),
           cut_off(Kind, Rules),
           cut_off(Kind, Rules, Seconds, Inferences)),
@@ -127,6 +130,16 @@ limited(Goal) :-
     ->  cut_off(inferences, [], Seconds, Inferences)
     ;   true
     ).
+
+% The stacks overflowed: the rule that ran last is named (the stack of
+% running rules has unwound, the rule entered last is remembered).
+stack_cut_off(Stack, _) :-
+    memberchk(Stack, [stack, global_stack, local_stack, trail_stack]), !,
+    kb_setting(max_stack_bytes_per_call, Bytes),
+    kb_vocabulary:rule_stack(Rules),
+    throw(error(resource_error(stack), cut_off(Bytes, Rules))).
+stack_cut_off(Other, Context) :-
+    throw(error(resource_error(Other), Context)).
 
 cut_off(time, Rules, Seconds, _) :-
     throw(error(resource_error(time), cut_off(Seconds, Rules))).

@@ -77,6 +77,17 @@ test(time_limit_names_the_inner_rule, [cleanup(maplist(remove_rules, Ids))]) :-
     memberchk(R, [time, inferences]),
     Rules = [Inner|_],
     T1 - T0 < S + 0.5.
+test(a_rule_that_keeps_failing_fast_is_still_named, [cleanup(remove_rules(Id))]) :-
+    % between its calls no rule is running: the one entered last is named
+    add_rules_text("knowing_that(test_nope) :- fail.", test, 0, [Id], none),
+    catch(limited((repeat, \+ kb_rules:knowing_that(test_nope), fail)),
+          error(resource_error(_), cut_off(_, Rules)), true),
+    memberchk(Id, Rules).
+test(a_stack_overflow_names_the_rule, [cleanup(remove_rules(Id))]) :-
+    add_rules_text("knowing_that(test_grow(L)) :- knowing_that(test_grow([x|L])).", test, 0, [Id], none),
+    catch(limited(kb_rules:knowing_that(test_grow([]))), error(resource_error(R), cut_off(_, Rules)), true),
+    memberchk(R, [stack, inferences]),
+    memberchk(Id, Rules).
 test(big_integers_are_refused, [throws(error(resource_error(_), _))]) :-
     limited(_ is 7 ** 100000).
 test(building_a_long_list_in_one_step_is_refused, [throws(error(resource_error(_), _))]) :-
@@ -91,9 +102,9 @@ test(query_answers_are_bounded_in_count, [setup(setup_run), cleanup(cleanup_run)
     length(R.answers, 5),
     R.truncated == @(true).
 test(query_answers_are_bounded_in_bytes, [setup(setup_run), cleanup(cleanup_run)]) :-
-    run_query(r_sandbox, "between(1, 20, _), numlist(1, 3000, L), atomic_list_concat(L, A)", 50, R),
+    run_query(r_sandbox, "between(1, 50, _), numlist(1, 1000, L), atomic_list_concat(L, A)", 50, R),
     R.truncated == @(true),
-    length(R.answers, N), N < 20.
+    length(R.answers, N), N < 50.
 test(query_must_be_in_the_vocabulary, [setup(setup_run), cleanup(cleanup_run),
                                        throws(error(permission_error(call, vocabulary, shell(ls)), _))]) :-
     run_query(r_sandbox, "shell(ls)", 5, _).

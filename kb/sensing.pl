@@ -15,6 +15,8 @@
 :- use_module(world, [with_model/3]).
 :- use_module(models, [conditions/1, condition_reads/2]).
 :- use_module(vocabulary, [enter_rule/2, leave_rule/1]).
+:- use_module(settings, [kb_setting/2]).
+:- use_module(library(solution_sequences), [limit/2]).
 :- use_module(rules, []).
 
 :- dynamic sensor_plan/1.            % list of stratum(Recursive, Rules)
@@ -115,11 +117,17 @@ apply_stratum(Run, Readings, stratum(true, Rules), C0, C) :-
 apply_sensor_rule(Run, Readings, rule(Pos, _, Id, Data, Conclusion), C0, C) :-
     pairs_values(C0, Facts0),
     append(Readings, Facts0, Known),
+    kb_setting(max_facts_per_rule, Max),
+    Max1 is Max + 1,
     findall(Conclusion,
-            ( enter_rule(Id, Outer),
-              with_model(Run, Known, conditions(Data)),
-              leave_rule(Outer) ),
+            limit(Max1, ( enter_rule(Id, Outer),
+                          with_model(Run, Known, conditions(Data)),
+                          leave_rule(Outer) )),
             Cs),
+    (   length(Cs, N), N > Max
+    ->  throw(error(resource_error(max_facts_per_rule), rule_limit(Max, Id)))
+    ;   true
+    ),
     foldl(add_new(Pos), Cs, C0, C).
 
 add_new(Pos, F, C0, C) :-
@@ -148,19 +156,23 @@ strata(Rules0, Strata) :-
     maplist(stratum(Deps1), Groups, Strata).
 
 % Conclusions by name and arity, to find who can conclude a fact.
+% (A read of a variable, holds(F), reads what every rule concludes.)
 producers(Rules, Producers) :-
     findall(F/A-Pos, ( member(rule(Pos, _, _, _, C), Rules), functor(C, F, A) ), Pairs),
+    findall(Pos, member(rule(Pos, _, _, _, _), Rules), All),
     msort(Pairs, Sorted),
     group_pairs_by_key(Sorted, Grouped),
-    list_to_assoc(Grouped, Producers).
+    list_to_assoc(['$any'-All|Grouped], Producers).
 
 rule_deps(Producers, rule(_, _, _, Data, _), Deps) :-
     condition_reads(Data, Reads),
     % by name and arity: a conclusion is a pattern (part_seen(Part, P))
     findall(dep(Sign, P),
-            ( member(Read, Reads), Read =.. [Sign, F], callable(F),
-              functor(F, Name, Arity),
-              get_assoc(Name/Arity, Producers, Ps),
+            ( member(Read, Reads), Read =.. [Sign, F],
+              (   var(F) -> Key = '$any'
+              ;   callable(F) -> functor(F, Name, Arity), Key = Name/Arity
+              ),
+              get_assoc(Key, Producers, Ps),
               member(P, Ps) ),
             Deps0),
     sort(Deps0, Deps).

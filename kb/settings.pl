@@ -53,20 +53,29 @@ Lengths are in metres.
            'A monitoring decision takes a few thousand inferences; five million means a rule that loops.').
 :- setting(max_seconds_per_call, float, 2.0,
            'Wall time one call into the knowledge base may take (a control period is 1/30 s of simulated time).').
-:- setting(max_stack_bytes_per_call, nonneg, 268435456,
-           'Prolog stacks one call may use (per thread, 256 MB): the models of a run take a few kB, and a garbage collection of this much stays well inside max_seconds_per_call.').
+:- setting(max_stack_bytes_per_call, nonneg, 134217728,
+           'Prolog stacks one call may use (per thread, 128 MB): the models of a run take a few kB; copying, comparing or collecting this much is one step of at most about 0.3 s (the margin of max_seconds_per_call).').
 :- setting(max_integer_bytes, nonneg, 4096,
            'Largest integer arithmetic may build (about 10,000 digits): 7**(10**9) would take the machine for minutes in one step.').
 :- setting(max_list_length, nonneg, 100000,
            'Longest list length/2, numlist/3 or the sorting predicates handle in one step (10,000 rules make lists of 10,000).').
-:- setting(max_text_length, nonneg, 65536,
-           'Longest atom or string a rule builds in one step (rule texts are at most 16 Ki characters).').
+:- setting(max_text_length, nonneg, 4096,
+           'Most characters the texts of one step of a text word hold together: a search in a text takes time in the product of two lengths, 4 Ki by 4 Ki is a few ms.').
+:- setting(max_text_per_call, nonneg, 16777216,
+           'Characters of atoms and strings the text words may make in one call (atoms live outside the stacks): 16 Mi.').
+:- setting(max_sort_size, nonneg, 2000000,
+           'Nodes and characters the list sorting predicates may compare (shared parts counted each time): a sort of this much takes well under 0.1 s.').
+:- setting(max_fact_chars, nonneg, 2000,
+           'Characters of a fact as text at most; longer texts in it print cut short with ... (a model and an answer stay small to send and store).').
+:- setting(max_facts_per_rule, nonneg, 500,
+           'Facts one sensor rule may conclude from one reading (a model is a few dozen facts).').
+:- setting(max_facts_per_model, nonneg, 2000,
+           'Facts a model may hold at most.').
+
 :- setting(max_query_answers, nonneg, 50,
            'Answers a query returns at most.').
 :- setting(max_query_answer_bytes, nonneg, 65536,
            'Characters of answer text a query returns at most, all answers together.').
-:- setting(max_fact_nodes, nonneg, 2000,
-           'Most nodes of a term that are printed (a term with shared parts or cycles may stand for a tree larger than memory); the rest print as ...').
 :- setting(max_fact_depth, nonneg, 32,
            'Deepest term a fact prints in full; deeper parts print as ... (a rule may build terms of any depth, text must stay small).').
 

@@ -5,10 +5,11 @@
             goal_reads/2,           % +Goal, -Reads:list
             enter_rule/2,           % +RuleId, -Outer
             leave_rule/1,           % +Outer
-            rule_stack/1            % -RuleIds:list
+            rule_stack/1,           % -RuleIds:list
+            forget_rules/0
           ]).
 :- use_module(library(error), [permission_error/3, instantiation_error/1, must_be/2]).
-:- use_module(library(lists), [list_to_set/2, numlist/3]).
+:- use_module(library(lists), [list_to_set/2, numlist/3, append/3]).
 :- use_module(library(apply), [foldl/4]).
 :- use_module(library(yall), [(>>)/5]).
 :- use_module(settings, [kb_setting/2]).
@@ -127,7 +128,7 @@ word(T =.. L, kb_vocabulary:bounded_univ(T, L), term, "T is the list L, name fir
 word(copy_term(A, B), system:copy_term(A, B), term, "B is A with fresh variables.").
 % Lists.
 word(member(X, L), lists:member(X, L), list, "X is an element of L.").
-word(memberchk(X, L), system:memberchk(X, L), list, "The first element of L that is X.").
+word(memberchk(X, L), kb_vocabulary:stepwise_memberchk(X, L), list, "The first element of L that is X.").
 word(append(A, B, C), lists:append(A, B, C), list, "C is A followed by B.").
 word(length(L, N), kb_vocabulary:bounded_length(L, N), list,
      "L has N elements (at most max_list_length).").
@@ -150,7 +151,7 @@ word(numlist(L, H, R), kb_vocabulary:bounded_numlist(L, H, R), list,
      "R is [L, ..., H] (at most max_list_length numbers).").
 word(select(X, L, R), lists:select(X, L, R), list, "R is L without one X.").
 word(selectchk(X, L, R), lists:selectchk(X, L, R), list, "R is L without its first X.").
-word(subtract(A, B, C), lists:subtract(A, B, C), list, "C is A without the elements of B.").
+word(subtract(A, B, C), kb_vocabulary:stepwise_subtract(A, B, C), list, "C is A without the elements of B.").
 word(delete(A, X, C), lists:delete(A, X, C), list, "C is A without the elements unifying with X.").
 word(nextto(X, Y, L), lists:nextto(X, Y, L), list, "Y follows X in L.").
 word(pairs_keys_values(P, K, V), pairs:pairs_keys_values(P, K, V), list,
@@ -174,21 +175,21 @@ word(atomic_list_concat(L, A), kb_vocabulary:bounded_text(atomic_list_concat, [L
      "A is the texts of L joined.").
 word(atomic_list_concat(L, S, A), kb_vocabulary:bounded_text(atomic_list_concat, [L, S, A]), text,
      "A is the texts of L joined by S, or split at S.").
-word(string_concat(A, B, C), system:string_concat(A, B, C), text,
+word(string_concat(A, B, C), kb_vocabulary:bounded_text(string_concat, [A, B, C]), text,
      "C is A followed by B.").
 word(string_length(S, N), system:string_length(S, N), text, "S has N characters.").
-word(sub_string(S, B, L, F, Sub), system:sub_string(S, B, L, F, Sub), text,
+word(sub_string(S, B, L, F, Sub), kb_vocabulary:bounded_text(sub_string, [S, B, L, F, Sub]), text,
      "Sub is a part of S.").
-word(string_chars(S, L), system:string_chars(S, L), text,
+word(string_chars(S, L), kb_vocabulary:bounded_text(string_chars, [S, L]), text,
      "L is the characters of S.").
-word(string_codes(S, L), system:string_codes(S, L), text,
+word(string_codes(S, L), kb_vocabulary:bounded_text(string_codes, [S, L]), text,
      "L is the character codes of S.").
 word(string_code(I, S, C), system:string_code(I, S, C), text, "C is the I-th code of S.").
-word(split_string(S, Sep, Pad, L), system:split_string(S, Sep, Pad, L), text,
+word(split_string(S, Sep, Pad, L), kb_vocabulary:bounded_text(split_string, [S, Sep, Pad, L]), text,
      "L is S split at Sep, each part stripped of Pad.").
 word(number_codes(N, L), kb_vocabulary:bounded_text(number_codes, [N, L]), text,
      "L is the text of number N.").
-word(number_string(N, S), system:number_string(N, S), text, "S is the text of number N.").
+word(number_string(N, S), kb_vocabulary:bounded_text(number_string, [N, S]), text, "S is the text of number N.").
 
 %!  vocabulary(?Name, ?Arity, ?Category, ?Summary) is nondet.
 %
@@ -320,7 +321,8 @@ world_reads(part_seen_at(_), [part_seen(_, _)]).
 %   and on backtracking into the clause). Outer is the stack before.
 enter_rule(Id, Outer) :-
     (   nb_current(reprise_rule_stack, Outer) -> true ; Outer = [] ),
-    b_setval(reprise_rule_stack, [Id|Outer]).
+    b_setval(reprise_rule_stack, [Id|Outer]),
+    nb_setval(reprise_last_rule, Id).
 
 %!  leave_rule(+Outer) is det.
 %
@@ -330,9 +332,25 @@ leave_rule(Outer) :-
 
 %!  rule_stack(-RuleIds:list) is det.
 %
-%   The ids of the user rules running now, innermost first.
+%   The ids of the rules running now, innermost first, and last the rule
+%   that was entered last (a limit may strike just after a rule's last
+%   step failed, when the stack no longer holds it).
 rule_stack(Ids) :-
-    (   nb_current(reprise_rule_stack, Ids0), is_list(Ids0) -> Ids = Ids0 ; Ids = [] ).
+    (   nb_current(reprise_rule_stack, Ids0), is_list(Ids0) -> true ; Ids0 = [] ),
+    innermost(Ids0, 8, Top),    % a rule recursing a million deep is a million entries
+    (   nb_current(reprise_last_rule, Last), atom(Last) -> append(Top, [Last], Ids) ; Ids = Top ).
+
+innermost([], _, []) :- !.
+innermost(_, 0, []) :- !.
+innermost([Id|Ids], N, [Id|Top]) :- N1 is N - 1, innermost(Ids, N1, Top).
+
+%!  forget_rules is det.
+%
+%   A call starts: no rule has run, no text was made.
+forget_rules :-
+    b_setval(reprise_rule_stack, []),
+    nb_setval(reprise_last_rule, none),
+    nb_setval(reprise_text_made, 0).
 
 % ---------------------------------------------------------------------
 % Bounded versions of the predicates that build in one step
@@ -381,10 +399,50 @@ bounded_univ(T, L) :-
     (   nonvar(L) -> check_list(L) ; true ),
     T =.. L.
 
-bounded_msort(L, S) :- check_list(L), msort(L, S).
-bounded_sort(L, S) :- check_list(L), sort(L, S).
-bounded_sort(K, O, L, S) :- check_list(L), sort(K, O, L, S).
-bounded_list_to_set(L, S) :- check_list(L), list_to_set(L, S).
+% Sorting compares elements in C: the list's length bounds the number of
+% comparisons, the size of its elements (shared parts counted each time
+% they occur) what each costs.
+bounded_msort(L, S) :- check_sort(L), msort(L, S).
+bounded_sort(L, S) :- check_sort(L), sort(L, S).
+bounded_sort(K, O, L, S) :- check_sort(L), sort(K, O, L, S).
+bounded_list_to_set(L, S) :- check_sort(L), list_to_set(L, S).
+
+check_sort(L) :-
+    check_list(L),
+    kb_setting(max_sort_size, Max),
+    (   term_size_within(L, Max) -> true ; too_long(max_sort_size, Max) ).
+
+% Term has at most Max nodes and characters of text, shared parts counted
+% as often as they occur (so a term with shared parts is as large as the
+% tree it stands for): what comparing it costs at most.
+term_size_within(Term, Max) :-
+    size_left(Term, Max, Left),
+    Left >= 0.
+
+size_left(_, Left, Left) :- Left < 0, !.
+size_left(T, Left0, Left) :- var(T), !, Left is Left0 - 1.
+size_left(T, Left0, Left) :- atomic(T), !, atom_length(T, N), Left is Left0 - 1 - N.
+size_left(T, Left0, Left) :-
+    compound_name_arity(T, _, A),
+    Left1 is Left0 - 1 - A,
+    size_args(1, A, T, Left1, Left).
+
+size_args(I, A, _, Left, Left) :- ( I > A ; Left < 0 ), !.
+size_args(I, A, T, Left0, Left) :-
+    arg(I, T, X),
+    size_left(X, Left0, Left1),
+    I1 is I + 1,
+    size_args(I1, A, T, Left1, Left).
+
+% memberchk/2 and subtract/3 go through the list one inference per element
+% (in C, a list of long texts would be one step of any length).
+stepwise_memberchk(X, L) :-
+    once(lists:member(X, L)).
+
+stepwise_subtract([], _, []).
+stepwise_subtract([E|T], D, R) :-
+    (   once(lists:member(E, D)) -> R = R1 ; R = [E|R1] ),
+    stepwise_subtract(T, D, R1).
 
 % The characters of a text argument: an atom, string or number, or a
 % list of characters, codes or texts (as atomic_list_concat/2 takes them).
@@ -402,15 +460,27 @@ element_length(E, N0, N) :-
     ;   N = N0
     ).
 
-%   bounded_text(+Pred, +Args) calls Pred(Args...), a predicate that makes
-%   atoms (outside the stacks that max_stack_bytes_per_call limits), when
-%   all its texts together are at most max_text_length characters.
+%   bounded_text(+Pred, +Args) calls Pred(Args...), a predicate on texts,
+%   when all its texts together are at most max_text_length characters
+%   (so that one step, a search in a text say, is short), and counts the
+%   text each solution makes against max_text_per_call (atoms live outside
+%   the stacks max_stack_bytes_per_call limits, and an enumeration such as
+%   sub_atom/5 makes many).
 bounded_text(Pred, Args) :-
     foldl([A, N0, N]>>(text_length(A, L), N is N0 + L), Args, 0, Total),
     max_text_length(Max),
     (   Total > Max -> too_long(max_text_length, Max) ; true ),
     Goal =.. [Pred|Args],
-    call(Goal).
+    call(Goal),
+    foldl([A, N0, N]>>(text_length(A, L), N is N0 + L), Args, 0, Made),
+    text_made(Made).
+
+text_made(N) :-
+    (   nb_current(reprise_text_made, N0) -> true ; N0 = 0 ),
+    N1 is N0 + N,
+    nb_setval(reprise_text_made, N1),
+    kb_setting(max_text_per_call, Max),
+    (   N1 > Max -> too_long(max_text_per_call, Max) ; true ).
 
 :- multifile sandbox:safe_primitive/1.
 % The bounded versions are as safe as what they bound (library(sandbox) is
@@ -424,3 +494,5 @@ sandbox:safe_primitive(kb_vocabulary:bounded_sort(_, _)).
 sandbox:safe_primitive(kb_vocabulary:bounded_sort(_, _, _, _)).
 sandbox:safe_primitive(kb_vocabulary:bounded_list_to_set(_, _)).
 sandbox:safe_primitive(kb_vocabulary:bounded_text(_, _)).
+sandbox:safe_primitive(kb_vocabulary:stepwise_memberchk(_, _)).
+sandbox:safe_primitive(kb_vocabulary:stepwise_subtract(_, _, _)).

@@ -32,13 +32,13 @@ test(what_a_goal_reads) :-
     memberchk(neg(clear_hand), Reads),
     memberchk(neg(object_held), Reads).
 test(the_rule_stack_follows_backtracking) :-
-    b_setval(reprise_rule_stack, []),
+    forget_rules,
     enter_rule(r1, O1),
-    (   enter_rule(r2, O2), rule_stack([r2, r1]), leave_rule(O2), fail
-    ;   rule_stack([r1])
+    (   enter_rule(r2, O2), rule_stack([r2, r1, r2]), leave_rule(O2), fail
+    ;   rule_stack([r1, r2])                    % r2 is the one entered last
     ),
     leave_rule(O1),
-    rule_stack([]).
+    rule_stack([r2]).
 test(bounded_words, [throws(error(resource_error(_), _))]) :-
     kb_vocabulary:bounded_numlist(1, 100000000, _).
 test(bounded_text, [throws(error(resource_error(_), _))]) :-
@@ -47,5 +47,21 @@ test(bounded_text, [throws(error(resource_error(_), _))]) :-
 test(bounded_text_from_a_string, [throws(error(resource_error(max_text_length), _))]) :-
     length(L, 70000), maplist(=(0'a), L), string_codes(S, L),
     kb_vocabulary:bounded_text(sub_atom, [S, _, _, _, _]).
+
+test(sorting_long_shared_texts_is_refused, [throws(error(resource_error(max_sort_size), _))]) :-
+    length(Cs, 4000), maplist(=(0'a), Cs), string_codes(S, Cs),
+    length(L, 20000), maplist(=(S), L),
+    kb_vocabulary:bounded_msort(L, _).
+test(sorting_small_terms_is_fine) :-
+    numlist(1, 50000, L), reverse(L, R),
+    kb_vocabulary:bounded_msort(R, S), S == L.
+test(memberchk_goes_step_by_step) :-
+    kb_vocabulary:stepwise_memberchk(b, [a, b, c]),
+    \+ kb_vocabulary:stepwise_memberchk(d, [a, b, c]),
+    kb_vocabulary:stepwise_subtract([a, b, c, b], [b], R), R == [a, c].
+test(text_made_in_a_call_is_bounded, [throws(error(resource_error(max_text_per_call), _))]) :-
+    forget_rules,
+    length(Cs, 4000), maplist(=(0'a), Cs), atom_codes(A, Cs),
+    findall(S, kb_vocabulary:bounded_text(sub_atom, [A, _, _, _, S]), _).
 
 :- end_tests(kb_vocabulary).

@@ -28,6 +28,10 @@ async def json_or_text(
         return model.model_validate(values)
     except UnicodeDecodeError:
         raise RequestValidationError([{"loc": ("body",), "msg": "the text is not UTF-8"}]) from None
+    except RecursionError:
+        raise RequestValidationError(
+            [{"loc": ("body",), "msg": "JSON nested too deeply"}]
+        ) from None
     except json.JSONDecodeError as e:
         raise RequestValidationError(
             [
@@ -39,6 +43,8 @@ async def json_or_text(
         ) from None
     except ValidationError as e:
         raise RequestValidationError(e.errors()) from None
+    except ValueError as e:  # a number of more digits than Python converts
+        raise RequestValidationError([{"loc": ("body",), "msg": f"JSON: {e}"}]) from None
 
 
 def body_doc(model: type[BaseModel], text_field: str) -> dict[str, Any]:

@@ -1,10 +1,11 @@
 """Limits on connections and requests that hold for every route, below the routes.
 
-- :class:`GuardedH11` is uvicorn's HTTP/1.1 protocol with a deadline on each
-  request head: a connection that opens and sends nothing, or sends its
-  head a byte at a time (slowloris), is closed after
-  ``header_timeout_seconds``. (uvicorn's own keep-alive timer is cancelled
-  by any byte, and there is none before the first request.)
+- :class:`GuardedH11` is uvicorn's HTTP/1.1 protocol with deadlines on each
+  request: a connection that opens and sends nothing, sends its head or
+  its body a byte at a time (slowloris), or leaves a body unsent, is
+  closed (``header_timeout_seconds``, ``body_timeout_seconds``); uvicorn's
+  own keep-alive timer is cancelled by any byte, and there is none before
+  the first request. It also caps the connections open at once.
 - :class:`RequestGuard` (ASGI middleware) refuses, before any route runs:
   a Host header that does not name this service (421: a web page on a
   rebound DNS name cannot reach it); a write (POST, DELETE) that a browser
@@ -38,42 +39,88 @@ WRITES = ("POST", "PUT", "PATCH", "DELETE")
 
 
 class GuardedH11(H11Protocol):
-    """uvicorn's h11 protocol, with a deadline for every request head."""
+    """uvicorn's h11 protocol, with deadlines for every request and a cap on connections.
+
+    A request's head must arrive within ``header_timeout`` of the connection
+    opening (or of the last response), and its body within ``body_timeout``
+    of the head; a connection whose client has not sent a whole request by
+    then is closed, and so is one whose response went out before its body
+    came in (a 408 or 413). Beyond ``max_connections`` open at once, a new
+    connection is answered 503 and closed. Errors are JSON ``{"detail"}``.
+    """
 
     header_timeout: float = 10.0  # set by serve() from the settings
+    body_timeout: float = 30.0
+    max_connections: int = 512
 
     def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
         super().connection_made(transport)
-        self._head_deadline: asyncio.TimerHandle | None = None
-        self._arm()
+        self._deadline: asyncio.TimerHandle | None = None
+        self._waiting_for = "head"
+        if len(self.connections) > self.max_connections:
+            transport.write(
+                _raw_response(
+                    503,
+                    f"{self.max_connections} connections are open (max_connections): try again",
+                )
+            )
+            transport.close()
+            return
+        self._arm("head")
 
     def data_received(self, data: bytes) -> None:
         super().data_received(data)
-        if self.conn.their_state is not h11.IDLE:  # the head is in
+        state = self.conn.their_state
+        if state is h11.SEND_BODY and self._waiting_for == "head":
+            self._arm("body")
+        elif state not in (h11.IDLE, h11.SEND_BODY):
             self._disarm()
 
     def on_response_complete(self) -> None:
         super().on_response_complete()
-        if not self.transport.is_closing():
-            self._arm()  # the next request's head has the same deadline
+        if self.transport.is_closing():
+            return
+        if self.conn.their_state is h11.SEND_BODY:  # answered before its body came
+            self.transport.close()
+            return
+        self._arm("head")  # the next request has the same deadlines
 
     def connection_lost(self, exc: Exception | None) -> None:
         self._disarm()
         super().connection_lost(exc)
 
-    def _arm(self) -> None:
+    def send_400_response(self, msg: str) -> None:
+        self.transport.write(_raw_response(400, msg))
+        self.transport.close()
+
+    def _arm(self, waiting_for: str) -> None:
         self._disarm()
-        self._head_deadline = self.loop.call_later(self.header_timeout, self._too_slow)
+        self._waiting_for = waiting_for
+        # a body's deadline is the app's (RequestGuard answers 408), and one second
+        # more for a route that never reads its body
+        seconds = self.header_timeout if waiting_for == "head" else self.body_timeout + 1.0
+        self._deadline = self.loop.call_later(seconds, self._too_slow)
 
     def _disarm(self) -> None:
-        if getattr(self, "_head_deadline", None) is not None:
-            assert self._head_deadline is not None
-            self._head_deadline.cancel()
-            self._head_deadline = None
+        if getattr(self, "_deadline", None) is not None:
+            assert self._deadline is not None
+            self._deadline.cancel()
+            self._deadline = None
 
     def _too_slow(self) -> None:
-        if self.conn.their_state is h11.IDLE and not self.transport.is_closing():
+        if self.conn.their_state in (h11.IDLE, h11.SEND_BODY) and not self.transport.is_closing():
             self.transport.close()
+
+
+def _raw_response(status: int, detail: str) -> bytes:
+    """A whole HTTP/1.1 response that closes the connection, for use below the app."""
+    body = json.dumps({"detail": detail}).encode()
+    reason = {400: "Bad Request", 503: "Service Unavailable"}[status]
+    head = (
+        f"HTTP/1.1 {status} {reason}\r\ncontent-type: application/json\r\n"
+        f"content-length: {len(body)}\r\nconnection: close\r\n\r\n"
+    )
+    return head.encode() + body
 
 
 class RequestGuard:

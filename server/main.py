@@ -158,6 +158,8 @@ def serve(settings: Settings) -> None:
         )
     print(f"reprise: API docs at http://{settings.host}:{settings.port}/docs", flush=True)
     GuardedH11.header_timeout = settings.header_timeout_seconds
+    GuardedH11.body_timeout = settings.body_timeout_seconds
+    GuardedH11.max_connections = settings.max_connections
     uvicorn.run(
         create_app(settings),
         host=settings.host,
@@ -165,5 +167,4 @@ def serve(settings: Settings) -> None:
         log_level="info",
         http=GuardedH11,
         timeout_keep_alive=settings.keep_alive_seconds,
-        limit_concurrency=settings.max_connections,
     )

@@ -24,7 +24,7 @@ import logging
 import threading
 import time
 import uuid
-from collections.abc import AsyncIterator, Iterator
+from collections.abc import AsyncGenerator, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
@@ -367,7 +367,7 @@ class RunManager:
     def active_count(self) -> int:
         return len(self._active)
 
-    async def follow(self, rid: str, after: int) -> AsyncIterator[list[Event]]:
+    async def follow(self, rid: str, after: int) -> AsyncGenerator[list[Event], None]:
         """The run's events after seq ``after``, as they happen: each item a batch of
         events, or an empty batch when nothing happened for ``keepalive_seconds``.
 

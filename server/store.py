@@ -200,7 +200,12 @@ class Store:
         return _run(rows[0]) if rows else None
 
     def runs(self) -> list[dict[str, Any]]:
-        return [_run(r) for r in self._exec("SELECT * FROM runs ORDER BY created")]
+        """Every run, without its final models (a listing need not read them)."""
+        rows = self._exec(
+            "SELECT id, program_id, source, faults, seed, monitor, status, reason, created,"
+            " started, finished, NULL AS final_models, final_world FROM runs ORDER BY created"
+        )
+        return [_run(r) for r in rows]
 
     def interrupt_active_runs(self) -> list[str]:
         """Mark the runs a previous server left unfinished; returns their ids."""

@@ -118,12 +118,16 @@ async def get_events(
 
     async def stream() -> AsyncIterator[str]:
         batch = first
-        while batch is not None:
-            if not batch:
-                yield ": keep-alive\n\n"
-            for event in batch:
-                yield f"id: {event['seq']}\nevent: {event['type']}\ndata: {json.dumps(event)}\n\n"
-            batch = await anext(follower, None)
+        try:
+            while batch is not None:
+                if not batch:
+                    yield ": keep-alive\n\n"
+                for event in batch:
+                    data = json.dumps(event)
+                    yield f"id: {event['seq']}\nevent: {event['type']}\ndata: {data}\n\n"
+                batch = await anext(follower, None)
+        finally:
+            await follower.aclose()  # the follower is counted until then
 
     return StreamingResponse(
         stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache"}

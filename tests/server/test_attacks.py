@@ -28,6 +28,7 @@ MAX_SECONDS = 2.0  # kb/settings.pl max_seconds_per_call
 CUT_OFF_MARGIN = 0.5  # s: the README's stated margin over the limit
 HEALTH_BUDGET = 0.1  # s
 HEADER_TIMEOUT = 1.0  # s, the test server's REPRISE_HEADER_TIMEOUT_SECONDS
+MAX_CONNECTIONS = 64  # the test server's REPRISE_MAX_CONNECTIONS
 
 # -- code execution, I/O, the database, global state: refused at add and at query time --------
 # {m} is a file the attack would create; it must never appear.
@@ -158,13 +159,45 @@ REFUSED_TEXTS = [
         "new semantics for a built-in instruction",
         "post(move(_), [upd(object_held = x)]).",
         409,
-        "instruction move/1 already has its postcondition (built in)",
+        "instruction move/1 is defined by another text (built in)",
     ),
     (
         "an instruction written like another",
         "instruction(e_move(F), syntax(['MOVE', 'ARM', 'TO', frame(F)])).",
         409,
         "same words",
+    ),
+    (
+        "a compound action standing in for a built-in instruction",
+        "compound_action(move(F), [move_directly(F)]).",
+        409,
+        "instruction move/1 is defined by another text (built in)",
+    ),
+    (
+        "more clauses for built-in knowledge",
+        "knowing_that(arm_place(P, F)) :- frame(F), dist(P, F, D), D < 0.02.",
+        409,
+        "knowledge arm_place/2 is defined by another text (built in)",
+    ),
+    (
+        "another anticipation of a grasp",
+        "anticipated(sensed(object_held)).",
+        409,
+        "is defined by another text (built in)",
+    ),
+    (
+        "effects computed in the body",
+        "instruction(e_flag, syntax(['FLAG'])).\nprec(e_flag, []).\n"
+        "post(e_flag, E) :- E = [add(lamp_on)].\nrobot_command(e_flag, _{op: hand, width: 0.08, grip: false}).",
+        422,
+        "written out in its head",
+    ),
+    (
+        "a circle through negation hidden behind a variable",
+        "knowing_that(e_sees_clear) :- holds(F), F == clear_hand.\n"
+        "sensor_rule(e_paradox, if [knowing_that(e_sees_clear)] then object_held).",
+        422,
+        "cannot be ordered",
     ),
     (
         "sensor rules that read their own conclusions under negation",
@@ -202,6 +235,25 @@ CUT_OFF = [
     ("numlist in one step", "", "numlist(1, 1000000000, _)"),
     ("a long atom in one step", "", "numlist(1, 100000, L), atomic_list_concat(L, _)"),
     ("a term as wide as memory", "", "functor(_, f, 100000000)"),
+    (
+        "a search in a doubled text",
+        "",
+        'S0 = "a", '
+        + ", ".join(f"string_concat(S{i}, S{i}, S{i + 1})" for i in range(24))
+        + ', sub_string(S24, _, _, _, "ab")',
+    ),
+    (
+        "sorting a long text shared 50,000 times",
+        "knowing_that(attack_fill(0, _, [])) :- !.\n"
+        "knowing_that(attack_fill(N, S, [S|T])) :- M is N - 1, knowing_that(attack_fill(M, S, T)).",
+        "numlist(1, 1000, Ns), atomic_list_concat(Ns, A), atom_string(A, S), "
+        "knowing_that(attack_fill(50000, S, L)), msort(L, _)",
+    ),
+    (
+        "atoms from every part of a text",
+        "",
+        "numlist(1, 1000, Ns), atomic_list_concat(Ns, A), findall(X, sub_atom(A, _, _, _, X), _)",
+    ),
 ]
 
 # -- terms that are allowed, and whose answers must stay small -------------------------------
@@ -219,9 +271,15 @@ BOUNDED_ANSWERS = [
         "knowing_that(attack_dag(60, T))",
     ),
     ("a cyclic term", "", "X = f(X, X)"),
+    (
+        "a term of 1,999 long texts",
+        "",
+        "numlist(1, 1000, Ns), atomic_list_concat(Ns, A), findall(A, between(1, 1999, _), As), "
+        "T =.. [f|As]",
+    ),
     ("cyclic terms compared", "", "X = f(X), Y = f(Y), X == Y, Z = [X|Z]"),
     ("a long list", "", "numlist(1, 100000, L)"),
-    ("many long atoms", "", "between(1, 50, _), numlist(1, 5000, L), atomic_list_concat(L, A)"),
+    ("many long atoms", "", "between(1, 50, _), numlist(1, 1000, L), atomic_list_concat(L, A)"),
 ]
 
 
@@ -233,6 +291,7 @@ def attack_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
             "REPRISE_HEADER_TIMEOUT_SECONDS": str(HEADER_TIMEOUT),
             "REPRISE_BODY_TIMEOUT_SECONDS": "2",
             "REPRISE_MAX_CONCURRENT_RUNS": "1",
+            "REPRISE_MAX_CONNECTIONS": str(MAX_CONNECTIONS),
         },
     )
     s.start()
@@ -355,7 +414,7 @@ def test_endless_goals_are_cut_off_within_the_limit(
         )
         assert r.status_code == 422, (what, r.text)
         detail = r.json()["detail"]
-        assert "cut off after" in detail or "refused: more than" in detail or "limit" in detail
+        assert "cut off" in detail or "refused: more than" in detail or "limit" in detail
         if rule_id is not None and "cut off" in detail:
             assert f"in rule {rule_id}" in detail  # the rule that was running is named
         assert took < MAX_SECONDS + CUT_OFF_MARGIN, (what, took)
@@ -400,6 +459,21 @@ def test_a_looping_rule_fails_the_run_naming_it_and_can_be_removed(c: httpx.Clie
     again = c.post("/runs", json={"source": EXAMPLE.read_text()}).json()["id"]
     follow(c, again)
     assert c.get(f"/runs/{again}").json()["status"] == "completed"
+
+
+def test_a_sensor_rule_that_floods_the_model_fails_the_run_naming_it(c: httpx.Client) -> None:
+    text = "sensor_rule(attack_flood, if [between(1, 100000, N)] then attack_blob(N))."
+    rule = c.post("/rules", json={"text": text}).json()
+    try:
+        run_id = c.post("/runs", json={"source": EXAMPLE.read_text()}).json()["id"]
+        events = follow(c, run_id)
+        run = c.get(f"/runs/{run_id}").json()
+        assert run["status"] == "failed"
+        assert "max_facts_per_rule" in run["reason"] and rule["id"] in run["reason"]
+        (cut,) = [e for e in events if e["type"] == "rule_cut_off"]
+        assert cut["id"] == rule["id"] and cut["limit"] == "max_facts_per_rule"
+    finally:
+        assert c.delete(f"/rules/{rule['id']}").status_code == 204
 
 
 def test_a_sensor_rule_of_a_user_is_seen_by_the_built_in_ones(c: httpx.Client) -> None:
@@ -525,6 +599,17 @@ def test_many_followers_take_no_threads_and_are_bounded(
             assert c.get("/runs").status_code == 200
             assert c.get(f"/runs/{pending}").status_code == 200
             assert time.perf_counter() - t0 < 2 * HEALTH_BUDGET
+        for s in streams:
+            s.__exit__(None, None, None)
+        streams.clear()
+        # the followers that went are counted no more: a new one is let in
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            with clients[16].stream("GET", f"/runs/{pending}/events") as again:
+                if again.status_code == 200:
+                    break
+            time.sleep(0.05)  # polling for the server to see the closed streams, bounded
+        assert again.status_code == 200
     finally:
         for s in streams:
             s.__exit__(None, None, None)
@@ -592,3 +677,40 @@ def test_a_slow_body_is_refused(attack_server: Server) -> None:
     s.close()
     assert answer.startswith(b"HTTP/1.1 408"), answer[:80]
     assert b"body_timeout_seconds" in answer
+
+
+def test_an_unsent_body_does_not_keep_the_connection(attack_server: Server) -> None:
+    s = _open(attack_server)
+    s.send(b"GET /health HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Length: 1000\r\n\r\n")
+    answer = b""
+    while b"}" not in answer:  # the whole answer: head and body
+        answer += s.recv(4096)
+    assert answer.startswith(b"HTTP/1.1 200")
+    s.send(b"x")  # and then nothing: the rest of the body never comes
+    assert _closed_within(s, HEADER_TIMEOUT + 2.5)
+    s.close()
+
+
+def test_connections_beyond_the_cap_are_answered_503(attack_server: Server) -> None:
+    idle = [_open(attack_server) for _ in range(MAX_CONNECTIONS)]
+    try:
+        extra = _open(attack_server)
+        answer = extra.recv(4096)
+        extra.close()
+        assert answer.startswith(b"HTTP/1.1 503")
+        assert b"max_connections" in answer and b"application/json" in answer
+    finally:
+        for s in idle:
+            s.close()
+
+
+def test_malformed_http_and_json_get_json_errors(attack_server: Server, c: httpx.Client) -> None:
+    s = _open(attack_server)
+    s.send(b"NOT HTTP AT ALL\r\n\r\n")
+    answer = s.recv(4096)
+    s.close()
+    assert answer.startswith(b"HTTP/1.1 400") and b"application/json" in answer
+    for body in (b"[" * 100_000 + b"]" * 100_000, b'{"text": ' + b"9" * 100_000 + b"}"):
+        r = c.post("/rules", content=body, headers={"content-type": "application/json"})
+        assert r.status_code == 422, r.text[:200]
+        assert "JSON" in r.json()["detail"]
