@@ -1,7 +1,8 @@
 """``reprise``: the command line.
 
-    reprise run PROGRAM [--fault SPEC]... [--seed N] [--monitor full|pre|none] [--json]
-    reprise check PROGRAM [--coverage]
+    reprise run PROGRAM [--fault SPEC]... [--rules FILE]... [--seed N] [--monitor full|pre|none]
+                [--json]
+    reprise check PROGRAM [--coverage] [--rules FILE]...
     reprise serve [--host H] [--port P]      (the HTTP service, ``server/``)
 
 Exit codes: 0 the run completed (recovered or not needed), 3 it stopped
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -40,6 +42,7 @@ def _parser() -> argparse.ArgumentParser:
         metavar="SPEC",
         help="inject a fault: TYPE[@INDEX][:key=value,...], e.g. slip@6",
     )
+    _rules_option(run)
     run.add_argument("--seed", type=int, default=0)
     run.add_argument("--monitor", choices=MONITOR_MODES, default="full")
     run.add_argument("--json", action="store_true", help="print one JSON object")
@@ -48,10 +51,22 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument(
         "--coverage", action="store_true", help="list the facts no recovery rule could obtain again"
     )
+    _rules_option(check)
     serve = sub.add_parser("serve", help="the HTTP service (settings also from REPRISE_*)")
     serve.add_argument("--host", default=None, help="default 127.0.0.1")
     serve.add_argument("--port", type=int, default=None, help="default 8000")
     return parser
+
+
+def _rules_option(command: argparse.ArgumentParser) -> None:
+    command.add_argument(
+        "--rules",
+        action="append",
+        default=[],
+        type=Path,
+        metavar="FILE",
+        help="add the rules in FILE first, as POST /rules would (repeatable)",
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -60,15 +75,37 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "serve":
         return _serve(args)
     kb = KnowledgeBase()
+    where = args.program
     try:
         kb.setup()
+        for where in args.rules:
+            _add_rules(where, kb)
+        where = args.program
         program = _load(args.program, kb)
         if args.command == "check":
             return _check(program, kb, args.coverage)
         return _run(program, kb, args)
     except RepriseError as e:
-        print(f"reprise: {args.program}: {e}", file=sys.stderr)
+        print(f"reprise: {where}: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:  # the reader went away (reprise run ... | head)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_OK
+
+
+def _read(path: Path, what: str) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise RepriseError(f"cannot read the {what}: {e.strerror}") from None
+    except UnicodeDecodeError:
+        raise RepriseError(f"the {what} is not UTF-8 text") from None
+
+
+def _add_rules(path: Path, kb: KnowledgeBase) -> None:
+    """Add a rule file's clauses, all or none, with the checks of POST /rules."""
+    kb.add_rules(_read(path, "rule file"), f"file:{path}", kb.rule_set_version() + 1)
 
 
 def _serve(args: argparse.Namespace) -> int:
@@ -85,13 +122,7 @@ def _serve(args: argparse.Namespace) -> int:
 
 
 def _load(path: Path, kb: KnowledgeBase) -> Program:
-    try:
-        source = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise RepriseError(f"cannot read the program: {e.strerror}") from None
-    except UnicodeDecodeError:
-        raise RepriseError("the program is not UTF-8 text") from None
-    return parse_program(source, kb)
+    return parse_program(_read(path, "program"), kb)
 
 
 def _check(program: Program, kb: KnowledgeBase, coverage: bool) -> int:

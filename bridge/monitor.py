@@ -88,15 +88,16 @@ def _go_on(how: tuple[str, int], i: int) -> int:
 
 
 def parse_faults(specs: list[str], program: Program) -> list[sim_faults.Fault]:
-    """Parse fault specs against ``program``.
+    """Parse fault specs against ``program`` (its instructions and feeder slots).
 
     Raises:
-        FaultSpecError: naming the spec and what is wrong.
+        FaultSpecError: naming the spec, the key and what is wrong.
     """
+    sizes = [size for _, _, size, slot in layout_of(program).parts if slot is not None]
     result = []
     for spec in specs:
         try:
-            result.append(sim_faults.parse_fault(spec, list(program.kinds)))
+            result.append(sim_faults.parse_fault(spec, list(program.kinds), sizes))
         except sim_faults.FaultSpecError as e:
             raise FaultSpecError(str(e)) from None
     return result
@@ -160,6 +161,7 @@ class Monitor:
         self._rng = np.random.default_rng(self.seed)  # sensor noise: the same for the same seed
         self._recoveries = 0
         self._parts = 0  # parts of the compound instruction under way
+        self._told_missed: set[int] = set()  # the faults said to have missed (their ids)
 
     # -- the run --------------------------------------------------------
 
@@ -182,10 +184,12 @@ class Monitor:
                     self._readings(),
                 )
                 self._run_program()
+                self._report_missed_faults()
                 self._emit("completed")
             except _Halt as halt:
                 status, reason = "halted", str(halt)
                 world.hold()
+                self._report_missed_faults()
                 self._emit("halted", reason=reason)
             except KnowledgeError as e:
                 # A rule that loops or fails: the knowledge base cannot decide.
@@ -193,6 +197,7 @@ class Monitor:
                 world.hold()
                 if e.rule is not None:
                     self._emit("rule_cut_off", **e.rule, reason=str(e))
+                self._report_missed_faults()
                 self._emit("halted", reason=reason)
             models = self.kb.models(self.run_id)
             return RunResult(status, reason, self.events, models, self._final_world())
@@ -284,12 +289,11 @@ class Monitor:
         world = self.world
         step = self.kb.expect(self.run_id, source, index)
         command = step["command"]
-        in_program = at is not None
-        fault_index = at["instruction"] if at is not None else 0
+        fault_at = (at["instruction"], at.get("part")) if at is not None else (0, None)
         if at is not None:
             self._emit("instruction_started", **at, text=step["text"])
             for fault in self._faults:
-                self._fault_event(fault.start(world, fault_index), fault, fault_index)
+                self._fault_event(fault.start(world, fault_at, command["op"]), fault, at)
         motion: Iterator[float]
         if command["op"] == "move":
             motion = world.move(tuple(command["target"]), bool(command["directly"]))
@@ -301,10 +305,9 @@ class Monitor:
             for progress in motion:
                 if self.cancel.is_set():
                     raise _Halt(self.cancel_reason)
-                if in_program:
+                if at is not None:
                     for fault in self._faults:
-                        effect = fault.during(world, fault_index, progress)
-                        self._fault_event(effect, fault, fault_index)
+                        self._fault_event(fault.during(world, fault_at, progress), fault, at)
                 if self.mode == "full":
                     seen = self.kb.observe(self.run_id, source, index, "during", self._readings())
                     if seen.missing or seen.unexpected:
@@ -313,9 +316,9 @@ class Monitor:
                             "during", seen.missing, seen.unexpected, seen.rules_version
                         )
         finally:
-            if in_program:
+            if at is not None:
                 for fault in self._faults:
-                    fault.finish(world, fault_index)
+                    fault.finish(world, fault_at)
         readings = self._readings()
         if self.mode == "full":
             seen = self.kb.observe(self.run_id, source, index, "after", readings)
@@ -443,9 +446,26 @@ class Monitor:
         assert self.world is not None
         return read_sensors(self.world, self._faults, self._rng)
 
-    def _fault_event(self, effect: str | None, fault: sim_faults.Fault, index: int) -> None:
+    def _fault_event(self, effect: str | None, fault: sim_faults.Fault, at: dict[str, int]) -> None:
         if effect is not None:
-            self._emit("fault_injected", instruction=index, fault=fault.spec, effect=effect)
+            self._emit("fault_injected", **at, fault=fault.spec, effect=effect)
+        elif fault.missed is not None and id(fault) not in self._told_missed:
+            self._told_missed.add(id(fault))
+            self._emit("fault_missed", **at, fault=fault.spec, reason=fault.missed)
+
+    def _report_missed_faults(self) -> None:
+        """Say which faults never happened (the run ended first, or the part never ran)."""
+        for fault in self._faults:
+            if not fault.happened and id(fault) not in self._told_missed:
+                where = f"instruction {fault.index}" + (
+                    f" part {fault.part}" if fault.part is not None else ""
+                )
+                self._told_missed.add(id(fault))
+                self._emit(
+                    "fault_missed",
+                    fault=fault.spec,
+                    reason=fault.missed or f"the run never carried out {where}",
+                )
 
     def _emit(self, type_: str, **data: Any) -> None:
         steps = self.world.steps if self.world is not None else 0

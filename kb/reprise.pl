@@ -41,7 +41,7 @@
                        touched_attributes/2, compare_models/5, update_fact/3, settle/4,
                        fact_text/2]).
 :- use_module(rulebase, [load_rules_file/2, error_text/2, error_rule/2, add_rules_text/5,
-                         rule_record/5, remove_origin/3, rule_set_version/1,
+                         rule_record/5, rule_text/2, remove_origin/3, rule_set_version/1,
                          set_rule_set_version/1]).
 :- use_module(vocabulary, [vocabulary/4]).
 :- use_module(language, [syntax_table/1, program_terms/4, check_program/3,
@@ -313,10 +313,12 @@ query(Run, Text, Max, Result) :-
 %!  rules(-Rules:list(dict)) is det.
 %
 %   Every clause of the knowledge base: `id`, `kind`, `name`, `origin`,
-%   `time` (when it was added, seconds since the epoch).
+%   `time` (when it was added, seconds since the epoch), `text` (as
+%   written).
 rules(Rules) :-
-    findall(_{id: Id, kind: K, name: N, origin: O, time: T},
-            rule_record(Id, K, N, O, T), Rules).
+    findall(_{id: Id, kind: K, name: N, origin: O, time: T, text: Text},
+            ( rule_record(Id, K, N, O, T), ( rule_text(Id, Text) -> true ; Text = "" ) ),
+            Rules).
 
 %!  setting(+Name, -Value) is det.
 %

@@ -5,6 +5,7 @@
             remove_origin/3,        % +Origin, +Version, -Error
             remove_rules/1,         % +Id
             rule_record/5,          % ?Id, ?Kind, ?Name, ?Origin, ?Time
+            rule_text/2,            % ?Id, ?Text
             rule_kind/2,            % +Clause, -Kind
             rule_set_version/1,     % -Version
             set_rule_set_version/1, % +Version
@@ -28,6 +29,7 @@
 :- dynamic rule_record/5,            % Id, Kind, Name, Origin, Time
            rule_clause/2,            % Id, ClauseRef
            rule_key/3,               % Key, Origin, Id: what a text defines
+           rule_text/2,              % Id, Text: the clause as written
            version/1.                % the rule set's version
 
 /** <module> Reading rules into the knowledge base
@@ -125,10 +127,8 @@ must_be_version(V) :-
 %
 %   @error syntax_error or the first violated rule of the module doc.
 load_rules_file(File, Origin) :-
-    setup_call_cleanup(
-        open(File, read, In),
-        read_clauses(In, Clauses),
-        close(In)),
+    read_file_to_string(File, Text, []),
+    text_clauses(Text, Clauses),
     rule_set_version(V),
     add_clauses(Clauses, Origin, V, _).
 
@@ -161,19 +161,23 @@ add_rules_text(Text, Origin, Version, Ids, Error) :-
 text_clauses(Text, Clauses) :-
     setup_call_cleanup(
         open_string(Text, In),
-        read_clauses(In, Clauses),
+        read_clauses(In, Text, Clauses),
         close(In)),
     (   Clauses == []
     ->  domain_error(rule_text, "no clauses")
     ;   true
     ).
 
-read_clauses(In, Clauses) :-
-    read_user_term(In, T, VNs, End),
-    (   End == true
+% Each clause with its variable names and its text as written.
+read_clauses(In, Text, Clauses) :-
+    read_user_term(In, T, VNs, Span),
+    (   Span == end
     ->  Clauses = []
-    ;   Clauses = [clause(T, VNs)|Rest],
-        read_clauses(In, Rest)
+    ;   Span = Start-End,
+        Length is End - Start,
+        sub_string(Text, Start, Length, _, Written),
+        Clauses = [clause(T, VNs, Written)|Rest],
+        read_clauses(In, Text, Rest)
     ).
 
 % All or none: the clauses, the checks of the whole, the version, in one
@@ -216,7 +220,7 @@ error_kind(error(_, Context), unsafe) :-              % library(sandbox) as the 
 error_kind(error(permission_error(add, rule, _), _), clash) :- !.
 error_kind(_, invalid).
 
-check_clause(clause(T, _)) :-
+check_clause(clause(T, _, _)) :-
     (   rule_kind(T, Kind)
     ->  check_shape(Kind, T)
     ;   domain_error(rule, T)
@@ -291,15 +295,16 @@ knowledge_head(K) :-
     ;   true
     ).
 
-add_clause(Origin, clause(T, VNs), Id) :-
-    check_clause(clause(T, VNs)),
+add_clause(Origin, clause(T, VNs, Written), Id) :-
+    check_clause(clause(T, VNs, Written)),
     rule_kind(T, Kind),
     new_id(Id),
     stored_clause(T, VNs, Origin, Id, Stored, Name),
     assertz(kb_rules:Stored, Ref),
     get_time(Now),
     assertz(rule_record(Id, Kind, Name, Origin, Now)),
-    assertz(rule_clause(Id, Ref)).
+    assertz(rule_clause(Id, Ref)),
+    assertz(rule_text(Id, Written)).
 
 stored_clause(recovery_rule(Name, Rule), VNs, _, _, recovery_rule(Name, Rule, VNs), Name) :- !.
 stored_clause(sensor_rule(Name, Rule), VNs, _, _, sensor_rule(Name, Rule, VNs), Name) :- !.
@@ -340,6 +345,7 @@ remove_rules(Id) :-
     Origin \== builtin,
     retract(rule_record(Id, _, _, _, _)),
     retractall(rule_key(_, _, Id)),
+    retractall(rule_text(Id, _)),
     forall(retract(rule_clause(Id, Ref)), erase(Ref)).
 
 %!  rule_public_id(+Id, -PublicId) is det.

@@ -1,6 +1,6 @@
 :- module(kb_sandbox,
           [ checked_body/2,         % +Body, -Compiled
-            read_user_term/4,       % +Stream, -Term, -VarNames, -End
+            read_user_term/4,       % +Stream, -Term, -VarNames, -Span
             limited/1,              % :Goal
             run_query/4             % +Run, +Text, +MaxAnswers, -Result:dict
           ]).
@@ -81,18 +81,25 @@ sandbox:safe_primitive(kb_world:part_seen_at(_)).
 sandbox:safe_primitive(kb_world:approach_point(_, _)).
 sandbox:safe_primitive(kb_world:lift_point(_, _)).
 
-%!  read_user_term(+Stream, -Term, -VarNames, -End) is det.
+%!  read_user_term(+Stream, -Term, -VarNames, -Span) is det.
 %
 %   Reads the next term of a user's text with the knowledge base's
 %   operators and nothing else, and no quasi-quotations (their parsers
-%   would run while reading). End is true at the end of the text.
+%   would run while reading). Span is `end` at the end of the text, else
+%   Start-End, the character positions of the term in the text.
 %
 %   @error syntax_error with the stream position.
-read_user_term(In, Term, VNs, End) :-
+read_user_term(In, Term, VNs, Span) :-
     read_term(In, Term, [variable_names(VNs), syntax_errors(error), module(kb_ops),
-                         quasi_quotations(QQ)]),
+                         quasi_quotations(QQ), term_position(At)]),
     no_quasi_quotations(QQ),
-    (   Term == end_of_file -> End = true ; End = false ).
+    (   Term == end_of_file
+    ->  Span = end
+    ;   stream_position_data(char_count, At, Start),
+        stream_property(In, position(After)),
+        stream_position_data(char_count, After, End),
+        Span = Start-End
+    ).
 
 % A query is one term; the full stop may be left out.
 read_query(Text, Goal, VNs) :-

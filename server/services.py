@@ -161,7 +161,7 @@ class RuleBook:
                 "name": c["name"],
                 "origin": "builtin",
                 "created": c["time"],
-                "text": None,
+                "text": c["text"],
                 "clauses": [c_summary(c)],
             }
             for c in self.kb.rules()

@@ -1,8 +1,10 @@
 """Faults that happen to the robot and its world, in the physics.
 
 A fault is written ``TYPE[@INDEX][:key=value,...]``: ``slip@6``,
-``arm_offset@3:dx=0.004``. INDEX is the 1-based index of the program
-instruction during which it happens. Every fault acts on the simulation
+``arm_offset@3:dx=0.004``, ``slip@5.3``. INDEX is the 1-based index of the
+program instruction during which it happens, ``K.P`` part P of instruction
+K when K is defined by others (a compound action). Every key has a range
+(FAULT_TYPES) and a spec outside it is refused, naming the key. Every fault acts on the simulation
 (friction, forces, bodies, the controller, what a sensor reports), never
 on a world model: the monitor has to notice it the way it would notice a
 real one.
@@ -30,12 +32,14 @@ gripper_jam            any (default 1)            from then on the fingers do no
 
 from __future__ import annotations
 
+import math
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from sim.physics import pybullet
+from sim.world import FINGER_FORCE, HAND_MAX_OPENING
 
 if TYPE_CHECKING:
     from sim.world import World
@@ -46,9 +50,25 @@ class FaultSpecError(ValueError):
 
 
 @dataclass(frozen=True)
+class Key:
+    """One key of a fault type: its default and the values it may take."""
+
+    default: float
+    low: float
+    high: float
+    unit: str = ""
+    whole: bool = False  # a whole number
+
+
+SLOT = Key(1, 1, 1, "(a feeder slot of the program)", whole=True)  # high: the program's slots
+LENGTH = 0.2  # m: faults move things by at most this (the cell is about a metre across)
+SMALLEST_PART = 0.01  # m: a part smaller than this is not a part the hand can hold
+
+
+@dataclass(frozen=True)
 class FaultType:
     name: str
-    params: Mapping[str, float]  # the keys it takes, with their defaults
+    keys: Mapping[str, Key]  # the keys it takes
     needs: str | None = None  # the instruction kind INDEX must name, if any
     default_index: int | None = None  # INDEX when the spec leaves it out
 
@@ -56,39 +76,97 @@ class FaultType:
 FAULT_TYPES: dict[str, FaultType] = {
     t.name: t
     for t in (
-        FaultType("slip", {"force": 0.5, "friction": 0.2, "at": 0.3}, needs="move"),
-        FaultType("missing_part", {"slot": 1}, default_index=1),
-        FaultType("displaced_part", {"slot": 1, "dx": 0.04, "dy": 0.0}, default_index=1),
-        FaultType("size_variation", {"slot": 1, "ds": 0.006}, default_index=1),
-        FaultType("arm_offset", {"dx": 0.008, "dy": 0.0, "dz": 0.0}, needs="move"),
-        FaultType("obstacle", {"size": 0.06, "rise": 0.09}, needs="move"),
-        FaultType("over_close", {"dw": 0.03}, needs="hand"),
-        FaultType("touch_sensor_stuck", {"value": 0}, default_index=1),
+        FaultType(
+            "slip",
+            {
+                # a slip loosens the hand's grip, never tightens it
+                "force": Key(0.5, 0.0, FINGER_FORCE, "N"),
+                "friction": Key(0.2, 0.0, 1.0),  # 1.0: a dry part's friction
+                "at": Key(0.3, 0.0, 1.0, "of the move"),
+            },
+            needs="move",
+        ),
+        FaultType("missing_part", {"slot": SLOT}, default_index=1),
+        FaultType(
+            "displaced_part",
+            {
+                "slot": SLOT,
+                "dx": Key(0.04, -LENGTH, LENGTH, "m"),
+                "dy": Key(0.0, -LENGTH, LENGTH, "m"),
+            },
+            default_index=1,
+        ),
+        # ds: the part's size plus ds must be a part the hand can hold (checked with the part)
+        FaultType(
+            "size_variation", {"slot": SLOT, "ds": Key(0.006, -0.07, 0.07, "m")}, default_index=1
+        ),
+        FaultType(
+            "arm_offset",
+            {
+                "dx": Key(0.008, -LENGTH, LENGTH, "m"),
+                "dy": Key(0.0, -LENGTH, LENGTH, "m"),
+                "dz": Key(0.0, -LENGTH, LENGTH, "m"),
+            },
+            needs="move",
+        ),
+        FaultType(
+            "obstacle",
+            {"size": Key(0.06, 0.01, LENGTH, "m"), "rise": Key(0.09, 0.0, 0.3, "m")},
+            needs="move",
+        ),
+        FaultType("over_close", {"dw": Key(0.03, 0.0, 0.08, "m")}, needs="hand"),
+        FaultType(
+            "touch_sensor_stuck",
+            {"value": Key(0, 0, 1, "(0: nothing, 1: contact)", whole=True)},
+            default_index=1,
+        ),
         FaultType("gripper_jam", {}, default_index=1),
     )
 }
+KIND_NAMES = {"move": "a MOVE", "hand": "an OPEN or CLOSE HAND"}
 
 _SPEC = re.compile(r"^(?P<type>[a-z_]+)(?:@(?P<index>[^:]*))?(?::(?P<params>.*))?$")
+_INDEX = re.compile(r"^(?P<instruction>\d+)(?:\.(?P<part>\d+))?$")
 
 
 @dataclass
 class Fault:
-    """One fault of a run, parsed from its spec."""
+    """One fault of a run, parsed from its spec.
+
+    It strikes during program instruction ``index`` (``part``: during that
+    part of an instruction defined by others). A fault that cannot strike
+    where it was aimed (the part is not a MOVE, say) is ``missed`` there.
+    """
 
     spec: str
     type: str
     index: int
     params: dict[str, float]
+    part: int | None = None
     happened: bool = False
+    missed: str | None = None  # why it did not happen, once that is known
     effect: str = ""
     body: int | None = None  # what the fault put into the world, while it is there
     _saved: dict[str, float] = field(default_factory=dict, repr=False)
 
+    def aims_at(self, at: tuple[int, int | None]) -> bool:
+        """Whether ``at`` (instruction, part) is where this fault strikes."""
+        instruction, part = at
+        return instruction == self.index and (self.part is None or part == self.part)
+
     # -- how each type acts ---------------------------------------------
 
-    def start(self, world: World, index: int) -> str | None:
-        """Called as instruction ``index`` starts; returns what happened, if anything."""
-        if index != self.index or self.happened:
+    def start(self, world: World, at: tuple[int, int | None], kind: str) -> str | None:
+        """Called as the step ``at`` (instruction, part), of ``kind`` (move, hand),
+        starts; returns what happened, if anything."""
+        if not self.aims_at(at) or self.happened or self.missed:
+            return None
+        needs = FAULT_TYPES[self.type].needs
+        if needs is not None and kind != needs:  # a part, known only now
+            self.missed = (
+                f"part {self.part} of instruction {self.index} is not {KIND_NAMES[needs]}: "
+                f"{self.type} cannot happen there"
+            )
             return None
         p = self.params
         if self.type in ("missing_part", "displaced_part", "size_variation"):
@@ -125,9 +203,9 @@ class Fault:
             )
         return None
 
-    def during(self, world: World, index: int, progress: float) -> str | None:
-        """Called each control period of instruction ``index``."""
-        if index != self.index or self.happened:
+    def during(self, world: World, at: tuple[int, int | None], progress: float) -> str | None:
+        """Called each control period of the step ``at``."""
+        if not self.aims_at(at) or self.happened or self.missed:
             return None
         if self.type == "obstacle" and world.move_goal is not None:
             # where the hand's body (not its fingers) would be at the goal
@@ -152,9 +230,9 @@ class Fault:
         )
         return self._done(f"grip on {held} loosened to {self.params['force']} N, part oily")
 
-    def finish(self, world: World, index: int) -> None:
-        """Called as instruction ``index`` ends: one-instruction faults end with it."""
-        if index != self.index:
+    def finish(self, world: World, at: tuple[int, int | None]) -> None:
+        """Called as the step ``at`` ends: one-instruction faults end with it."""
+        if not self.aims_at(at):
             return
         if self.type == "over_close":
             world.hand_offset = 0.0
@@ -176,16 +254,18 @@ class Fault:
         return effect
 
 
-def parse_fault(spec: str, kinds: list[str]) -> Fault:
-    """Parse one fault spec against a program whose instructions are of ``kinds``.
+def parse_fault(spec: str, kinds: list[str], slot_sizes: Sequence[float] = ()) -> Fault:
+    """Parse one fault spec against a program.
 
     Args:
-        spec: ``TYPE[@INDEX][:key=value,...]``.
+        spec: ``TYPE[@INDEX][:key=value,...]``; INDEX is ``K`` (instruction K)
+            or ``K.P`` (part P of instruction K, one defined by others).
         kinds: For each instruction of the program, in order, its kind
-            (``move``, ``hand`` or another).
+            (``move``, ``hand`` or ``compound``).
+        slot_sizes: The size of the part in each feeder slot, slot 1 first.
 
     Raises:
-        FaultSpecError: naming the spec and what is wrong with it.
+        FaultSpecError: naming the spec, the key and what is wrong with it.
     """
     m = _SPEC.match(spec.strip())
     if not m:
@@ -195,29 +275,8 @@ def parse_fault(spec: str, kinds: list[str]) -> Fault:
     if ftype is None:
         known = ", ".join(sorted(FAULT_TYPES))
         raise FaultSpecError(f"fault {spec!r}: unknown type {name!r} (known: {known})")
-    if m["index"] is None:
-        if ftype.default_index is None:
-            raise FaultSpecError(
-                f"fault {spec!r}: {name} needs @INDEX, the instruction during which it happens"
-            )
-        index = ftype.default_index
-    else:
-        if not m["index"].isdigit() or int(m["index"]) < 1:
-            raise FaultSpecError(
-                f"fault {spec!r}: INDEX must be a whole number from 1, not {m['index']!r}"
-            )
-        index = int(m["index"])
-    if index > len(kinds):
-        raise FaultSpecError(
-            f"fault {spec!r}: the program has {len(kinds)} instructions, there is no {index}"
-        )
-    if ftype.needs is not None and kinds[index - 1] != ftype.needs:
-        what = {"move": "a MOVE", "hand": "an OPEN or CLOSE HAND"}[ftype.needs]
-        raise FaultSpecError(
-            f"fault {spec!r}: {name} happens during {what} instruction; "
-            f"instruction {index} is not one"
-        )
-    params = dict(ftype.params)
+    index, part = _position(spec, ftype, m["index"], kinds)
+    params = {key: k.default for key, k in ftype.keys.items()}
     for item in (m["params"] or "").split(","):
         if not item.strip():
             continue
@@ -225,11 +284,94 @@ def parse_fault(spec: str, kinds: list[str]) -> Fault:
         key = key.strip()
         if not sep:
             raise FaultSpecError(f"fault {spec!r}: expected key=value, found {item.strip()!r}")
-        if key not in ftype.params:
-            keys = ", ".join(ftype.params) or "none"
+        if key not in ftype.keys:
+            keys = ", ".join(ftype.keys) or "none"
             raise FaultSpecError(f"fault {spec!r}: {name} takes no {key!r} (its keys: {keys})")
-        try:
-            params[key] = float(value)
-        except ValueError:
-            raise FaultSpecError(f"fault {spec!r}: {key}={value!r} is not a number") from None
-    return Fault(spec=spec, type=name, index=index, params=params)
+        params[key] = _value(spec, key, value.strip(), ftype.keys[key])
+    for key, k in ftype.keys.items():  # given or by default
+        _in_range(spec, key, params[key], k, len(slot_sizes))
+    if "ds" in params:
+        _check_size(spec, params, slot_sizes)
+    return Fault(spec=spec, type=name, index=index, params=params, part=part)
+
+
+def _position(
+    spec: str, ftype: FaultType, text: str | None, kinds: list[str]
+) -> tuple[int, int | None]:
+    """The instruction (and part) INDEX names."""
+    if text is None:
+        if ftype.default_index is None:
+            raise FaultSpecError(
+                f"fault {spec!r}: {ftype.name} needs @INDEX, "
+                "the instruction during which it happens"
+            )
+        return ftype.default_index, None
+    m = _INDEX.match(text)
+    if m is None or int(m["instruction"]) < 1 or (m["part"] is not None and int(m["part"]) < 1):
+        raise FaultSpecError(
+            f"fault {spec!r}: INDEX must be K or K.P, whole numbers from 1, not {text!r}"
+        )
+    index = int(m["instruction"])
+    part = int(m["part"]) if m["part"] is not None else None
+    if index > len(kinds):
+        raise FaultSpecError(
+            f"fault {spec!r}: the program has {len(kinds)} instructions, there is no {index}"
+        )
+    kind = kinds[index - 1]
+    if part is not None and kind != "compound":
+        raise FaultSpecError(
+            f"fault {spec!r}: instruction {index} is not defined by other instructions: "
+            f"it has no part {part}"
+        )
+    if ftype.needs is not None and part is None:
+        if kind == "compound":
+            raise FaultSpecError(
+                f"fault {spec!r}: instruction {index} is defined by other instructions: "
+                f"name the part during which {ftype.name} happens, @{index}.P"
+            )
+        if kind != ftype.needs:
+            raise FaultSpecError(
+                f"fault {spec!r}: {ftype.name} happens during {KIND_NAMES[ftype.needs]} "
+                f"instruction; instruction {index} is not one"
+            )
+    return index, part
+
+
+def _value(spec: str, key: str, text: str, k: Key) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise FaultSpecError(f"fault {spec!r}: {key}={text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise FaultSpecError(f"fault {spec!r}: {key}={text!r} is not a finite number")
+    if k.whole and value != int(value):
+        raise FaultSpecError(f"fault {spec!r}: {key}={text!r} must be a whole number")
+    return value
+
+
+def _in_range(spec: str, key: str, value: float, k: Key, slots: int) -> None:
+    if k is SLOT and slots == 0:
+        raise FaultSpecError(f"fault {spec!r}: the program has no feeder, so no {key}")
+    high = slots if k is SLOT else k.high
+    if not k.low <= value <= high:
+        unit = f" {k.unit}" if k.unit else ""
+        raise FaultSpecError(
+            f"fault {spec!r}: {key}={_num(value)} is out of range: from {_num(k.low)} to "
+            f"{_num(high)}{unit}"
+        )
+
+
+def _check_size(spec: str, params: dict[str, float], slot_sizes: Sequence[float]) -> None:
+    """A size variation leaves a part the hand can hold."""
+    size = slot_sizes[int(params["slot"]) - 1]
+    new = size + params["ds"]
+    if not SMALLEST_PART <= new <= HAND_MAX_OPENING:
+        raise FaultSpecError(
+            f"fault {spec!r}: ds={_num(params['ds'])} makes the {_num(size)} m part in slot "
+            f"{int(params['slot'])} {_num(round(new, 4))} m; parts are from {SMALLEST_PART} to "
+            f"{HAND_MAX_OPENING} m (the hand's opening)"
+        )
+
+
+def _num(v: float) -> str:
+    return str(int(v)) if v == int(v) else str(v)

@@ -68,3 +68,61 @@ def test_check_with_coverage_lists_the_knowledge_gaps() -> None:
         "no recovery rule obtains: grasp_missed_at = _, object_picked_up_at = _, object_size = 0.05, clear_hand"
         in close
     )
+
+
+REOPEN = (
+    "recovery_rule(reopen_from_file, to_obtain [hand_opening = W]\n"
+    "    when [clear_hand, hand_opening = Now, Now < W] do [open_hand(W)]).\n"
+)
+PICK_UP = (
+    "instruction(pick_up(F), syntax(['PICK', 'UP', 'AT', frame(F)])).\n"
+    "prec(pick_up(_), []).\n"
+    "post(pick_up(F), [upd(arm = F)]).\n"
+    "compound_action(pick_up(F), [open_hand(0.08), move_directly(F), close_hand(0.05)]).\n"
+)
+
+
+def test_rules_from_files_are_used_by_run_and_check(tmp_path: Path) -> None:
+    rules = tmp_path / "reopen.pl"
+    rules.write_text(REOPEN)
+    p = reprise("run", EXAMPLE, "--fault", "over_close@2", "--rules", rules, "--json")
+    assert p.returncode == 0, p.stderr
+    planned = [e for e in json.loads(p.stdout)["events"] if e["type"] == "recovery_planned"]
+    assert [e["rule"] for e in planned] == ["reopen_from_file"]
+    assert planned[0]["proof"]["rule_id"] == f"file:{rules}"
+    words = tmp_path / "pick_up.pl"
+    words.write_text(PICK_UP)
+    program = tmp_path / "pick.rp"
+    program.write_text(EXAMPLE.read_text() + "PICK UP AT pickup\n")
+    assert reprise("check", program).returncode == 2  # no such instruction without the file
+    checked = reprise("check", program, "--rules", words, "--rules", rules)
+    assert checked.returncode == 0, checked.stderr
+
+
+def test_a_bad_rule_file_is_named(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.pl"
+    bad.write_text("knowing_that(x) :- shell(ls).\n")
+    p = reprise("run", EXAMPLE, "--rules", bad)
+    assert p.returncode == 2
+    assert p.stderr.startswith(f"reprise: {bad}: shell/1 is not in the rule vocabulary")
+    missing = reprise("check", EXAMPLE, "--rules", tmp_path / "none.pl")
+    assert missing.returncode == 2 and "cannot read the rule file" in missing.stderr
+
+
+def test_a_closed_pipe_is_no_error() -> None:
+    cmd = f"{sys.executable} -m bridge.cli run {EXAMPLE} | head -n 1"
+    p = subprocess.run(cmd, shell=True, capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert p.returncode == 0
+    assert p.stdout.strip()
+    assert "Traceback" not in p.stderr and "BrokenPipe" not in p.stderr
+
+
+def test_bad_fault_specs_exit_2_naming_the_key() -> None:
+    for spec, said in (
+        ("arm_offset@3:dx=nan", "dx='nan' is not a finite number"),
+        ("arm_offset@3:dx=inf", "dx='inf' is not a finite number"),
+        ("missing_part:slot=7", "slot=7 is out of range: from 1 to 3"),
+    ):
+        p = reprise("run", EXAMPLE, "--fault", spec)
+        assert p.returncode == 2, spec
+        assert said in p.stderr and "Traceback" not in p.stderr, p.stderr

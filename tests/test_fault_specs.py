@@ -7,16 +7,25 @@ import pytest
 from sim.faults import FAULT_TYPES, FaultSpecError, parse_fault
 
 KINDS = ["move", "hand", "move", "hand", "move", "move", "move", "hand", "move", "move"]
+SLOTS = [0.05, 0.05, 0.05]  # three 5 cm parts in the feeder
+COMPOUND = ["move", "compound", "hand"]
 
 
 def test_spec_with_index_and_keys() -> None:
-    fault = parse_fault("arm_offset@3:dx=0.004,dz=-0.001", KINDS)
+    fault = parse_fault("arm_offset@3:dx=0.004,dz=-0.001", KINDS, SLOTS)
     assert (fault.type, fault.index) == ("arm_offset", 3)
     assert fault.params == {"dx": 0.004, "dy": 0.0, "dz": -0.001}
 
 
 def test_default_index() -> None:
-    assert parse_fault("missing_part", KINDS).index == 1
+    assert parse_fault("missing_part", KINDS, SLOTS).index == 1
+
+
+def test_a_part_of_a_compound_instruction() -> None:
+    fault = parse_fault("slip@2.3", COMPOUND, SLOTS)
+    assert (fault.index, fault.part) == (2, 3)
+    assert fault.aims_at((2, 3)) and not fault.aims_at((2, 2)) and not fault.aims_at((3, None))
+    assert parse_fault("missing_part@2", COMPOUND, SLOTS).aims_at((2, 1))
 
 
 BAD_SPECS = [
@@ -27,8 +36,13 @@ BAD_SPECS = [
         "fault 'wobble@2': unknown type 'wobble' (known: " + ", ".join(sorted(FAULT_TYPES)) + ")",
     ),
     ("slip", "fault 'slip': slip needs @INDEX, the instruction during which it happens"),
-    ("slip@0", "fault 'slip@0': INDEX must be a whole number from 1, not '0'"),
-    ("slip@x", "fault 'slip@x': INDEX must be a whole number from 1, not 'x'"),
+    ("slip@0", "fault 'slip@0': INDEX must be K or K.P, whole numbers from 1, not '0'"),
+    ("slip@x", "fault 'slip@x': INDEX must be K or K.P, whole numbers from 1, not 'x'"),
+    ("slip@6.0", "fault 'slip@6.0': INDEX must be K or K.P, whole numbers from 1, not '6.0'"),
+    (
+        "slip@6.2",
+        "fault 'slip@6.2': instruction 6 is not defined by other instructions: it has no part 2",
+    ),
     ("slip@11", "fault 'slip@11': the program has 10 instructions, there is no 11"),
     ("slip@4", "fault 'slip@4': slip happens during a MOVE instruction; instruction 4 is not one"),
     (
@@ -42,11 +56,66 @@ BAD_SPECS = [
     ("arm_offset@3:dx", "fault 'arm_offset@3:dx': expected key=value, found 'dx'"),
     ("arm_offset@3:dx=far", "fault 'arm_offset@3:dx=far': dx='far' is not a number"),
     ("gripper_jam@2:x=1", "fault 'gripper_jam@2:x=1': gripper_jam takes no 'x' (its keys: none)"),
+    ("arm_offset@3:dx=nan", "fault 'arm_offset@3:dx=nan': dx='nan' is not a finite number"),
+    ("arm_offset@3:dx=inf", "fault 'arm_offset@3:dx=inf': dx='inf' is not a finite number"),
+    ("arm_offset@3:dx=1e400", "fault 'arm_offset@3:dx=1e400': dx='1e400' is not a finite number"),
+    ("arm_offset@3:dx=5", "fault 'arm_offset@3:dx=5': dx=5 is out of range: from -0.2 to 0.2 m"),
+    (
+        "missing_part:slot=7",
+        "fault 'missing_part:slot=7': slot=7 is out of range: from 1 to 3 (a feeder slot of the program)",
+    ),
+    (
+        "missing_part:slot=0",
+        "fault 'missing_part:slot=0': slot=0 is out of range: from 1 to 3 (a feeder slot of the program)",
+    ),
+    (
+        "missing_part:slot=-1",
+        "fault 'missing_part:slot=-1': slot=-1 is out of range: from 1 to 3 (a feeder slot of the program)",
+    ),
+    ("missing_part:slot=1.5", "fault 'missing_part:slot=1.5': slot='1.5' must be a whole number"),
+    ("slip@6:at=5", "fault 'slip@6:at=5': at=5 is out of range: from 0 to 1 of the move"),
+    ("slip@6:force=-1", "fault 'slip@6:force=-1': force=-1 is out of range: from 0 to 20 N"),
+    (
+        "size_variation:ds=-0.06",
+        "fault 'size_variation:ds=-0.06': ds=-0.06 makes the 0.05 m part in slot 1 -0.01 m; parts are from 0.01 to 0.08 m (the hand's opening)",
+    ),
+    (
+        "size_variation:ds=0.04",
+        "fault 'size_variation:ds=0.04': ds=0.04 makes the 0.05 m part in slot 1 0.09 m; parts are from 0.01 to 0.08 m (the hand's opening)",
+    ),
+    (
+        "obstacle@3:size=-1",
+        "fault 'obstacle@3:size=-1': size=-1 is out of range: from 0.01 to 0.2 m",
+    ),
+    (
+        "over_close@2:dw=-0.05",
+        "fault 'over_close@2:dw=-0.05': dw=-0.05 is out of range: from 0 to 0.08 m",
+    ),
+    (
+        "touch_sensor_stuck:value=2",
+        "fault 'touch_sensor_stuck:value=2': value=2 is out of range: from 0 to 1 (0: nothing, 1: contact)",
+    ),
 ]
 
 
 @pytest.mark.parametrize(("spec", "error"), BAD_SPECS, ids=[s or "empty" for s, _ in BAD_SPECS])
 def test_bad_spec_gets_its_error(spec: str, error: str) -> None:
     with pytest.raises(FaultSpecError) as caught:
-        parse_fault(spec, KINDS)
+        parse_fault(spec, KINDS, SLOTS)
+    assert str(caught.value) == error
+
+
+@pytest.mark.parametrize(
+    ("spec", "error"),
+    [
+        (
+            "slip@2",
+            "fault 'slip@2': instruction 2 is defined by other instructions: name the part during which slip happens, @2.P",
+        ),
+        ("missing_part", "fault 'missing_part': the program has no feeder, so no slot"),
+    ],
+)
+def test_compound_instructions_and_no_feeder(spec: str, error: str) -> None:
+    with pytest.raises(FaultSpecError) as caught:
+        parse_fault(spec, COMPOUND, [])
     assert str(caught.value) == error

@@ -31,7 +31,7 @@ def finish(
 ) -> None:
     for progress in motion:
         if fault is not None and world is not None:
-            fault.during(world, index, progress)
+            fault.during(world, (index, None), progress)
 
 
 def pick(world: World) -> None:
@@ -46,7 +46,7 @@ def pick(world: World) -> None:
 def test_slip_drops_the_part_during_the_move(world: World) -> None:
     pick(world)
     assert world.holding() == "cube1"
-    slip = parse_fault("slip@6", KINDS)
+    slip = parse_fault("slip@6", KINDS, [CUBE, CUBE])
     finish(world.move((0.45, 0.25, 0.2), directly=False), slip, world, 6)
     assert slip.happened
     assert world.holding() is None
@@ -55,36 +55,36 @@ def test_slip_drops_the_part_during_the_move(world: World) -> None:
 
 
 def test_slip_without_a_held_part_does_nothing(world: World) -> None:
-    slip = parse_fault("slip@1", KINDS)
+    slip = parse_fault("slip@1", KINDS, [CUBE, CUBE])
     finish(world.move((0.45, 0.0, 0.3), directly=False), slip, world, 1)
     assert "nothing was held" in slip.effect
 
 
 def test_missing_part_is_gone_from_the_world(world: World) -> None:
-    fault = parse_fault("missing_part:slot=1", KINDS)
-    fault.start(world, 1)
+    fault = parse_fault("missing_part:slot=1", KINDS, [CUBE, CUBE])
+    fault.start(world, (1, None), "move")
     assert "cube1" not in world.parts
     assert world.feeder_part(2) is not None
 
 
 def test_displaced_part_is_knocked_aside(world: World) -> None:
-    parse_fault("displaced_part@1:dx=0.04", KINDS).start(world, 1)
+    parse_fault("displaced_part@1:dx=0.04", KINDS, [CUBE, CUBE]).start(world, (1, None), "move")
     (x, y, _), _ = world.part_pose("cube1")
     assert x == pytest.approx(0.49, abs=1e-3) and y == pytest.approx(-0.2, abs=1e-3)
 
 
 def test_size_variation_makes_a_bigger_part(world: World) -> None:
-    parse_fault("size_variation:ds=0.006", KINDS).start(world, 1)
+    parse_fault("size_variation:ds=0.006", KINDS, [CUBE, CUBE]).start(world, (1, None), "move")
     pick(world)
     assert world.parts["cube1"].size == pytest.approx(0.056)
     assert world.gripper_width() == pytest.approx(0.056, abs=0.002)
 
 
 def test_arm_offset_leaves_the_arm_off_its_frame(world: World) -> None:
-    fault = parse_fault("arm_offset@1:dx=0.008", ["move"])
-    fault.start(world, 1)
+    fault = parse_fault("arm_offset@1:dx=0.008", ["move"], [CUBE, CUBE])
+    fault.start(world, (1, None), "move")
     finish(world.move((0.45, 0.0, 0.3), directly=False))
-    fault.finish(world, 1)
+    fault.finish(world, (1, None))
     x, _, _ = world.grasp_position()
     assert x == pytest.approx(0.458, abs=0.001)
     finish(world.move((0.45, 0.0, 0.3), directly=True))  # the fault is over
@@ -92,39 +92,39 @@ def test_arm_offset_leaves_the_arm_off_its_frame(world: World) -> None:
 
 
 def test_obstacle_leaves_the_arm_short_and_is_taken_away(world: World) -> None:
-    fault = parse_fault("obstacle@1", ["move"])
+    fault = parse_fault("obstacle@1", ["move"], [CUBE, CUBE])
     goal = (0.45, 0.0, 0.3)
     finish(world.move(goal, directly=False), fault, world, 1)
     assert fault.body is not None
     x, y, z = world.grasp_position()
     assert ((x - goal[0]) ** 2 + (y - goal[1]) ** 2 + (z - goal[2]) ** 2) ** 0.5 > 0.02
-    fault.finish(world, 1)
+    fault.finish(world, (1, None))
     assert fault.body is None
     finish(world.move(goal, directly=False))
     assert world.grasp_position() == pytest.approx(goal, abs=0.001)
 
 
 def test_over_close_closes_the_hand_further(world: World) -> None:
-    fault = parse_fault("over_close@2", KINDS)
-    fault.start(world, 2)
+    fault = parse_fault("over_close@2", KINDS, [CUBE, CUBE])
+    fault.start(world, (2, None), "hand")
     finish(world.set_hand(0.08, grip=False))
-    fault.finish(world, 2)
+    fault.finish(world, (2, None))
     assert world.gripper_width() == pytest.approx(0.05, abs=0.001)
     finish(world.set_hand(0.08, grip=False))
     assert world.gripper_width() == pytest.approx(0.08, abs=0.001)
 
 
 def test_gripper_jam_stops_the_fingers(world: World) -> None:
-    parse_fault("gripper_jam@1", KINDS).start(world, 1)
+    parse_fault("gripper_jam@1", KINDS, [CUBE, CUBE]).start(world, (1, None), "move")
     before = world.gripper_width()
     finish(world.set_hand(0.02, grip=True))
     assert world.gripper_width() == pytest.approx(before, abs=0.001)
 
 
 def test_touch_sensor_stuck_changes_only_what_is_reported(world: World) -> None:
-    fault = parse_fault("touch_sensor_stuck:value=1", KINDS)
+    fault = parse_fault("touch_sensor_stuck:value=1", KINDS, [CUBE, CUBE])
     assert fault.filter_touch([]) == []  # not yet happened
-    fault.start(world, 1)
+    fault.start(world, (1, None), "move")
     assert fault.filter_touch([]) == ["left", "right"]
     assert world.finger_contacts() == []
 
@@ -135,7 +135,7 @@ def test_same_seed_same_physics() -> None:
         w = World(LAYOUT)
         w.setup()
         pick(w)
-        slip = parse_fault("slip@6", KINDS)
+        slip = parse_fault("slip@6", KINDS, [CUBE, CUBE])
         finish(w.move((0.45, 0.25, 0.2), directly=False), slip, w, 6)
         positions.append(w.part_pose("cube1"))
         w.shutdown()

@@ -79,8 +79,8 @@ def test_closing_on_nothing_reaches_the_target(world: World) -> None:
 
 
 def test_stuck_touch_sensor_lies_while_the_width_tells_the_truth(world: World) -> None:
-    stuck = parse_fault("touch_sensor_stuck@1", ["hand"])
-    stuck.start(world, 1)
+    stuck = parse_fault("touch_sensor_stuck@1", ["hand"], [])
+    stuck.start(world, (1, None), "hand")
     grasp(world)
     r = read_sensors(world, [stuck])
     assert world.finger_contacts() == ["left", "right"]  # the fingers do touch

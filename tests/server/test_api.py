@@ -192,7 +192,8 @@ def test_added_rule_is_listed_used_by_the_next_run_and_removable(
     assert (rule["kind"], rule["name"], rule["origin"]) == ("recovery_rule", "reopen_user", "user")
     listing = client.get("/rules").json()
     assert listing[0]["id"] == rule["id"]
-    assert any(x["origin"] == "builtin" and x["name"] == "regrasp_next" for x in listing)
+    (builtin,) = [x for x in listing if x["origin"] == "builtin" and x["name"] == "regrasp_next"]
+    assert builtin["text"].startswith("recovery_rule(regrasp_next,\n    to_obtain [object_held]")
     run_id = client.post(
         "/runs", json={"program_id": program_id, "faults": ["over_close@2"]}
     ).json()["id"]
@@ -266,6 +267,28 @@ def test_a_fault_inside_a_new_instruction_is_recovered(client: TestClient) -> No
     (resumed,) = [e for e in events if e["type"] == "resumed"]
     assert resumed["at"] == 3 and "part" not in resumed  # the grasp was its last part
     assert client.get(f"/runs/{run['id']}").json()["final_world"]["on_fixture"] == ["cube2"]
+
+
+def test_a_fault_aimed_at_a_part_strikes_there(client: TestClient) -> None:
+    assert client.post("/rules", json={"text": NEW_WORDS}).status_code == 201
+    run = client.post(
+        "/runs", json={"source": WITH_NEW_WORDS, "faults": ["arm_offset@2.2:dx=0.008"]}
+    ).json()
+    events = follow(client, run["id"])
+    (fault,) = [e for e in events if e["type"] == "fault_injected"]
+    assert (fault["instruction"], fault["part"]) == (2, 2)
+    (error,) = [e for e in events if e["type"] == "error_detected"]
+    assert (error["instruction"], error["part"]) == (2, 2)
+    assert [e["rule"] for e in events if e["type"] == "recovery_planned"] == ["arm_small_error"]
+    assert client.get(f"/runs/{run['id']}").json()["final_world"]["on_fixture"] == ["cube1"]
+    # a part that is not a MOVE: the slip cannot happen there, and the trace says so
+    missed = client.post("/runs", json={"source": WITH_NEW_WORDS, "faults": ["slip@2.1"]}).json()
+    events = follow(client, missed["id"])
+    (why,) = [e for e in events if e["type"] == "fault_missed"]
+    assert why["reason"] == "part 1 of instruction 2 is not a MOVE: slip cannot happen there"
+    assert not [e for e in events if e["type"] == "fault_injected"]
+    r = client.post("/runs", json={"source": WITH_NEW_WORDS, "faults": ["slip@2"]})
+    assert r.status_code == 422 and "name the part during which slip happens, @2.P" in r.text
 
 
 def test_built_in_rules_cannot_be_deleted(client: TestClient) -> None:
