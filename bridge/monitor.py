@@ -311,7 +311,9 @@ class Monitor:
                 if self.mode == "full":
                     seen = self.kb.observe(self.run_id, source, index, "during", self._readings())
                     if seen.missing or seen.unexpected:
+                        # recovery starts from a robot at rest, and a model of where it rests
                         world.hold()
+                        self.kb.sense(self.run_id, self._readings())
                         return _Discrepancy(
                             "during", seen.missing, seen.unexpected, seen.rules_version
                         )

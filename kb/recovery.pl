@@ -9,7 +9,7 @@
 :- use_module(library(error), [domain_error/2]).
 :- use_module(world, [with_model/3]).
 :- use_module(models, [conditions/1, condition/1, apply_postcondition/5,
-                       update_fact/3, compare_models/5, fact_text/2]).
+                       update_fact/3, compare_models/5, fact_text/2, sensed_fact/1]).
 :- use_module(language, [normal_instruction/3, primitive/1, instruction_text/2]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(rulebase, [recovery_rule_in_order/4, rule_public_id/2, rule_set_version/1]).
@@ -37,9 +37,12 @@ Rules are tried in the order of kb_rulebase:recovery_rule_in_order/4
 (rules users added first, oldest first; then the built-in ones in file
 order); for each rule the goals in the order given; the first plan found
 is the plan. The search is bounded by
-max_recovery_depth (nested goals), a loop check (a goal is never pursued
-inside itself) and max_plan_steps; plans listed in Tried are skipped, so a
-plan that already failed is not tried again.
+max_recovery_depth (nested goals and compound actions inside compound
+actions), a loop check (a goal is never pursued inside itself) and
+max_plan_steps, counted while the plan is built; a nested goal counts as
+obtained only when the plan's actions, by their postconditions, lead to a
+model that has it. Plans listed in Tried are skipped, so a plan that
+already failed is not tried again.
 
 The plan comes with its proof: the rule (its name, `rule_id` as GET /rules
 lists it, and `rules_version`, the version of the rule set it was found
@@ -56,22 +59,25 @@ nested goals.
 plan_recovery(Run, Goals, Current, Tried, plan(Goal, Steps, Resume, Proof)) :-
     kb_setting(max_recovery_depth, Depth),
     kb_setting(max_plan_steps, MaxSteps),
-    obtain(Goals, Goals, Goal, Run, Current, Depth, Steps, _, Resume, Proof),
-    length(Steps, N), N =< MaxSteps,
+    obtain(Goals, search(Run, Depth, Goals), Goal, Current, _, MaxSteps, _, Steps, Resume, Proof),
     \+ memberchk(Steps, Tried), !.
 
-% obtain(+Candidates, +Stack, -Goal, +Run, +Model, +Depth, -Steps, -Model,
+% obtain(+Candidates, +Search, -Goal, +Model0, -Model, +Left0, -Left, -Steps,
 %        -Resume, -Proof)
-% Rules in order, then for each rule the candidate goals in order. Stack
-% holds the goals being pursued (the loop check).
-obtain(Candidates, Stack, Goal, Run, M0, Depth, Steps, M, Resume, Proof) :-
+% Rules in order, then for each rule the candidate goals in order. Search
+% is search(Run, Depth, Stack): the depth left for nested goals and
+% compound actions, and the goals being pursued (the loop check). Left0 and
+% Left are the plan steps that may still be taken (max_plan_steps, counted
+% as the plan is built, so a rule that expands without end stops there).
+obtain(Candidates, Search, Goal, M0, M, L0, L, Steps, Resume, Proof) :-
+    Search = search(Run, _, _),
     recovery_rule_in_order(Name, to_obtain Gs when Ss do Rs, VNs, Id),
     member(Goal, Candidates),
     member(G, Gs),
     G = Goal,
     enter_rule(Id, Outer),
     with_model(Run, M0, conditions(Ss)),
-    actions(Rs, Run, M0, Depth, Stack, Steps, M, default, Resume, Computed, Subproofs),
+    actions(Rs, Search, M0, M, L0, L, Steps, default, Resume, Computed, Subproofs),
     leave_rule(Outer),
     rule_public_id(Id, RuleId),
     rule_set_version(Version),
@@ -85,35 +91,47 @@ obtain(Candidates, Stack, Goal, Run, M0, Depth, Steps, M, Resume, Proof) :-
               conditions: Held, computed: ComputedText,
               steps: StepTexts, subgoals: Subproofs}.
 
-actions([], _, M, _, _, [], M, R, R, [], []).
-actions([A|As], Run, M0, D, Stack, Steps, M, R0, R, Computed, Proofs) :-
-    action(A, Run, M0, D, Stack, S1, M1, R0, R1, C1, P1),
-    actions(As, Run, M1, D, Stack, S2, M, R1, R, C2, P2),
+actions([], _, M, M, L, L, [], R, R, [], []).
+actions([A|As], Search, M0, M, L0, L, Steps, R0, R, Computed, Proofs) :-
+    action(A, Search, M0, M1, L0, L1, S1, R0, R1, C1, P1),
+    actions(As, Search, M1, M, L1, L, S2, R1, R, C2, P2),
     append(S1, S2, Steps),
     append(C1, C2, Computed),
     append(P1, P2, Proofs).
 
+% action(+Action, +Search, +Model0, -Model, +Left0, -Left, -Steps, +Resume0,
+%        -Resume, -Computed, -Proofs)
 action(A, _, _, _, _, _, _, _, _, _, _) :-
     var(A), !,
     fail.
-action(compute(K), Run, M, _, _, [], M, R, R, [K], []) :- !,
+action(compute(K), search(Run, _, _), M, M, L, L, [], R, R, [K], []) :- !,
     with_model(Run, M, condition(K)), !.
-action(revise(F), Run, M0, _, _, [revise(F)], M, R, R, [], []) :- !,
+action(revise(F), search(Run, _, _), M0, M, L0, L, [revise(F)], R, R, [], []) :- !,
     with_model(Run, M0, ground(F)),
+    step_taken(L0, L),
     update_fact(F, M0, M).
-action(resume(Where), _, M, _, _, [], M, _, Where, [], []) :- !,
+action(resume(Where), _, M, M, L, L, [], _, Where, [], []) :- !,
     must_be_resume(Where).
-action(stop(Reason), _, M, _, _, [stop(Reason)], M, R, R, [], []) :- !.
-action(A, Run, M0, D, Stack, Steps, M, R0, R, C, P) :-
+action(stop(Reason), _, M, M, L0, L, [stop(Reason)], R, R, [], []) :- !,
+    step_taken(L0, L).
+action(A, search(Run, D, Stack), M0, M, L0, L, Steps, R0, R, C, P) :-
     with_model(Run, M0, kb_rules:compound_action(A, Sub)), !,
-    actions(Sub, Run, M0, D, Stack, Steps, M, R0, R, C, P).
-action(I0, Run, M0, D, Stack, Steps, M, R, R, [], Proofs) :-
+    D > 0,                                % a compound action inside itself ends here
+    D1 is D - 1,
+    actions(Sub, search(Run, D1, Stack), M0, M, L0, L, Steps, R0, R, C, P).
+action(I0, Search, M0, M, L0, L, Steps, R, R, [], Proofs) :-
+    Search = search(Run, _, _),
     normal_instruction(Run, I0, I), !,
     primitive(I),
     with_model(Run, M0, kb_rules:prec(I, Precs)), !,
-    establish(Precs, Run, M0, D, Stack, Before, M1, Proofs),
+    establish(Precs, Search, M0, M1, L0, L1, Before, Proofs),
+    step_taken(L1, L),
     apply_postcondition(Run, I, M1, anticipate, M),
     append(Before, [I], Steps).
+
+step_taken(L0, L) :-
+    L0 > 0,
+    L is L0 - 1.
 
 must_be_resume(W) :-
     (   memberchk(W, [retry, next]) -> true
@@ -121,29 +139,36 @@ must_be_resume(W) :-
     ;   domain_error(resume_point, W)
     ).
 
-% Preconditions that do not hold become goals, one level deeper.
-establish([], _, M, _, _, [], M, []).
-establish([P|Ps], Run, M0, D, Stack, Steps, M, Proofs) :-
-    (   with_model(Run, M0, condition(P))
-    ->  S1 = [], M1 = M0, P1 = []
+% Preconditions that do not hold become goals, one level deeper; a goal so
+% pursued counts only if the model the plan leads to has it (the same test
+% as the monitor's, goal_holds/3).
+establish([], _, M, M, L, L, [], []).
+establish([P|Ps], Search, M0, M, L0, L, Steps, Proofs) :-
+    Search = search(Run, D, Stack),
+    (   goal_holds(Run, M0, P)
+    ->  S1 = [], M1 = M0, P1 = [], L1 = L0
     ;   D > 0,
         \+ ( member(G, Stack), G =@= P ),
         D1 is D - 1,
-        obtain([P], [P|Stack], P, Run, M0, D1, S1, M1, _, Proof),
+        obtain([P], search(Run, D1, [P|Stack]), P, M0, M1, L0, L1, S1, _, Proof),
+        goal_holds(Run, M1, P),
         P1 = [Proof]
     ),
-    establish(Ps, Run, M1, D, Stack, S2, M, P2),
+    establish(Ps, Search, M1, M, L1, L, S2, P2),
     append(S1, S2, Steps),
     append(P1, P2, Proofs).
 
 %!  goal_holds(+Run, +Current:list, +Goal) is semidet.
 %
-%   Goal is met by Current: within tolerance for sensed values, or as a
-%   condition; `not F` when F is not.
+%   Goal is met by Current: a sensed fact within its tolerance, anything
+%   else as a condition (a fact the model has, a comparison, knowledge);
+%   `not F` when F is not. The monitor's preconditions and the planner's
+%   use this one test.
 goal_holds(Run, Current, not F) :- !,
     \+ goal_holds(Run, Current, F).
 goal_holds(Run, Current, G) :-
-    compare_models(Run, [G], Current, [], _), !.
+    sensed_fact(G), !,                    % within the attribute's tolerance
+    compare_models(Run, [G], Current, [], _).
 goal_holds(Run, Current, G) :-
     with_model(Run, Current, condition(G)), !.
 

@@ -55,17 +55,42 @@ test(failed_plans_are_not_tried_again, [setup(setup), cleanup(cleanup), fail]) :
 % Chaining: an action whose precondition fails makes it a goal.
 chain_rules(Ids) :-
     add_rules_text("recovery_rule(t_close, to_obtain [object_held] when [stuck_hand] do [close_hand(0.05)]).
-                    recovery_rule(t_open, to_obtain [clear_hand] when [stuck_hand] do [open_hand(0.08)]).",
+                    recovery_rule(t_open, to_obtain [clear_hand] when [stuck_hand] do [open_hand(0.08)]).
+                    recovery_rule(t_free, to_obtain [clear_hand] when [stuck_hand] do [revise(clear_hand)]).",
                    test, 0, Ids, none).
 remove(Ids) :- forall(member(Id, Ids), remove_rules(Id)).
 
 test(precondition_becomes_a_goal, [setup((setup, chain_rules(Ids))), cleanup((cleanup, remove(Ids)))]) :-
+    % t_open comes first, but opening an empty hand does not make it clear by
+    % its postcondition (nothing was held): only t_free establishes clear_hand
     plan([object_held], [arm = pickup, stuck_hand, hand_opening = 0.03], Rule, Steps, Proof),
     Rule == t_close,
-    Steps == [open_hand(0.08), close_hand(0.05)],
+    Steps == [revise(clear_hand), close_hand(0.05)],
     Proof.subgoals = [Sub],
-    Sub.rule == t_open,
+    Sub.rule == t_free,
     Sub.goal == "clear_hand".
+test(a_subgoal_needs_actions_that_establish_it,
+     [setup((setup, add_rules_text("recovery_rule(t_grip, to_obtain [object_held] when [] do [close_hand(0.05)]).
+                                    recovery_rule(t_nothing, to_obtain [clear_hand] when [] do []).", test, 0, Ids, none))),
+      cleanup((cleanup, remove(Ids))), fail]) :-
+    plan([object_held], [arm = pickup, hand_opening = 0.03], _, _, _).
+test(facts_the_sensors_do_not_decide_hold_only_when_there, [setup(setup), cleanup(cleanup)]) :-
+    \+ goal_holds(r_rec, [arm = park], lamp_on),
+    \+ goal_holds(r_rec, [object_picked_up_at = elsewhere], object_picked_up_at = park),
+    goal_holds(r_rec, [object_picked_up_at = park], object_picked_up_at = park).
+test(a_compound_action_inside_itself_ends,
+     [setup((setup, add_rules_text("compound_action(t_forever(F), [t_forever(F)]).
+                                    recovery_rule(t_forever, to_obtain [arm = F] when [] do [t_forever(F)]).", test, 0, Ids, none))),
+      cleanup((cleanup, remove(Ids))), fail]) :-
+    plan([arm = place], [arm = xyz(0.5, 0.25, 0.036)], t_forever, _, _).
+test(plan_steps_are_counted_while_planning,
+     [setup((setup, add_rules_text("compound_action(t_wide(F), [move(F), move(F), move(F), move(F), move(F), move(F), move(F), move(F), move(F), move(F), move(F), move(F), move(F), move(F), move(F)]).
+                                    compound_action(t_wider(F), [t_wide(F), t_wide(F), t_wide(F)]).
+                                    recovery_rule(t_wider, to_obtain [arm = F] when [] do [t_wider(F)]).", test, 0, Ids, none))),
+      cleanup((cleanup, remove(Ids)))]) :-
+    % 45 steps is over max_plan_steps (40): the next rule plans instead
+    plan([arm = place], [arm = xyz(0.5, 0.25, 0.036), clear_hand], Rule, _, _),
+    Rule == arm_large_error.
 test(loop_check, [setup((setup, add_rules_text("recovery_rule(t_loop, to_obtain [clear_hand] when [] do [close_hand(0.05)]).", test, 0, Ids, none))), cleanup((cleanup, remove(Ids))), fail]) :-
     plan([clear_hand], [arm = park, object_held], _, _, _).
 test(goal_holds_within_tolerance, [setup(setup), cleanup(cleanup)]) :-

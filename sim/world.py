@@ -43,6 +43,7 @@ JOINT_SPEED = 1.2  # rad/s of the joint that moves most in a joint-space move
 ARM_SETTLED = 0.0005  # m: the hand is where it was sent when this close and still
 MOVE_TIMEOUT = 6.0  # s past the planned duration before a move gives up settling
 HAND_TIMEOUT = 1.5  # s for the fingers to reach their target or stall
+STOP_TIMEOUT = 1.0  # s for a held arm to come to rest (it carries its speed a little way)
 PART_FRICTION = 1.0
 PART_MASS = 0.08  # kg
 PART_COLOUR = (0.85, 0.45, 0.1, 1.0)
@@ -238,10 +239,14 @@ class World:
                 return
 
     def hold(self) -> None:
-        """Stop where the arm is: drive every joint to its present position."""
+        """Stop where the arm is: drive every joint to its present position, and wait
+        (at most STOP_TIMEOUT of simulated time) until the arm is still there."""
         self._drive_arm(tuple(self.arm_joints()))
-        for _ in range(CONTROL_STEPS):
-            self._step()
+        limit = self.steps + int(STOP_TIMEOUT / TIME_STEP)
+        while True:
+            self._run_period()
+            if self._arm_still() or self.steps >= limit:
+                return
 
     def jam_hand(self) -> None:
         """The fingers stop where they are and no longer move (a fault)."""
