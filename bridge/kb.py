@@ -202,6 +202,11 @@ class KnowledgeBase:
         report: list[dict[str, Any]] = self._call("coverage(D, I, R)", D=decls, I=instrs)["R"]
         return report
 
+    def places(self, decls: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        """Every frame, feeder slot and fixture the declarations name, and where it is."""
+        places: list[dict[str, Any]] = self._call("places(D, R)", D=decls)["R"]
+        return places
+
     def setting(self, name: str) -> Any:
         return self._call("setting(N, R)", N=name)["R"]
 

@@ -25,9 +25,11 @@ Instructions are whatever the knowledge base declares (``instruction/2`` in
 
 Keywords are written in capitals; names (of frames, parts, feeders,
 fixtures) are anything else made of letters, digits and ``_``. Parsing
-checks the words; the knowledge base then checks the meaning
-(every instruction has semantics, every frame is declared). Both kinds of
-problem are reported with line and column in one :class:`ProgramError`.
+checks the words; the knowledge base then checks the meaning (every
+instruction has semantics, every frame is declared), and the cell whether
+the places fit it (``sim.cell``: reachable, on the table, clear of the
+robot, parts apart). Every kind of problem is reported with line and
+column in one :class:`ProgramError`.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from typing import Any
 
 from bridge.errors import Problem, ProgramError
 from bridge.kb import KnowledgeBase
+from sim.cell import Place, cell_problems
 
 _TOKEN = re.compile(
     r"\s*(?:(?P<number>[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
@@ -251,6 +254,13 @@ def parse_program(source: str, kb: KnowledgeBase) -> Program:
             return instr.arg_columns[arg - 1] if 0 < arg <= len(instr.arg_columns) else instr.column
 
         raise ProgramError([Problem(e["line"], column(e), e["message"]) for e in result["errors"]])
+    places = [
+        Place(p["kind"], p["name"], p["line"], tuple(p["at"]), p.get("slot"), p.get("size"))
+        for p in kb.places([d.as_kb() for d in decls])
+    ]
+    misfits = cell_problems(places)
+    if misfits:
+        raise ProgramError([Problem(line, 1, message) for line, message in misfits])
     return Program(
         tuple(decls),
         tuple(instrs),

@@ -125,6 +125,9 @@ reference_error(feeder(Name, Part, _, _, Count), Names, _, Line, _{line: Line, m
     ->  format(string(M), "feeder ~w holds ~w, which is not a declared part", [Name, Part])
     ;   \+ (integer(Count), Count >= 1)
     ->  format(string(M), "feeder ~w must hold at least one part", [Name])
+    ;   kb_setting(max_feeder_count, Max), Count > Max
+    ->  format(string(M), "feeder ~w holds ~D parts; a feeder holds at most ~D (max_feeder_count)",
+               [Name, Count, Max])
     ).
 reference_error(part(Name, Size), _, _, Line, _{line: Line, message: M}) :-
     kb_setting(max_hand_opening, Max),

@@ -23,6 +23,7 @@
             verify/2,               % +Run, -Result:dict
             models/2,               % +Run, -Models:dict
             coverage/3,             % +Decls, +Instrs, -Report:list(dict)
+            places/2,               % +Decls, -Places:list(dict)
             setting/2,              % +Name, -Value
             query/4,                % +Run, +Text, +MaxAnswers, -Result:dict
             rules/1,                % -Rules:list(dict)
@@ -35,7 +36,7 @@
 :- use_module(library(pairs), [pairs_values/2]).
 :- use_module(library(error), [existence_error/2]).
 :- use_module(settings, [kb_setting/2]).
-:- use_module(world, [declare_world/2, forget_world/1, with_model/3]).
+:- use_module(world, [declare_world/2, forget_world/1, with_model/3, position/2]).
 :- use_module(models, [set_model/3, model/3, forget_models/1, fact_attribute/2,
                        sensed_fact/1, sensor_fact/1, apply_postcondition/5,
                        touched_attributes/2, compare_models/5, update_fact/3, settle/4,
@@ -518,6 +519,31 @@ coverage(DeclDicts, InstrDicts, Report) :-
         declare_world(Run, Decls),
         findall(R, ( member(Line-I, Instrs), instruction_coverage(Run, Line, I, R) ), Report),
         forget_world(Run)).
+
+%!  places(+Decls:list(dict), -Places:list(dict)) is det.
+%
+%   Every place the declarations name, where it is: each FRAME (`kind`
+%   frame), each slot of each FEEDER (feeder_slot, with `slot` from 1 and
+%   the `size` of its part) and each FIXTURE's top (fixture), with `name`,
+%   `line` and `at` ([X, Y, Z]).
+places(DeclDicts, Places) :-
+    program_terms(DeclDicts, [], Decls0, _),
+    pairs_values(Decls0, Decls),
+    thread_self(Me),
+    format(atom(Run), "places-~w", [Me]),     % a world of its own: calls may run at once
+    setup_call_cleanup(
+        declare_world(Run, Decls),
+        findall(P, ( member(Line-D, Decls0), place(Run, Decls, Line, D, P) ), Places),
+        forget_world(Run)).
+
+place(Run, _, Line, frame(Name, _), _{kind: frame, name: Name, line: Line, at: [X, Y, Z]}) :-
+    with_model(Run, [], position(Name, xyz(X, Y, Z))).
+place(_, Decls, Line, feeder(Name, Part, xyz(X0, Y0, Z0), xyz(DX, DY, DZ), Count),
+      _{kind: feeder_slot, name: Name, slot: K, size: Size, line: Line, at: [X, Y, Z]}) :-
+    (   memberchk(part(Part, Size), Decls) -> true ; Size = 0 ),
+    between(1, Count, K),
+    X is X0 + (K - 1) * DX, Y is Y0 + (K - 1) * DY, Z is Z0 + (K - 1) * DZ.
+place(_, _, Line, fixture(Name, xyz(X, Y, Z)), _{kind: fixture, name: Name, line: Line, at: [X, Y, Z]}).
 
 instruction_coverage(Run, Line, I, _{line: Line, instruction: Text, establishes: ET,
                                      needs: NT, unrecoverable: UT}) :-

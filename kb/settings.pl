@@ -29,6 +29,10 @@ Lengths are in metres.
 :- setting(part_size_tolerance, float, 0.012,
            'Parts may differ from their declared size by this much and still be the part (the paper: "a minimal variation in size").').
 
+% The cell.
+:- setting(max_feeder_count, nonneg, 20,
+           'Parts one feeder holds at most: a row of 20 at a pitch of 5 cm is a metre long, the width of the table.').
+
 % The robot.
 :- setting(max_hand_opening, float, 0.08,
            'The widest the gripper opens (Franka Panda hand: 80 mm).').

@@ -16,7 +16,7 @@ robot's base stands at the origin, x points away from the robot.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -337,27 +337,8 @@ class World:
     # -- internals ------------------------------------------------------
 
     def _ik(self, position: np.ndarray) -> tuple[float, ...]:
-        """Joint positions that put the grasp point at ``position``, hand down.
-
-        Solved from the arm's present joint state, with the null space
-        pulled towards the park posture so that the elbow stays up.
-        (PyBullet's ``currentPositions`` argument shifts the solution by the
-        grasp link's offset, so it is not used.)
-        """
-        solution = pybullet.calculateInverseKinematics(
-            self.robot,
-            GRASP_LINK,
-            [float(v) for v in position],
-            HAND_DOWN,
-            lowerLimits=list(ARM_LOWER),
-            upperLimits=list(ARM_UPPER),
-            jointRanges=[u - lo for lo, u in zip(ARM_LOWER, ARM_UPPER, strict=True)],
-            restPoses=list(PARK_JOINTS),
-            maxNumIterations=200,
-            residualThreshold=1e-6,
-            physicsClientId=self.client,
-        )
-        return tuple(float(q) for q in solution[: len(ARM_JOINTS)])
+        """Joint positions that put the grasp point at ``position``, hand down."""
+        return solve_ik(self.client, self.robot, position)
 
     def _box(
         self,
@@ -410,6 +391,30 @@ class World:
     def _step(self) -> None:
         pybullet.stepSimulation(physicsClientId=self.client)
         self.steps += 1
+
+
+def solve_ik(client: int, robot: int, position: Iterable[float]) -> tuple[float, ...]:
+    """Arm joint positions that put the Panda's grasp point at ``position``, hand down.
+
+    Solved from the arm's present joint state, with the null space pulled
+    towards the park posture so that the elbow stays up. (PyBullet's
+    ``currentPositions`` argument shifts the solution by the grasp link's
+    offset, so it is not used.)
+    """
+    solution = pybullet.calculateInverseKinematics(
+        robot,
+        GRASP_LINK,
+        [float(v) for v in position],
+        HAND_DOWN,
+        lowerLimits=list(ARM_LOWER),
+        upperLimits=list(ARM_UPPER),
+        jointRanges=[u - lo for lo, u in zip(ARM_LOWER, ARM_UPPER, strict=True)],
+        restPoses=list(PARK_JOINTS),
+        maxNumIterations=200,
+        residualThreshold=1e-6,
+        physicsClientId=client,
+    )
+    return tuple(float(q) for q in solution[: len(ARM_JOINTS)])
 
 
 def _smooth(s: float) -> float:

@@ -1,0 +1,181 @@
+"""Whether a program's places fit the cell, checked before it runs.
+
+A program that names a frame the arm cannot reach, a feeder that puts its
+parts in the air or on top of each other, or a fixture on a feeder, would
+run and fail late, or worse, seem to work. :func:`cell_problems` finds
+these from the places the program declares (``kb`` works out where each
+is): every frame, feeder slot and fixture
+
+- above the table top and over the table,
+- outside the robot's base,
+- within the arm's reach, by the inverse kinematics the robot moves with
+  (the grasp point within :data:`REACH_TOLERANCE` of it, hand down);
+
+every feeder's parts resting on the table and apart (a pitch at least the
+part's size); no fixture standing on a feeder slot.
+
+Reachability is solved in a physics client of its own holding only the
+arm, opened on first use and kept for the process (one at a time).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from sim.physics import pybullet, pybullet_data, quiet_stdout
+from sim.world import ARM_JOINTS, FIXTURE_SIZE, GRASP_LINK, PARK_JOINTS, TABLE_HALF, solve_ik
+
+REACH_TOLERANCE = 0.01  # m: the grasp point gets at least this near a frame it can reach
+BASE_RADIUS = 0.15  # m around the base's axis, below BASE_HEIGHT: the robot's own body
+BASE_HEIGHT = 0.35
+TABLE_CENTRE = (0.3, 0.0)  # sim.world builds the table here
+REST_TOLERANCE = 0.005  # m: a part rests on the table when its centre is half its size up, +-
+
+
+@dataclass(frozen=True)
+class Place:
+    """Somewhere a program declares: a frame, a feeder slot or a fixture's top."""
+
+    kind: str  # frame, feeder_slot, fixture
+    name: str
+    line: int
+    at: tuple[float, float, float]
+    slot: int | None = None
+    size: float | None = None  # of the part in a feeder slot
+
+    def describe(self) -> str:
+        if self.kind == "feeder_slot":
+            return f"slot {self.slot} of feeder {self.name}"
+        return f"{self.kind} {self.name}"
+
+
+def cell_problems(places: Sequence[Place]) -> list[tuple[int, str]]:
+    """What in ``places`` does not fit the cell, each with the line it was declared on."""
+    problems: list[tuple[int, str]] = []
+    for place in places:
+        problem = _place_problem(place)
+        if problem is not None:
+            problems.append((place.line, f"{place.describe()} at {_xyz(place.at)} {problem}"))
+    problems += _feeder_problems([p for p in places if p.kind == "feeder_slot"])
+    problems += _fixture_problems(places)
+    return problems
+
+
+def _place_problem(place: Place) -> str | None:
+    x, y, z = place.at
+    (cx, cy), (hx, hy) = TABLE_CENTRE, TABLE_HALF[:2]
+    if z < 0:
+        return "is under the table top (z = 0)"
+    if not (cx - hx <= x <= cx + hx and cy - hy <= y <= cy + hy):
+        return (
+            f"is off the table (x from {cx - hx:g} to {cx + hx:g} m, "
+            f"y from {cy - hy:g} to {cy + hy:g} m)"
+        )
+    if math.hypot(x, y) < BASE_RADIUS and z < BASE_HEIGHT:
+        return (
+            f"is inside the robot's base (within {BASE_RADIUS} m of its axis, "
+            f"below {BASE_HEIGHT} m)"
+        )
+    miss = _reach().miss(place.at)
+    if miss > REACH_TOLERANCE:
+        return f"is out of the arm's reach: the hand gets no nearer than {miss * 100:.0f} cm"
+    return None
+
+
+def _feeder_problems(slots: Sequence[Place]) -> list[tuple[int, str]]:
+    problems = []
+    for name in dict.fromkeys(p.name for p in slots):
+        row = sorted((p for p in slots if p.name == name), key=lambda p: p.slot or 0)
+        first = row[0]
+        size = first.size or 0.0
+        if abs(first.at[2] - size / 2) > REST_TOLERANCE:
+            problems.append(
+                (
+                    first.line,
+                    f"feeder {name}: its parts would not rest on the table: their centre is at "
+                    f"z = {first.at[2]:g} m, half their size is {size / 2:g} m",
+                )
+            )
+        if len(row) > 1:
+            pitch = math.dist(row[0].at, row[1].at)
+            if pitch < size:
+                problems.append(
+                    (
+                        first.line,
+                        f"feeder {name}: parts {size:g} m wide every {pitch:g} m overlap "
+                        "(the PITCH must be at least the part's size)",
+                    )
+                )
+    return problems
+
+
+def _fixture_problems(places: Sequence[Place]) -> list[tuple[int, str]]:
+    problems = []
+    half = FIXTURE_SIZE[0] / 2
+    for fixture in (p for p in places if p.kind == "fixture"):
+        if fixture.at[2] < FIXTURE_SIZE[2] - REST_TOLERANCE:
+            problems.append(
+                (
+                    fixture.line,
+                    f"fixture {fixture.name}: its top at z = {fixture.at[2]:g} m is in the table "
+                    f"(the fixture is {FIXTURE_SIZE[2]:g} m high)",
+                )
+            )
+        for slot in (p for p in places if p.kind == "feeder_slot"):
+            reach = half + (slot.size or 0.0) / 2
+            if abs(slot.at[0] - fixture.at[0]) < reach and abs(slot.at[1] - fixture.at[1]) < reach:
+                problems.append(
+                    (fixture.line, f"fixture {fixture.name} stands on {slot.describe()}")
+                )
+    return problems
+
+
+def _xyz(at: tuple[float, float, float]) -> str:
+    return "(" + ", ".join(f"{v:g}" for v in at) + ")"
+
+
+class _Reach:
+    """The arm alone in a physics client, to ask how near the hand gets to a place."""
+
+    def __init__(self) -> None:
+        with quiet_stdout():
+            self.client = pybullet.connect(pybullet.DIRECT)
+        pybullet.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
+        self.robot = pybullet.loadURDF(
+            "franka_panda/panda.urdf", [0, 0, 0], useFixedBase=True, physicsClientId=self.client
+        )
+        self.lock = threading.Lock()
+
+    def miss(self, target: tuple[float, float, float]) -> float:
+        """How far the grasp point stays from ``target`` at the arm's best try (m)."""
+        with self.lock:
+            c, robot = self.client, self.robot
+            for j, q in zip(ARM_JOINTS, PARK_JOINTS, strict=True):
+                pybullet.resetJointState(robot, j, q, physicsClientId=c)
+            best = math.inf
+            for _ in range(3):  # each solution from the last: it converges on far targets
+                q_solution = solve_ik(c, robot, target)
+                for j, q in zip(ARM_JOINTS, q_solution, strict=True):
+                    pybullet.resetJointState(robot, j, q, physicsClientId=c)
+                state = pybullet.getLinkState(
+                    robot, GRASP_LINK, computeForwardKinematics=True, physicsClientId=c
+                )
+                best = min(best, math.dist(state[4], target))
+                if best <= REACH_TOLERANCE / 10:
+                    break
+            return best
+
+
+_reach_client: _Reach | None = None
+_reach_lock = threading.Lock()
+
+
+def _reach() -> _Reach:
+    global _reach_client
+    with _reach_lock:
+        if _reach_client is None:
+            _reach_client = _Reach()
+        return _reach_client
