@@ -78,7 +78,12 @@ class _Discrepancy:
 
 
 class _Halt(Exception):
-    """The run stops safely: the robot is held still, the reason is reported."""
+    """The run stops safely: the robot is held still, the reason is reported (and
+    ``details`` go into the ``halted`` event's data)."""
+
+    def __init__(self, reason: str, **details: Any) -> None:
+        super().__init__(reason)
+        self.details = details
 
 
 def _go_on(how: tuple[str, int], i: int) -> int:
@@ -190,7 +195,7 @@ class Monitor:
                 status, reason = "halted", str(halt)
                 world.hold()
                 self._report_missed_faults()
-                self._emit("halted", reason=reason)
+                self._emit("halted", reason=reason, **halt.details)
             except KnowledgeError as e:
                 # A rule that loops or fails: the knowledge base cannot decide.
                 status, reason = "failed", f"the knowledge base failed: {e}"
@@ -351,7 +356,11 @@ class Monitor:
         while True:
             plan = self.kb.plan(self.run_id)
             if not plan["found"]:
-                raise _Halt(f"instruction {index}: {plan['reason']}")
+                raise _Halt(
+                    f"instruction {index} ({self._text(index)}): {plan['reason']}",
+                    goals=plan["goals"],
+                    rules_tried=plan["rules_tried"],
+                )
             if attempts >= self._limits["max_recovery_attempts"]:
                 raise _Halt(
                     f"instruction {index}: recovery gave up after {attempts} plans "

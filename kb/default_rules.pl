@@ -228,3 +228,24 @@ compound_action(grab_object(P, S), Steps) :-
     approach_point(P, Above),
     append(Rise, [open_hand(W), move(Above), move_directly(P), close_hand(S),
                   move_directly(Above)], Steps).
+
+% ---------------------------------------------------------------------
+% How facts are said to a user (why a run stopped, in words).
+% ---------------------------------------------------------------------
+
+wording(object_held, ["the hand holds a part"]).
+wording(not object_held, ["the hand holds nothing"]).
+wording(clear_hand, ["the hand is empty"]).
+wording(not clear_hand, ["the hand is not empty"]).
+wording(arm = F, ["the arm is at ", F]).
+wording(hand_opening = W, ["the hand is open ", W, " m"]).
+wording(object_size = S, ["the part held is ", S, " m"]).
+wording(object_picked_up_at = P, ["the part was picked up at ", P]).
+wording(grasp_missed_at = P, ["a grasp found nothing at ", P]).
+wording(fingers_stalled, ["the fingers stopped short of closing"]).
+wording(touch_sensor_triggered, ["both touch sensors feel something"]).
+wording(touch_sensor_suspect, ["the touch sensors disagree with the fingers"]).
+wording(part_seen(P, At), ["the camera sees ", P, " at ", At]).
+wording(next_pickup(_), ["there is a next part to pick up in the feeder"]).
+wording(object_size(_), ["the size of the part is known"]).
+wording(part_near(Spot, _), ["the camera sees a part near ", Spot]).

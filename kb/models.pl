@@ -16,7 +16,8 @@
             settle/4,               % +Run, +Expected, +Sensed, -Settled
             update_fact/3,          % +Fact, +Facts, -Facts
             fact_text/2,            % +Fact, -Text:string
-            shrunk/3                % +Term, +Nodes, -Small
+            fact_words/2,           % +Fact, -Text:string
+            shrunk/3                % +Term, +Chars, -Small
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, append/3]).
@@ -353,6 +354,26 @@ fact_text(X, T) :-
     kb_setting(max_fact_chars, Chars),
     shrunk(X, Chars, Small),
     term_text(Small, 1200, Depth, T).
+
+%!  fact_words(+Fact, -Text:string) is det.
+%
+%   Fact in words for the person who reads why a run stopped, by the
+%   wording/2 knowledge (`wording(object_held, ["the hand holds a part"])`,
+%   `wording(arm = F, ["the arm is at ", F])`); a fact with no wording is
+%   said as fact_text/2 writes it.
+fact_words(Fact, Text) :-
+    (   nonvar(Fact), copy_term(Fact, F), clause(kb_rules:wording(F, Words), true)
+    ->  maplist(word_text, Words, Texts),
+        atomic_list_concat(Texts, A),
+        atom_string(A, Text)
+    ;   fact_text(Fact, Text)
+    ).
+
+word_text(W, T) :-
+    (   string(W) -> T = W
+    ;   var(W) -> T = "somewhere"
+    ;   fact_text(W, T)
+    ).
 
 %!  shrunk(+Term, +Chars, -Small) is det.
 %

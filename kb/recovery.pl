@@ -1,5 +1,6 @@
 :- module(kb_recovery,
           [ plan_recovery/5,        % +Run, +Goals, +Current, +Tried, -Plan
+            why_not/5,              % +Run, +Goals, +Current, +Tried, -Reasons
             goal_holds/3            % +Run, +Current, +Goal
           ]).
 :- use_module(ops, [op(_, _, _)]).
@@ -9,7 +10,8 @@
 :- use_module(library(error), [domain_error/2]).
 :- use_module(world, [with_model/3]).
 :- use_module(models, [conditions/1, condition/1, apply_postcondition/5,
-                       update_fact/3, compare_models/5, fact_text/2, sensed_fact/1]).
+                       update_fact/3, compare_models/5, fact_text/2, fact_words/2,
+                       sensed_fact/1]).
 :- use_module(language, [normal_instruction/3, primitive/1, instruction_text/2]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(rulebase, [recovery_rule_in_order/4, rule_public_id/2, rule_set_version/1]).
@@ -157,6 +159,56 @@ establish([P|Ps], Search, M0, M, L0, L, Steps, Proofs) :-
     establish(Ps, Search, M1, M, L1, L, S2, P2),
     append(S1, S2, Steps),
     append(P1, P2, Proofs).
+
+%!  why_not(+Run, +Goals, +Current, +Tried, -Reasons:list(dict)) is det.
+%
+%   Why no recovery rule gives a plan: for each rule about one of Goals,
+%   in the order they are tried, `rule`, `goal` (the fact) and `reason`,
+%   in words: the first of its conditions that does not hold, or the first
+%   of its actions that cannot be planned, or that its plan was tried.
+why_not(Run, Goals, M, Tried, Reasons) :-
+    findall(R, rule_why_not(Run, Goals, M, Tried, R), Reasons).
+
+rule_why_not(Run, Goals, M, Tried, _{rule: Name, goal: GoalText, reason: Why}) :-
+    recovery_rule_in_order(Name, to_obtain Gs when Ss do Rs, _, _),
+    once(( member(Goal, Goals), member(G, Gs), G = Goal )),
+    fact_text(Goal, GoalText),
+    kb_setting(max_recovery_depth, Depth),
+    kb_setting(max_plan_steps, MaxSteps),
+    Search = search(Run, Depth, Goals),
+    (   unmet_condition(Run, M, Ss, C)
+    ->  said_not(C, Why)
+    ;   unplannable_action(Rs, Search, M, MaxSteps, A)
+    ->  action_why_not(A, Why)
+    ;   actions(Rs, Search, M, _, MaxSteps, _, Steps, default, _, _, _),
+        memberchk(Steps, Tried)
+    ->  Why = "its plan was carried out and did not work"
+    ;   Why = "its plan is longer than max_plan_steps"
+    ).
+
+% The first condition that does not hold (earlier ones bound as they held).
+unmet_condition(Run, M, [C|Cs], Unmet) :-
+    (   with_model(Run, M, once(condition(C)))
+    ->  unmet_condition(Run, M, Cs, Unmet)
+    ;   Unmet = C
+    ).
+
+unplannable_action([A|As], Search, M0, Left, Unplannable) :-
+    (   once(action(A, Search, M0, M1, Left, Left1, _, default, _, _, _))
+    ->  unplannable_action(As, Search, M1, Left1, Unplannable)
+    ;   Unplannable = A
+    ).
+
+said_not(C, Why) :-
+    fact_words(C, Words),
+    format(string(Why), "it needs that ~w, which is not so", [Words]).
+
+action_why_not(compute(K), Why) :- !,
+    fact_words(K, Words),
+    format(string(Why), "it needs to know that ~w, and nothing says so", [Words]).
+action_why_not(A, Why) :-
+    fact_text(A, T),
+    format(string(Why), "its action ~w cannot be carried out from here (its precondition cannot be obtained)", [T]).
 
 %!  goal_holds(+Run, +Current:list, +Goal) is semidet.
 %

@@ -40,7 +40,7 @@
 :- use_module(models, [set_model/3, model/3, forget_models/1, fact_attribute/2,
                        sensed_fact/1, sensor_fact/1, apply_postcondition/5,
                        touched_attributes/2, compare_models/5, update_fact/3, settle/4,
-                       fact_text/2]).
+                       fact_text/2, fact_words/2]).
 :- use_module(rulebase, [load_rules_file/2, error_text/2, error_rule/2, add_rules_text/5,
                          rule_record/5, rule_text/2, remove_origin/3, rule_set_version/1,
                          set_rule_set_version/1]).
@@ -48,7 +48,7 @@
 :- use_module(language, [syntax_table/1, program_terms/4, check_program/3,
                          normal_instruction/3, instruction_text/2]).
 :- use_module(sensing, [readings_terms/2, interpret/3, sensor_strata/1 as strata]).
-:- use_module(recovery, [plan_recovery/5, goal_holds/3]).
+:- use_module(recovery, [plan_recovery/5, goal_holds/3, why_not/5]).
 :- use_module(rules, []).
 :- use_module(sandbox, [limited/1, run_query/4]).
 
@@ -411,7 +411,7 @@ plan_(Run, Result) :-
     findall(S, run_tried(Run, S), Tried),
     retractall(run_plan(Run, _)),
     (   Goals == []
-    ->  Result = _{found: @(false), reason: "nothing to recover"}
+    ->  Result = _{found: @(false), reason: "nothing to recover", goals: [], rules_tried: []}
     ;   plan_recovery(Run, Goals, Current, Tried, Plan)
     ->  Plan = plan(Goal, _, Resume, Proof),
         assertz(run_plan(Run, Plan)),
@@ -423,15 +423,29 @@ plan_(Run, Result) :-
                    bindings: Proof.bindings, proof: Proof,
                    steps: Proof.steps, kinds: Kinds, resume: ResumeText,
                    label: Label}
-    ;   maplist(fact_text, Goals, GTs),
-        atomic_list_concat(GTs, ', ', GoalsText),
-        (   Tried == []
-        ->  format(string(Reason), "no recovery rule applies to obtain ~w", [GoalsText])
-        ;   length(Tried, N),
-            format(string(Reason), "no recovery rule applies to obtain ~w, after ~d failed plan(s)", [GoalsText, N])
-        ),
-        Result = _{found: @(false), reason: Reason}
+    ;   why_not(Run, Goals, Current, Tried, Why),
+        maplist(fact_text, Goals, GTs),
+        Result = _{found: @(false), reason: Reason, goals: GTs, rules_tried: Why},
+        no_plan_reason(Goals, Why, Tried, Reason)
     ).
+
+% Why nothing can be done, in words: what should be so, and why each rule
+% that could have brought it about does not apply.
+no_plan_reason(Goals, Why, Tried, Reason) :-
+    maplist(fact_words, Goals, GoalWords),
+    atomic_list_concat(GoalWords, ' and ', Wanted),
+    (   Why == []
+    ->  Rules = "no recovery rule is about that"
+    ;   findall(T, ( member(W, Why), format(string(T), "~w: ~w", [W.rule, W.reason]) ), Ts),
+        atomic_list_concat(Ts, '; ', Each),
+        format(string(Rules), "no recovery rule applies (~w)", [Each])
+    ),
+    (   Tried == []
+    ->  After = ""
+    ;   length(Tried, N),
+        format(string(After), ", after ~d plan(s) that did not work", [N])
+    ),
+    format(string(Reason), "it should be that ~w, and ~w~w", [Wanted, Rules, After]).
 
 step_kind(revise(_), revise) :- !.
 step_kind(stop(_), stop) :- !.

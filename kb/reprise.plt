@@ -67,7 +67,9 @@ test(nothing_applies_says_why, [setup(start(r_api)), cleanup(end_run(r_api))]) :
     observe(r_api, program, 3, during, R2, _),
     plan(r_api, P),
     P.found == @(false),
-    P.reason == "no recovery rule applies to obtain object_held, not clear_hand".
+    P.reason == "it should be that the hand holds a part and the hand is not empty, and no recovery rule applies (regrasp_displaced: it needs that a grasp found nothing at somewhere, which is not so; regrasp_next: it needs to know that there is a next part to pick up in the feeder, and nothing says so)",
+    P.goals == ["object_held", "not clear_hand"],
+    [First|_] = P.rules_tried, First.rule == regrasp_displaced.
 test(runs_are_isolated, [setup((start(r_one), start(r_two))), cleanup((end_run(r_one), end_run(r_two)))]) :-
     expect(r_one, program, 2, _),
     readings([left, right], 0.0509, 0.04, [0.45, -0.2, 0.025], R),

@@ -101,6 +101,7 @@ kind(sensor_rule, 2, sensor_rule, false).
 kind(recovery_rule, 2, recovery_rule, false).
 kind(knowing_that, 1, knowing_that, true).
 kind(compound_action, 2, compound_action, true).
+kind(wording, 2, wording, false).
 
 % The kinds that give an instruction its syntax and semantics.
 semantics_kind(instruction).
@@ -255,6 +256,11 @@ check_shape(precondition, T) :- !,
     (   T = (Head :- _) -> true ; Head = T ),
     arg(2, Head, Conditions),
     (   is_list(Conditions) -> true ; domain_error(precondition_list, Conditions) ).
+check_shape(wording, wording(_, Words)) :- !,
+    (   is_list(Words), forall(member(W, Words), ( string(W) ; var(W) ))
+    ->  true
+    ;   domain_error(wording_words, Words)
+    ).
 check_shape(tolerance, tolerance(A, Setting)) :- !,
     (   atom(A), atom(Setting), catch(kb_setting(Setting, V), _, fail), number(V)
     ->  true
@@ -405,6 +411,12 @@ knowledge_key(anticipation, anticipated(C), anticipation(Key)) :- !,
 knowledge_key(tolerance, tolerance(A, _), tolerance(A)) :- !.
 knowledge_key(sensed_attribute, sensed_attribute(A), sensed_attribute(A)) :- !.
 knowledge_key(watched_during, watched_during(A), watched_during(A)) :- !.
+knowledge_key(wording, wording(F, _), wording(Key)) :- !,
+    (   nonvar(F), F = (not G) -> Key = not(K0) ; G = F, Key = K0 ),
+    (   nonvar(G), G = (A = _), atom(A) -> K0 = A
+    ;   callable(G) -> functor(G, N, Ar), K0 = N/Ar
+    ;   domain_error(wording, F)
+    ).
 
 % The key of each new clause is the text's own.
 own_knowledge(Id) :-
@@ -430,6 +442,7 @@ key_text(anticipation(K), T) :- format(atom(T), "the anticipation of ~w", [K]).
 key_text(tolerance(A), T) :- format(atom(T), "the tolerance of ~w", [A]).
 key_text(sensed_attribute(A), T) :- format(atom(T), "sensed attribute ~w", [A]).
 key_text(watched_during(A), T) :- format(atom(T), "watched attribute ~w", [A]).
+key_text(wording(K), T) :- format(atom(T), "the wording of ~w", [K]).
 
 same_words_check(instruction, instruction(I, syntax(Words)), Origin) :- !,
     (   is_list(Words) -> true ; domain_error(instruction_syntax, Words) ),
@@ -594,7 +607,7 @@ message(error(domain_error(rule_in_place, Message), _), Text) :- !,
 message(error(domain_error(Domain, What), _), Text) :-
     memberchk(Domain, [knowing_that_head, rule_without_body, tolerance_setting,
                        text_without_quasi_quotations, sensor_strata, postcondition_effects,
-                       precondition_list]), !,
+                       precondition_list, wording_words]), !,
     domain_message(Domain, Lead),
     (   atomic(What)
     ->  format(string(Text), "~w: ~w", [Lead, What])
@@ -631,6 +644,7 @@ domain_message(text_without_quasi_quotations, "quasi-quotations are not read").
 domain_message(sensor_strata, "the sensor rules cannot be ordered").
 domain_message(postcondition_effects, "the effects of a postcondition are written out in its head, a list of add(F), del(F), upd(A = V) and if C then [...] else [...]; its body may only compute values, not").
 domain_message(precondition_list, "the conditions of a precondition are a list written out in its head, not").
+domain_message(wording_words, "a wording is a list of strings and the fact's variables, not").
 
 goal_name(G, Name) :-
     (   callable(G), G = M:G1, atom(M), callable(G1)

@@ -12,7 +12,8 @@
            sensor_rule/3,            % Name, if Data then Conclusion, VarNames
            recovery_rule/3,          % Name, to_obtain G when S do R, VarNames
            knowing_that/1,           % Fact
-           compound_action/2.        % Action, Steps
+           compound_action/2,        % Action, Steps
+           wording/2.                 % Fact, Words: how a fact is said to a user
 
 /** <module> Where the knowledge lives
 

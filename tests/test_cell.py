@@ -16,17 +16,62 @@ FIXTURE = "FIXTURE fixture AT (0.45, 0.25, 0.01)"
 
 CANNOT_RUN = [
     (PARK, "FRAME park AT (2.0, 0, 0.3)", 10, "frame park at (2, 0, 0.3) is off the table"),
-    (PARK, "FRAME park AT (0.9, 0, 0.3)", 10, "frame park at (0.9, 0, 0.3) is out of the arm's reach"),
+    (
+        PARK,
+        "FRAME park AT (0.9, 0, 0.3)",
+        10,
+        "frame park at (0.9, 0, 0.3) is out of the arm's reach",
+    ),
     (PARK, "FRAME park AT (0.35, 0, -0.1)", 10, "is under the table top (z = 0)"),
     (PARK, "FRAME park AT (0.05, 0.02, 0.2)", 10, "is inside the robot's base"),
-    (FEEDER, FEEDER.replace("(0.45, -0.20, 0.025)", "(1.5, -0.2, 0.025)"), 16, "slot 1 of feeder pickup at (1.5, -0.2, 0.025) is off the table"),
-    (FEEDER, FEEDER.replace("(0.45, -0.20, 0.025)", "(0.45, -0.2, 0.3)"), 16, "its parts would not rest on the table"),
-    (FEEDER, FEEDER.replace("(0.10, 0, 0)", "(0.03, 0, 0)"), 16, "parts 0.05 m wide every 0.03 m overlap"),
-    (FEEDER, FEEDER.replace("(0.10, 0, 0)", "(0, 0, 0)"), 16, "parts 0.05 m wide every 0 m overlap"),
-    (FEEDER, FEEDER.replace("COUNT 3", "COUNT 1000"), 16, "a feeder holds at most 20 (max_feeder_count)"),
-    (FEEDER, FEEDER.replace("COUNT 3", "COUNT 100000"), 16, "a feeder holds at most 20 (max_feeder_count)"),
-    (FIXTURE, "FIXTURE fixture AT (0.55, -0.20, 0.01)", 21, "fixture fixture stands on slot 2 of feeder pickup"),
-    (FIXTURE, "FIXTURE fixture AT (0.45, 0.25, -0.05)", 21, "its top at z = -0.05 m is in the table"),
+    (
+        FEEDER,
+        FEEDER.replace("(0.45, -0.20, 0.025)", "(1.5, -0.2, 0.025)"),
+        16,
+        "slot 1 of feeder pickup at (1.5, -0.2, 0.025) is off the table",
+    ),
+    (
+        FEEDER,
+        FEEDER.replace("(0.45, -0.20, 0.025)", "(0.45, -0.2, 0.3)"),
+        16,
+        "its parts would not rest on the table",
+    ),
+    (
+        FEEDER,
+        FEEDER.replace("(0.10, 0, 0)", "(0.03, 0, 0)"),
+        16,
+        "parts 0.05 m wide every 0.03 m overlap",
+    ),
+    (
+        FEEDER,
+        FEEDER.replace("(0.10, 0, 0)", "(0, 0, 0)"),
+        16,
+        "parts 0.05 m wide every 0 m overlap",
+    ),
+    (
+        FEEDER,
+        FEEDER.replace("COUNT 3", "COUNT 1000"),
+        16,
+        "a feeder holds at most 20 (max_feeder_count)",
+    ),
+    (
+        FEEDER,
+        FEEDER.replace("COUNT 3", "COUNT 100000"),
+        16,
+        "a feeder holds at most 20 (max_feeder_count)",
+    ),
+    (
+        FIXTURE,
+        "FIXTURE fixture AT (0.55, -0.20, 0.01)",
+        21,
+        "fixture fixture stands on slot 2 of feeder pickup",
+    ),
+    (
+        FIXTURE,
+        "FIXTURE fixture AT (0.45, 0.25, -0.05)",
+        21,
+        "its top at z = -0.05 m is in the table",
+    ),
 ]
 
 

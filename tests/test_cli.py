@@ -40,7 +40,9 @@ def test_slip_without_monitor_completes_but_places_nothing() -> None:
 def test_halted_run_exits_3_with_the_reason() -> None:
     p = reprise("run", EXAMPLE, "--fault", "gripper_jam@8")
     assert p.returncode == 3
-    assert "halted: instruction 8: no recovery rule applies" in p.stdout
+    assert (
+        "halted: instruction 8 (OPEN HAND TO 0.08): it should be that the hand is empty" in p.stdout
+    )
 
 
 def test_bad_fault_spec_exits_2() -> None:

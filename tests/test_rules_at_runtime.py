@@ -83,7 +83,10 @@ def test_precondition_that_fails_is_detected_before_the_instruction(kb: Knowledg
     assert failed["instruction"] == 5 and failed["missing"] == ["clear_hand"]
     assert [e["instruction"] for e in of_type(r, "instruction_started")] == [1, 2, 3, 4]
     assert r.status == "halted"
-    assert r.reason == "instruction 5: no recovery rule applies to obtain clear_hand"
+    assert r.reason == (
+        "instruction 5 (CLOSE HAND TO 0.05): it should be that the hand is empty, "
+        "and no recovery rule is about that"
+    )
 
 
 @pytest.mark.parametrize(

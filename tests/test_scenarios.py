@@ -186,9 +186,14 @@ def test_uncovered_fault_halts_safely_and_says_why(run: RunFn) -> None:
     r = run("gripper_jam@8")
     assert r.status == "halted"
     assert r.reason == (
-        "instruction 8: no recovery rule applies to obtain clear_hand, hand_opening = 0.08, "
-        "not object_held"
+        "instruction 8 (OPEN HAND TO 0.08): it should be that the hand is empty and the hand is "
+        "open 0.08 m and the hand holds nothing, and no recovery rule applies (hand_too_closed: "
+        "it needs that the hand is empty, which is not so; part_size_varies: it needs that "
+        "abs(0.0513-0.08) =< part_size_tolerance, which is not so)"
     )
+    (halted,) = of_type(r, "halted")  # the facts stay in the data
+    assert halted["goals"] == ["clear_hand", "hand_opening = 0.08", "not object_held"]
+    assert [t["rule"] for t in halted["rules_tried"]] == ["hand_too_closed", "part_size_varies"]
     assert r.events[-1]["type"] == "halted"
     assert of_type(r, "completed") == []
     assert r.final_world["held"] == "cube1"  # stopped holding it, not dropped
@@ -203,8 +208,11 @@ def test_empty_feeder_halts_after_bounded_attempts(run: RunFn) -> None:
     # the part's size, and then no rule can get a part into it
     assert rules(r) == ["regrasp_next", "regrasp_next", "hand_too_closed"]
     assert r.reason == (
-        "instruction 4: no recovery rule applies to obtain object_held, not clear_hand, "
-        "after 2 failed plan(s)"
+        "instruction 4 (CLOSE HAND TO 0.05): it should be that the hand holds a part and the "
+        "hand is not empty, and no recovery rule applies (regrasp_displaced: it needs that the "
+        "camera sees a part near xyz(0.65, -0.2, 0.025), which is not so; regrasp_next: it "
+        "needs to know that there is a next part to pick up in the feeder, and nothing says so), "
+        "after 2 plan(s) that did not work"
     )
     assert r.final_world["held"] is None
 
