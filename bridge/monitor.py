@@ -43,6 +43,9 @@ from sim.world import TIME_STEP, Layout, World
 
 MONITOR_MODES = ("full", "pre", "none")
 PLACE_TOLERANCE = 0.02  # m: a part is on the fixture when its centre is this close to the fixture's
+# A run stops after this much simulated time: the paper's program takes 10 s, a long one of a
+# few hundred instructions a few minutes; longer is a program (or a fault) that never ends.
+MAX_SIMULATED_SECONDS = 900.0
 
 Event = dict[str, Any]
 EventSink = Callable[[Event], None]
@@ -310,6 +313,11 @@ class Monitor:
             for progress in motion:
                 if self.cancel.is_set():
                     raise _Halt(self.cancel_reason)
+                if world.steps * TIME_STEP > MAX_SIMULATED_SECONDS:
+                    raise _Halt(
+                        f"the run has taken {MAX_SIMULATED_SECONDS:.0f} s of simulated time "
+                        "(MAX_SIMULATED_SECONDS): stopped"
+                    )
                 if at is not None:
                     for fault in self._faults:
                         self._fault_event(fault.during(world, fault_at, progress), fault, at)

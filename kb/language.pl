@@ -6,7 +6,7 @@
             instruction_text/2,     % +Instruction, -Text:string
             primitive/1             % +Instruction
           ]).
-:- use_module(library(lists), [member/2, nth1/3, append/3]).
+:- use_module(library(lists), [member/2, nth1/3, append/3, sum_list/2, last/2]).
 :- use_module(library(apply), [maplist/3, foldl/4]).
 :- use_module(world, [with_model/3, normal_place/2, value/2]).
 :- use_module(settings, [kb_setting/2]).
@@ -102,7 +102,8 @@ check_program(Decls, Instrs, Errors) :-
     reverse(DeclErrors0, DeclErrors),
     findall(E, ( member(Line-I, Instrs), instruction_error(I, Names, Line, E) ), InstrErrors),
     findall(E, ( member(Line-D, Decls), reference_error(D, Names, Decls, Line, E) ), RefErrors),
-    append([DeclErrors, RefErrors, InstrErrors], Errors0),
+    findall(E, cell_error(Decls, E), CellErrors),
+    append([DeclErrors, RefErrors, InstrErrors, CellErrors], Errors0),
     sort(line, @=<, Errors0, Errors).
 
 check_decl(Line-D, Names0 - Errs0, Names - Errs) :-
@@ -133,6 +134,16 @@ reference_error(part(Name, Size), _, _, Line, _{line: Line, message: M}) :-
     kb_setting(max_hand_opening, Max),
     \+ (number(Size), Size > 0, Size =< Max),
     format(string(M), "part ~w has size ~w; the hand holds parts from 0 to ~w m", [Name, Size, Max]).
+
+% The parts of all feeders together: the physics slows with every part.
+cell_error(Decls, _{line: Line, message: M}) :-
+    findall(C, ( member(_-feeder(_, _, _, _, C), Decls), integer(C) ), Counts),
+    sum_list(Counts, Total),
+    kb_setting(max_parts, Max),
+    Total > Max,
+    last(Decls, Line-_),
+    format(string(M), "the feeders hold ~D parts together; the cell holds at most ~D (max_parts)",
+           [Total, Max]).
 
 frame_kind(frame).
 frame_kind(feeder).

@@ -30,6 +30,8 @@ Lengths are in metres.
            'Parts may differ from their declared size by this much and still be the part (the paper: "a minimal variation in size").').
 
 % The cell.
+:- setting(max_parts, nonneg, 40,
+           'Parts in the cell at most, all feeders together: the physics takes time with every pair of parts that touch, and a program handles a few.').
 :- setting(max_feeder_count, nonneg, 20,
            'Parts one feeder holds at most: a row of 20 at a pitch of 5 cm is a metre long, the width of the table.').
 

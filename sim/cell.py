@@ -86,7 +86,7 @@ def _place_problem(place: Place) -> str | None:
 
 
 def _feeder_problems(slots: Sequence[Place]) -> list[tuple[int, str]]:
-    problems = []
+    problems = _overlaps(slots)
     for name in dict.fromkeys(p.name for p in slots):
         row = sorted((p for p in slots if p.name == name), key=lambda p: p.slot or 0)
         first = row[0]
@@ -109,6 +109,20 @@ def _feeder_problems(slots: Sequence[Place]) -> list[tuple[int, str]]:
                         "(the PITCH must be at least the part's size)",
                     )
                 )
+    return problems
+
+
+def _overlaps(slots: Sequence[Place]) -> list[tuple[int, str]]:
+    """Parts of different feeders that stand in each other's place."""
+    problems = []
+    for k, a in enumerate(slots):
+        for b in slots[k + 1 :]:
+            if a.name == b.name:
+                continue  # within a feeder: the pitch (below)
+            apart = ((a.size or 0.0) + (b.size or 0.0)) / 2
+            if abs(a.at[0] - b.at[0]) < apart and abs(a.at[1] - b.at[1]) < apart:
+                problems.append((b.line, f"{b.describe()} overlaps {a.describe()}"))
+                break
     return problems
 
 

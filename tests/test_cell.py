@@ -67,6 +67,20 @@ CANNOT_RUN = [
         "fixture fixture stands on slot 2 of feeder pickup",
     ),
     (
+        FEEDER,
+        FEEDER + "\nFEEDER more OF cube AT (0.65, -0.2, 0.025) PITCH (0, 0.1, 0) COUNT 2",
+        17,
+        "slot 1 of feeder more overlaps slot 3 of feeder pickup",
+    ),
+    (
+        FEEDER,
+        FEEDER.replace("COUNT 3", "COUNT 20")
+        + "\nFEEDER more OF cube AT (0.45, 0.0, 0.025) PITCH (0.06, 0, 0) COUNT 20"
+        + "\nFEEDER most OF cube AT (0.45, 0.1, 0.025) PITCH (0.06, 0, 0) COUNT 20",
+        25,
+        "the feeders hold 60 parts together; the cell holds at most 40 (max_parts)",
+    ),
+    (
         FIXTURE,
         "FIXTURE fixture AT (0.45, 0.25, -0.05)",
         21,

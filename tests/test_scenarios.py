@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import threading
 
+import pytest
+
 from bridge.kb import KnowledgeBase
 from bridge.language import Program
 from bridge.monitor import Monitor, RunResult
@@ -247,3 +249,12 @@ def test_two_runs_in_one_process_at_once(kb: KnowledgeBase, program: Program) ->
     assert placed(results["slip@6"]) == ["cube2"]
     assert rules(results["over_close@2"]) == ["hand_too_closed"]
     assert placed(results["over_close@2"]) == ["cube1"]
+
+
+def test_a_run_that_goes_on_too_long_stops_safely(
+    kb: KnowledgeBase, program: Program, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr("bridge.monitor.MAX_SIMULATED_SECONDS", 2.0)
+    r = Monitor(kb, program).run()
+    assert r.status == "halted"
+    assert r.reason == "the run has taken 2 s of simulated time (MAX_SIMULATED_SECONDS): stopped"
