@@ -34,6 +34,7 @@ column in one :class:`ProgramError`.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass, field
 from typing import Any
@@ -48,6 +49,8 @@ _TOKEN = re.compile(
 )
 DECLARATION_WORDS = ("FRAME", "PART", "FEEDER", "FIXTURE", "LABEL")
 MAX_PROGRAM_LINES = 2000  # a longer program is refused: programs are short, typos are not
+MAX_NUMBER = 1e6  # metres, counts: anything larger in a program is a typo
+MAX_DECLARATIONS = 500  # each place is checked against the cell (inverse kinematics, ~1 ms)
 
 
 @dataclass(frozen=True)
@@ -156,8 +159,13 @@ class _Line:
         tok = self.peek()
         if tok is None or tok.kind != "number":
             raise self.expected(what, after)
+        value = float(tok.text)
+        if not math.isfinite(value) or abs(value) > MAX_NUMBER:
+            raise self.error(
+                tok.column, f"{tok.text} is too large a number (at most {MAX_NUMBER:g})"
+            )
         self.pos += 1
-        return float(tok.text)
+        return value
 
     def punct(self, p: str, after: str) -> None:
         tok = self.peek()
@@ -183,12 +191,14 @@ class _Line:
 _DECLARATION_KEYWORDS = frozenset(DECLARATION_WORDS) | {"AT", "SIZE", "OF", "PITCH", "COUNT"}
 
 
-def parse_program(source: str, kb: KnowledgeBase) -> Program:
+def parse_program(source: str, kb: KnowledgeBase, check_cell: bool = True) -> Program:
     """Parse and check a program.
 
     Args:
         source: The program text.
         kb: The knowledge base that gives the instructions their syntax and meaning.
+        check_cell: Check the places against the cell (False for a program that
+            was checked when it was run, and is read again to query its run).
 
     Returns:
         The program, ready to run.
@@ -201,6 +211,7 @@ def parse_program(source: str, kb: KnowledgeBase) -> Program:
         w for row in syntax for w in row["words"] if isinstance(w, str)
     }
     lines = source.splitlines()
+    _check_characters(lines)
     if len(lines) > MAX_PROGRAM_LINES:
         raise ProgramError(
             [
@@ -240,6 +251,14 @@ def parse_program(source: str, kb: KnowledgeBase) -> Program:
     for name, index in labels.items():
         if index > len(instrs):
             problems.append(Problem(len(lines), 1, f"label {name} marks no instruction"))
+    if len(decls) > MAX_DECLARATIONS:
+        problems.append(
+            Problem(
+                decls[MAX_DECLARATIONS].line,
+                1,
+                f"a program may declare at most {MAX_DECLARATIONS} places and parts",
+            )
+        )
     if problems:
         raise ProgramError(problems)
     result = kb.check([d.as_kb() for d in decls], [i.as_kb() for i in instrs])
@@ -258,7 +277,7 @@ def parse_program(source: str, kb: KnowledgeBase) -> Program:
         Place(p["kind"], p["name"], p["line"], tuple(p["at"]), p.get("slot"), p.get("size"))
         for p in kb.places([d.as_kb() for d in decls])
     ]
-    misfits = cell_problems(places)
+    misfits = cell_problems(places) if check_cell else []
     if misfits:
         raise ProgramError([Problem(line, 1, message) for line, message in misfits])
     return Program(
@@ -269,6 +288,22 @@ def parse_program(source: str, kb: KnowledgeBase) -> Program:
         labels,
         source,
     )
+
+
+def _check_characters(lines: list[str]) -> None:
+    """Refuse text that is not Unicode: a lone surrogate (JSON can carry one)."""
+    for number, text in enumerate(lines, start=1):
+        for column, ch in enumerate(text, start=1):
+            if 0xD800 <= ord(ch) <= 0xDFFF:
+                raise ProgramError(
+                    [
+                        Problem(
+                            number,
+                            column,
+                            f"character U+{ord(ch):04X} is not text (a lone surrogate)",
+                        )
+                    ]
+                )
 
 
 def _declaration(line: _Line) -> Declaration:

@@ -188,8 +188,9 @@ read_(knowing_that(S1, K), S, Seen) -->
 % Through every clause of the knowledge K, each clause once on a path.
 knowledge_reads(K, S, Seen) -->
     { findall(Ref-Body,
-              ( clause(kb_rules:knowing_that(K1), Body, Ref),
-                \+ K1 \= K, \+ memberchk(Ref, Seen) ),
+              ( copy_term(K, K1),                  % K1 indexes the clauses of K
+                clause(kb_rules:knowing_that(K1), Body, Ref),
+                \+ memberchk(Ref, Seen) ),
               Clauses) },
     clauses_reads(Clauses, S, Seen).
 
@@ -365,8 +366,17 @@ fact_words(Fact, Text) :-
     (   nonvar(Fact), copy_term(Fact, F), clause(kb_rules:wording(F, Words), true)
     ->  maplist(word_text, Words, Texts),
         atomic_list_concat(Texts, A),
-        atom_string(A, Text)
+        kb_setting(max_fact_chars, Max),
+        cut_short(A, Max, Text)
     ;   fact_text(Fact, Text)
+    ).
+
+% Text, of at most Max characters (and then ending in ...).
+cut_short(A, Max, Text) :-
+    (   atom_length(A, N), N > Max
+    ->  Keep is Max - 3, sub_atom(A, 0, Keep, _, Start), atomic_list_concat([Start, '...'], Short),
+        atom_string(Short, Text)
+    ;   atom_string(A, Text)
     ).
 
 word_text(W, T) :-

@@ -7,6 +7,7 @@
 :- use_module(library(lists), [member/2, append/3]).
 :- use_module(library(apply), [maplist/3, exclude/3]).
 :- use_module(library(yall), [(>>)/3, (>>)/4]).
+:- use_module(library(solution_sequences), [limit/2]).
 :- use_module(library(error), [domain_error/2]).
 :- use_module(world, [with_model/3]).
 :- use_module(models, [conditions/1, condition/1, apply_postcondition/5,
@@ -165,9 +166,11 @@ establish([P|Ps], Search, M0, M, L0, L, Steps, Proofs) :-
 %   Why no recovery rule gives a plan: for each rule about one of Goals,
 %   in the order they are tried, `rule`, `goal` (the fact) and `reason`,
 %   in words: the first of its conditions that does not hold, or the first
-%   of its actions that cannot be planned, or that its plan was tried.
+%   of its actions that cannot be planned, or that its plan was tried. At
+%   most max_rules_explained of them.
 why_not(Run, Goals, M, Tried, Reasons) :-
-    findall(R, rule_why_not(Run, Goals, M, Tried, R), Reasons).
+    kb_setting(max_rules_explained, Max),
+    findall(R, limit(Max, rule_why_not(Run, Goals, M, Tried, R)), Reasons).
 
 rule_why_not(Run, Goals, M, Tried, _{rule: Name, goal: GoalText, reason: Why}) :-
     recovery_rule_in_order(Name, to_obtain Gs when Ss do Rs, _, _),

@@ -17,7 +17,9 @@
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(apply), [maplist/2, maplist/3, exclude/3, include/3]).
 :- use_module(library(lists), [member/2, append/3, subtract/3]).
+:- use_module(library(ordsets), [ord_intersection/3]).
 :- use_module(library(error), [domain_error/2, permission_error/3]).
+:- use_module(library(aggregate), [aggregate_all/3]).
 :- use_module(library(yall), [(>>)/2, (>>)/3]).
 :- use_module(rules, []).
 :- use_module(settings, [kb_setting/2]).
@@ -184,10 +186,26 @@ read_clauses(In, Text, Clauses) :-
 % All or none: the clauses, the checks of the whole, the version, in one
 % transaction (undone on any error, a limit cutting the call off included).
 add_clauses(Clauses, Origin, Version, Ids) :-
+    room_for(Clauses, Origin),
     transaction(( maplist(add_clause(Origin), Clauses, Ids),
                   check_knowledge(Ids),
                   retractall(version(_)),
                   assertz(version(Version)) )).
+
+% The knowledge base holds at most max_added_clauses clauses added by users.
+room_for(Clauses, Origin) :-
+    (   Origin == builtin
+    ->  true
+    ;   kb_setting(max_added_clauses, Max),
+        aggregate_all(count, ( rule_record(_, _, _, O, _), O \== builtin ), Have),
+        length(Clauses, New),
+        (   Have + New > Max
+        ->  format(atom(M), "the knowledge base holds ~D added clauses; ~D more would pass max_added_clauses (~D)",
+                   [Have, New, Max]),
+            permission_error(add, rule, M)
+        ;   true
+        )
+    ).
 
 %!  remove_origin(+Origin, +Version, -Error) is det.
 %
@@ -257,7 +275,7 @@ check_shape(precondition, T) :- !,
     arg(2, Head, Conditions),
     (   is_list(Conditions) -> true ; domain_error(precondition_list, Conditions) ).
 check_shape(wording, wording(_, Words)) :- !,
-    (   is_list(Words), forall(member(W, Words), ( string(W) ; var(W) ))
+    (   is_list(Words), length(Words, N), N =< 12, forall(member(W, Words), ( string(W) ; var(W) ))
     ->  true
     ;   domain_error(wording_words, Words)
     ).
@@ -487,11 +505,16 @@ effect_fact(Effects, F) :-
     ;   ( E = add(F) ; E = del(F) ; E = upd(F) )
     ).
 
+% (As sets, so that the check takes time in the size of the knowledge base,
+% not in its square.)
 knowledge_is_not_a_model_fact :-
-    (   clause(kb_rules:knowing_that(K), _, Ref), callable(K),
-        functor(K, N, A),
-        model_fact_functor(N/A)
-    ->  rule_clause(Id, Ref), rule_record(Id, _, _, Origin, _), where(Origin, Where),
+    findall(F, model_fact_functor(F), Fs0), sort(Fs0, Facts),
+    findall(N/A, ( clause(kb_rules:knowing_that(K), _), callable(K), functor(K, N, A) ), Ks0),
+    sort(Ks0, Knowledge),
+    ord_intersection(Facts, Knowledge, Both),
+    (   Both = [N/A|_]
+    ->  once(( clause(kb_rules:knowing_that(K), _, Ref), callable(K), functor(K, N, A) )),
+        rule_clause(Id, Ref), rule_record(Id, _, _, Origin, _), where(Origin, Where),
         format(atom(M), "knowing_that(~w) (~w) is about ~w/~w, a fact the models hold: the sensors and the semantics decide it, not knowledge",
                [N, Where, N, A]),
         misplaced(M)
@@ -644,7 +667,7 @@ domain_message(text_without_quasi_quotations, "quasi-quotations are not read").
 domain_message(sensor_strata, "the sensor rules cannot be ordered").
 domain_message(postcondition_effects, "the effects of a postcondition are written out in its head, a list of add(F), del(F), upd(A = V) and if C then [...] else [...]; its body may only compute values, not").
 domain_message(precondition_list, "the conditions of a precondition are a list written out in its head, not").
-domain_message(wording_words, "a wording is a list of strings and the fact's variables, not").
+domain_message(wording_words, "a wording is a list of at most 12 strings and the fact's variables, not").
 
 goal_name(G, Name) :-
     (   callable(G), G = M:G1, atom(M), callable(G1)

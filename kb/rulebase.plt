@@ -98,6 +98,22 @@ test(versions, [cleanup((remove_origin(t_v, 7, _), set_rule_set_version(0)))]) :
     rule_set_version(6),
     V0 \== 6.
 
+test(a_large_knowledge_base_still_takes_rules,
+     [cleanup(forall(member(O, [t_big_post, t_big_0, t_big_1, t_big_2, t_big_3, t_big_4, t_big_5, t_last]),
+                     remove_origin(O, 0, _)))]) :-
+    % the checks of the whole knowledge base stay within the limits as it grows
+    numlist(1, 1300, Ns),
+    findall(T, ( member(N, Ns), format(atom(T), "add(t_e~d)", [N]) ), Es),
+    atomic_list_concat(Es, ', ', Effects),
+    format(string(Post), "instruction(t_big(F), syntax(['TBIG', frame(F)])). post(t_big(_), [~w]).", [Effects]),
+    add_rules_text(Post, t_big_post, 0, _, none),
+    forall(between(0, 5, B),
+           ( findall(S, ( between(1, 700, I), format(string(S), "knowing_that(t_k~d_~d).~n", [B, I]) ), Ss),
+             atomic_list_concat(Ss, Text),
+             format(atom(O), "t_big_~d", [B]),
+             kb_sandbox:limited(kb_rulebase:add_rules_text(Text, O, 0, _, none)) )),
+    kb_sandbox:limited(kb_rulebase:add_rules_text("recovery_rule(t_last, to_obtain [t_zzz] when [] do [stop(x)]).", t_last, 0, _, none)).
+
 contains(S, Sub) :- once(sub_string(S, _, _, _, Sub)).
 
 :- end_tests(kb_rulebase).

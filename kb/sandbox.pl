@@ -138,12 +138,13 @@ limited(Goal) :-
     ;   true
     ).
 
-% The stacks overflowed: the rule that ran last is named (the stack of
-% running rules has unwound, the rule entered last is remembered).
+% The stacks overflowed: the rules running where they did are named (the
+% stack of rules has unwound by now; kb_vocabulary keeps a copy that does
+% not unwind).
 stack_cut_off(Stack, _) :-
     memberchk(Stack, [stack, global_stack, local_stack, trail_stack]), !,
     kb_setting(max_stack_bytes_per_call, Bytes),
-    kb_vocabulary:rule_stack(Rules),
+    kb_vocabulary:rules_seen_running(Rules),
     throw(error(resource_error(stack), cut_off(Bytes, Rules))).
 stack_cut_off(Other, Context) :-
     throw(error(resource_error(Other), Context)).

@@ -88,6 +88,13 @@ test(a_stack_overflow_names_the_rule, [cleanup(remove_rules(Id))]) :-
     catch(limited(kb_rules:knowing_that(test_grow([]))), error(resource_error(R), cut_off(_, Rules)), true),
     memberchk(R, [stack, inferences]),
     memberchk(Id, Rules).
+test(a_stack_overflow_names_the_rule_running_not_one_that_returned,
+     [cleanup(maplist(remove_rules, [V, A]))]) :-
+    add_rules_text("knowing_that(test_victim(1)) :- true.", test, 0, [V], none),
+    add_rules_text("knowing_that(test_boom(X)) :- numlist(1, 100000, L), knowing_that(test_victim(_)), findall(L, between(1, inf, _), X).",
+                   test, 0, [A], none),
+    catch(limited(kb_rules:knowing_that(test_boom(_))), error(resource_error(stack), cut_off(_, Rules)), true),
+    Rules = [A|_].
 test(big_integers_are_refused, [throws(error(resource_error(_), _))]) :-
     limited(_ is 7 ** 100000).
 test(building_a_long_list_in_one_step_is_refused, [throws(error(resource_error(_), _))]) :-

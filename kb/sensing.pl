@@ -6,8 +6,8 @@
             interpret/3             % +Run, +Readings:list, -Facts:list
           ]).
 :- use_module(ops, [op(_, _, _)]).
-:- use_module(library(lists), [member/2, append/3, nth1/3]).
-:- use_module(library(apply), [foldl/4, maplist/3, exclude/3]).
+:- use_module(library(lists), [member/2, append/3, nth1/3, last/2]).
+:- use_module(library(apply), [foldl/4, maplist/3]).
 :- use_module(library(pairs), [pairs_values/2, group_pairs_by_key/2]).
 :- use_module(library(assoc), [list_to_assoc/2, get_assoc/3]).
 :- use_module(library(yall), [(>>)/2, (>>)/3]).
@@ -34,12 +34,13 @@ every rule that can conclude it, and a rule that reads a fact under
 negation (`not object_held`), or through findall/forall, comes in a
 later stratum than every rule that can conclude it. So a rule a user adds
 that concludes `object_held` is seen by the built-in `clear_hand` rule,
-whatever the order the rules were added in. Rules that read each other's
-conclusions only positively, in a circle, share a stratum and are applied
+whatever the order the rules were added in. Within a stratum the rules
+apply in the order they were added in (the facts come out in that order
+too); when one reads what a rule after it concludes (rules that read each
+other's conclusions positively, in a circle, say), the stratum is applied
 until nothing new follows. A set of rules that reads its own conclusions
 under negation has no strata: adding the rule that would make it so is
-refused (kb_rulebase). Within a stratum, the order is the order the rules
-were added in; the facts come out in that order too.
+refused (kb_rulebase).
 
     ?- readings_terms(_{touching: ["left", "right"], gripper_width: 0.05,
                         gripper_target: 0.04, arm_position: [0.5, 0, 0.1],
@@ -212,29 +213,17 @@ group_levels([L-R|T], [[R|Rs]|Gs]) :-
 same_level(L, [L1-R|T], [R|Rs], Rest) :- L1 == L, !, same_level(L, T, Rs, Rest).
 same_level(_, Rest, [], Rest).
 
-% Producers before the rules that read them, else the order they came in;
-% a circle of positive reads is applied until nothing new follows.
-stratum(Deps, Rules, stratum(Recursive, Ordered)) :-
-    maplist([rule(P, _, _, _, _), P]>>true, Rules, Members),
-    kahn(Rules, Deps, Members, [], Ordered, false, Recursive0),
-    (   Recursive0 == false,
-        member(rule(P, _, _, _, _), Rules), arg(P, Deps, Ds), memberchk(dep(pos, P), Ds)
-    ->  Recursive = true                       % a rule that reads its own conclusion
-    ;   Recursive = Recursive0
+% The rules of a stratum apply in the order they came in. When a rule reads
+% what a rule at its place or after it in the stratum concludes, one pass
+% may not see it all: the stratum is applied until nothing new follows.
+stratum(Deps, Rules, stratum(Recursive, Rules)) :-
+    Rules = [rule(First, _, _, _, _)|_],
+    last(Rules, rule(Last, _, _, _, _)),
+    (   member(rule(P, _, _, _, _), Rules),
+        arg(P, Deps, Ds),
+        member(dep(pos, Q), Ds),
+        Q >= P, Q >= First, Q =< Last,
+        memberchk(rule(Q, _, _, _, _), Rules)
+    ->  Recursive = true
+    ;   Recursive = false
     ).
-
-kahn([], _, _, _, [], R, R) :- !.
-kahn(Rules, Deps, Members, Done, [R|Rest], R0, Recursive) :-
-    (   member(R, Rules), ready(R, Deps, Members, Done)
-    ->  R1 = R0
-    ;   Rules = [R|_], R1 = true               % a circle: take the first
-    ),
-    R = rule(P, _, _, _, _),
-    exclude(at_position(P), Rules, Left),
-    kahn(Left, Deps, Members, [P|Done], Rest, R1, Recursive).
-
-at_position(P, rule(Q, _, _, _, _)) :- Q == P.
-
-ready(rule(P, _, _, _, _), Deps, Members, Done) :-
-    arg(P, Deps, Ds),
-    \+ ( member(dep(pos, Q), Ds), Q \== P, memberchk(Q, Members), \+ memberchk(Q, Done) ).

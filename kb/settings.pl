@@ -86,6 +86,12 @@ Lengths are in metres.
            'Deepest term a fact prints in full; deeper parts print as ... (a rule may build terms of any depth, text must stay small).').
 
 % Limits of the recovery search and of recovery at run time.
+:- setting(max_added_clauses, nonneg, 200000,
+           'Clauses users may add in all: every check of a new text looks over the knowledge base, and 200,000 keep it within max_seconds_per_call.').
+
+:- setting(max_rules_explained, nonneg, 12,
+           'Recovery rules a halt explains at most (why each does not apply): a reason a person reads.').
+
 :- setting(max_recovery_depth, nonneg, 3,
            'How many times a recovery action''s failed precondition may become a new goal, one inside the other.').
 :- setting(max_recovery_attempts, nonneg, 4,

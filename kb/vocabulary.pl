@@ -6,6 +6,7 @@
             enter_rule/2,           % +RuleId, -Outer
             leave_rule/1,           % +Outer
             rule_stack/1,           % -RuleIds:list
+            rules_seen_running/1,   % -RuleIds:list
             forget_rules/0
           ]).
 :- use_module(library(error), [permission_error/3, instantiation_error/1, must_be/2]).
@@ -283,7 +284,7 @@ reads(G, _) --> { var(G) }, !.
 reads((A, B), S) --> !, reads(A, S), reads(B, S).
 reads((A ; B), S) --> !, reads(A, S), reads(B, S).
 reads((A -> B), S) --> !, { negated(S, N) }, reads(A, N), reads(B, S).
-reads((A *-> B), S) --> !, reads(A, S), reads(B, S).
+reads((A *-> B), S) --> !, { negated(S, N) }, reads(A, N), reads(B, S).   % A may fail: its else
 reads(\+ A, S) --> !, { negated(S, N) }, reads(A, N).
 reads(once(A), S) --> !, reads(A, S).
 reads(ignore(A), S) --> !, { negated(S, N) }, reads(A, N).
@@ -322,13 +323,17 @@ world_reads(part_seen_at(_), [part_seen(_, _)]).
 enter_rule(Id, Outer) :-
     (   nb_current(reprise_rule_stack, Outer) -> true ; Outer = [] ),
     b_setval(reprise_rule_stack, [Id|Outer]),
-    nb_setval(reprise_last_rule, Id).
+    nb_setval(reprise_last_rule, Id),
+    innermost([Id|Outer], 8, Top),
+    nb_setval(reprise_rules_seen, Top).
 
 %!  leave_rule(+Outer) is det.
 %
 %   The clause ended: the stack is Outer again.
 leave_rule(Outer) :-
-    b_setval(reprise_rule_stack, Outer).
+    b_setval(reprise_rule_stack, Outer),
+    innermost(Outer, 8, Top),
+    nb_setval(reprise_rules_seen, Top).
 
 %!  rule_stack(-RuleIds:list) is det.
 %
@@ -344,12 +349,22 @@ innermost([], _, []) :- !.
 innermost(_, 0, []) :- !.
 innermost([Id|Ids], N, [Id|Top]) :- N1 is N - 1, innermost(Ids, N1, Top).
 
+%!  rules_seen_running(-RuleIds:list) is det.
+%
+%   The innermost rules running as last seen entering or leaving, then the
+%   rule entered last: a copy of the stack that backtracking and exceptions
+%   do not unwind (for a stack overflow, named once the stacks are free).
+rules_seen_running(Ids) :-
+    (   nb_current(reprise_rules_seen, Seen), is_list(Seen) -> true ; Seen = [] ),
+    (   nb_current(reprise_last_rule, Last), atom(Last) -> append(Seen, [Last], Ids) ; Ids = Seen ).
+
 %!  forget_rules is det.
 %
 %   A call starts: no rule has run, no text was made.
 forget_rules :-
     b_setval(reprise_rule_stack, []),
     nb_setval(reprise_last_rule, none),
+    nb_setval(reprise_rules_seen, []),
     nb_setval(reprise_text_made, 0).
 
 % ---------------------------------------------------------------------
@@ -445,20 +460,35 @@ stepwise_subtract([E|T], D, R) :-
     stepwise_subtract(T, D, R1).
 
 % The characters of a text argument: an atom, string or number, or a
-% list of characters, codes or texts (as atomic_list_concat/2 takes them).
+% list of characters, codes or texts (as atomic_list_concat/2 takes them),
+% each element at least one. A list longer than max_text_length is that
+% long at least, and is not gone through.
 text_length(T, N) :-
     (   atomic(T) -> atom_length(T, N)
-    ;   list_length(T, Len), Len =< 1000000
-    ->  foldl(element_length, T, Len, N)
+    ;   list_length(T, Len)
+    ->  (   max_text_length(Max), Len > Max
+        ->  N = Len
+        ;   foldl(element_length, T, 0, N)
+        )
     ;   N = 0
     ).
 
 % A code counts as one character (a code is at most 7 digits as text).
 element_length(E, N0, N) :-
-    (   integer(E), E >= 0, E =< 0x10FFFF -> N = N0
-    ;   atomic(E) -> atom_length(E, L), N is N0 + L - 1
-    ;   N = N0
+    (   integer(E), E >= 0, E =< 0x10FFFF -> N is N0 + 1
+    ;   atomic(E) -> atom_length(E, L), N is N0 + max(1, L)
+    ;   N is N0 + 1
     ).
+
+% All the text a call of Pred on Args touches: the texts of its arguments,
+% and a separator as often as it joins (atomic_list_concat/3).
+texts_length(atomic_list_concat, [L, Sep, A], N) :- !,
+    texts_length(any, [L, A], N0),
+    text_length(Sep, NS),
+    (   list_length(L, Len) -> Joins is max(0, Len - 1) ; Joins = 0 ),
+    N is N0 + NS * max(1, Joins).
+texts_length(_, Args, N) :-
+    foldl([A, N0, N1]>>(text_length(A, L), N1 is N0 + L), Args, 0, N).
 
 %   bounded_text(+Pred, +Args) calls Pred(Args...), a predicate on texts,
 %   when all its texts together are at most max_text_length characters
@@ -467,12 +497,12 @@ element_length(E, N0, N) :-
 %   the stacks max_stack_bytes_per_call limits, and an enumeration such as
 %   sub_atom/5 makes many).
 bounded_text(Pred, Args) :-
-    foldl([A, N0, N]>>(text_length(A, L), N is N0 + L), Args, 0, Total),
+    texts_length(Pred, Args, Total),
     max_text_length(Max),
     (   Total > Max -> too_long(max_text_length, Max) ; true ),
     Goal =.. [Pred|Args],
     call(Goal),
-    foldl([A, N0, N]>>(text_length(A, L), N is N0 + L), Args, 0, Made),
+    texts_length(Pred, Args, Made),
     text_made(Made).
 
 text_made(N) :-

@@ -64,4 +64,16 @@ test(text_made_in_a_call_is_bounded, [throws(error(resource_error(max_text_per_c
     length(Cs, 4000), maplist(=(0'a), Cs), atom_codes(A, Cs),
     findall(S, kb_vocabulary:bounded_text(sub_atom, [A, _, _, _, S]), _).
 
+test(a_list_too_long_to_count_is_too_long, [throws(error(resource_error(max_text_length), _))]) :-
+    length(L, 2000000), maplist(=(0'1), L),
+    kb_vocabulary:bounded_text(number_codes, [_, L]).
+test(a_separator_counts_each_time_it_joins, [throws(error(resource_error(max_text_length), _))]) :-
+    length(Cs, 100), maplist(=(0'a), Cs), atom_codes(Sep, Cs),
+    length(L, 100), maplist(=(''), L),
+    kb_vocabulary:bounded_text(atomic_list_concat, [L, Sep, _]).
+test(a_soft_cut_condition_is_read_under_negation) :-
+    compile_body((holds(fact_b) *-> fail ; true), B),
+    goal_reads(B, Reads),
+    memberchk(neg(fact_b), Reads).
+
 :- end_tests(kb_vocabulary).

@@ -45,8 +45,10 @@ class GuardedH11(H11Protocol):
     opening (or of the last response), and its body within ``body_timeout``
     of the head; a connection whose client has not sent a whole request by
     then is closed, and so is one whose response went out before its body
-    came in (a 408 or 413). Beyond ``max_connections`` open at once, a new
-    connection is answered 503 and closed. Errors are JSON ``{"detail"}``.
+    came in (a 408 or 413), and so is one whose client does not take in an
+    answer within ``body_timeout`` (its buffer would stay in memory). Beyond
+    ``max_connections`` open at once, a new connection is answered 503 and
+    closed. Errors are JSON ``{"detail"}``.
     """
 
     header_timeout: float = 10.0  # set by serve() from the settings
@@ -56,6 +58,7 @@ class GuardedH11(H11Protocol):
     def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
         super().connection_made(transport)
         self._deadline: asyncio.TimerHandle | None = None
+        self._drain_deadline: asyncio.TimerHandle | None = None
         self._waiting_for = "head"
         if len(self.connections) > self.max_connections:
             transport.write(
@@ -87,7 +90,30 @@ class GuardedH11(H11Protocol):
 
     def connection_lost(self, exc: Exception | None) -> None:
         self._disarm()
+        self._cancel_drain()
         super().connection_lost(exc)
+
+    def pause_writing(self) -> None:
+        """The client reads slower than the answer is written: it has ``body_timeout``
+        to take in what is waiting, or the connection (and its buffer) goes."""
+        super().pause_writing()
+        self._cancel_drain()
+        self._drain_deadline = self.loop.call_later(self.body_timeout, self._not_reading)
+
+    def resume_writing(self) -> None:
+        super().resume_writing()
+        self._cancel_drain()
+
+    def _cancel_drain(self) -> None:
+        if getattr(self, "_drain_deadline", None) is not None:
+            assert self._drain_deadline is not None
+            self._drain_deadline.cancel()
+            self._drain_deadline = None
+
+    def _not_reading(self) -> None:
+        self._drain_deadline = None
+        if not self.transport.is_closing():
+            self.transport.abort()  # close would wait to write what is buffered
 
     def send_400_response(self, msg: str) -> None:
         self.transport.write(_raw_response(400, msg))

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
 from bridge.monitor import MONITOR_MODES
 
@@ -22,6 +22,18 @@ EXAMPLE_SOURCE = (
 )
 
 
+def unicode_text(value: str) -> str:
+    """Text that is Unicode through and through: a lone surrogate (which JSON can
+    carry, as \\ud800) cannot be stored or handed to the knowledge base."""
+    for k, ch in enumerate(value):
+        if 0xD800 <= ord(ch) <= 0xDFFF:
+            raise ValueError(f"character {k + 1} is U+{ord(ch):04X}, a lone surrogate, not text")
+    return value
+
+
+Text = Annotated[str, AfterValidator(unicode_text)]
+
+
 class Error(BaseModel):
     detail: str = Field(description="What was wrong, and where.")
 
@@ -34,8 +46,8 @@ class ProgramIn(BaseModel):
     model_config = ConfigDict(
         json_schema_extra={"examples": [{"name": "feeder", "source": EXAMPLE_SOURCE}]}
     )
-    name: str = Field(min_length=1, max_length=200)
-    source: str = Field(min_length=1, description="Program text (see the README's language).")
+    name: Text = Field(min_length=1, max_length=200)
+    source: Text = Field(min_length=1, description="Program text (see the README's language).")
 
 
 class ProgramOut(BaseModel):
@@ -61,8 +73,8 @@ class RunIn(BaseModel):
         }
     )
     program_id: str | None = Field(default=None, description="A program posted before ...")
-    source: str | None = Field(default=None, description="... or the program text itself.")
-    faults: list[str] = Field(default_factory=list, description="Fault specs, e.g. slip@6.")
+    source: Text | None = Field(default=None, description="... or the program text itself.")
+    faults: list[Text] = Field(default_factory=list, description="Fault specs, e.g. slip@6.")
     seed: int = Field(default=0, ge=0, le=2**31 - 1)
     monitor: MonitorMode = "full"
 
@@ -119,7 +131,7 @@ class RuleIn(BaseModel):
             ]
         }
     )
-    text: str = Field(
+    text: Text = Field(
         min_length=1, description="One or more Prolog clauses, each ending with a full stop."
     )
 
@@ -166,7 +178,7 @@ class RuleSetOut(BaseModel):
 
 class QueryIn(BaseModel):
     model_config = ConfigDict(json_schema_extra={"examples": [{"goal": "holds(arm = A)"}]})
-    goal: str = Field(min_length=1, max_length=4096)
+    goal: Text = Field(min_length=1, max_length=4096)
 
 
 class QueryOut(BaseModel):

@@ -459,7 +459,7 @@ class RunManager:
         if active is not None and active.status != "pending":
             return self.kb.query(rid, goal, max_answers)
         models = self.models(rid)
-        program = parse_program(run["source"], self.kb)
+        program = parse_program(run["source"], self.kb, check_cell=False)  # it ran
         scratch = new_id("query")
         try:
             self.kb.load_models(scratch, program.kb_declarations(), models)

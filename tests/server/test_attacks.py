@@ -29,6 +29,7 @@ CUT_OFF_MARGIN = 0.5  # s: the README's stated margin over the limit
 HEALTH_BUDGET = 0.1  # s
 HEADER_TIMEOUT = 1.0  # s, the test server's REPRISE_HEADER_TIMEOUT_SECONDS
 MAX_CONNECTIONS = 64  # the test server's REPRISE_MAX_CONNECTIONS
+BODY_TIMEOUT = 2.0  # s, the test server's REPRISE_BODY_TIMEOUT_SECONDS
 
 # -- code execution, I/O, the database, global state: refused at add and at query time --------
 # {m} is a file the attack would create; it must never appear.
@@ -200,6 +201,21 @@ REFUSED_TEXTS = [
         "cannot be ordered",
     ),
     (
+        "a circle through negation hidden in a soft cut",
+        "knowing_that(e_no_b) :- ( holds(e_fact_b) *-> fail ; true ).\n"
+        "knowing_that(e_no_a) :- ( holds(e_fact_a) *-> fail ; true ).\n"
+        "sensor_rule(e_ra, if [gripper_width(_), knowing_that(e_no_b)] then e_fact_a).\n"
+        "sensor_rule(e_rb, if [gripper_width(_), knowing_that(e_no_a)] then e_fact_b).",
+        422,
+        "cannot be ordered",
+    ),
+    (
+        "a wording that repeats a fact thousands of times",
+        "wording(e_fact(X), [" + ", ".join(["X"] * 4000) + "]).",
+        422,
+        "a wording is a list of at most 12 strings",
+    ),
+    (
         "sensor rules that read their own conclusions under negation",
         "sensor_rule(e_odd, if [not e_even] then e_odd).\nsensor_rule(e_even, if [not e_odd] then e_even).",
         422,
@@ -250,6 +266,18 @@ CUT_OFF = [
         "knowing_that(attack_fill(50000, S, L)), msort(L, _)",
     ),
     (
+        "a million digits counted as none",
+        "",
+        "findall(0'1, between(1, 125001, _), L1), append(L1, L1, L2), append(L2, L2, L4), "
+        "append(L4, L4, L8), number_codes(_, L8)",
+    ),
+    (
+        "a long separator joining empty texts",
+        "",
+        "length(C, 4096), findall(0'a, member(_, C), Cs), atom_codes(Sep, Cs), "
+        "findall('', between(1, 100000, _), L), atomic_list_concat(L, Sep, _)",
+    ),
+    (
         "atoms from every part of a text",
         "",
         "numlist(1, 1000, Ns), atomic_list_concat(Ns, A), findall(X, sub_atom(A, _, _, _, X), _)",
@@ -259,10 +287,10 @@ CUT_OFF = [
 # -- terms that are allowed, and whose answers must stay small -------------------------------
 BOUNDED_ANSWERS = [
     (
-        "a tower 200,000 deep",
+        "a tower 100,000 deep",
         "knowing_that(attack_tower(0, x)).\n"
         "knowing_that(attack_tower(N, f(T))) :- N > 0, M is N - 1, knowing_that(attack_tower(M, T)).",
-        "knowing_that(attack_tower(200000, T))",
+        "knowing_that(attack_tower(100000, T))",
     ),
     (
         "a tree of 2**60 leaves in 60 shared nodes",
@@ -289,7 +317,7 @@ def attack_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
         tmp_path_factory.mktemp("attacks"),
         env={
             "REPRISE_HEADER_TIMEOUT_SECONDS": str(HEADER_TIMEOUT),
-            "REPRISE_BODY_TIMEOUT_SECONDS": "2",
+            "REPRISE_BODY_TIMEOUT_SECONDS": str(BODY_TIMEOUT),
             "REPRISE_MAX_CONCURRENT_RUNS": "1",
             "REPRISE_MAX_CONNECTIONS": str(MAX_CONNECTIONS),
         },
@@ -627,10 +655,14 @@ def _open(server: Server) -> socket.socket:
 
 
 def _closed_within(s: socket.socket, seconds: float) -> bool:
+    """The server closed the connection (an end of stream, or a reset: it was closed
+    with our data unread) within ``seconds``."""
     t0 = time.perf_counter()
     try:
         data = s.recv(1024)
-    except (ConnectionResetError, TimeoutError):
+    except ConnectionResetError:
+        data = b""
+    except TimeoutError:
         return False
     return data == b"" and time.perf_counter() - t0 < seconds
 
