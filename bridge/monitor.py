@@ -127,9 +127,8 @@ def layout_of(program: Program) -> Layout:
             numbered[part] = numbered.get(part, 0) + 1
             centre = (x + k * dx, y + k * dy, z + k * dz)
             parts.append((f"{part}{numbered[part]}", centre, size, slot))
-    fixtures = program.declared("fixture")
-    fixture = tuple(fixtures[0].fields["at"]) if fixtures else None
-    return Layout(parts=tuple(parts), fixture=fixture)
+    fixtures = tuple((f.name, tuple(f.fields["at"])) for f in program.declared("fixture"))
+    return Layout(parts=tuple(parts), fixtures=fixtures)
 
 
 @dataclass
@@ -407,6 +406,8 @@ class Monitor:
                 raise _Halt(f"rule {plan['rule']} says stop: {text}")
             if kind == "revise":
                 self.kb.revise(self.run_id, k)
+                # what the sensors conclude may follow from what was corrected
+                self.kb.sense(self.run_id, self._readings())
                 self._emit("recovery_action", step=k, text=text)
                 continue
             if self.mode != "none":
@@ -512,6 +513,10 @@ class Monitor:
         return {
             "parts": parts,
             "on_fixture": [n for n, p in parts.items() if p["on_fixture"]],
+            "fixtures": {
+                f: [n for n, p in parts.items() if p["on_fixture"] == f]
+                for f, _ in world.layout.fixtures
+            },
             "held": world.holding(),
             "arm": [round(v, 4) for v in world.grasp_position()],
             "gripper_width": round(world.gripper_width(), 4),

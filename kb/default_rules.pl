@@ -31,13 +31,20 @@ post(move_directly(Frame), [upd(arm = Frame)]).
 % OPEN HAND TO d            post: if ObjectHeld then ADD ClearHand,
 %                                 DEL ObjectHeld, ObjectSize, ObjectPickedUpAt;
 %                                 UPD HandOpening = d
+% Beyond the paper, the models know where the program puts parts: opening
+% the hand on a part puts that part where the hand is (part_placed/2), and
+% the sensors then check that it is seen there (part_misplaced/1, below).
 prec(open_hand(_), []).
 post(open_hand(D),
      [ if object_held
        then [add(clear_hand), del(object_held), del(object_size = _),
-             del(object_picked_up_at = _)],
+             del(object_picked_up_at = _),
+             if held_part = P
+             then [add(part_placed(P, Arm)), del(held_part = _)]
+             else [add(part_placed(a_part, Arm))]],   % one the camera did not tell
        upd(hand_opening = D)
-     ]).
+     ]) :-
+    holds(arm = Arm).
 
 % CLOSE HAND TO d           prec: ClearHand
 %                           post: UPD HandOpening = d;
@@ -53,7 +60,9 @@ post(close_hand(D),
        if sensed(object_held)
        then [add(object_held), upd(object_size = D),
              upd(object_picked_up_at = Arm), del(clear_hand),
-             del(grasp_missed_at = _)]
+             del(grasp_missed_at = _),
+             if knowing_that(part_at_hand(Arm, P))   % the part the camera saw there
+             then [upd(held_part = P), del(part_placed(P, _)), del(part_misplaced(P))]]
        else [upd(grasp_missed_at = Arm), del(object_picked_up_at = _)]
      ]) :-
     holds(arm = Arm).
@@ -75,6 +84,7 @@ sensed_attribute(arm).
 sensed_attribute(hand_opening).
 sensed_attribute(object_held).
 sensed_attribute(clear_hand).
+sensed_attribute(part_misplaced).
 
 % What is watched while an instruction runs (the facts it does not change
 % must keep holding). The hand opening is not: finger pads flex as the arm
@@ -82,6 +92,7 @@ sensed_attribute(clear_hand).
 watched_during(arm).
 watched_during(object_held).
 watched_during(clear_hand).
+watched_during(part_misplaced).
 
 % Continuous values are the same within a tolerance (kb_settings).
 tolerance(arm, arm_position_tolerance).
@@ -131,6 +142,13 @@ sensor_rule(clear_hand,
 sensor_rule(part_seen,
     if [part_pose(Part, P, Tilt), Tilt < part_upright_tilt] then part_seen(Part, P)).
 
+% A part the program put somewhere is seen resting there, upright: or it is
+% misplaced (it slid in the hand, dropped beside the place, was pushed
+% away, fell over, or is gone).
+sensor_rule(part_misplaced,
+    if [part_placed(Part, At), not knowing_that(seen_resting(Part, At))]
+    then part_misplaced(Part)).
+
 % The arm is at the declared frame it is nearest to, when within
 % arm_position_tolerance of it; elsewhere it is at its position.
 knowing_that(arm_place(P, Frame)) :-
@@ -165,6 +183,21 @@ recovery_rule(regrasp_next,
     when [clear_hand]
     do [compute(next_pickup(P)), compute(object_size(S)), grab_object(P, S)]).
 
+% A part the program put down is not where it was put, and the camera sees
+% it standing: pick it up where it is and put it where it belongs.
+recovery_rule(place_again,
+    to_obtain [not part_misplaced(Part)]
+    when [clear_hand, part_placed(Part, At), part_seen(Part, Seen)]
+    do [compute(part_size(Part, S)), grab_object(Seen, S), put_object(At)]).
+
+% It cannot be seen (fallen over, knocked out of reach, gone): forget it,
+% take the next part in the feeder and put that there instead.
+recovery_rule(place_next,
+    to_obtain [not part_misplaced(Part)]
+    when [clear_hand, part_placed(Part, At), not part_seen(Part, _)]
+    do [compute(next_part(Other, Next)), compute(part_size(Other, S)),
+        forget(part_placed(Part, At)), grab_object(Next, S), put_object(At)]).
+
 % If the arm is not in the right place:
 %   to obtain Arm = Frame2 when Arm = Frame1, Dist(Arm, Frame2) < 5
 %   do MOVE ARM TO frame2 DIRECTLY
@@ -195,6 +228,29 @@ recovery_rule(part_size_varies,
     when [object_held, hand_opening = Now, abs(Now - Opening) =< part_size_tolerance]
     do [revise(object_size = Now), revise(hand_opening = Now)]).
 
+% A part put down falls as far as what is below it: it rests at the place
+% it was let go, or under it, within part_place_tolerance across.
+knowing_that(seen_resting(Part, At)) :-
+    holds(part_seen(Part, xyz(X, Y, Z))),
+    position(At, xyz(AX, AY, AZ)),
+    value(part_place_tolerance, Tol),
+    sqrt((X - AX) ** 2 + (Y - AY) ** 2) =< Tol,
+    Z =< AZ + Tol.
+
+% The part the hand closes on: the one the camera saw nearest the hand.
+knowing_that(part_at_hand(Arm, Part)) :-
+    findall(D-Part, ( holds(part_seen(Part, P)), dist(Arm, P, D) ), Near),
+    msort(Near, [D0-Part|_]),
+    value(part_search_radius, R),
+    D0 =< R.
+
+% A part put down that the camera did not tell apart (a_part) rests where
+% it was put if any part does.
+knowing_that(seen_resting(a_part, At)) :-
+    holds(part_seen(Part, _)),
+    Part \== a_part,
+    knowing_that(seen_resting(Part, At)), !.
+
 % ---------------------------------------------------------------------
 % "Knowing that": background knowledge the recovery rules use.
 % ---------------------------------------------------------------------
@@ -210,11 +266,22 @@ knowing_that(next_pickup(X + D)) :-
     feeder_pitch(D),
     feeder_slot(X + D).
 
+% A part standing in a feeder slot that the program has not put anywhere.
+knowing_that(next_part(Part, Slot)) :-
+    holds(part_seen(Part, Slot)),
+    feeder_slot(Slot),
+    \+ holds(part_placed(Part, _)), !.
+
 knowing_that(object_size(S)) :-
     (   holds(object_size = S)
     ->  true
     ;   feeder_part_size(S)
     ).
+
+% PutObject(At): carry what the hand holds over At, come down, let go, rise.
+compound_action(put_object(At), [move(Above), move_directly(At), open_hand(W), move_directly(Above)]) :-
+    approach_point(At, Above),
+    value(max_hand_opening, W).
 
 % GrabObject(P, S): rise clear of the parts, open wider than the part,
 % come down on it, grip, lift.
@@ -249,3 +316,12 @@ wording(part_seen(P, At), ["the camera sees ", P, " at ", At]).
 wording(next_pickup(_), ["there is a next part to pick up in the feeder"]).
 wording(object_size(_), ["the size of the part is known"]).
 wording(part_near(Spot, _), ["the camera sees a part near ", Spot]).
+wording(part_placed(a_part, At), ["the program put a part at ", At]).
+wording(part_placed(P, At), ["the program put ", P, " at ", At]).
+wording(part_misplaced(a_part), ["the part the program put down is not where it put it"]).
+wording(part_misplaced(P), ["", P, " is not where the program put it"]).
+wording(not part_misplaced(a_part), ["the part the program put down is where it put it"]).
+wording(not part_misplaced(P), ["", P, " is where the program put it"]).
+wording(held_part = P, ["the hand holds ", P]).
+wording(next_part(_, _), ["there is a next part standing in the feeder"]).
+wording(part_size(P, _), ["the size of ", P, " is known"]).

@@ -28,10 +28,19 @@ test(the_sensors_settle_the_current_branch, [setup(setup), cleanup(cleanup)]) :-
     \+ memberchk(object_held, M).
 test(open_hand_releases_what_it_held, [setup(setup), cleanup(cleanup)]) :-
     apply_postcondition(r_models, open_hand(0.08),
-                        [object_held, object_size = 0.05, object_picked_up_at = pickup, hand_opening = 0.05],
+                        [arm = park, object_held, object_size = 0.05, object_picked_up_at = pickup,
+                         hand_opening = 0.05, held_part = cube1],
                         anticipate, M),
     msort(M, Sorted),
-    Sorted == [clear_hand, hand_opening = 0.08].
+    Sorted == [clear_hand, arm = park, hand_opening = 0.08, part_placed(cube1, park)].
+test(closing_on_a_part_takes_it_from_where_it_was_put, [setup(setup), cleanup(cleanup)]) :-
+    apply_postcondition(r_models, close_hand(0.05),
+                        [arm = pickup, clear_hand, part_placed(cube1, pickup), part_misplaced(cube1),
+                         part_seen(cube1, xyz(0.451, -0.2, 0.025))],
+                        sensed([object_held]), M),
+    memberchk(held_part = cube1, M),
+    \+ memberchk(part_placed(cube1, _), M),
+    \+ memberchk(part_misplaced(cube1), M).
 test(compare_within_tolerance, [setup(setup), cleanup(cleanup), true(Missing-Unexpected == []-[])]) :-
     compare_models(r_models, [arm = pickup, hand_opening = 0.05, object_held],
                    [arm = xyz(0.451, -0.2, 0.025), hand_opening = 0.0512, object_held, fingers_stalled],

@@ -32,7 +32,8 @@ such that
   2. every S holds in CurrentModel (binding the rule's variables),
   3. the actions R can be planned: `compute(K)` asks "knowing that"
      knowledge, `revise(F)` corrects the model, compound actions expand
-     (compound_action/2), and an instruction whose precondition does not
+     (compound_action/2), `forget(F)` drops a fact from the model, and an
+     instruction whose precondition does not
      hold in the model as planned so far makes that precondition a new
      goal, obtained by the same search one level deeper.
 
@@ -113,6 +114,10 @@ action(revise(F), search(Run, _, _), M0, M, L0, L, [revise(F)], R, R, [], []) :-
     with_model(Run, M0, ground(F)),
     step_taken(L0, L),
     update_fact(F, M0, M).
+action(forget(F), search(Run, _, _), M0, M, L0, L, [forget(F)], R, R, [], []) :- !,
+    with_model(Run, M0, ground(F)),
+    step_taken(L0, L),
+    exclude(==(F), M0, M).
 action(resume(Where), _, M, M, L, L, [], _, Where, [], []) :- !,
     must_be_resume(Where).
 action(stop(Reason), _, M, M, L0, L, [stop(Reason)], R, R, [], []) :- !,
@@ -235,6 +240,9 @@ bindings_dict(VNs, Dict) :-
 step_text(revise(F), T) :- !,
     fact_text(F, FT),
     format(string(T), "revise ~w", [FT]).
+step_text(forget(F), T) :- !,
+    fact_text(F, FT),
+    format(string(T), "forget ~w", [FT]).
 step_text(stop(R), T) :- !,
     format(string(T), "~w", [R]).
 step_text(I, T) :-

@@ -3,6 +3,7 @@
 :- use_module(world).
 :- use_module(rulebase).
 :- use_module(ops, [op(_, _, _)]).
+:- use_module(library(lists), [last/2]).
 
 setup :-
     declare_world(r_rec, [ frame(park, xyz(0.3, 0, 0.4)), part(cube, 0.05),
@@ -97,5 +98,23 @@ test(goal_holds_within_tolerance, [setup(setup), cleanup(cleanup)]) :-
     goal_holds(r_rec, [hand_opening = 0.0512], hand_opening = 0.05),
     goal_holds(r_rec, [clear_hand], not object_held),
     \+ goal_holds(r_rec, [hand_opening = 0.04], hand_opening = 0.05).
+
+% Parts the program put down.
+test(a_part_seen_off_its_place_is_put_there_again, [setup(setup), cleanup(cleanup)]) :-
+    plan([not part_misplaced(cube1)],
+         [arm = place, clear_hand, hand_opening = 0.08, part_placed(cube1, place),
+          part_misplaced(cube1), part_seen(cube1, xyz(0.48, 0.25, 0.035))], Rule, Steps, _),
+    Rule == place_again,
+    memberchk(move_directly(xyz(0.48, 0.25, 0.035)), Steps),
+    last(Steps, move_directly(Above)), Above = xyz(0.45, 0.25, _),
+    memberchk(move_directly(place), Steps).
+test(a_part_gone_is_replaced_by_the_next_one, [setup(setup), cleanup(cleanup)]) :-
+    plan([not part_misplaced(cube1)],
+         [arm = place, clear_hand, hand_opening = 0.08, part_placed(cube1, place),
+          part_misplaced(cube1), part_seen(cube2, xyz(0.55, -0.2, 0.025))], Rule, Steps, _),
+    Rule == place_next,
+    Steps = [forget(part_placed(cube1, place))|_],
+    memberchk(move_directly(xyz(0.55, -0.2, 0.025)), Steps),
+    memberchk(move_directly(place), Steps).
 
 :- end_tests(kb_recovery).

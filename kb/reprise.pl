@@ -34,7 +34,7 @@
 :- use_module(library(apply), [maplist/3, exclude/3, include/3]).
 :- use_module(library(yall), [(>>)/2, (>>)/4]).
 :- use_module(library(pairs), [pairs_values/2]).
-:- use_module(library(error), [existence_error/2]).
+:- use_module(library(error), [existence_error/2, domain_error/2]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(world, [declare_world/2, forget_world/1, with_model/3, position/2]).
 :- use_module(models, [set_model/3, model/3, forget_models/1, fact_attribute/2,
@@ -47,7 +47,7 @@
 :- use_module(vocabulary, [vocabulary/4]).
 :- use_module(language, [syntax_table/1, program_terms/4, check_program/3,
                          normal_instruction/3, instruction_text/2]).
-:- use_module(sensing, [readings_terms/2, interpret/3, sensor_strata/1 as strata]).
+:- use_module(sensing, [readings_terms/2, interpret/4, sensor_strata/1 as strata]).
 :- use_module(recovery, [plan_recovery/5, goal_holds/3, why_not/5]).
 :- use_module(rules, []).
 :- use_module(sandbox, [limited/1, run_query/4]).
@@ -194,7 +194,7 @@ start_run(Run, DeclDicts, InstrDicts, Readings, Models) :-
     forall(nth1(I, Instrs, Instr),
            ( normal_instruction(Run, Instr, N), assertz(run_instruction(Run, I, N)) )),
     readings_terms(Readings, Rs),
-    interpret(Run, Rs, Sensed),
+    interpret(Run, Rs, [], Sensed),
     forall(member(W, [initial, expected, current]), set_model(Run, W, Sensed)),
     models(Run, Models).
 
@@ -296,11 +296,11 @@ step_command(Run, I, Text, Command) :-
 %   that check only preconditions, or none).
 sense(Run, Readings) :-
     readings_terms(Readings, Rs),
-    interpret(Run, Rs, Sensed0),
-    model(Run, expected, Expected),
-    settle(Run, Expected, Sensed0, Sensed),
     model(Run, current, Current0),
     remembered(Current0, Remembered),
+    interpret(Run, Rs, Remembered, Sensed0),
+    model(Run, expected, Expected),
+    settle(Run, Expected, Sensed0, Sensed),
     append(Remembered, Sensed, Current),
     set_model(Run, current, Current).
 
@@ -340,8 +340,12 @@ observe(Run, Source, Index, Phase, Readings,
     rule_set_version(Version),
     step(Run, Source, Index, I),
     readings_terms(Readings, Rs),
-    interpret(Run, Rs, Sensed0),
     model(Run, initial, Initial),
+    % the sensor rules see what is remembered: before the instruction while
+    % it runs, as it is expected to be after it
+    (   Phase == during -> Context = Initial ; model(Run, expected, Context) ),
+    remembered(Context, Known),
+    interpret(Run, Rs, Known, Sensed0),
     (   Phase == during
     ->  touched_attributes(I, Touched),
         include(watched(Touched), Initial, Target),
@@ -448,6 +452,7 @@ no_plan_reason(Goals, Why, Tried, Reason) :-
     format(string(Reason), "it should be that ~w, and ~w~w", [Wanted, Rules, After]).
 
 step_kind(revise(_), revise) :- !.
+step_kind(forget(_), revise) :- !.
 step_kind(stop(_), stop) :- !.
 step_kind(_, instruction).
 
@@ -463,11 +468,18 @@ plan_failed(Run) :-
 %!  revise(+Run, +Index) is det.
 %
 %   Carries out plan step Index, `revise(Fact)`: Fact replaces what
-%   ExpectedModel and CurrentModel had about its attribute.
+%   ExpectedModel and CurrentModel had about its attribute; or
+%   `forget(Fact)`: both models drop Fact.
 revise(Run, K) :-
-    step(Run, plan, K, revise(F)),
-    forall(member(W, [expected, current]),
-           ( model(Run, W, M0), update_fact(F, M0, M), set_model(Run, W, M) )),
+    step(Run, plan, K, Step),
+    (   Step = revise(F)
+    ->  forall(member(W, [expected, current]),
+               ( model(Run, W, M0), update_fact(F, M0, M), set_model(Run, W, M) ))
+    ;   Step = forget(F)
+    ->  forall(member(W, [expected, current]),
+               ( model(Run, W, M0), exclude(==(F), M0, M), set_model(Run, W, M) ))
+    ;   domain_error(model_correction, Step)
+    ),
     (   retract(run_goals(Run, Goals0))
     ->  fact_attribute(F, A),
         exclude(goal_about(A), Goals0, Goals),

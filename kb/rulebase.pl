@@ -544,7 +544,7 @@ known_action(A, In) :-
     ->  true
     ;   in_text(In, IT),
         copy_term(A, Shown), numbervars(Shown, 0, _),
-        format(atom(M), "~w does ~W, which is neither an instruction, a compound action nor compute/1, revise/1, resume/1 or stop/1",
+        format(atom(M), "~w does ~W, which is neither an instruction, a compound action nor compute/1, revise/1, forget/1, resume/1 or stop/1",
                [IT, Shown, [quoted(true), numbervars(true)]]),
         misplaced(M)
     ).
@@ -558,6 +558,7 @@ in_text(compound_action(C), T) :- format(atom(T), "compound action ~q", [C]).
 
 recovery_action(compute(_)).
 recovery_action(revise(_)).
+recovery_action(forget(_)).
 recovery_action(resume(_)).
 recovery_action(stop(_)).
 

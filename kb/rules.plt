@@ -19,10 +19,11 @@ test(the_papers_rules_are_there, [set(N == [arm_large_error, arm_small_error, ha
     kb_rules:recovery_rule(N, _, _).
 test(sensed_attributes_have_sensor_rules) :-
     forall(kb_rules:sensed_attribute(A),
-           ( kb_rules:sensor_rule(_, if _ then C, _), ( C = (A = _) ; C == A ) -> true )).
+           ( kb_rules:sensor_rule(_, if _ then C, _), ( C = (A = _) ; functor(C, A, _) ) -> true )).
 
 known_action(compute(_)) :- !.
 known_action(revise(_)) :- !.
+known_action(forget(_)) :- !.
 known_action(A) :- clause(kb_rules:compound_action(A, _), _), !.
 known_action(A) :- kb_rules:instruction(I, _), \+ A \= I, !.
 

@@ -75,6 +75,7 @@ sandbox:safe_primitive(kb_world:value(_, _)).
 sandbox:safe_primitive(kb_world:feeder_pitch(_)).
 sandbox:safe_primitive(kb_world:feeder_slot(_)).
 sandbox:safe_primitive(kb_world:feeder_part_size(_)).
+sandbox:safe_primitive(kb_world:part_size(_, _)).
 sandbox:safe_primitive(kb_world:part_expected_at(_)).
 sandbox:safe_primitive(kb_world:part_near(_, _)).
 sandbox:safe_primitive(kb_world:part_seen_at(_)).

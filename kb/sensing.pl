@@ -3,7 +3,7 @@
             reading/1,              % ?Reading
             set_sensor_rules/1,     % +Rules:list
             sensor_strata/1,        % -Strata:list
-            interpret/3             % +Run, +Readings:list, -Facts:list
+            interpret/4             % +Run, +Readings:list, +Remembered:list, -Facts:list
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, append/3, nth1/3, last/2]).
@@ -98,12 +98,15 @@ sensor_strata(Strata) :-
     maplist([stratum(R, Rs), stratum(R, Ns)]>>maplist([rule(_, N, _, _, _), N]>>true, Rs, Ns),
             Plan, Strata).
 
-%!  interpret(+Run, +Readings:list, -Facts:list) is det.
+%!  interpret(+Run, +Readings:list, +Remembered:list, -Facts:list) is det.
 %
 %   Facts are the conclusions of the sensor rules over Readings, without
-%   duplicates, in the order of the rules that concluded them.
-interpret(Run, Readings, Facts) :-
+%   duplicates, in the order of the rules that concluded them. The rules
+%   see the Remembered facts of the model too (where a part was put, say),
+%   as they see the readings: to read, not to conclude.
+interpret(Run, Readings0, Remembered, Facts) :-
     (   sensor_plan(Plan) -> true ; Plan = [] ),
+    append(Readings0, Remembered, Readings),
     foldl(apply_stratum(Run, Readings), Plan, [], Concluded),
     keysort(Concluded, Sorted),
     pairs_values(Sorted, Facts).

@@ -9,7 +9,7 @@ readings(Touch, Width, Target, Arm, Facts) :-
     readings_terms(_{touching: Touch, gripper_width: Width, gripper_target: Target,
                      arm_position: Arm, parts: [["cube1", 0.45, -0.2, 0.025, 2.0],
                                                 ["cube2", 0.6, 0.1, 0.02, 80.0]]}, Rs),
-    interpret(r_sense, Rs, Facts).
+    interpret(r_sense, Rs, [], Facts).
 
 test(readings_terms) :-
     readings_terms(_{touching: ["left"], gripper_width: 0.05, gripper_target: 0.04,

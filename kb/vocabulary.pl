@@ -81,6 +81,8 @@ word(feeder_pitch(D), kb_world:feeder_pitch(D), world, "D is the feeder's pitch,
 word(feeder_slot(P), kb_world:feeder_slot(P), world, "P is at one of the feeder's slots.").
 word(feeder_part_size(S), kb_world:feeder_part_size(S), world,
      "S is the declared size of the feeder's parts.").
+word(part_size(P, S), kb_world:part_size(P, S), world,
+     "S is the declared size of part P (cube2 is a cube).").
 word(part_expected_at(P), kb_world:part_expected_at(P), world,
      "A part is expected at feeder slot P (not found empty, nothing held).").
 word(part_near(P, X), kb_world:part_near(P, X), world,

@@ -13,6 +13,7 @@
             feeder_pitch/1,         % -Pitch:xyz(DX,DY,DZ)
             feeder_slot/1,          % +Place
             feeder_part_size/1,     % -Size
+            part_size/2,            % +Part, -Size
             part_expected_at/1,     % +Place
             part_near/2,            % +Place, -Position
             part_seen_at/1,         % +Place
@@ -173,12 +174,13 @@ value(E, V) :-
     F =.. [Op, VA, VB],
     V is F.
 
-%!  feeder_pitch(-Pitch) is semidet.
+%!  feeder_pitch(-Pitch) is nondet.
 %
-%   The step from one part in the feeder to the next (the paper's d).
+%   The step from one part in a feeder to the next (the paper's d), of
+%   each feeder in turn.
 feeder_pitch(Pitch) :-
     current_run(Run),
-    world_declaration(Run, feeder(_, _, _, Pitch, _)), !.
+    world_declaration(Run, feeder(_, _, _, Pitch, _)).
 
 %!  feeder_slot(+Place) is semidet.
 %
@@ -203,6 +205,17 @@ feeder_part_size(Size) :-
     current_run(Run),
     world_declaration(Run, feeder(_, Part, _, _, _)),
     world_declaration(Run, part(Part, Size)), !.
+
+%!  part_size(+Part, -Size) is semidet.
+%
+%   The declared size of Part, one of the parts a PART declaration names
+%   (they are named after it and numbered from 1: cube1, cube2, ...).
+part_size(Part, Size) :-
+    atom(Part),
+    current_run(Run),
+    world_declaration(Run, part(Name, Size)),
+    atom_concat(Name, Digits, Part),
+    atom_number(Digits, N), integer(N), N >= 1, !.
 
 %!  part_expected_at(+Place) is semidet.
 %

@@ -172,7 +172,10 @@ class Fault:
         if self.type in ("missing_part", "displaced_part", "size_variation"):
             part = world.feeder_part(int(p["slot"]))
             if part is None:
-                return self._done(f"no part in feeder slot {int(p['slot'])}: nothing to change")
+                self.missed = (
+                    f"no part is in feeder slot {int(p['slot'])} any more: nothing to change"
+                )
+                return None
             if self.type == "missing_part":
                 world.remove_part(part.name)
                 return self._done(f"{part.name} taken out of feeder slot {int(p['slot'])}")

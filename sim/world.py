@@ -1,4 +1,4 @@
-"""The simulated work cell: a Franka Panda on a table, a feeder row of parts, a place fixture.
+"""The simulated work cell: a Franka Panda on a table, feeder rows of parts, place fixtures.
 
 One :class:`World` owns one PyBullet physics client (DIRECT mode), so many
 worlds can live in one process. Construction is cheap; :meth:`World.setup`
@@ -44,6 +44,7 @@ ARM_SETTLED = 0.0005  # m: the hand is where it was sent when this close and sti
 MOVE_TIMEOUT = 6.0  # s past the planned duration before a move gives up settling
 HAND_TIMEOUT = 1.5  # s for the fingers to reach their target or stall
 STOP_TIMEOUT = 1.0  # s for a held arm to come to rest (it carries its speed a little way)
+SLOT_TOLERANCE = 0.01  # m: a part this near where the feeder put it is still in its slot
 PART_FRICTION = 1.0
 PART_MASS = 0.08  # kg
 PART_COLOUR = (0.85, 0.45, 0.1, 1.0)
@@ -61,11 +62,11 @@ class Layout:
     Attributes:
         parts: Each part's name, (x, y, z) centre, size (the edge of a cube,
             metres) and feeder slot (1-based; None for a part elsewhere).
-        fixture: Top centre of the place fixture, or None for no fixture.
+        fixtures: Each place fixture's name and top centre.
     """
 
     parts: tuple[tuple[str, tuple[float, float, float], float, int | None], ...]
-    fixture: tuple[float, float, float] | None = None
+    fixtures: tuple[tuple[str, tuple[float, float, float]], ...] = ()
 
 
 @dataclass
@@ -74,6 +75,7 @@ class Part:
     body: int
     size: float
     slot: int | None
+    home: tuple[float, float, float] = (0.0, 0.0, 0.0)  # where it was put at first
 
 
 @dataclass
@@ -90,7 +92,7 @@ class World:
     client: int = -1
     robot: int = -1
     parts: dict[str, Part] = field(default_factory=dict)
-    fixture: int | None = None
+    fixtures: dict[str, int] = field(default_factory=dict)  # name: body
     steps: int = 0
     hand_target: float = HAND_MAX_OPENING
     finger_force: float = FINGER_FORCE
@@ -123,10 +125,9 @@ class World:
             pybullet.resetJointState(self.robot, j, q, physicsClientId=c)
         for j in FINGER_JOINTS:
             pybullet.resetJointState(self.robot, j, HAND_MAX_OPENING / 2, physicsClientId=c)
-        if self.layout.fixture is not None:
-            x, y, z = self.layout.fixture
-            half = tuple(s / 2 for s in FIXTURE_SIZE)
-            self.fixture = self._box(half, FIXTURE_COLOUR, 0.0, (x, y, z - half[2]))
+        half = tuple(s / 2 for s in FIXTURE_SIZE)
+        for name, (x, y, z) in self.layout.fixtures:
+            self.fixtures[name] = self._box(half, FIXTURE_COLOUR, 0.0, (x, y, z - half[2]))
         for name, centre, size, slot in self.layout.parts:
             self.add_part(name, centre, size, slot)
         self._drive_arm(self.arm_target)
@@ -154,13 +155,19 @@ class World:
             spinningFriction=0.001,
             physicsClientId=self.client,
         )
-        part = Part(name, body, size, slot)
+        part = Part(name, body, size, slot, centre)
         self.parts[name] = part
         return part
 
     def feeder_part(self, slot: int) -> Part | None:
-        """The part that was put in feeder slot ``slot``, if it is still in the world."""
-        return next((p for p in self.parts.values() if p.slot == slot), None)
+        """The part in feeder slot ``slot``, if it is still there (within a centimetre
+        of where it was put)."""
+        part = next((p for p in self.parts.values() if p.slot == slot), None)
+        if part is None:
+            return None
+        (x, y, z), _ = self.part_pose(part.name)
+        hx, hy, hz = part.home
+        return part if math.dist((x, y, z), (hx, hy, hz)) <= SLOT_TOLERANCE else None
 
     def add_obstacle(self, centre: tuple[float, float, float], size: float) -> int:
         """A fixed block of edge ``size`` at ``centre``: something in the robot's way."""
@@ -321,18 +328,21 @@ class World:
                 return part.name
         return None
 
-    def on_fixture(self, name: str, tolerance: float) -> bool:
-        """Ground truth: the part rests on the fixture, let go, ``tolerance`` from its centre."""
-        if self.layout.fixture is None or self.holding() == name:
-            return False
+    def on_fixture(self, name: str, tolerance: float) -> str | None:
+        """Ground truth: the fixture the part rests on, let go, ``tolerance`` from its
+        centre, upright; None when it rests on none."""
+        if self.holding() == name:
+            return None
         (x, y, z), tilt = self.part_pose(name)
-        fx, fy, fz = self.layout.fixture
         size = self.parts[name].size
-        return (
-            math.hypot(x - fx, y - fy) <= tolerance
-            and abs(z - (fz + size / 2)) <= 0.01
-            and tilt < 10.0
-        )
+        for fixture, (fx, fy, fz) in self.layout.fixtures:
+            if (
+                math.hypot(x - fx, y - fy) <= tolerance
+                and abs(z - (fz + size / 2)) <= 0.01
+                and tilt < 10.0
+            ):
+                return fixture
+        return None
 
     # -- internals ------------------------------------------------------
 

@@ -67,7 +67,7 @@ def test_check_with_coverage_lists_the_knowledge_gaps() -> None:
     close = p.stdout.split("CLOSE HAND TO 0.05")[1].split("line ")[0]
     assert "needs: clear_hand" in close
     assert (
-        "no recovery rule obtains: grasp_missed_at = _, object_picked_up_at = _, object_size = 0.05, clear_hand"
+        "no recovery rule obtains: grasp_missed_at = _, held_part = _, object_picked_up_at = _, object_size = 0.05, clear_hand"
         in close
     )
 

@@ -13,7 +13,7 @@ CUBE = 0.05
 SLOTS = [(0.45, -0.2, CUBE / 2), (0.55, -0.2, CUBE / 2)]
 LAYOUT = Layout(
     parts=tuple((f"cube{k + 1}", p, CUBE, k + 1) for k, p in enumerate(SLOTS)),
-    fixture=(0.45, 0.25, 0.01),
+    fixtures=(("fixture", (0.45, 0.25, 0.01)),),
 )
 KINDS = ["move", "hand", "move", "hand", "move", "move"]
 

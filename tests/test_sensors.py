@@ -12,7 +12,7 @@ from sim.world import Layout, World
 
 CUBE = 0.05
 PICK = (0.45, -0.2, CUBE / 2)
-LAYOUT = Layout(parts=(("cube1", PICK, CUBE, 1),), fixture=(0.45, 0.25, 0.01))
+LAYOUT = Layout(parts=(("cube1", PICK, CUBE, 1),), fixtures=(("fixture", (0.45, 0.25, 0.01)),))
 
 
 def finish(motion: Iterator[float]) -> None:

@@ -1,0 +1,93 @@
+"""The full crossing: every layout, every fault type at every instruction where it can strike,
+several seeds; each run judged by the simulator's ground truth.
+
+Outcomes: ``placed`` (completed, every fixture the program fills has its part), ``halted``
+(stopped safely, saying why), ``failed`` (the knowledge base could not decide), ``silent``
+(completed, but a fixture is empty: the worst bug; the script lists each one with the
+command that reproduces it). Prints one row per layout and fault type, and the totals.
+
+    .venv/bin/python bench/layouts.py [SEEDS] [--json]
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+from bridge.kb import KnowledgeBase
+from bridge.language import parse_program
+from bridge.monitor import Monitor
+from sim.faults import FAULT_TYPES
+
+ROOT = Path(__file__).resolve().parent.parent
+LAYOUTS = [
+    ROOT / "examples" / "feeder_pick_place.rp",
+    *sorted((ROOT / "examples" / "layouts").glob("*.rp")),
+]
+OUTCOMES = ("placed", "halted", "failed", "silent")
+
+
+def main() -> None:
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    seeds = int(args[0]) if args else 3
+    kb = KnowledgeBase()
+    kb.setup()
+    table: dict[tuple[str, str], Counter[str]] = {}
+    silent: list[str] = []
+    start = time.perf_counter()
+    runs = 0
+    for path in LAYOUTS:
+        program = parse_program(path.read_text(), kb)
+        for name, ftype in FAULT_TYPES.items():
+            row = table.setdefault((path.stem, name), Counter())
+            for index, kind in enumerate(program.kinds, start=1):
+                if ftype.needs is not None and kind != ftype.needs:
+                    continue
+                for seed in range(seeds):
+                    spec = f"{name}@{index}"
+                    r = Monitor(kb, program, faults=[spec], seed=seed).run()
+                    runs += 1
+                    placed = all(r.final_world["fixtures"].values())
+                    if r.status == "completed":
+                        outcome = "placed" if placed else "silent"
+                    else:
+                        outcome = "failed" if r.status == "failed" else "halted"
+                    row[outcome] += 1
+                    if outcome == "silent":
+                        rel = path.relative_to(ROOT)
+                        silent.append(f"reprise run {rel} --fault {spec} --seed {seed}")
+    took = time.perf_counter() - start
+    totals = sum(table.values(), Counter())
+    if "--json" in sys.argv:
+        print(
+            json.dumps(
+                {
+                    "machine": f"{platform.node()} {platform.machine()}",
+                    "runs": runs,
+                    "seconds": round(took, 1),
+                    "totals": {o: totals[o] for o in OUTCOMES},
+                    "table": [
+                        {"layout": layout, "fault": fault, **{o: c[o] for o in OUTCOMES}}
+                        for (layout, fault), c in table.items()
+                    ],
+                    "silent": silent,
+                },
+                indent=2,
+            )
+        )
+        return
+    print(f"{platform.node()} {platform.machine()}: {runs} runs, {seeds} seeds, {took:.0f} s")
+    print(f"{'layout':<18} {'fault':<20} " + " ".join(f"{o:>7}" for o in OUTCOMES))
+    for (layout, fault), c in table.items():
+        print(f"{layout:<18} {fault:<20} " + " ".join(f"{c[o]:>7}" for o in OUTCOMES))
+    print(f"{'total':<39} " + " ".join(f"{totals[o]:>7}" for o in OUTCOMES))
+    for command in silent:
+        print("silent:", command)
+
+
+if __name__ == "__main__":
+    main()
