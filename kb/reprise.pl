@@ -32,7 +32,7 @@
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, nth1/3, append/3]).
 :- use_module(library(apply), [maplist/3, exclude/3, include/3]).
-:- use_module(library(yall), [(>>)/2, (>>)/4]).
+:- use_module(library(yall), [(>>)/2, (>>)/3, (>>)/4]).
 :- use_module(library(pairs), [pairs_values/2]).
 :- use_module(library(error), [existence_error/2, domain_error/2]).
 :- use_module(settings, [kb_setting/2]).
@@ -57,7 +57,10 @@
            run_goals/2,              % Run, Goals: what recovery must obtain
            run_plan/2,               % Run, plan(Goal, Steps, Resume, Proof)
            run_tried/2,              % Run, Steps of a plan that failed
-           run_part/3.               % Run, K, the K-th part of a compound instruction
+           run_failed/2,             % Run, N: plans that did not work for these goals
+           run_part/3,               % Run, K, the K-th part of a compound instruction
+           run_plan_start/2,         % Run, CurrentModel when the plan under way was made
+           run_broken/2.             % Run, Goals: what a step of that plan found lost
 
 /** <module> The knowledge base as the monitor sees it
 
@@ -208,7 +211,10 @@ end_run(Run) :-
     retractall(run_goals(Run, _)),
     retractall(run_plan(Run, _)),
     retractall(run_tried(Run, _)),
-    retractall(run_part(Run, _, _)).
+    retractall(run_failed(Run, _)),
+    retractall(run_part(Run, _, _)),
+    retractall(run_plan_start(Run, _)),
+    retractall(run_broken(Run, _)).
 
 % step(+Run, +Source, +Index, -Step): a program instruction or a plan step.
 step(Run, program, I, Instr) :- !,
@@ -360,12 +366,43 @@ observe(Run, Source, Index, Phase, Readings,
     ),
     append(Remembered, Sensed, Current),
     set_model(Run, current, Current),
-    compare_models(Run, Target, Compared, Missing, Unexpected),
+    compare_models(Run, Target, Compared, Missing0, Unexpected0),
+    (   Source == plan
+    ->  toward_goals(Run, Missing0, Unexpected0, Missing, Unexpected)
+    ;   Missing = Missing0, Unexpected = Unexpected0
+    ),
     maplist(fact_text, Missing, MT),
     maplist(fact_text, Unexpected, UT),
-    (   Source \== plan, Missing-Unexpected \== []-[]
-    ->  discrepancy_goals(Missing, Unexpected, Goals),
-        new_goals(Run, Goals)
+    (   Missing-Unexpected == []-[]
+    ->  true
+    ;   discrepancy_goals(Missing, Unexpected, Goals),
+        (   Source \== plan
+        ->  new_goals(Run, Goals)
+        ;   plan_broke(Run, Goals)
+        )
+    ).
+
+% While a recovery plan is carried out, a change toward its goals is no
+% trouble (the misplaced part nudged into its place as the hand comes down
+% on it): only the rest counts.
+toward_goals(Run, Missing0, Unexpected0, Missing, Unexpected) :-
+    (   run_goals(Run, Goals) -> true ; Goals = [] ),
+    exclude(wanted_gone(Goals), Missing0, Missing),
+    exclude(wanted(Goals), Unexpected0, Unexpected).
+
+wanted_gone(Goals, F) :- memberchk(not F, Goals).
+wanted(Goals, F) :- memberchk(F, Goals).
+
+% A step of a recovery plan found the world worse than the plan began with
+% (the part it held slipped out, say): when the plan is given up, what it
+% broke is to be obtained too.
+plan_broke(Run, Goals) :-
+    (   run_plan_start(Run, Before)
+    ->  include(goal_holds(Run, Before), Goals, Broken0),
+        (   run_goals(Run, Wanted) -> true ; Wanted = [] ),
+        exclude(against(Wanted), Broken0, Broken),
+        retractall(run_broken(Run, _)),
+        assertz(run_broken(Run, Broken))
     ;   true
     ).
 
@@ -395,6 +432,7 @@ new_goals(Run, Goals) :-
     retractall(run_goals(Run, _)),
     retractall(run_plan(Run, _)),
     retractall(run_tried(Run, _)),
+    retractall(run_failed(Run, _)),
     assertz(run_goals(Run, Goals)).
 
 %!  plan(+Run, -Result:dict) is det.
@@ -419,6 +457,9 @@ plan_(Run, Result) :-
     ;   plan_recovery(Run, Goals, Current, Tried, Plan)
     ->  Plan = plan(Goal, _, Resume, Proof),
         assertz(run_plan(Run, Plan)),
+        retractall(run_plan_start(Run, _)),
+        retractall(run_broken(Run, _)),
+        assertz(run_plan_start(Run, Current)),
         fact_text(Goal, GoalText),
         (   Resume = at(Label) -> ResumeText = at ; ResumeText = Resume, Label = "" ),
         Plan = plan(_, Steps, _, _),
@@ -430,12 +471,13 @@ plan_(Run, Result) :-
     ;   why_not(Run, Goals, Current, Tried, Why),
         maplist(fact_text, Goals, GTs),
         Result = _{found: @(false), reason: Reason, goals: GTs, rules_tried: Why},
-        no_plan_reason(Goals, Why, Tried, Reason)
+        (   run_failed(Run, Failed) -> true ; Failed = 0 ),
+        no_plan_reason(Goals, Why, Failed, Reason)
     ).
 
 % Why nothing can be done, in words: what should be so, and why each rule
 % that could have brought it about does not apply.
-no_plan_reason(Goals, Why, Tried, Reason) :-
+no_plan_reason(Goals, Why, Failed, Reason) :-
     maplist(fact_words, Goals, GoalWords),
     atomic_list_concat(GoalWords, ' and ', Wanted),
     (   Why == []
@@ -444,10 +486,9 @@ no_plan_reason(Goals, Why, Tried, Reason) :-
         atomic_list_concat(Ts, '; ', Each),
         format(string(Rules), "no recovery rule applies (~w)", [Each])
     ),
-    (   Tried == []
+    (   Failed =:= 0
     ->  After = ""
-    ;   length(Tried, N),
-        format(string(After), ", after ~d plan(s) that did not work", [N])
+    ;   format(string(After), ", after ~d plan(s) that did not work", [Failed])
     ),
     format(string(Reason), "it should be that ~w, and ~w~w", [Wanted, Rules, After]).
 
@@ -458,12 +499,30 @@ step_kind(_, instruction).
 
 %!  plan_failed(+Run) is det.
 %
-%   The plan under way did not work: it will not be tried again.
+%   The plan under way did not work: it is not tried again until a goal is
+%   met, and what one of its steps found lost that held when it began (the
+%   part it held) joins the goals of the next plan.
 plan_failed(Run) :-
     (   retract(run_plan(Run, plan(_, Steps, _, _)))
-    ->  assertz(run_tried(Run, Steps))
+    ->  assertz(run_tried(Run, Steps)),
+        (   retract(run_failed(Run, N0)) -> N is N0 + 1 ; N = 1 ),
+        assertz(run_failed(Run, N))
+    ;   true
+    ),
+    (   retract(run_broken(Run, Broken)), Broken \== [],
+        retract(run_goals(Run, Goals0))
+    ->  exclude(among(Goals0), Broken, New),
+        append(Goals0, New, Goals),
+        assertz(run_goals(Run, Goals))
     ;   true
     ).
+
+% G undoes one of Goals (G is F and a goal is not F, or the other way).
+against(Goals, G) :-
+    (   G = (not F) -> memberchk(F, Goals) ; memberchk(not G, Goals) ).
+
+among(Goals, G) :-
+    member(B, Goals), B =@= G, !.
 
 %!  revise(+Run, +Index) is det.
 %
@@ -496,7 +555,9 @@ goal_about(A, G) :-
 %   After the plan was carried out: `succeeded` is true when every goal
 %   holds in CurrentModel; `goal_met` says whether the goal the plan was
 %   for holds; `remaining` lists the goals still to obtain (the goals of
-%   the next plan).
+%   the next plan). When the goal was met, a plan that failed before may be
+%   tried again: the world is not as it was when it failed (the monitor
+%   bounds the attempts).
 verify(Run, _{succeeded: Succeeded, goal_met: GoalMet, remaining: Texts}) :-
     run_plan(Run, plan(Goal, _, _, _)),
     run_goals(Run, Goals),
@@ -506,6 +567,7 @@ verify(Run, _{succeeded: Succeeded, goal_met: GoalMet, remaining: Texts}) :-
         exclude(goal_holds(Run, Current), Goals, Remaining),
         retractall(run_goals(Run, _)),
         assertz(run_goals(Run, Remaining)),
+        retractall(run_tried(Run, _)),
         ( Remaining == [] -> Succeeded = @(true) ; Succeeded = @(false) )
     ;   GoalMet = @(false),
         Remaining = Goals,

@@ -53,6 +53,24 @@ test(lost_while_moving_is_recovered, [setup(start(r_api)), cleanup(end_run(r_api
     sense(r_api, R3),
     verify(r_api, V),
     V.succeeded == @(true).
+test(what_a_plan_step_loses_joins_the_goals, [setup(start(r_api)), cleanup(end_run(r_api))]) :-
+    % carrying the part, the arm is far off its way; the move back to it loses the part
+    expect(r_api, program, 2, _),
+    readings([left, right], 0.0509, 0.04, [0.45, -0.2, 0.025], R1),
+    observe(r_api, program, 2, after, R1, _),
+    expect(r_api, program, 3, _),
+    readings([left, right], 0.0509, 0.04, [0.2, 0.1, 0.2], R2),
+    observe(r_api, program, 3, after, R2, _),
+    plan(r_api, P1), P1.rule == arm_large_error,
+    expect(r_api, plan, 1, _),
+    readings([], 0.04, 0.04, [0.3, 0.0, 0.4], R3),
+    observe(r_api, plan, 1, after, R3, O),
+    memberchk("object_held", O.missing),
+    plan_failed(r_api),
+    plan(r_api, P2),
+    P2.found == @(true),
+    P2.goal == "object_held",
+    P2.rule == regrasp_next.
 test(nothing_applies_says_why, [setup(start(r_api)), cleanup(end_run(r_api))]) :-
     % the part was the last one in the feeder: no next pick-up to take
     expect(r_api, program, 2, _),

@@ -26,8 +26,8 @@ Lengths are in metres.
            'A position within this of a feeder slot is that slot; a part seen within this of a place is at that place.').
 :- setting(part_search_radius, float, 0.06,
            'How far (horizontally) from where a part was expected the part sensor looks for it.').
-:- setting(part_place_tolerance, float, 0.015,
-           'A part is where it was put when the camera sees it this near (across); the ground truth of a run calls a part on its fixture within 2 cm of its centre.').
+:- setting(part_place_tolerance, float, 0.01,
+           'A part is where it was put when the camera sees it this near (across). The ground truth of a run calls a part on its fixture within 2 cm of the fixture centre: a part let go at most 1 cm off the centre and found within 1 cm of where it was let go is on it. Parts land within about 5 mm of where they are let go.').
 :- setting(part_size_tolerance, float, 0.012,
            'Parts may differ from their declared size by this much and still be the part (the paper: "a minimal variation in size").').
 

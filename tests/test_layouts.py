@@ -76,6 +76,75 @@ def test_a_part_put_down_off_its_place_is_put_there_again(
     errors = [e for e in r.events if e["type"] == "error_detected"]
     assert errors[0]["unexpected"] == ["part_misplaced(cube1)"]
     assert errors[0]["instruction"] == 8  # noticed as the hand let go
-    assert [e["rule"] for e in r.events if e["type"] == "recovery_planned"] == ["place_again"]
+    # the first part, knocked into the second, moved it too: the hand takes that one off
+    # centre and lets it go more than 1 cm off its place, which is put right as well
+    assert [(e["instruction"], e["rule"]) for e in r.events if e["type"] == "recovery_planned"] == [
+        (8, "place_again"),
+        (16, "place_again"),
+    ]
     assert r.status == "completed"
     assert r.final_world["fixtures"] == {"left": ["cube1"], "right": ["cube2"]}
+
+
+# Faults the crossing of one fault at a time does not make: two in one move, an obstacle
+# too small to stop the carry but met on the way down, a part let go off its place by
+# less than the fixture allows. Each once said `completed` with the fixture empty.
+OFF_CENTRE = """\
+# the part goes 1 cm off the fixture's centre (still well on the 12 cm fixture)
+FRAME park AT (0.35, 0.0, 0.40)
+PART cube SIZE 0.05
+FEEDER pickup OF cube AT (0.45, -0.20, 0.025) PITCH (0.07, 0, 0) COUNT 3
+FRAME above_pickup AT pickup + (0, 0, 0.15)
+FIXTURE fix AT (0.45, 0.25, 0.01)
+FRAME place AT fix + (0.01, 0, 0.026)
+FRAME above_place AT place + (0, 0, 0.15)
+
+MOVE ARM TO above_pickup
+OPEN HAND TO 0.08
+MOVE ARM TO pickup DIRECTLY
+CLOSE HAND TO 0.05
+MOVE ARM TO above_pickup DIRECTLY
+MOVE ARM TO above_place
+MOVE ARM TO place DIRECTLY
+OPEN HAND TO 0.08
+MOVE ARM TO above_place DIRECTLY
+MOVE ARM TO park
+"""
+
+
+@pytest.mark.parametrize(
+    ("source", "faults", "outcome"),
+    [
+        # the part slides out while the arm is pushed off its way: the move back loses
+        # the part, which is picked again, and the arm is brought back once more
+        (None, ["slip@6:at=0.9,force=2.0,friction=0.05", "arm_offset@6:dx=0.03"], "completed"),
+        (None, ["slip@6:at=1.0,force=1.0,friction=0.1", "arm_offset@6:dy=-0.05"], "completed"),
+        # a low obstacle under the place: the hand comes down on it and the part is let
+        # go on top of it
+        (None, ["obstacle@7:size=0.03,rise=0.06"], "completed"),
+        (None, ["obstacle@5:size=0.03,rise=0.06"], "completed"),
+        # the part sits 1.2 cm off its slot and is let go 1 cm off the fixture's centre;
+        # 1.6 cm off, it is taken so far off centre that putting it again fails too
+        (OFF_CENTRE, ["displaced_part@1:dx=0.012"], "completed"),
+        (OFF_CENTRE, ["displaced_part@1:dx=0.012,dy=0.01"], "halted"),
+    ],
+    ids=[
+        "slip+offset_dx",
+        "slip+offset_dy",
+        "low_obstacle@7",
+        "low_obstacle@5",
+        "off_centre_displaced",
+        "off_centre_displaced_diagonal",
+    ],
+)
+def test_faults_together_or_small_never_pass_silently(
+    kb: KnowledgeBase, source: str | None, faults: list[str], outcome: str
+) -> None:
+    program = parse_program(EXAMPLE.read_text() if source is None else source, kb)
+    for seed in (0, 4):
+        r = Monitor(kb, program, faults=faults, seed=seed).run()
+        assert r.status == outcome, (faults, seed, r.status, r.reason)
+        if r.status == "completed":
+            assert placed_as_meant(r), (faults, seed, r.final_world["parts"])
+        else:
+            assert "it should be that" in (r.reason or ""), r.reason
