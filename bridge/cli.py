@@ -55,6 +55,13 @@ def _parser() -> argparse.ArgumentParser:
     serve = sub.add_parser("serve", help="the HTTP service (settings also from REPRISE_*)")
     serve.add_argument("--host", default=None, help="default 127.0.0.1")
     serve.add_argument("--port", type=int, default=None, help="default 8000")
+    serve.add_argument(
+        "--executor",
+        choices=("local", "ray"),
+        default=None,
+        help="where runs are carried out: worker processes here (local, the default) or Ray",
+    )
+    serve.add_argument("--address", default=None, help="with --executor ray: a Ray cluster to join")
     return parser
 
 
@@ -112,7 +119,13 @@ def _serve(args: argparse.Namespace) -> int:
     from server.main import serve  # the service is only imported when asked for
     from server.settings import Settings
 
-    overrides = {k: v for k, v in (("host", args.host), ("port", args.port)) if v is not None}
+    given = {
+        "host": args.host,
+        "port": args.port,
+        "executor": args.executor,
+        "ray_address": args.address,
+    }
+    overrides = {k: v for k, v in given.items() if v is not None}
     try:
         serve(Settings(**overrides))
     except RepriseError as e:

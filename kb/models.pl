@@ -1,6 +1,7 @@
 :- module(kb_models,
           [ set_model/3,            % +Run, +Which, +Facts
             model/3,                % +Run, ?Which, -Facts
+            model_generation/2,     % +Run, -Generation
             forget_models/1,        % +Run
             fact_attribute/2,       % +Fact, -Attribute
             sensed_fact/1,          % +Fact
@@ -30,6 +31,7 @@
 :- use_module(rules, []).
 
 :- dynamic model_fact/3.             % Run, Which, Facts
+:- dynamic generation/2.             % Run, how many times its models have changed
 
 /** <module> The three world models of a run, and how instructions change them
 
@@ -61,9 +63,23 @@ set_model(Run, Which, Facts) :-
     ->  throw(error(resource_error(max_facts_per_model), bounded(Max)))
     ;   true
     ),
-    % one transaction: a reader in another thread never sees the model missing
-    transaction(( retractall(model_fact(Run, Which, _)),
-                  assertz(model_fact(Run, Which, Facts)) )).
+    (   model_fact(Run, Which, Old), Old == Facts
+    ->  true                            % unchanged: the generation stays
+    ;   % one transaction: a reader in another thread never sees the model missing
+        transaction(( retractall(model_fact(Run, Which, _)),
+                      assertz(model_fact(Run, Which, Facts)),
+                      model_generation(Run, G0),
+                      G is G0 + 1,
+                      retractall(generation(Run, _)),
+                      assertz(generation(Run, G)) ))
+    ).
+
+%!  model_generation(+Run, -Generation:integer) is det.
+%
+%   How many times the models of Run have changed (0 before the first): a
+%   worker sends the models on when this moves.
+model_generation(Run, G) :-
+    (   generation(Run, G0) -> G = G0 ; G = 0 ).
 
 %!  model(+Run, ?Which, -Facts:list) is nondet.
 model(Run, Which, Facts) :-
@@ -71,7 +87,8 @@ model(Run, Which, Facts) :-
 
 %!  forget_models(+Run) is det.
 forget_models(Run) :-
-    retractall(model_fact(Run, _, _)).
+    retractall(model_fact(Run, _, _)),
+    retractall(generation(Run, _)).
 
 %!  fact_attribute(+Fact, -Attribute) is det.
 %

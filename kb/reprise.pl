@@ -22,6 +22,7 @@
             revise/2,               % +Run, +Index
             verify/2,               % +Run, -Result:dict
             models/2,               % +Run, -Models:dict
+            models_since/3,         % +Run, +Generation, -Result
             coverage/3,             % +Decls, +Instrs, -Report:list(dict)
             places/2,               % +Decls, -Places:list(dict)
             setting/2,              % +Name, -Value
@@ -37,7 +38,7 @@
 :- use_module(library(error), [existence_error/2, domain_error/2]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(world, [declare_world/2, forget_world/1, with_model/3, position/2]).
-:- use_module(models, [set_model/3, model/3, forget_models/1, fact_attribute/2,
+:- use_module(models, [set_model/3, model/3, model_generation/2, forget_models/1, fact_attribute/2,
                        sensed_fact/1, sensor_fact/1, apply_postcondition/5,
                        touched_attributes/2, compare_models/5, update_fact/3, settle/4,
                        fact_text/2, fact_words/2]).
@@ -587,6 +588,18 @@ revised_goal(Run, Goal) :-
 %   The three models of Run, each a list of facts as text.
 models(Run, _{initial: I, expected: E, current: C}) :-
     maplist(model_texts(Run), [initial, expected, current], [I, E, C]).
+
+%!  models_since(+Run, +Generation, -Result) is det.
+%
+%   `none` while the models of Run are as they were at Generation;
+%   otherwise `_{generation: G, models: Models}`, as models/2 gives them.
+models_since(Run, G0, Result) :-
+    model_generation(Run, G),
+    (   G =:= G0
+    ->  Result = none
+    ;   models(Run, Models),
+        Result = _{generation: G, models: Models}
+    ).
 
 model_texts(Run, Which, Texts) :-
     (   model(Run, Which, Facts) -> true ; Facts = [] ),

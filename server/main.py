@@ -61,7 +61,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             log.warning("runs cut off when the server last stopped: %s", ", ".join(interrupted))
         if broken:
             log.warning("stored rules that no longer load, taken out: %s", ", ".join(broken))
-        manager = RunManager(kb, store, config)
+        manager = RunManager(kb, store, config, book)
         manager.attach(asyncio.get_running_loop())
         app.state.settings = config
         app.state.rules = book
@@ -103,6 +103,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             "active_runs": manager.active_count(),
             "rules_version": request.app.state.rules.version(),
             "storage": problem or "ok",
+            "executor": manager.executor.engine,
+            "workers": manager.executor.workers(),
         }
         return JSONResponse(body, status_code=200 if problem is None else 503)
 

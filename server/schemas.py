@@ -96,6 +96,9 @@ class RunOut(BaseModel):
     created: float
     started: float | None = None
     finished: float | None = None
+    worker: str | None = Field(
+        default=None, description="The worker carrying it out, while it runs."
+    )
     final_world: dict[str, Any] | None = Field(
         default=None,
         description="Ground truth at the end: parts, what is on the fixture, what is held.",
@@ -186,8 +189,19 @@ class QueryOut(BaseModel):
     truncated: bool
 
 
+class WorkerOut(BaseModel):
+    name: str
+    kind: Literal["run", "query"]
+    pid: int | None = Field(description="The process id of a local worker.")
+    run: str | None = Field(description="The run it is carrying out.")
+
+
 class HealthOut(BaseModel):
     status: Literal["ok", "degraded"]
     active_runs: int
     rules_version: int = Field(description="The rule set in force now.")
     storage: str = Field(description="ok, or why the store cannot be written.")
+    executor: str = Field(description="Where runs are carried out: local or ray.")
+    workers: list[WorkerOut] = Field(
+        description="The worker processes started now (they start at their first job)."
+    )

@@ -1,19 +1,22 @@
 """What the HTTP service does, apart from HTTP: rules that persist, runs in the background.
 
 :class:`RuleBook` keeps the rules users add in the knowledge base and in
-the store; :class:`RunManager` runs programs in worker threads (each run
-its own physics client and its own models in Prolog), records every event
-as it happens, and lets request handlers follow a run live.
+the store; :class:`RunManager` has programs run by worker processes
+(``bridge/executor.py``: each worker its own SWI-Prolog and PyBullet),
+records every event as it arrives, keeps each live run's latest models,
+and lets request handlers follow a run live. The service's own knowledge
+base only checks programs and rules: no run and no user's goal is
+evaluated in it.
 
-When a rule takes effect: the knowledge base is shared, so a rule added
-while runs are going is used by every run from its next monitoring
-decision on, that is from the next call the monitor makes into the
-knowledge base (the next sensor reading, at most one control period of
-1/30 s of simulated time later). The rule set has a version, one more
-with every rule added or removed; every decision event of the trace
-(``precondition_failed``, ``error_detected``, ``recovery_planned``)
-carries ``rules_in_force``, the version the knowledge base made it with,
-and ``GET /rules/versions/{version}`` lists the rules of that version.
+When a rule takes effect: every rule added or removed is sent to every
+worker, which applies it before its next call into its knowledge base, so
+a live run uses it from its next monitoring decision on (the next sensor
+reading, at most one control period of 1/30 s of simulated time later).
+The rule set has a version, one more with every rule added or removed;
+every decision event of the trace (``precondition_failed``,
+``error_detected``, ``recovery_planned``) carries ``rules_in_force``, the
+version the worker's knowledge base made it with, and ``GET
+/rules/versions/{version}`` lists the rules of that version.
 """
 
 from __future__ import annotations
@@ -24,8 +27,7 @@ import logging
 import threading
 import time
 import uuid
-from collections.abc import AsyncGenerator, Iterator
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import AsyncGenerator, Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -36,9 +38,11 @@ from bridge.errors import (
     RepriseError,
     StorageError,
 )
+from bridge.executor import Executor, Limits
 from bridge.kb import KnowledgeBase
 from bridge.language import Program, parse_program
-from bridge.monitor import Event, Monitor, parse_faults
+from bridge.monitor import MONITOR_MODES, Event, parse_faults
+from bridge.worker import QueryJob, RuleChange, RunJob
 from server.settings import Settings
 from server.store import Store
 
@@ -70,6 +74,8 @@ class RuleBook:
         self.store = store
         self.settings = settings
         self._lock = threading.Lock()
+        self._version = 0  # read without Prolog, by /health
+        self.on_change: Callable[[RuleChange], None] | None = None  # tells the workers
 
     def restore(self) -> list[str]:
         """Load the stored rules back into the knowledge base, oldest first.
@@ -90,6 +96,7 @@ class RuleBook:
                 version += 1
                 self.store.delete_rule(rule["id"], version, op="unload", reason=str(e))
         self.kb.set_rule_set_version(version)
+        self._version = version
         return broken
 
     def unload(self) -> None:
@@ -125,6 +132,7 @@ class RuleBook:
             except StorageError:
                 self.kb.remove_rules(rule_id, before)
                 raise
+            self._changed(RuleChange("add", rule_id, version, text))
         return rule | {"origin": "user", "version": version}
 
     def remove(self, rule_id: str) -> int:
@@ -150,6 +158,7 @@ class RuleBook:
             except StorageError:
                 self.kb.add_rules(stored["text"], rule_id, before)
                 raise
+            self._changed(RuleChange("remove", rule_id, version))
             return version
 
     def listing(self) -> list[dict[str, Any]]:
@@ -175,7 +184,16 @@ class RuleBook:
         return added + builtin
 
     def version(self) -> int:
-        return self.kb.rule_set_version()
+        return self._version
+
+    def in_force(self) -> list[tuple[str, str]]:
+        """The added rules, oldest first, as (id, text)."""
+        return [(r["id"], r["text"]) for r in self.store.rules()]
+
+    def _changed(self, change: RuleChange) -> None:
+        self._version = change.version
+        if self.on_change is not None:
+            self.on_change(change)
 
     def rule_set(self, version: int) -> dict[str, Any]:
         found = self.store.rule_set(version)
@@ -193,34 +211,55 @@ def c_summary(clause: dict[str, Any]) -> dict[str, Any]:
 
 @dataclass
 class _Active:
-    """A run this process is running or about to run."""
+    """A run that has not ended: what the service knows of it while a worker runs it."""
 
-    monitor: Monitor
     program: Program
     events: list[Event] = field(default_factory=list)
     lock: threading.Lock = field(default_factory=threading.Lock)
     status: str = "pending"
+    worker: str | None = None
+    models: dict[str, list[str]] | None = None  # the latest the worker sent
+    failure: str | None = None  # why the service ends the run failed (its store broke)
     done: bool = False
     subscribers: int = 0  # touched only on the event loop
     waiters: set[asyncio.Future[None]] = field(default_factory=set)  # ditto
 
 
 class RunManager:
-    """Runs programs in the background, at most ``max_concurrent_runs`` at once."""
+    """Has programs run by worker processes, at most ``max_concurrent_runs`` at once.
 
-    def __init__(self, kb: KnowledgeBase, store: Store, settings: Settings) -> None:
+    It is the executor's listener: the executor's threads call
+    :meth:`started`, :meth:`event`, :meth:`models_changed` and
+    :meth:`finished`, in order for each run.
+    """
+
+    def __init__(
+        self, kb: KnowledgeBase, store: Store, settings: Settings, rules: RuleBook
+    ) -> None:
         self.kb = kb
         self.store = store
         self.settings = settings
         self._active: dict[str, _Active] = {}
         self._lock = threading.Lock()
-        self._pool = ThreadPoolExecutor(
-            max_workers=settings.max_concurrent_runs, thread_name_prefix="reprise-run"
-        )
         self._queries = threading.BoundedSemaphore(settings.max_concurrent_queries)
         self._unsaved: dict[str, dict[str, Any]] = {}  # ends the store could not record
         self._subscribers = 0
         self._loop: asyncio.AbstractEventLoop | None = None
+        self.executor = Executor(
+            settings.executor,
+            settings.max_concurrent_runs,
+            settings.max_concurrent_queries,
+            rules.in_force(),
+            rules.version(),
+            listener=self,
+            limits=Limits(
+                silence_seconds=settings.worker_silence_seconds,
+                cancel_grace_seconds=settings.cancel_grace_seconds,
+                query_seconds=settings.query_worker_seconds,
+            ),
+            address=settings.ray_address,
+        )
+        rules.on_change = self.executor.rule_changed
 
     def attach(self, loop: asyncio.AbstractEventLoop) -> None:
         """The event loop live followers wait on (set when the app starts)."""
@@ -238,6 +277,8 @@ class RunManager:
             StorageError when it cannot be stored (then nothing is queued).
         """
         parse_faults(faults, program)  # bad specs are refused before anything is stored
+        if mode not in MONITOR_MODES:
+            raise RepriseError(f"monitor mode {mode!r}: expected one of {', '.join(MONITOR_MODES)}")
         with self._lock:
             waiting = max(0, len(self._active) - self.settings.max_concurrent_runs)
             if waiting >= self.settings.max_pending_runs:
@@ -246,7 +287,6 @@ class RunManager:
                     "try again when some finish"
                 )
             rid = new_id("run")
-            monitor = Monitor(self.kb, program, faults, seed, mode, rid)
             self.store.add_run(
                 {
                     "id": rid,
@@ -257,10 +297,8 @@ class RunManager:
                     "monitor": mode,
                 }
             )
-            active = _Active(monitor, program)
-            monitor.on_event = lambda event: self._on_event(rid, event)
-            self._active[rid] = active
-        self._pool.submit(self._work, rid)
+            self._active[rid] = _Active(program)
+        self.executor.submit(RunJob(rid, program.source, tuple(faults), seed, mode))
         return self.run(rid)
 
     def cancel(self, rid: str) -> dict[str, Any]:
@@ -268,46 +306,69 @@ class RunManager:
         active = self._active.get(rid)
         if active is None or active.done:
             raise ConflictError(f"run {rid} has already ended ({run['status']})")
-        active.monitor.cancel.set()
-        return run
+        reason = "cancelled by the user"
+        self.executor.cancel(rid, reason)
+        if active.status == "pending":  # no worker has it: it ends now
+            self._finish(rid, "halted", f"{reason} before it started", None, None)
+        return self.run(rid)
 
     def shutdown(self) -> None:
-        """Stop every run safely and wait for the workers (each ends within a control
-        period and one knowledge-base call)."""
-        for active in list(self._active.values()):
-            active.monitor.cancel_reason = "the server is stopping"
-            active.monitor.cancel.set()
-        self._pool.shutdown(wait=True, cancel_futures=False)
+        """Stop every run safely and end the workers (each run ends within a control
+        period, or its worker is ended)."""
+        self.executor.shutdown()
+        for rid in list(self._active):  # runs no worker took
+            self._finish(rid, "halted", "the server stopped before it started", None, None)
 
-    def _work(self, rid: str) -> None:
-        active = self._active[rid]
-        try:
-            if active.monitor.cancel.is_set():
-                reason = f"{active.monitor.cancel_reason} before it started"
-                self._finish(rid, "halted", reason, None, None)
-                return
-            self._set_status(rid, "running")
-            result = active.monitor.run()
-        except Exception as e:  # the run fails; the service stays up
-            self._finish(rid, "failed", f"{type(e).__name__}: {e}", None, None)
+    # -- what the executor tells ------------------------------------------
+
+    def started(self, run_id: str, worker: str) -> None:
+        active = self._active.get(run_id)
+        if active is None or active.done:
             return
-        self._finish(rid, result.status, result.reason, result.final_models, result.final_world)
+        active.worker = worker
+        self._set_status(run_id, "running")
 
-    # -- what happens during a run --------------------------------------
-
-    def _on_event(self, rid: str, event: Event) -> None:
-        self.store.add_event(rid, event)  # persisted before anyone can see it
-        active = self._active[rid]
+    def event(self, run_id: str, event: Event) -> None:
+        active = self._active.get(run_id)
+        if active is None or active.done or active.failure is not None:
+            return
+        try:
+            self.store.add_event(run_id, event)  # persisted before anyone can see it
+        except StorageError as e:
+            active.failure = f"the store cannot record its events: {e}"
+            self.executor.cancel(run_id, active.failure)
+            return
         with active.lock:
             active.events.append(event)
         self._wake(active)
         if event["type"] == "recovery_planned":
-            self._set_status(rid, "recovering")
+            self._set_status(run_id, "recovering")
         elif event["type"] == "resumed":
-            self._set_status(rid, "running")
+            self._set_status(run_id, "running")
+
+    def models_changed(self, run_id: str, models: dict[str, list[str]]) -> None:
+        active = self._active.get(run_id)
+        if active is not None:
+            active.models = models
+
+    def finished(
+        self,
+        run_id: str,
+        status: str,
+        reason: str | None,
+        final_models: dict[str, list[str]] | None,
+        final_world: dict[str, Any] | None,
+    ) -> None:
+        active = self._active.get(run_id)
+        if active is None or active.done:
+            return
+        if active.failure is not None:
+            status, reason = "failed", active.failure
+        self._finish(run_id, status, reason, final_models or active.models, final_world)
 
     def _set_status(self, rid: str, status: str) -> None:
-        self.store.set_status(rid, status)
+        with contextlib.suppress(StorageError):  # the next event or the end says so
+            self.store.set_status(rid, status)
         self._active[rid].status = status
 
     def _finish(
@@ -315,11 +376,17 @@ class RunManager:
         rid: str,
         status: str,
         reason: str | None,
-        models: dict[str, Any] | None,
+        models: dict[str, list[str]] | None,
         world: dict[str, Any] | None,
     ) -> None:
         """The run has ended: recorded, or kept here when the store cannot take it (a
         run never stays ``running`` in the listing after it ended)."""
+        active = self._active[rid]
+        with active.lock:
+            if active.done:
+                return
+            active.done = True
+            active.status = status
         try:
             self.store.finish_run(rid, status, reason, models, world)
         except StorageError as e:
@@ -331,10 +398,6 @@ class RunManager:
                 "final_world": world,
                 "finished": time.time(),
             }
-        active = self._active[rid]
-        with active.lock:
-            active.status = status
-            active.done = True
         self._wake(active)
         with self._lock:
             del self._active[rid]
@@ -359,7 +422,9 @@ class RunManager:
         run = self.store.run(rid)
         if run is None:
             raise NotFoundError(f"no run {rid}")
-        return run | self._unsaved.get(rid, {})
+        active = self._active.get(rid)
+        worker = {"worker": active.worker} if active is not None and active.worker else {}
+        return run | worker | self._unsaved.get(rid, {})
 
     def runs(self) -> list[dict[str, Any]]:
         return [r | self._unsaved.get(r["id"], {}) for r in self.store.runs()]
@@ -428,41 +493,36 @@ class RunManager:
             return len(active.events) > seq or active.done
 
     def models(self, rid: str) -> dict[str, list[str]]:
-        """The three models: live while the run goes, as they ended afterwards."""
+        """The three models: the latest a run's worker sent while it goes, the ones
+        it ended with afterwards."""
         run = self.run(rid)
         active = self._active.get(rid)
         if active is not None:
-            if active.status == "pending":
+            if active.models is None:
                 raise ConflictError(f"run {rid} has not started: it has no models yet")
-            return self.kb.models(rid)
+            return active.models
         if run["final_models"] is None:
             raise ConflictError(f"run {rid} ended ({run['status']}) without models")
         models: dict[str, list[str]] = run["final_models"]
         return models
 
     def query(self, rid: str, goal: str, max_answers: int) -> dict[str, Any]:
-        """A read-only query of the run's models (live, or the ones it ended with), at
-        most ``max_concurrent_queries`` at once (BusyError beyond)."""
+        """A read-only query of the run's models (the latest, or the ones it ended
+        with), answered in a query worker; at most ``max_concurrent_queries`` at once
+        (BusyError beyond)."""
+        models = self.models(rid)
+        active = self._active.get(rid)
+        if active is not None:
+            program = active.program
+        else:
+            program = parse_program(self.run(rid)["source"], self.kb, check_cell=False)  # it ran
         if not self._queries.acquire(blocking=False):
             raise BusyError(
                 f"{self.settings.max_concurrent_queries} queries are running "
                 "(max_concurrent_queries): try again"
             )
         try:
-            return self._query(rid, goal, max_answers)
+            job = QueryJob(new_id("q"), program.kb_declarations(), models, goal, max_answers)
+            return self.executor.query(job)
         finally:
             self._queries.release()
-
-    def _query(self, rid: str, goal: str, max_answers: int) -> dict[str, Any]:
-        run = self.run(rid)
-        active = self._active.get(rid)
-        if active is not None and active.status != "pending":
-            return self.kb.query(rid, goal, max_answers)
-        models = self.models(rid)
-        program = parse_program(run["source"], self.kb, check_cell=False)  # it ran
-        scratch = new_id("query")
-        try:
-            self.kb.load_models(scratch, program.kb_declarations(), models)
-            return self.kb.query(scratch, goal, max_answers)
-        finally:
-            self.kb.end_run(scratch)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+from typing import Literal
 
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -34,16 +36,50 @@ class Settings(BaseSettings):
         description="Host names (the Host header) the service answers to besides loopback and "
         "--host: a browser page on any other name (DNS rebinding) is refused.",
     )
+    executor: Literal["local", "ray"] = Field(
+        default="local",
+        description="Where runs are carried out: worker processes of this machine (local), or "
+        "Ray actors (ray: a local Ray, or the cluster at ray_address).",
+    )
+    ray_address: str | None = Field(
+        default=None,
+        description="With executor ray: the address of a running Ray cluster to join "
+        "(ray://host:10001, or host:6379); unset starts a Ray of this machine on loopback.",
+    )
     max_concurrent_runs: int = Field(
-        default=4, description="Runs simulated at once: each takes a physics client and a thread."
+        default_factory=lambda: os.cpu_count() or 1,
+        ge=1,
+        le=256,
+        description="Runs carried out at once, each by a worker process of its own (its own "
+        "SWI-Prolog and PyBullet); more wait. Default: the machine's cores.",
+    )
+    worker_silence_seconds: float = Field(
+        default=10.0,
+        gt=0,
+        description="A run's worker that sends nothing for this long (a busy one says it is "
+        "alive every second) is ended, and its run fails saying so.",
+    )
+    cancel_grace_seconds: float = Field(
+        default=1.0,
+        gt=0,
+        description="A cancelled run stops at its next control period; if its worker is still "
+        "busy after this (a rule computing), the worker is ended.",
+    )
+    query_worker_seconds: float = Field(
+        default=10.0,
+        gt=0,
+        description="A query's worker must answer within this (its goal is cut off at "
+        "max_seconds_per_call); past it the worker is ended and the query refused (422).",
     )
     max_pending_runs: int = Field(
         default=32, description="Runs waiting for a free slot; more are refused (429)."
     )
     max_concurrent_queries: int = Field(
         default=2,
-        description="Queries evaluated at once (each may take up to the knowledge base's "
-        "max_seconds_per_call of one core); more are refused (429).",
+        ge=1,
+        le=64,
+        description="Queries evaluated at once, each in a query worker process (each may take "
+        "up to the knowledge base's max_seconds_per_call of one core); more are refused (429).",
     )
     rule_lock_seconds: float = Field(
         default=5.0,

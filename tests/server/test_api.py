@@ -360,6 +360,8 @@ def test_health(client: TestClient) -> None:
         "active_runs": 0,
         "rules_version": 0,
         "storage": "ok",
+        "executor": "local",
+        "workers": [],  # none until the first run or query
     }
 
 

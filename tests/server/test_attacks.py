@@ -345,18 +345,29 @@ def marker(tmp_path: Path) -> Path:
     return tmp_path / f"pwned-{uuid.uuid4().hex[:8]}"
 
 
-def children(pid: int) -> set[int]:
-    """The processes whose parent is ``pid``."""
-    found = set()
+def descendants(pid: int) -> set[int]:
+    """The processes started by ``pid``, by its children, and so on."""
+    parents = {}
     for entry in os.listdir("/proc"):
         if entry.isdigit():
             try:
                 stat = Path(f"/proc/{entry}/stat").read_text()
             except OSError:
                 continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-                found.add(int(entry))
+            parents[int(entry)] = int(stat.rsplit(")", 1)[1].split()[1])
+    found: set[int] = set()
+    new = {pid}
+    while new:
+        new = {p for p, parent in parents.items() if parent in new} - found
+        found |= new
     return found
+
+
+def strangers(c: httpx.Client, server: Server) -> set[int]:
+    """Processes under the server that are none of its workers."""
+    assert server.proc is not None
+    workers = {w["pid"] for w in c.get("/health").json()["workers"]}
+    return descendants(server.proc.pid) - workers
 
 
 def while_health_is_watched(server: Server, attack: Callable[[], Any]) -> tuple[Any, float, float]:
@@ -401,8 +412,7 @@ def no_rules_added(c: httpx.Client) -> bool:
 def test_code_is_refused_in_rules_and_queries(
     attack_server: Server, c: httpx.Client, finished_run: str, marker: Path, what: str, goal: str
 ) -> None:
-    assert attack_server.proc is not None
-    before = children(attack_server.proc.pid)
+    before = strangers(c, attack_server)
     body = goal.replace("{m}", str(marker))
     r = c.post("/rules", json={"text": f"knowing_that(attack) :- {body}."})
     assert r.status_code == 422, (what, r.text)
@@ -410,7 +420,7 @@ def test_code_is_refused_in_rules_and_queries(
     q = c.post(f"/runs/{finished_run}/query", json={"goal": body})
     assert q.status_code == 422, (what, q.text)
     assert not marker.exists()
-    assert children(attack_server.proc.pid) == before
+    assert strangers(c, attack_server) == before
     assert no_rules_added(c)
 
 

@@ -1,0 +1,544 @@
+"""The executor: carries out runs and queries in worker processes, on one of two engines.
+
+One interface (:class:`Executor`), two engines that start workers:
+
+- ``local`` (the default): processes of this machine, started with
+  multiprocessing (``spawn``: each a fresh interpreter with its own
+  SWI-Prolog and PyBullet), each linked by a pipe;
+- ``ray``: Ray actors, on a local Ray started here or on an existing
+  cluster (``address``), each linked by two Ray queues.
+
+Either way a worker runs ``bridge.worker.serve`` and speaks only the
+messages of ``bridge/worker.py``. The executor keeps ``run_workers`` runs
+going at once (more wait, in order); queries go to ``query_workers``
+processes of this machine. Every worker gets every rule change, in version
+order; one started later first gets the whole rule set.
+
+What can go wrong with a worker, and what follows:
+
+- it dies (a segfault, ``kill -9``, out of memory): its run ends
+  ``failed`` with the reason (its events up to then are kept by whoever
+  listens); a query answers with a KnowledgeError saying so. A new worker
+  takes its place at the next job.
+- it falls silent for ``silence_seconds`` during a run (a busy worker
+  says it is alive every second): it is ended, the run ``failed``.
+- a cancelled run does not stop within ``cancel_grace_seconds`` (a rule is
+  computing): the worker is ended, the run ``halted`` as cancelled.
+- a query takes longer than ``query_seconds``: its worker is ended.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import multiprocessing
+import os
+import queue
+import signal
+import threading
+import time
+from concurrent.futures import Future
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from bridge.errors import KnowledgeError, RepriseError
+from bridge.worker import (
+    Alive,
+    Answer,
+    Cancel,
+    EventMsg,
+    Finished,
+    ModelsMsg,
+    QueryJob,
+    Ready,
+    RuleChange,
+    RunJob,
+    Stop,
+    serve,
+)
+
+log = logging.getLogger("reprise")
+
+ENGINES = ("local", "ray")
+START_SECONDS = 120.0  # a worker says Ready within this (a fresh one needs about half a second)
+POLL_SECONDS = 0.1  # how often a waiting slot looks at its worker's health and deadlines
+
+
+class Listener(Protocol):
+    """What the executor tells about runs (called from its threads)."""
+
+    def started(self, run_id: str, worker: str) -> None: ...
+
+    def event(self, run_id: str, event: dict[str, Any]) -> None: ...
+
+    def models_changed(self, run_id: str, models: dict[str, list[str]]) -> None: ...
+
+    def finished(
+        self,
+        run_id: str,
+        status: str,
+        reason: str | None,
+        final_models: dict[str, list[str]] | None,
+        final_world: dict[str, Any] | None,
+    ) -> None: ...
+
+
+class WorkerGone(Exception):
+    """The worker ended; the message says how."""
+
+
+class Worker(Protocol):
+    """A started worker, as an engine gives it."""
+
+    name: str
+
+    def send(self, message: Any) -> None: ...
+
+    def recv(self, timeout: float) -> Any:
+        """The next message, or None when none came within ``timeout``.
+
+        Raises:
+            WorkerGone: the worker has ended (the text says how).
+        """
+
+    def kill(self) -> None: ...
+
+
+# -- the local engine -----------------------------------------------------
+
+
+def _exit_text(code: int | None) -> str:
+    if code is None:
+        return "it stopped answering"
+    if code < 0:
+        with contextlib.suppress(ValueError):
+            return f"killed by {signal.Signals(-code).name}"
+        return f"killed by signal {-code}"
+    return f"it exited with status {code}"
+
+
+class _Process:
+    """A worker process of this machine, linked by a pipe."""
+
+    _context = multiprocessing.get_context("spawn")
+
+    def __init__(self, kind: str, number: int) -> None:
+        parent, child = self._context.Pipe(duplex=True)
+        self._conn = parent
+        self._proc = self._context.Process(
+            target=serve, args=(child,), name=f"reprise-{kind}-{number}", daemon=True
+        )
+        self._proc.start()
+        child.close()
+        self.pid = self._proc.pid
+        self.name = f"local {kind} worker {number} (pid {self.pid})"
+        self._send_lock = threading.Lock()
+
+    def send(self, message: Any) -> None:
+        try:
+            with self._send_lock:
+                self._conn.send(message)
+        except OSError as e:
+            raise WorkerGone(self._gone()) from e
+
+    def recv(self, timeout: float) -> Any:
+        try:
+            if not self._conn.poll(timeout):
+                return None
+            return self._conn.recv()
+        except (EOFError, OSError):
+            raise WorkerGone(self._gone()) from None
+
+    def _gone(self) -> str:
+        self._proc.join(timeout=5)
+        return _exit_text(self._proc.exitcode)
+
+    def kill(self) -> None:
+        with contextlib.suppress(OSError):
+            self._proc.kill()
+        self._proc.join(timeout=10)
+        self._conn.close()
+
+
+# -- the Ray engine -------------------------------------------------------
+
+
+class _RayEngine:
+    """Workers as Ray actors; ``ray`` is imported only when this engine is asked for."""
+
+    def __init__(self, address: str | None) -> None:
+        try:
+            import ray
+        except ImportError:
+            raise RepriseError(
+                "the ray executor needs Ray: scripts/setup.sh installs it (pip install 'ray')"
+            ) from None
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no reports to anyone
+        if not ray.is_initialized():
+            if address is None:  # a Ray of this machine only, on loopback
+                ray.init(
+                    include_dashboard=False,
+                    _node_ip_address="127.0.0.1",
+                    logging_level=logging.WARNING,
+                    log_to_driver=False,
+                )
+            else:
+                ray.init(address=address, logging_level=logging.WARNING)
+        self._ray = ray
+
+        @ray.remote(num_cpus=1, max_restarts=0)
+        class RayWorker:
+            def serve(self, inbox: Any, outbox: Any) -> None:
+                serve(_QueuePair(inbox, outbox))
+
+        self._actor_class = RayWorker
+
+    def start(self, number: int) -> _RayWorker:
+        return _RayWorker(self, number)
+
+
+class _QueuePair:
+    """The worker's end of two Ray queues, as a Channel."""
+
+    def __init__(self, inbox: Any, outbox: Any) -> None:
+        self.inbox = inbox
+        self.outbox = outbox
+
+    def send(self, message: Any) -> None:
+        self.outbox.put(message)
+
+    def recv(self) -> Any:
+        try:
+            return self.inbox.get()
+        except Exception as e:  # the queue's actor is gone
+            raise EOFError(str(e)) from e
+
+
+class _RayWorker:
+    def __init__(self, engine: _RayEngine, number: int) -> None:
+        from ray.util.queue import Empty, Queue
+
+        self._ray = engine._ray
+        self._empty = Empty
+        self.inbox = Queue()
+        self.outbox = Queue()
+        self.actor = engine._actor_class.remote()  # type: ignore[attr-defined]
+        self._done = self.actor.serve.remote(self.inbox, self.outbox)
+        self.name = f"ray run worker {number}"
+
+    def send(self, message: Any) -> None:
+        self.inbox.put(message)
+
+    def recv(self, timeout: float) -> Any:
+        try:
+            return self.outbox.get(timeout=timeout)
+        except self._empty:
+            ready, _ = self._ray.wait([self._done], timeout=0)
+            if ready:
+                try:
+                    self._ray.get(self._done)
+                    raise WorkerGone("it ended") from None
+                except self._ray.exceptions.RayError as e:
+                    raise WorkerGone(f"it died ({type(e).__name__})") from None
+            return None
+
+    def kill(self) -> None:
+        for handle in (self.actor, self.inbox.actor, self.outbox.actor):
+            with contextlib.suppress(Exception):
+                self._ray.kill(handle)
+
+
+# -- the executor ---------------------------------------------------------
+
+
+@dataclass
+class Limits:
+    """How long the executor waits on a worker (see the module doc)."""
+
+    silence_seconds: float = 10.0
+    cancel_grace_seconds: float = 1.0
+    query_seconds: float = 10.0
+
+
+@dataclass
+class _Slot:
+    """One place a worker works in, with the thread that talks to it."""
+
+    kind: str  # run, query
+    number: int
+    worker: Worker | None = None
+    run_id: str | None = None
+    cancel_at: float | None = None  # when a cancelled run must have stopped by
+
+
+class Executor:
+    """Runs and queries in worker processes.
+
+    Args:
+        engine: ``local`` or ``ray``.
+        run_workers: Runs carried out at once.
+        query_workers: Queries answered at once.
+        rules: The added rules in force, oldest first, as ``(rule_id, text)``,
+            and ``rules_version`` the rule set's version: what every worker
+            starts with; :meth:`rule_changed` keeps it up to date.
+        listener: Told about runs.
+        address: A Ray cluster to join (engine ``ray``); None starts one here.
+    """
+
+    def __init__(
+        self,
+        engine: str,
+        run_workers: int,
+        query_workers: int,
+        rules: list[tuple[str, str]],
+        rules_version: int,
+        listener: Listener,
+        limits: Limits | None = None,
+        address: str | None = None,
+    ) -> None:
+        if engine not in ENGINES:
+            raise RepriseError(f"executor {engine!r}: expected one of {', '.join(ENGINES)}")
+        self.engine = engine
+        self.limits = limits or Limits()
+        self._ray = _RayEngine(address) if engine == "ray" else None
+        self._rules = dict(rules)  # in the order they were added
+        self._rules_version = rules_version
+        self._listener = listener
+        self._rules_lock = threading.Lock()  # rule changes and worker starts, in order
+        self._lock = threading.Lock()
+        self._runs: queue.Queue[RunJob | None] = queue.Queue()
+        self._queries: queue.Queue[tuple[QueryJob, Future[Answer]] | None] = queue.Queue()
+        self._cancelled: dict[str, str] = {}  # run id -> reason, until its slot sees it
+        self._slots = [_Slot("run", n + 1) for n in range(run_workers)]
+        self._slots += [_Slot("query", n + 1) for n in range(query_workers)]
+        self._stopping = False
+        self._threads = [
+            threading.Thread(
+                target=self._serve_slot, args=(s,), name=f"reprise-{s.kind}-{s.number}"
+            )
+            for s in self._slots
+        ]
+        for t in self._threads:
+            t.start()
+
+    # -- what the service asks ------------------------------------------
+
+    def submit(self, job: RunJob) -> None:
+        """Carry out a run when a run worker is free (in the order submitted)."""
+        self._runs.put(job)
+
+    def cancel(self, run_id: str, reason: str) -> None:
+        """Stop a run safely: at once if it waits, at its next control period if it
+        runs (its worker is ended past ``cancel_grace_seconds``)."""
+        with self._lock:
+            self._cancelled[run_id] = reason
+            for slot in self._slots:
+                if slot.run_id == run_id and slot.worker is not None:
+                    slot.cancel_at = time.monotonic() + self.limits.cancel_grace_seconds
+                    with contextlib.suppress(WorkerGone):
+                        slot.worker.send(Cancel(run_id, reason))
+
+    def rule_changed(self, change: RuleChange) -> None:
+        """Send a rule change to every worker (each applies it at its next decision)."""
+        with self._rules_lock:
+            if change.op == "add":
+                assert change.text is not None
+                self._rules[change.rule_id] = change.text
+            else:
+                self._rules.pop(change.rule_id, None)
+            self._rules_version = change.version
+            for slot in self._slots:
+                worker = slot.worker
+                if worker is not None:
+                    with contextlib.suppress(WorkerGone):  # a new one gets the whole set
+                        worker.send(change)
+
+    def query(self, job: QueryJob) -> dict[str, Any]:
+        """Answer a query in a query worker.
+
+        Raises:
+            KnowledgeError: the goal is refused or cut off, or its worker died
+                or was ended past ``query_seconds``.
+        """
+        done: Future[Answer] = Future()
+        self._queries.put((job, done))
+        answer = done.result()
+        if answer.result is None:
+            raise KnowledgeError(answer.error or "the query's worker gave no answer")
+        return answer.result
+
+    def shutdown(self) -> None:
+        """Stop every run (each ends halted within a control period or its grace),
+        then every worker."""
+        self._stopping = True
+        with self._lock:
+            running = [s.run_id for s in self._slots if s.run_id is not None]
+        for run_id in running:
+            self.cancel(run_id, "the server is stopping")
+        for slot in self._slots:
+            (self._runs if slot.kind == "run" else self._queries).put(None)
+        for t in self._threads:
+            t.join(timeout=60)
+
+    def workers(self) -> list[dict[str, Any]]:
+        """The workers now started: ``name``, ``kind`` (run, query), ``pid`` (of a
+        local one), ``run`` (the run it carries out, or None)."""
+        return [
+            {
+                "name": s.worker.name,
+                "kind": s.kind,
+                "pid": getattr(s.worker, "pid", None),
+                "run": s.run_id,
+            }
+            for s in self._slots
+            if s.worker is not None
+        ]
+
+    # -- a slot's thread ------------------------------------------------
+
+    def _serve_slot(self, slot: _Slot) -> None:
+        try:
+            while True:
+                if slot.kind == "run":
+                    job = self._runs.get()
+                    if job is None:
+                        return
+                    self._carry_out(slot, job)
+                else:
+                    item = self._queries.get()
+                    if item is None:
+                        return
+                    item[1].set_result(self._ask(slot, item[0]))
+        finally:
+            if slot.worker is not None:
+                with contextlib.suppress(WorkerGone):
+                    slot.worker.send(Stop())
+                slot.worker.kill()
+                slot.worker = None
+
+    def _worker(self, slot: _Slot) -> Worker:
+        """The slot's worker, started (with the whole rule set) if it has none."""
+        if slot.worker is not None:
+            return slot.worker
+        with self._rules_lock:
+            worker: Worker
+            if self._ray is not None and slot.kind == "run":
+                worker = self._ray.start(slot.number)
+            else:
+                worker = _Process(slot.kind, slot.number)
+            version = self._rules_version
+            for rule_id, text in self._rules.items():
+                worker.send(RuleChange("add", rule_id, version, text))
+            worker.send(RuleChange("version", "", version))
+            slot.worker = worker
+        deadline = time.monotonic() + START_SECONDS
+        while time.monotonic() < deadline:
+            message = worker.recv(POLL_SECONDS)
+            if isinstance(message, Ready):
+                return worker
+        raise WorkerGone(f"it did not start within {START_SECONDS:.0f} s")
+
+    def _end_worker(self, slot: _Slot) -> None:
+        if slot.worker is not None:
+            slot.worker.kill()
+            slot.worker = None
+
+    def _carry_out(self, slot: _Slot, job: RunJob) -> None:
+        with self._lock:
+            reason = self._cancelled.pop(job.run_id, None)
+        if reason is not None:
+            self._listener.finished(job.run_id, "halted", f"{reason} before it started", None, None)
+            return
+        try:
+            worker = self._worker(slot)
+        except WorkerGone as e:
+            self._end_worker(slot)
+            self._listener.finished(job.run_id, "failed", f"no worker could start: {e}", None, None)
+            return
+        with self._lock:
+            slot.run_id = job.run_id
+            slot.cancel_at = None
+        self._listener.started(job.run_id, worker.name)
+        try:
+            worker.send(job)
+            self._follow(slot, worker, job.run_id)
+        finally:
+            with self._lock:
+                slot.run_id = None
+                slot.cancel_at = None
+                self._cancelled.pop(job.run_id, None)
+
+    def _follow(self, slot: _Slot, worker: Worker, run_id: str) -> None:
+        """Pass the run's messages on until it finishes, or its worker goes."""
+        heard = time.monotonic()
+        while True:
+            try:
+                message = worker.recv(POLL_SECONDS)
+            except WorkerGone as e:
+                self._end_worker(slot)
+                self._listener.finished(
+                    run_id, "failed", f"its worker ({worker.name}) died: {e}", None, None
+                )
+                return
+            now = time.monotonic()
+            if message is None:
+                if slot.cancel_at is not None and now > slot.cancel_at:
+                    self._end_worker(slot)
+                    with self._lock:
+                        reason = self._cancelled.get(run_id, "cancelled")
+                    self._listener.finished(
+                        run_id,
+                        "halted",
+                        f"{reason} (its worker was ended: it did not stop within "
+                        f"{self.limits.cancel_grace_seconds:g} s)",
+                        None,
+                        None,
+                    )
+                    return
+                if now - heard > self.limits.silence_seconds:
+                    self._end_worker(slot)
+                    self._listener.finished(
+                        run_id,
+                        "failed",
+                        f"its worker ({worker.name}) stopped answering for "
+                        f"{self.limits.silence_seconds:g} s and was ended",
+                        None,
+                        None,
+                    )
+                    return
+                continue
+            heard = now
+            if isinstance(message, EventMsg):
+                self._listener.event(run_id, message.event)
+            elif isinstance(message, ModelsMsg):
+                self._listener.models_changed(run_id, message.models)
+            elif isinstance(message, Finished):
+                self._listener.finished(
+                    run_id,
+                    message.status,
+                    message.reason,
+                    message.final_models,
+                    message.final_world,
+                )
+                return
+            elif not isinstance(message, Alive | Ready):
+                log.warning("%s sent %r during run %s", worker.name, message, run_id)
+
+    def _ask(self, slot: _Slot, job: QueryJob) -> Answer:
+        try:
+            worker = self._worker(slot)
+            worker.send(job)
+            deadline = time.monotonic() + self.limits.query_seconds
+            while time.monotonic() < deadline:
+                message = worker.recv(POLL_SECONDS)
+                if isinstance(message, Answer) and message.query_id == job.query_id:
+                    return message
+            self._end_worker(slot)
+            return Answer(
+                job.query_id,
+                None,
+                f"the query took over {self.limits.query_seconds:g} s: its worker was ended",
+            )
+        except WorkerGone as e:
+            self._end_worker(slot)
+            return Answer(job.query_id, None, f"the query's worker died: {e}")

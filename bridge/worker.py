@@ -1,0 +1,313 @@
+"""A worker: a process with its own SWI-Prolog and PyBullet that carries out runs and queries.
+
+The service (or anything else that runs programs) talks to a worker only
+through the messages below, over a :class:`Channel`: a pipe to a local
+process, or Ray queues to an actor on any machine (``bridge/executor.py``).
+Every message is a frozen dataclass of plain data, so it pickles the same
+way on either.
+
+To a worker:
+
+- :class:`RuleChange`: a rule added or removed, as a version of the rule
+  set. Sent to every worker in version order; a worker applies what has
+  come before each call into its knowledge base, so a rule takes effect in
+  a live run at its next monitoring decision.
+- :class:`RunJob`: run a program (one at a time). :class:`Cancel`: stop it
+  safely at the next control period.
+- :class:`QueryJob`: answer a goal against models the worker is given.
+- :class:`Stop`: end the worker.
+
+From a worker:
+
+- :class:`Ready` once its knowledge base is loaded, :class:`Alive` at
+  least every ``BEAT_SECONDS`` of work (the sender's watchdog ends a worker
+  that falls silent);
+- for a run: :class:`EventMsg` for each event as it happens,
+  :class:`ModelsMsg` whenever the run's models change, then one
+  :class:`Finished`;
+- for a query: one :class:`Answer`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import queue
+import threading
+import time
+import traceback
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from bridge.errors import RepriseError
+from bridge.kb import KnowledgeBase
+
+BEAT_SECONDS = 1.0  # a busy worker says it is alive at least this often
+
+
+# -- the messages ---------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RuleChange:
+    """``op`` add (with ``text``) or remove rule ``rule_id``, or ``version`` (only the
+    version changes); ``version`` is the rule set's version after it."""
+
+    op: str
+    rule_id: str
+    version: int
+    text: str | None = None
+
+
+@dataclass(frozen=True)
+class RunJob:
+    run_id: str
+    source: str
+    faults: tuple[str, ...]
+    seed: int
+    mode: str
+
+
+@dataclass(frozen=True)
+class Cancel:
+    run_id: str
+    reason: str
+
+
+@dataclass(frozen=True)
+class QueryJob:
+    query_id: str
+    declarations: list[dict[str, Any]]
+    models: dict[str, list[str]]
+    goal: str
+    max_answers: int
+
+
+@dataclass(frozen=True)
+class Stop:
+    pass
+
+
+@dataclass(frozen=True)
+class Ready:
+    pid: int
+    rules_version: int
+
+
+@dataclass(frozen=True)
+class Alive:
+    pass
+
+
+@dataclass(frozen=True)
+class EventMsg:
+    run_id: str
+    event: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class ModelsMsg:
+    run_id: str
+    models: dict[str, list[str]]
+
+
+@dataclass(frozen=True)
+class Finished:
+    run_id: str
+    status: str
+    reason: str | None
+    final_models: dict[str, list[str]] | None
+    final_world: dict[str, Any] | None
+
+
+@dataclass(frozen=True)
+class Answer:
+    """``result`` (``answers``, ``truncated``), or None and ``error``: why the knowledge
+    base could not answer."""
+
+    query_id: str
+    result: dict[str, Any] | None
+    error: str | None = None
+
+
+ToWorker = RuleChange | RunJob | Cancel | QueryJob | Stop
+FromWorker = Ready | Alive | EventMsg | ModelsMsg | Finished | Answer
+
+
+class Channel(Protocol):
+    """One end of a worker's two-way link: ``recv`` blocks, and raises EOFError (or
+    OSError) once the other end is gone."""
+
+    def send(self, message: Any) -> None: ...
+
+    def recv(self) -> Any: ...
+
+
+# -- the worker's side ----------------------------------------------------
+
+
+class _SyncedKnowledgeBase(KnowledgeBase):
+    """The worker's knowledge base: before every call it applies the rule changes
+    that have come; after a call that may change a run's models it sends them on
+    when they did change; and while it works it says it is alive."""
+
+    def __init__(self, send: Any) -> None:
+        self.changes: queue.SimpleQueue[RuleChange] = queue.SimpleQueue()
+        self.send = send
+        self.run_id: str | None = None
+        self._generation = 0
+        self._beat = time.monotonic()
+        self._inside = False
+
+    def sync(self) -> None:
+        while True:
+            try:
+                change = self.changes.get_nowait()
+            except queue.Empty:
+                return
+            self._apply(change)
+
+    def _apply(self, change: RuleChange) -> None:
+        try:
+            if change.op == "add":
+                assert change.text is not None
+                super().add_rules(change.text, change.rule_id, change.version)
+            elif change.op == "remove":
+                super().remove_rules(change.rule_id, change.version)
+            else:
+                super().set_rule_set_version(change.version)
+        except RepriseError as e:  # the sender checked it with the same knowledge base
+            print(f"reprise worker {os.getpid()}: rule {change.rule_id}: {e}", flush=True)
+            super().set_rule_set_version(change.version)
+
+    def _call(self, goal: str, **inputs: Any) -> dict[str, Any]:
+        if self._inside:
+            return super()._call(goal, **inputs)
+        self._inside = True
+        try:
+            self.sync()
+            answer = super()._call(goal, **inputs)
+            if self.run_id is not None and goal.startswith(MODEL_CHANGES):
+                self._send_models(self.run_id)
+            now = time.monotonic()
+            if now - self._beat > BEAT_SECONDS:
+                self._beat = now
+                self.send(Alive())
+            return answer
+        finally:
+            self._inside = False
+
+    def _send_models(self, run_id: str) -> None:
+        found = super()._call("models_since(Run, G, R)", Run=run_id, G=self._generation)["R"]
+        if found != "none":
+            self._generation = int(found["generation"])
+            self.send(ModelsMsg(run_id, found["models"]))
+
+    def begin(self, run_id: str | None) -> None:
+        """Models of ``run_id`` are sent on from now (None: of no run)."""
+        self.run_id = run_id
+        self._generation = 0
+
+
+# The calls after which a run's models may have changed.
+MODEL_CHANGES = ("start_run(", "expect(", "sense(", "observe(", "revise(", "verify(", "plan(")
+
+
+def serve(channel: Channel) -> None:
+    """The worker's life: load the knowledge base, then carry out what comes, one job
+    at a time, until Stop (or the channel closes)."""
+    from bridge.language import parse_program
+    from bridge.monitor import Monitor
+
+    with contextlib.suppress(OSError):
+        os.nice(5)  # the coordinator answers first on a busy machine
+    kb = _SyncedKnowledgeBase(channel.send)
+    kb.setup()
+    jobs: queue.SimpleQueue[RunJob | QueryJob | Stop] = queue.SimpleQueue()
+    current: dict[str, Monitor] = {}
+    cancelled: dict[str, str] = {}
+    lock = threading.Lock()
+
+    def read() -> None:
+        """Take in messages while the main thread works: rule changes and cancels
+        must reach a run that is going."""
+        while True:
+            try:
+                message = channel.recv()
+            except (EOFError, OSError):  # the coordinator is gone: stop what runs
+                with lock:
+                    for going in current.values():
+                        going.cancel_reason = "the service that started the run is gone"
+                        going.cancel.set()
+                message = Stop()
+            if isinstance(message, RuleChange):
+                kb.changes.put(message)
+            elif isinstance(message, Cancel):
+                with lock:
+                    cancelled[message.run_id] = message.reason
+                    target = current.get(message.run_id)
+                if target is not None:
+                    target.cancel_reason = message.reason
+                    target.cancel.set()
+            else:
+                jobs.put(message)
+                if isinstance(message, Stop):
+                    return
+
+    threading.Thread(target=read, name="reprise-worker-inbox", daemon=True).start()
+    kb.sync()
+    channel.send(Ready(os.getpid(), kb.rule_set_version()))
+    while True:
+        try:
+            job = jobs.get(timeout=BEAT_SECONDS)
+        except queue.Empty:
+            kb.sync()  # rules keep up between jobs too
+            continue
+        if isinstance(job, Stop):
+            return
+        if isinstance(job, QueryJob):
+            channel.send(_answer(kb, job))
+            continue
+        kb.sync()  # the rules in force when the job was sent: its program may need them
+        try:
+            program = parse_program(job.source, kb, check_cell=False)  # checked by the sender
+            monitor = Monitor(kb, program, list(job.faults), job.seed, job.mode, job.run_id)
+        except RepriseError as e:
+            channel.send(
+                Finished(job.run_id, "failed", f"the program no longer loads: {e}", None, None)
+            )
+            continue
+        monitor.on_event = lambda event, rid=job.run_id: channel.send(EventMsg(rid, event))
+        with lock:
+            current[job.run_id] = monitor
+            reason = cancelled.pop(job.run_id, None)
+        if reason is not None:
+            monitor.cancel_reason = reason
+            monitor.cancel.set()
+        kb.begin(job.run_id)
+        try:
+            result = monitor.run()
+            finished = Finished(
+                job.run_id, result.status, result.reason, result.final_models, result.final_world
+            )
+        except Exception as e:  # the run fails; the worker goes on
+            traceback.print_exc()
+            finished = Finished(job.run_id, "failed", f"{type(e).__name__}: {e}", None, None)
+        finally:
+            kb.begin(None)
+            with lock:
+                current.pop(job.run_id, None)
+                cancelled.pop(job.run_id, None)
+        channel.send(finished)
+
+
+def _answer(kb: KnowledgeBase, job: QueryJob) -> Answer:
+    scratch = f"query-{job.query_id}"
+    try:
+        kb.load_models(scratch, job.declarations, job.models)
+        return Answer(job.query_id, kb.query(scratch, job.goal, job.max_answers))
+    except RepriseError as e:
+        return Answer(job.query_id, None, str(e))
+    finally:
+        with contextlib.suppress(RepriseError):
+            kb.end_run(scratch)
