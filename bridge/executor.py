@@ -101,6 +101,8 @@ class Worker(Protocol):
             WorkerGone: the worker has ended (the text says how).
         """
 
+    def alive(self) -> bool: ...
+
     def kill(self) -> None: ...
 
 
@@ -149,6 +151,9 @@ class _Process:
         except (EOFError, OSError):
             raise WorkerGone(self._gone()) from None
 
+    def alive(self) -> bool:
+        return self._proc.is_alive()
+
     def _gone(self) -> str:
         self._proc.join(timeout=5)
         return _exit_text(self._proc.exitcode)
@@ -174,7 +179,8 @@ class _RayEngine:
                 "the ray executor needs Ray: scripts/setup.sh installs it (pip install 'ray')"
             ) from None
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no reports to anyone
-        if not ray.is_initialized():
+        self._started_here = not ray.is_initialized()
+        if self._started_here:
             if address is None:  # a Ray of this machine only, on loopback
                 ray.init(
                     include_dashboard=False,
@@ -195,6 +201,11 @@ class _RayEngine:
 
     def start(self, number: int) -> _RayWorker:
         return _RayWorker(self, number)
+
+    def shutdown(self) -> None:
+        """Leave Ray (and stop it, if it was started here)."""
+        if self._started_here:
+            self._ray.shutdown()
 
 
 class _QueuePair:
@@ -242,6 +253,10 @@ class _RayWorker:
                     raise WorkerGone(f"it died ({type(e).__name__})") from None
             return None
 
+    def alive(self) -> bool:
+        ready, _ = self._ray.wait([self._done], timeout=0)
+        return not ready
+
     def kill(self) -> None:
         for handle in (self.actor, self.inbox.actor, self.outbox.actor):
             with contextlib.suppress(Exception):
@@ -256,7 +271,7 @@ class Limits:
     """How long the executor waits on a worker (see the module doc)."""
 
     silence_seconds: float = 10.0
-    cancel_grace_seconds: float = 1.0
+    cancel_grace_seconds: float = 0.5
     query_seconds: float = 10.0
 
 
@@ -268,6 +283,7 @@ class _Slot:
     number: int
     worker: Worker | None = None
     run_id: str | None = None
+    query_id: str | None = None
     cancel_at: float | None = None  # when a cancelled run must have stopped by
 
 
@@ -379,16 +395,18 @@ class Executor:
             (self._runs if slot.kind == "run" else self._queries).put(None)
         for t in self._threads:
             t.join(timeout=60)
+        if self._ray is not None:
+            self._ray.shutdown()
 
     def workers(self) -> list[dict[str, Any]]:
         """The workers now started: ``name``, ``kind`` (run, query), ``pid`` (of a
-        local one), ``run`` (the run it carries out, or None)."""
+        local one), ``job`` (the run or query it works on, or None)."""
         return [
             {
                 "name": s.worker.name,
                 "kind": s.kind,
                 "pid": getattr(s.worker, "pid", None),
-                "run": s.run_id,
+                "job": s.run_id or s.query_id,
             }
             for s in self._slots
             if s.worker is not None
@@ -417,9 +435,13 @@ class Executor:
                 slot.worker = None
 
     def _worker(self, slot: _Slot) -> Worker:
-        """The slot's worker, started (with the whole rule set) if it has none."""
+        """The slot's worker, started (with the whole rule set) if it has none, or
+        if the one it had ended while it waited."""
         if slot.worker is not None:
-            return slot.worker
+            if slot.worker.alive():
+                return slot.worker
+            log.warning("%s ended while it waited for work: starting another", slot.worker.name)
+            self._end_worker(slot)
         with self._rules_lock:
             worker: Worker
             if self._ray is not None and slot.kind == "run":
@@ -525,6 +547,7 @@ class Executor:
                 log.warning("%s sent %r during run %s", worker.name, message, run_id)
 
     def _ask(self, slot: _Slot, job: QueryJob) -> Answer:
+        slot.query_id = job.query_id
         try:
             worker = self._worker(slot)
             worker.send(job)
@@ -542,3 +565,5 @@ class Executor:
         except WorkerGone as e:
             self._end_worker(slot)
             return Answer(job.query_id, None, f"the query's worker died: {e}")
+        finally:
+            slot.query_id = None

@@ -92,7 +92,7 @@ ensure_venv() {
   [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
   "$venv/bin/python" -m pip install -q --upgrade pip
   "$venv/bin/python" -m pip install -q --no-cache-dir --force-reinstall --no-deps janus-swi
-  "$venv/bin/python" -m pip install -q -e "$root[dev]"
+  "$venv/bin/python" -m pip install -q -e "$root[dev,ray]"
   "$venv/bin/python" -c 'import janus_swi' || { log "janus-swi does not import"; exit 1; }
   printf '%s\n' "$want" >"$stamp"
 }

@@ -193,7 +193,7 @@ class WorkerOut(BaseModel):
     name: str
     kind: Literal["run", "query"]
     pid: int | None = Field(description="The process id of a local worker.")
-    run: str | None = Field(description="The run it is carrying out.")
+    job: str | None = Field(description="The run or query it is working on.")
 
 
 class HealthOut(BaseModel):

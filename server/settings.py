@@ -60,7 +60,7 @@ class Settings(BaseSettings):
         "alive every second) is ended, and its run fails saying so.",
     )
     cancel_grace_seconds: float = Field(
-        default=1.0,
+        default=0.5,
         gt=0,
         description="A cancelled run stops at its next control period; if its worker is still "
         "busy after this (a rule computing), the worker is ended.",

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import threading
+from collections.abc import Iterator
+from pathlib import Path
 
 import httpx
+import pytest
 
 from tests.conftest import EXAMPLE
 from tests.server.conftest import Server, follow
@@ -68,17 +71,27 @@ REOPEN = (
 )
 
 
-def test_four_runs_at_once_and_a_rule_added_while_they_run(server: Server) -> None:
-    # three short runs, and a long one whose fault comes at its very last instruction
+@pytest.fixture
+def four_at_once(tmp_path: Path) -> Iterator[Server]:
+    s = Server(tmp_path / "data", env={"REPRISE_MAX_CONCURRENT_RUNS": "4"})
+    s.start()
+    yield s
+    s.stop()
+
+
+def test_four_runs_at_once_and_a_rule_added_while_they_run(four_at_once: Server) -> None:
+    # two short runs, and two long ones whose fault comes at their very last instruction
     long_source = EXAMPLE.read_text() + "MOVE ARM TO above_place\nMOVE ARM TO park\n" * 30
     long_source += "OPEN HAND TO 0.08\n"
     last = 10 + 60 + 1
     cases = {
         "slip@6": (EXAMPLE.read_text(), "cube2"),
-        "missing_part@3": (EXAMPLE.read_text(), "cube2"),
         "arm_offset@3:dx=0.008": (EXAMPLE.read_text(), "cube1"),
         f"over_close@{last}": (long_source, "cube1"),
+        f"over_close@{last}:dw=0.025": (long_source, "cube1"),
     }
+    longs = [f for f in cases if f.startswith("over_close")]
+    server = four_at_once
     with httpx.Client(base_url=server.url, timeout=60) as c:
         runs = {
             f: c.post("/runs", json={"source": src, "faults": [f]}).json()["id"]
@@ -93,11 +106,11 @@ def test_four_runs_at_once_and_a_rule_added_while_they_run(server: Server) -> No
         watchers = [threading.Thread(target=watch, args=(f,)) for f in cases]
         for w in watchers:
             w.start()
-        long_run = runs[f"over_close@{last}"]
-        with c.stream("GET", f"/runs/{long_run}/events") as r:  # wait for it to be going
-            for line in r.iter_lines():
-                if line.startswith("event: instruction_started"):
-                    break
+        for long_run in longs:
+            with c.stream("GET", f"/runs/{runs[long_run]}/events") as r:  # wait: it is going
+                for line in r.iter_lines():
+                    if line.startswith("event: instruction_started"):
+                        break
         rule = c.post("/rules", json={"text": REOPEN})
         assert rule.status_code == 201
         for w in watchers:
@@ -106,11 +119,13 @@ def test_four_runs_at_once_and_a_rule_added_while_they_run(server: Server) -> No
             run = c.get(f"/runs/{runs[fault]}").json()
             assert run["status"] == "completed", (fault, run["reason"])
             assert run["final_world"]["on_fixture"] == [part], fault
-        # the long run decided after the rule was added: it used it, and says so
-        (planned,) = [e for e in streams[f"over_close@{last}"] if e["type"] == "recovery_planned"]
-        assert planned["rule"] == "reopen_user"
+        # each long run (in a worker of its own) decided after the rule was added: it
+        # used it, and says so
         version = rule.json()["version"]
-        assert planned["rules_in_force"] == version
+        for long_run in longs:
+            (planned,) = [e for e in streams[long_run] if e["type"] == "recovery_planned"]
+            assert planned["rule"] == "reopen_user"
+            assert planned["rules_in_force"] == version
         in_force = c.get(f"/rules/versions/{version}").json()["rules"]
         assert [x["id"] for x in in_force] == [rule.json()["id"]]
         # in every run, once a decision has the rule in force, every later one does

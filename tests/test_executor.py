@@ -1,0 +1,75 @@
+"""The executor's two engines: the same run gives the same events on local workers and on Ray."""
+
+from __future__ import annotations
+
+import threading
+from typing import Any
+
+import pytest
+
+from bridge.executor import Executor
+from bridge.worker import RuleChange, RunJob
+from tests.conftest import EXAMPLE
+
+REOPEN = (
+    "recovery_rule(reopen_user, to_obtain [hand_opening = W]\n"
+    "    when [clear_hand, hand_opening = Now, Now < W] do [open_hand(W)])."
+)
+
+
+class Heard:
+    """A listener that keeps what the executor tells of each run."""
+
+    def __init__(self) -> None:
+        self.events: dict[str, list[dict[str, Any]]] = {}
+        self.ends: dict[str, tuple[Any, ...]] = {}
+        self.models: dict[str, int] = {}
+        self.done = threading.Condition()
+
+    def started(self, run_id: str, worker: str) -> None:
+        self.events[run_id] = []
+
+    def event(self, run_id: str, event: dict[str, Any]) -> None:
+        self.events[run_id].append(event)
+
+    def models_changed(self, run_id: str, models: dict[str, list[str]]) -> None:
+        self.models[run_id] = self.models.get(run_id, 0) + 1
+
+    def finished(self, run_id: str, *end: Any) -> None:
+        with self.done:
+            self.ends[run_id] = end
+            self.done.notify_all()
+
+    def wait(self, run_ids: list[str]) -> None:
+        with self.done:
+            assert self.done.wait_for(lambda: all(r in self.ends for r in run_ids), timeout=300)
+
+
+def carry_out(engine: str) -> Heard:
+    """On ``engine``: the slip scenario, and a run that needs a rule given only at start."""
+    heard = Heard()
+    executor = Executor(engine, 1, 1, [("rule-reopen", REOPEN)], 1, heard)
+    try:
+        executor.submit(RunJob("slip", EXAMPLE.read_text(), ("slip@6",), 3, "full"))
+        executor.submit(RunJob("squeeze", EXAMPLE.read_text(), ("over_close@2",), 3, "full"))
+        heard.wait(["slip", "squeeze"])
+        executor.rule_changed(RuleChange("remove", "rule-reopen", 2))
+        executor.submit(RunJob("without", EXAMPLE.read_text(), ("over_close@2",), 3, "full"))
+        heard.wait(["without"])
+    finally:
+        executor.shutdown()
+    return heard
+
+
+@pytest.mark.ray
+def test_the_same_runs_give_the_same_events_on_local_workers_and_on_ray() -> None:
+    local, ray = carry_out("local"), carry_out("ray")
+    assert local.ends["slip"][0] == "completed"
+    assert local.ends["slip"][3]["on_fixture"] == ["cube2"]  # final_world
+    planned = [e for e in local.events["squeeze"] if e["type"] == "recovery_planned"]
+    assert [(e["rule"], e["rules_in_force"]) for e in planned] == [("reopen_user", 1)]
+    assert all(e.get("rule") != "reopen_user" for e in local.events["without"])
+    assert local.models["slip"] > 0
+    for run_id in ("slip", "squeeze", "without"):
+        assert ray.events[run_id] == local.events[run_id], run_id
+        assert ray.ends[run_id] == local.ends[run_id], run_id
