@@ -37,8 +37,9 @@ import queue
 import signal
 import threading
 import time
+from collections import deque
 from concurrent.futures import Future
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from bridge.errors import KnowledgeError, RepriseError
@@ -285,6 +286,10 @@ class _Slot:
     run_id: str | None = None
     query_id: str | None = None
     cancel_at: float | None = None  # when a cancelled run must have stopped by
+    inbox: queue.SimpleQueue[Any] = field(default_factory=queue.SimpleQueue)  # its next job
+
+
+_Job = RunJob | tuple[QueryJob, "Future[Answer]"] | None  # None: the slot's thread ends
 
 
 class Executor:
@@ -322,12 +327,12 @@ class Executor:
         self._listener = listener
         self._rules_lock = threading.Lock()  # rule changes and worker starts, in order
         self._lock = threading.Lock()
-        self._runs: queue.Queue[RunJob | None] = queue.Queue()
-        self._queries: queue.Queue[tuple[QueryJob, Future[Answer]] | None] = queue.Queue()
+        # jobs no slot is free for, in order; the slots free for a job, by kind
+        self._backlog: dict[str, deque[_Job]] = {"run": deque(), "query": deque()}
+        self._idle: dict[str, list[_Slot]] = {"run": [], "query": []}
         self._cancelled: dict[str, str] = {}  # run id -> reason, until its slot sees it
         self._slots = [_Slot("run", n + 1) for n in range(run_workers)]
         self._slots += [_Slot("query", n + 1) for n in range(query_workers)]
-        self._stopping = False
         self._threads = [
             threading.Thread(
                 target=self._serve_slot, args=(s,), name=f"reprise-{s.kind}-{s.number}"
@@ -341,13 +346,40 @@ class Executor:
 
     def submit(self, job: RunJob) -> None:
         """Carry out a run when a run worker is free (in the order submitted)."""
-        self._runs.put(job)
+        self._dispatch("run", job)
+
+    def _dispatch(self, kind: str, job: _Job) -> None:
+        """Give a job to a free slot, one whose worker has started if there is one
+        (a fresh worker takes half a second to start); or keep it for the next."""
+        with self._lock:
+            idle = self._idle[kind]
+            if not idle:
+                self._backlog[kind].append(job)
+                return
+            warm = [s for s in idle if s.worker is not None]
+            slot = (warm or idle)[-1]
+            idle.remove(slot)
+        slot.inbox.put(job)
+
+    def _next(self, slot: _Slot) -> _Job:
+        """The slot's next job: the oldest waiting, or the next given to it."""
+        with self._lock:
+            backlog = self._backlog[slot.kind]
+            if backlog:
+                return backlog.popleft()
+            self._idle[slot.kind].append(slot)
+        job: _Job = slot.inbox.get()
+        return job
 
     def cancel(self, run_id: str, reason: str) -> None:
         """Stop a run safely: at once if it waits, at its next control period if it
         runs (its worker is ended past ``cancel_grace_seconds``)."""
         with self._lock:
             self._cancelled[run_id] = reason
+            backlog = self._backlog["run"]
+            for job in list(backlog):
+                if isinstance(job, RunJob) and job.run_id == run_id:
+                    backlog.remove(job)  # whoever submitted it says how it ended
             for slot in self._slots:
                 if slot.run_id == run_id and slot.worker is not None:
                     slot.cancel_at = time.monotonic() + self.limits.cancel_grace_seconds
@@ -377,7 +409,7 @@ class Executor:
                 or was ended past ``query_seconds``.
         """
         done: Future[Answer] = Future()
-        self._queries.put((job, done))
+        self._dispatch("query", (job, done))
         answer = done.result()
         if answer.result is None:
             raise KnowledgeError(answer.error or "the query's worker gave no answer")
@@ -386,13 +418,21 @@ class Executor:
     def shutdown(self) -> None:
         """Stop every run (each ends halted within a control period or its grace),
         then every worker."""
-        self._stopping = True
         with self._lock:
             running = [s.run_id for s in self._slots if s.run_id is not None]
+            for kind, backlog in self._backlog.items():
+                for item in backlog:  # runs no worker took: whoever submitted them ends them
+                    if kind == "query" and isinstance(item, tuple):
+                        item[1].set_result(Answer(item[0].query_id, None, "the server is stopping"))
+                backlog.clear()
+                backlog.extend([None] * len(self._slots))  # every busy slot ends after its job
+            idle = [s for free in self._idle.values() for s in free]
+            for free in self._idle.values():
+                free.clear()
         for run_id in running:
             self.cancel(run_id, "the server is stopping")
-        for slot in self._slots:
-            (self._runs if slot.kind == "run" else self._queries).put(None)
+        for slot in idle:
+            slot.inbox.put(None)
         for t in self._threads:
             t.join(timeout=60)
         if self._ray is not None:
@@ -417,16 +457,14 @@ class Executor:
     def _serve_slot(self, slot: _Slot) -> None:
         try:
             while True:
-                if slot.kind == "run":
-                    job = self._runs.get()
-                    if job is None:
-                        return
+                job = self._next(slot)
+                if job is None:
+                    return
+                if isinstance(job, RunJob):
                     self._carry_out(slot, job)
                 else:
-                    item = self._queries.get()
-                    if item is None:
-                        return
-                    item[1].set_result(self._ask(slot, item[0]))
+                    query, done = job
+                    done.set_result(self._ask(slot, query))
         finally:
             if slot.worker is not None:
                 with contextlib.suppress(WorkerGone):
@@ -471,37 +509,49 @@ class Executor:
         if reason is not None:
             self._listener.finished(job.run_id, "halted", f"{reason} before it started", None, None)
             return
-        try:
-            worker = self._worker(slot)
-        except WorkerGone as e:
-            self._end_worker(slot)
-            self._listener.finished(job.run_id, "failed", f"no worker could start: {e}", None, None)
-            return
         with self._lock:
             slot.run_id = job.run_id
             slot.cancel_at = None
-        self._listener.started(job.run_id, worker.name)
         try:
-            worker.send(job)
-            self._follow(slot, worker, job.run_id)
+            for again in (True, False):
+                try:
+                    worker = self._worker(slot)
+                except WorkerGone as e:
+                    self._end_worker(slot)
+                    self._listener.finished(
+                        job.run_id, "failed", f"no worker could start: {e}", None, None
+                    )
+                    return
+                self._listener.started(job.run_id, worker.name)
+                if self._follow(slot, worker, job, again):
+                    return
+                log.warning("%s ended as run %s began: once more", worker.name, job.run_id)
         finally:
             with self._lock:
                 slot.run_id = None
                 slot.cancel_at = None
                 self._cancelled.pop(job.run_id, None)
 
-    def _follow(self, slot: _Slot, worker: Worker, run_id: str) -> None:
-        """Pass the run's messages on until it finishes, or its worker goes."""
+    def _follow(self, slot: _Slot, worker: Worker, job: RunJob, again: bool) -> bool:
+        """Hand the job over and pass the run's messages on until it finishes, or its
+        worker goes. False when the worker was gone before it said a word of the run
+        and ``again`` allows another try (it died idle: the run is not to blame)."""
+        run_id = job.run_id
         heard = time.monotonic()
+        said = False
+        with contextlib.suppress(WorkerGone):  # recv says how it ended
+            worker.send(job)
         while True:
             try:
                 message = worker.recv(POLL_SECONDS)
             except WorkerGone as e:
                 self._end_worker(slot)
+                if again and not said:
+                    return False
                 self._listener.finished(
                     run_id, "failed", f"its worker ({worker.name}) died: {e}", None, None
                 )
-                return
+                return True
             now = time.monotonic()
             if message is None:
                 if slot.cancel_at is not None and now > slot.cancel_at:
@@ -516,7 +566,7 @@ class Executor:
                         None,
                         None,
                     )
-                    return
+                    return True
                 if now - heard > self.limits.silence_seconds:
                     self._end_worker(slot)
                     self._listener.finished(
@@ -527,9 +577,10 @@ class Executor:
                         None,
                         None,
                     )
-                    return
+                    return True
                 continue
             heard = now
+            said = said or isinstance(message, EventMsg | ModelsMsg | Finished)
             if isinstance(message, EventMsg):
                 self._listener.event(run_id, message.event)
             elif isinstance(message, ModelsMsg):
@@ -542,7 +593,7 @@ class Executor:
                     message.final_models,
                     message.final_world,
                 )
-                return
+                return True
             elif not isinstance(message, Alive | Ready):
                 log.warning("%s sent %r during run %s", worker.name, message, run_id)
 

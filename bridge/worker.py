@@ -23,7 +23,8 @@ From a worker:
   least every ``BEAT_SECONDS`` of work (the sender's watchdog ends a worker
   that falls silent);
 - for a run: :class:`EventMsg` for each event as it happens,
-  :class:`ModelsMsg` whenever the run's models change, then one
+  :class:`ModelsMsg` when the run's models changed (those that did; at
+  most every ``MODELS_EVERY_SECONDS`` and before every event), then one
   :class:`Finished`;
 - for a query: one :class:`Answer`.
 """
@@ -43,6 +44,11 @@ from bridge.errors import RepriseError
 from bridge.kb import KnowledgeBase
 
 BEAT_SECONDS = 1.0  # a busy worker says it is alive at least this often
+# A run's models change at nearly every look (sensor noise), and putting them in words
+# costs more than the look: they are sent when they changed, at most this often, and
+# always before an event: GET /runs/{id}/models is this much behind at most, while the
+# run goes on (and the models at the end come with its end).
+MODELS_EVERY_SECONDS = 0.05
 
 
 # -- the messages ---------------------------------------------------------
@@ -148,15 +154,16 @@ class Channel(Protocol):
 
 class _SyncedKnowledgeBase(KnowledgeBase):
     """The worker's knowledge base: before every call it applies the rule changes
-    that have come; after a call that may change a run's models it sends them on
-    when they did change; and while it works it says it is alive."""
+    that have come; after a call it sends the run's models on when they changed
+    (at most every ``MODELS_EVERY_SECONDS``; :meth:`send_models` at once); and
+    while it works it says it is alive."""
 
     def __init__(self, send: Any) -> None:
         self.changes: queue.SimpleQueue[RuleChange] = queue.SimpleQueue()
         self.send = send
         self.run_id: str | None = None
         self._generation = 0
-        self._beat = time.monotonic()
+        self._beat = self._models_sent = time.monotonic()
         self._inside = False
 
     def sync(self) -> None:
@@ -187,9 +194,9 @@ class _SyncedKnowledgeBase(KnowledgeBase):
         try:
             self.sync()
             answer = super()._call(goal, **inputs)
-            if self.run_id is not None and goal.startswith(MODEL_CHANGES):
-                self._send_models(self.run_id)
             now = time.monotonic()
+            if now - self._models_sent >= MODELS_EVERY_SECONDS:
+                self.send_models()
             if now - self._beat > BEAT_SECONDS:
                 self._beat = now
                 self.send(Alive())
@@ -197,7 +204,12 @@ class _SyncedKnowledgeBase(KnowledgeBase):
         finally:
             self._inside = False
 
-    def _send_models(self, run_id: str) -> None:
+    def send_models(self) -> None:
+        """Send the run's models that changed since they were last sent."""
+        run_id = self.run_id
+        if run_id is None:
+            return
+        self._models_sent = time.monotonic()
         found = super()._call("models_since(Run, G, R)", Run=run_id, G=self._generation)["R"]
         if found != "none":
             self._generation = int(found["generation"])
@@ -207,10 +219,6 @@ class _SyncedKnowledgeBase(KnowledgeBase):
         """Models of ``run_id`` are sent on from now (None: of no run)."""
         self.run_id = run_id
         self._generation = 0
-
-
-# The calls after which a run's models may have changed.
-MODEL_CHANGES = ("start_run(", "expect(", "sense(", "observe(", "revise(", "verify(", "plan(")
 
 
 def serve(channel: Channel) -> None:
@@ -277,7 +285,12 @@ def serve(channel: Channel) -> None:
                 Finished(job.run_id, "failed", f"the program no longer loads: {e}", None, None)
             )
             continue
-        monitor.on_event = lambda event, rid=job.run_id: channel.send(EventMsg(rid, event))
+
+        def tell(event: dict[str, Any], rid: str = job.run_id) -> None:
+            kb.send_models()  # the models as they were when it happened go first
+            channel.send(EventMsg(rid, event))
+
+        monitor.on_event = tell
         with lock:
             current[job.run_id] = monitor
             reason = cancelled.pop(job.run_id, None)

@@ -2,6 +2,7 @@
           [ set_model/3,            % +Run, +Which, +Facts
             model/3,                % +Run, ?Which, -Facts
             model_generation/2,     % +Run, -Generation
+            changed_since/3,        % +Run, ?Which, +Generation
             forget_models/1,        % +Run
             fact_attribute/2,       % +Fact, -Attribute
             sensed_fact/1,          % +Fact
@@ -32,6 +33,7 @@
 
 :- dynamic model_fact/3.             % Run, Which, Facts
 :- dynamic generation/2.             % Run, how many times its models have changed
+:- dynamic changed_at/3.             % Run, Which, the generation it last changed in
 
 /** <module> The three world models of a run, and how instructions change them
 
@@ -71,7 +73,9 @@ set_model(Run, Which, Facts) :-
                       model_generation(Run, G0),
                       G is G0 + 1,
                       retractall(generation(Run, _)),
-                      assertz(generation(Run, G)) ))
+                      assertz(generation(Run, G)),
+                      retractall(changed_at(Run, Which, _)),
+                      assertz(changed_at(Run, Which, G)) ))
     ).
 
 %!  model_generation(+Run, -Generation:integer) is det.
@@ -81,6 +85,13 @@ set_model(Run, Which, Facts) :-
 model_generation(Run, G) :-
     (   generation(Run, G0) -> G = G0 ; G = 0 ).
 
+%!  changed_since(+Run, ?Which, +Generation) is nondet.
+%
+%   Model Which of Run has changed after Generation.
+changed_since(Run, Which, G0) :-
+    changed_at(Run, Which, G),
+    G > G0.
+
 %!  model(+Run, ?Which, -Facts:list) is nondet.
 model(Run, Which, Facts) :-
     model_fact(Run, Which, Facts).
@@ -88,7 +99,8 @@ model(Run, Which, Facts) :-
 %!  forget_models(+Run) is det.
 forget_models(Run) :-
     retractall(model_fact(Run, _, _)),
-    retractall(generation(Run, _)).
+    retractall(generation(Run, _)),
+    retractall(changed_at(Run, _, _)).
 
 %!  fact_attribute(+Fact, -Attribute) is det.
 %

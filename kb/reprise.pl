@@ -38,7 +38,8 @@
 :- use_module(library(error), [existence_error/2, domain_error/2]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(world, [declare_world/2, forget_world/1, with_model/3, position/2]).
-:- use_module(models, [set_model/3, model/3, model_generation/2, forget_models/1, fact_attribute/2,
+:- use_module(models, [set_model/3, model/3, model_generation/2, changed_since/3,
+                       forget_models/1, fact_attribute/2,
                        sensed_fact/1, sensor_fact/1, apply_postcondition/5,
                        touched_attributes/2, compare_models/5, update_fact/3, settle/4,
                        fact_text/2, fact_words/2]).
@@ -592,12 +593,16 @@ models(Run, _{initial: I, expected: E, current: C}) :-
 %!  models_since(+Run, +Generation, -Result) is det.
 %
 %   `none` while the models of Run are as they were at Generation;
-%   otherwise `_{generation: G, models: Models}`, as models/2 gives them.
+%   otherwise `_{generation: G, models: Models}` with, as models/2 gives
+%   them, only the models that changed after Generation.
 models_since(Run, G0, Result) :-
     model_generation(Run, G),
     (   G =:= G0
     ->  Result = none
-    ;   models(Run, Models),
+    ;   findall(Which-Texts,
+                ( changed_since(Run, Which, G0), model_texts(Run, Which, Texts) ),
+                Pairs),
+        dict_pairs(Models, _, Pairs),
         Result = _{generation: G, models: Models}
     ).
 

@@ -10,8 +10,12 @@
   a Host header that does not name this service (421: a web page on a
   rebound DNS name cannot reach it); a write (POST, DELETE) that a browser
   sends from another site (403: its ``Origin`` is not this service, or its
-  ``Sec-Fetch-Site`` says cross-site); a body over ``max_request_bytes``
-  (413) or slower than ``body_timeout_seconds`` (408).
+  ``Sec-Fetch-Site`` says cross-site); with ``REPRISE_TOKEN`` set, a write
+  (and with ``REPRISE_TOKEN_FOR_READS`` a read, but for ``/health`` and the
+  docs) without ``Authorization: Bearer $REPRISE_TOKEN`` (401); a body over
+  ``max_request_bytes`` (413) or slower than ``body_timeout_seconds`` (408).
+  One place for these checks, in plain ASGI: a FastAPI dependency costs
+  more per request than the whole of a cheap route.
 
 Every refusal is JSON ``{"detail": ...}`` like the API's other errors.
 """
@@ -19,6 +23,7 @@ Every refusal is JSON ``{"detail": ...}`` like the API's other errors.
 from __future__ import annotations
 
 import asyncio
+import hmac
 import json
 from collections.abc import Awaitable, Callable, MutableMapping
 from typing import Any
@@ -36,6 +41,7 @@ Send = Callable[[Message], Awaitable[None]]
 ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
 
 WRITES = ("POST", "PUT", "PATCH", "DELETE")
+OPEN_PATHS = ("/health", "/docs", "/docs/oauth2-redirect", "/redoc", "/openapi.json")
 
 
 class GuardedH11(H11Protocol):
@@ -156,6 +162,12 @@ class RequestGuard:
         self.app = app
         self.settings = settings
         self.hosts = {h.lower() for h in settings.host_names()}
+        self.token = f"Bearer {settings.token}".encode() if settings.token is not None else None
+
+    def _needs_token(self, scope: Scope) -> bool:
+        if scope["method"] in WRITES:
+            return True
+        return self.settings.token_for_reads and scope["path"] not in OPEN_PATHS
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
@@ -174,10 +186,23 @@ class RequestGuard:
         if scope["method"] in WRITES and (problem := _cross_site(headers, host)) is not None:
             await _refuse(send, 403, problem)
             return
+        if self.token is not None and self._needs_token(scope):
+            given = headers.get("authorization", "").encode("latin-1")
+            if not hmac.compare_digest(given, self.token):
+                await _refuse(
+                    send,
+                    401,
+                    "missing or wrong token: send the header Authorization: Bearer $REPRISE_TOKEN",
+                    [(b"www-authenticate", b"Bearer")],
+                )
+                return
         declared = headers.get("content-length")
         limit = self.settings.max_request_bytes
         if declared is not None and declared.isdigit() and int(declared) > limit:
             await _refuse(send, 413, f"request body over {limit} bytes (max_request_bytes)")
+            return
+        if declared in (None, "0") and "transfer-encoding" not in headers:
+            await self.app(scope, receive, send)  # no body: nothing to time or count
             return
         loop = asyncio.get_running_loop()
         deadline = loop.time() + self.settings.body_timeout_seconds
@@ -234,7 +259,9 @@ def _cross_site(headers: dict[str, str], host: str) -> str | None:
     return None
 
 
-async def _refuse(send: Send, status: int, detail: str) -> None:
+async def _refuse(
+    send: Send, status: int, detail: str, headers: list[tuple[bytes, bytes]] | None = None
+) -> None:
     body = json.dumps({"detail": detail}).encode()
     await send(
         {
@@ -243,6 +270,7 @@ async def _refuse(send: Send, status: int, detail: str) -> None:
             "headers": [
                 (b"content-type", b"application/json"),
                 (b"content-length", str(len(body)).encode()),
+                *(headers or []),
             ],
         }
     )

@@ -24,7 +24,6 @@ from bridge.errors import (
 )
 from bridge.kb import KnowledgeBase
 from server import schemas
-from server.deps import ReadAccess
 from server.guards import GuardedH11, RequestGuard
 from server.routes import programs, rules, runs
 from server.services import RuleBook, RunManager
@@ -79,13 +78,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         version="0.1.0",
         description="Automatic error recovery for robot programs: post programs, run them on a "
         "simulated robot with faults, add rules while the service runs, read the world models "
-        "and the inference traces.",
+        "and the inference traces. With REPRISE_TOKEN set, every POST and DELETE (and, with "
+        "REPRISE_TOKEN_FOR_READS, every GET but /health and the docs) carries "
+        "`Authorization: Bearer <token>` (401 without).",
         lifespan=lifespan,
     )
     app.add_middleware(RequestGuard, settings=config)
-    app.include_router(programs.router, dependencies=[ReadAccess])
-    app.include_router(runs.router, dependencies=[ReadAccess])
-    app.include_router(rules.router, dependencies=[ReadAccess])
 
     @app.get(
         "/health",
@@ -107,6 +105,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             "workers": manager.executor.workers(),
         }
         return JSONResponse(body, status_code=200 if problem is None else 503)
+
+    # Routes are matched in order, one by one: the ones read most often come first.
+    app.include_router(runs.router)
+    app.include_router(programs.router)
+    app.include_router(rules.router)
 
     @app.exception_handler(RepriseError)
     async def reprise_error(request: Request, exc: RepriseError) -> JSONResponse:

@@ -23,10 +23,12 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import logging
 import threading
 import time
 import uuid
+from collections import OrderedDict
 from collections.abc import AsyncGenerator, Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
@@ -47,6 +49,7 @@ from server.settings import Settings
 from server.store import Store
 
 FINISHED = ("completed", "halted", "failed", "interrupted")
+REMEMBERED_MODELS = 256  # ended runs whose models are kept in memory, the latest read
 
 log = logging.getLogger("reprise")
 
@@ -219,6 +222,7 @@ class _Active:
     status: str = "pending"
     worker: str | None = None
     models: dict[str, list[str]] | None = None  # the latest the worker sent
+    models_json: bytes | None = None  # the same, as GET /runs/{id}/models answers it
     failure: str | None = None  # why the service ends the run failed (its store broke)
     done: bool = False
     subscribers: int = 0  # touched only on the event loop
@@ -243,6 +247,7 @@ class RunManager:
         self._lock = threading.Lock()
         self._queries = threading.BoundedSemaphore(settings.max_concurrent_queries)
         self._unsaved: dict[str, dict[str, Any]] = {}  # ends the store could not record
+        self._ended_models: OrderedDict[str, bytes] = OrderedDict()
         self._subscribers = 0
         self._loop: asyncio.AbstractEventLoop | None = None
         self.executor = Executor(
@@ -349,7 +354,9 @@ class RunManager:
     def models_changed(self, run_id: str, models: dict[str, list[str]]) -> None:
         active = self._active.get(run_id)
         if active is not None:
-            active.models = models
+            before = active.models or {"initial": [], "expected": [], "current": []}
+            active.models = before | models  # a new dict: readers see one or the other
+            active.models_json = None
 
     def finished(
         self,
@@ -495,16 +502,37 @@ class RunManager:
     def models(self, rid: str) -> dict[str, list[str]]:
         """The three models: the latest a run's worker sent while it goes, the ones
         it ended with afterwards."""
-        run = self.run(rid)
         active = self._active.get(rid)
         if active is not None:
             if active.models is None:
                 raise ConflictError(f"run {rid} has not started: it has no models yet")
             return active.models
+        run = self.run(rid)
         if run["final_models"] is None:
             raise ConflictError(f"run {rid} ended ({run['status']}) without models")
         models: dict[str, list[str]] = run["final_models"]
         return models
+
+    def models_json(self, rid: str) -> bytes:
+        """:meth:`models` as JSON, from memory (no thread, no Prolog) but for the
+        first read of an ended run's models, which are then remembered."""
+        active = self._active.get(rid)
+        if active is not None:
+            encoded = active.models_json
+            if encoded is None:
+                encoded = active.models_json = json.dumps(self.models(rid)).encode()
+            return encoded
+        with self._lock:
+            encoded = self._ended_models.get(rid)
+            if encoded is not None:
+                self._ended_models.move_to_end(rid)
+                return encoded
+        encoded = json.dumps(self.models(rid)).encode()
+        with self._lock:
+            self._ended_models[rid] = encoded
+            while len(self._ended_models) > REMEMBERED_MODELS:
+                self._ended_models.popitem(last=False)
+        return encoded
 
     def query(self, rid: str, goal: str, max_answers: int) -> dict[str, Any]:
         """A read-only query of the run's models (the latest, or the ones it ended

@@ -9,7 +9,7 @@ from bridge.errors import NotFoundError, Problem, ProgramError
 from bridge.language import parse_program
 from server import schemas
 from server.bodies import body_doc, json_or_text
-from server.deps import Authorized, Config, Runs
+from server.deps import Config, Runs
 from server.services import RunManager, new_id
 from server.settings import Settings
 
@@ -20,7 +20,6 @@ router = APIRouter(prefix="/programs", tags=["programs"])
     "",
     status_code=201,
     response_model=schemas.ProgramOut,
-    dependencies=[Authorized],
     responses={422: {"model": schemas.ProgramError, "description": "Parse or semantics error"}},
     openapi_extra=body_doc(schemas.ProgramIn, "source"),
 )

@@ -10,7 +10,7 @@ from fastapi import APIRouter, Request, Response
 from bridge.errors import RuleError
 from server import schemas
 from server.bodies import body_doc, json_or_text
-from server.deps import Authorized, Config, Rules
+from server.deps import Config, Rules
 from server.services import RuleBook
 from server.settings import Settings
 
@@ -21,7 +21,6 @@ router = APIRouter(prefix="/rules", tags=["rules"])
     "",
     status_code=201,
     response_model=schemas.RuleOut,
-    dependencies=[Authorized],
     responses={
         422: {
             "model": schemas.Error,
@@ -84,7 +83,6 @@ def rule_set(version: int, rules: Rules) -> dict[str, Any]:
 @router.delete(
     "/{rule_id}",
     status_code=204,
-    dependencies=[Authorized],
     responses={404: {"model": schemas.Error}, 409: {"model": schemas.Error}},
 )
 def delete_rule(rule_id: str, rules: Rules) -> Response:

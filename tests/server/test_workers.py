@@ -93,6 +93,11 @@ def test_a_run_whose_worker_dies_or_hangs_fails_saying_so(
     os.kill(worker["pid"], sig)
     health = c.get("/health")  # answered at once, whatever the worker does
     assert health.status_code == 200
+    # the models and a query need nothing of the run's worker: the latest models it sent
+    # (before its first event, instruction 1 started: the arm should go above_pickup)
+    assert "arm = above_pickup" in c.get(f"/runs/{run_id}/models").json()["expected"]
+    q = c.post(f"/runs/{run_id}/query", json={"goal": "in_model(expected, arm = A)"})
+    assert q.status_code == 200 and q.json()["answers"] == [{"A": "above_pickup"}], q.text
     events = follow(c, run_id)  # the stream ends with the run
     run = c.get(f"/runs/{run_id}").json()
     assert run["status"] == "failed", run
