@@ -40,6 +40,7 @@ import time
 from collections import deque
 from concurrent.futures import Future
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Protocol
 
 from bridge.errors import KnowledgeError, RepriseError
@@ -61,6 +62,9 @@ from bridge.worker import (
 log = logging.getLogger("reprise")
 
 ENGINES = ("local", "ray")
+ROOT = Path(__file__).resolve().parent.parent
+# what the code sent to a Ray cluster leaves out: environments, data, history
+NOT_SHIPPED = [".venv", ".deps", ".git", "data", "**/__pycache__", ".mypy_cache", ".ruff_cache"]
 START_SECONDS = 120.0  # a worker says Ready within this (a fresh one needs about half a second)
 POLL_SECONDS = 0.1  # how often a waiting slot looks at its worker's health and deadlines
 
@@ -189,8 +193,12 @@ class _RayEngine:
                     logging_level=logging.WARNING,
                     log_to_driver=False,
                 )
-            else:
-                ray.init(address=address, logging_level=logging.WARNING)
+            else:  # a cluster: its nodes have what scripts/setup.sh installs; the code goes along
+                ray.init(
+                    address=address,
+                    logging_level=logging.WARNING,
+                    runtime_env={"working_dir": str(ROOT), "excludes": NOT_SHIPPED},
+                )
         self._ray = ray
 
         @ray.remote(num_cpus=1, max_restarts=0)
@@ -335,7 +343,10 @@ class Executor:
         self._slots += [_Slot("query", n + 1) for n in range(query_workers)]
         self._threads = [
             threading.Thread(
-                target=self._serve_slot, args=(s,), name=f"reprise-{s.kind}-{s.number}"
+                target=self._serve_slot,
+                args=(s,),
+                name=f"reprise-{s.kind}-{s.number}",
+                daemon=True,  # a process that exits without shutdown() does not wait on them
             )
             for s in self._slots
         ]
