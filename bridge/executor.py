@@ -97,7 +97,8 @@ class Worker(Protocol):
 
     name: str
 
-    def send(self, message: Any) -> None: ...
+    def send(self, message: Any) -> None:
+        """Send a message; never waits on the worker (may raise WorkerGone)."""
 
     def recv(self, timeout: float) -> Any:
         """The next message, or None when none came within ``timeout``.
@@ -125,7 +126,11 @@ def _exit_text(code: int | None) -> str:
 
 
 class _Process:
-    """A worker process of this machine, linked by a pipe."""
+    """A worker process of this machine, linked by a pipe.
+
+    What is sent goes through a queue and a thread of its own: a worker that
+    does not read (stopped, or hung in C) never holds up the one who sends.
+    """
 
     _context = multiprocessing.get_context("spawn")
 
@@ -139,14 +144,20 @@ class _Process:
         child.close()
         self.pid = self._proc.pid
         self.name = f"local {kind} worker {number} (pid {self.pid})"
-        self._send_lock = threading.Lock()
+        self._outbox: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        threading.Thread(
+            target=self._send_all, name=f"reprise-send-{self.pid}", daemon=True
+        ).start()
 
     def send(self, message: Any) -> None:
-        try:
-            with self._send_lock:
+        self._outbox.put(message)
+
+    def _send_all(self) -> None:
+        while (message := self._outbox.get()) is not None:
+            try:
                 self._conn.send(message)
-        except OSError as e:
-            raise WorkerGone(self._gone()) from e
+            except OSError:
+                return  # the worker is gone: recv says how
 
     def recv(self, timeout: float) -> Any:
         try:
@@ -167,6 +178,7 @@ class _Process:
         with contextlib.suppress(OSError):
             self._proc.kill()
         self._proc.join(timeout=10)
+        self._outbox.put(None)
         self._conn.close()
 
 
@@ -247,7 +259,10 @@ class _RayWorker:
         self.name = f"ray run worker {number}"
 
     def send(self, message: Any) -> None:
-        self.inbox.put(message)
+        try:
+            self.inbox.put(message)  # Ray's queue is an actor of its own: it takes it
+        except self._ray.exceptions.RayError as e:
+            raise WorkerGone(f"its queue is gone ({type(e).__name__})") from None
 
     def recv(self, timeout: float) -> Any:
         try:

@@ -170,6 +170,28 @@ def test_cancel_ends_a_worker_that_does_not_stop(c: httpx.Client) -> None:
     a_run_completes(c)
 
 
+def test_a_stopped_worker_holds_up_no_rule_change(c: httpx.Client) -> None:
+    run_id = c.post("/runs", json={"source": LONG}).json()["id"]
+    worker = worker_of(c, run_id)
+    started(c, run_id)
+    os.kill(worker["pid"], signal.SIGSTOP)  # it reads nothing more: its pipe fills up
+    ids = []
+    try:
+        for k in range(24):  # about 350 KB to a worker that does not read
+            text = "".join(
+                f"knowing_that(attack_pad_{k}({j}, '{'a' * 1000}')).\n" for j in range(14)
+            )
+            r = c.post("/rules", json={"text": text}, timeout=10)
+            assert r.status_code == 201, r.text
+            ids.append(r.json()["id"])
+        follow(c, run_id)  # it ends when the worker has been silent too long
+        assert "stopped answering" in c.get(f"/runs/{run_id}").json()["reason"]
+    finally:
+        for rule_id in ids:
+            assert c.delete(f"/rules/{rule_id}").status_code == 204
+    a_run_completes(c)
+
+
 DEEP = [  # what crashed the service when runs and queries lived in its process
     "format(atom(A), '~*c~*c', [20000, 0'[, 20000, 0']]), term_to_atom(_, A)",
     "numlist(1, 100000, L), foldl([_, A, f(A)]>>true, L, x, T)",
