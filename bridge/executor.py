@@ -65,7 +65,7 @@ ENGINES = ("local", "ray")
 ROOT = Path(__file__).resolve().parent.parent
 # what the code sent to a Ray cluster leaves out: environments, data, history
 NOT_SHIPPED = [".venv", ".deps", ".git", "data", "**/__pycache__", ".mypy_cache", ".ruff_cache"]
-START_SECONDS = 120.0  # a worker says Ready within this (a fresh one needs about half a second)
+RAY_START_SECONDS = 120.0  # a Ray actor may wait for the cluster to have room for it
 POLL_SECONDS = 0.1  # how often a waiting slot looks at its worker's health and deadlines
 
 
@@ -517,12 +517,17 @@ class Executor:
                 worker.send(RuleChange("add", rule_id, version, text))
             worker.send(RuleChange("version", "", version))
             slot.worker = worker
-        deadline = time.monotonic() + START_SECONDS
-        while time.monotonic() < deadline:
+        # a fresh local worker is ready in half a second (loading many rules, it says it
+        # is alive meanwhile); one silent as long as a busy worker may be has hung
+        limit = RAY_START_SECONDS if isinstance(worker, _RayWorker) else self.limits.silence_seconds
+        heard = time.monotonic()
+        while time.monotonic() - heard < limit:
             message = worker.recv(POLL_SECONDS)
             if isinstance(message, Ready):
                 return worker
-        raise WorkerGone(f"it did not start within {START_SECONDS:.0f} s")
+            if message is not None:
+                heard = time.monotonic()
+        raise WorkerGone(f"it did not start: silent for {limit:g} s")
 
     def _end_worker(self, slot: _Slot) -> None:
         if slot.worker is not None:
@@ -531,22 +536,21 @@ class Executor:
 
     def _carry_out(self, slot: _Slot, job: RunJob) -> None:
         with self._lock:
-            reason = self._cancelled.pop(job.run_id, None)
-        if reason is not None:
-            self._listener.finished(job.run_id, "halted", f"{reason} before it started", None, None)
-            return
-        with self._lock:
             slot.run_id = job.run_id
             slot.cancel_at = None
         try:
             for again in (True, False):
+                if self._cancelled_before_start(slot, job.run_id):
+                    return
                 try:
                     worker = self._worker(slot)
                 except WorkerGone as e:
                     self._end_worker(slot)
-                    self._listener.finished(
-                        job.run_id, "failed", f"no worker could start: {e}", None, None
-                    )
+                    if again:
+                        continue
+                    self._end_run(slot, job.run_id, "failed", f"no worker could start: {e}")
+                    return
+                if self._cancelled_before_start(slot, job.run_id):  # while it started
                     return
                 self._listener.started(job.run_id, worker.name)
                 if self._follow(slot, worker, job, again):
@@ -558,10 +562,36 @@ class Executor:
                 slot.cancel_at = None
                 self._cancelled.pop(job.run_id, None)
 
+    def _cancelled_before_start(self, slot: _Slot, run_id: str) -> bool:
+        """True (and the run ended) when it was cancelled before its worker had it;
+        a cancel that comes later goes to the worker, ahead of the job."""
+        with self._lock:
+            reason = self._cancelled.get(run_id)
+        if reason is None:
+            return False
+        self._end_run(slot, run_id, "halted", f"{reason} before it started")
+        return True
+
+    def _end_run(
+        self,
+        slot: _Slot,
+        run_id: str,
+        status: str,
+        reason: str | None,
+        final_models: dict[str, list[str]] | None = None,
+        final_world: dict[str, Any] | None = None,
+    ) -> None:
+        """The slot is free of the run (as /health says) before the listener hears of its end."""
+        with self._lock:
+            slot.run_id = None
+            slot.cancel_at = None
+        self._listener.finished(run_id, status, reason, final_models, final_world)
+
     def _follow(self, slot: _Slot, worker: Worker, job: RunJob, again: bool) -> bool:
         """Hand the job over and pass the run's messages on until it finishes, or its
-        worker goes. False when the worker was gone before it said a word of the run
-        and ``again`` allows another try (it died idle: the run is not to blame)."""
+        worker goes. False when the worker was gone, or silent, before it said a word
+        of the run, and ``again`` allows another try (it died or hung idle: the run
+        is not to blame)."""
         run_id = job.run_id
         heard = time.monotonic()
         said = False
@@ -574,34 +604,37 @@ class Executor:
                 self._end_worker(slot)
                 if again and not said:
                     return False
-                self._listener.finished(
-                    run_id, "failed", f"its worker ({worker.name}) died: {e}", None, None
-                )
+                cancelled = self._cancel_reason(slot, run_id)
+                if cancelled is not None:
+                    self._end_run(
+                        slot, run_id, "halted", f"{cancelled} (its worker died meanwhile: {e})"
+                    )
+                else:
+                    self._end_run(slot, run_id, "failed", f"its worker ({worker.name}) died: {e}")
                 return True
             now = time.monotonic()
             if message is None:
-                if slot.cancel_at is not None and now > slot.cancel_at:
+                cancelled = self._cancel_reason(slot, run_id)
+                if cancelled is not None and slot.cancel_at is not None and now > slot.cancel_at:
                     self._end_worker(slot)
-                    with self._lock:
-                        reason = self._cancelled.get(run_id, "cancelled")
-                    self._listener.finished(
+                    grace = self.limits.cancel_grace_seconds
+                    self._end_run(
+                        slot,
                         run_id,
                         "halted",
-                        f"{reason} (its worker was ended: it did not stop within "
-                        f"{self.limits.cancel_grace_seconds:g} s)",
-                        None,
-                        None,
+                        f"{cancelled} (its worker was ended: it did not stop within {grace:g} s)",
                     )
                     return True
                 if now - heard > self.limits.silence_seconds:
                     self._end_worker(slot)
-                    self._listener.finished(
+                    if again and not said:
+                        return False
+                    self._end_run(
+                        slot,
                         run_id,
                         "failed",
                         f"its worker ({worker.name}) stopped answering for "
                         f"{self.limits.silence_seconds:g} s and was ended",
-                        None,
-                        None,
                     )
                     return True
                 continue
@@ -612,7 +645,8 @@ class Executor:
             elif isinstance(message, ModelsMsg):
                 self._listener.models_changed(run_id, message.models)
             elif isinstance(message, Finished):
-                self._listener.finished(
+                self._end_run(
+                    slot,
                     run_id,
                     message.status,
                     message.reason,
@@ -623,10 +657,19 @@ class Executor:
             elif not isinstance(message, Alive | Ready):
                 log.warning("%s sent %r during run %s", worker.name, message, run_id)
 
+    def _cancel_reason(self, slot: _Slot, run_id: str) -> str | None:
+        """Why the run was cancelled, once its worker has been told; else None."""
+        with self._lock:
+            return self._cancelled.get(run_id) if slot.cancel_at is not None else None
+
     def _ask(self, slot: _Slot, job: QueryJob) -> Answer:
         slot.query_id = job.query_id
         try:
-            worker = self._worker(slot)
+            try:
+                worker = self._worker(slot)
+            except WorkerGone as e:
+                self._end_worker(slot)
+                return Answer(job.query_id, None, f"no query worker could start: {e}")
             worker.send(job)
             deadline = time.monotonic() + self.limits.query_seconds
             while time.monotonic() < deadline:

@@ -18,6 +18,7 @@ replaced while the server runs, every later write is refused (and
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import sqlite3
@@ -79,6 +80,7 @@ class Store:
                 f"the data dir {directory} cannot be written: the database and its journal "
                 "live there (REPRISE_DATA_DIR must name a writable directory)"
             )
+        self._take_lock(directory)
         try:
             db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
             db.row_factory = sqlite3.Row
@@ -86,14 +88,43 @@ class Store:
             db.execute("PRAGMA synchronous=NORMAL")  # durable against a killed process
             db.executescript(SCHEMA)
         except sqlite3.Error as e:
+            self._release_lock()
             raise StorageError(f"cannot open the database {self.path}: {e}") from None
         self._db = db
         self._identity = self._file_identity()
+
+    def _take_lock(self, directory: Path) -> None:
+        """One server to a data dir: a second one would mark the first one's runs
+        interrupted and write beside it. The lock goes with the process, kill -9 too."""
+        path = directory / "reprise.lock"
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as e:
+            raise StorageError(f"cannot open {path}: {e.strerror}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "another process"
+            os.close(fd)
+            raise StorageError(
+                f"the data dir {directory} is in use by another Reprise server (pid {holder}): "
+                "stop it, or give this one a REPRISE_DATA_DIR of its own"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+        self._lock_fd: int | None = fd
+
+    def _release_lock(self) -> None:
+        fd = getattr(self, "_lock_fd", None)
+        if fd is not None:
+            os.close(fd)  # releases the lock
+            self._lock_fd = None
 
     def close(self) -> None:
         if self._db is not None:
             self._db.close()
             self._db = None
+        self._release_lock()
 
     def problem(self) -> str | None:
         """Why the store cannot be written, or None when it can."""
@@ -211,10 +242,19 @@ class Store:
         """Mark the runs a previous server left unfinished; returns their ids."""
         marks = ",".join("?" * len(ACTIVE))
         rows = self._exec(f"SELECT id FROM runs WHERE status IN ({marks})", ACTIVE)
-        self._exec(
-            f"UPDATE runs SET status = 'interrupted', finished = ?,"
-            f" reason = 'the server stopped during the run' WHERE status IN ({marks})",
-            (time.time(), *ACTIVE),
+        self._transaction(
+            [
+                (
+                    "UPDATE runs SET status = 'interrupted', finished = ?,"
+                    " reason = 'the server stopped before it started' WHERE status = 'pending'",
+                    (time.time(),),
+                ),
+                (
+                    f"UPDATE runs SET status = 'interrupted', finished = ?,"
+                    f" reason = 'the server stopped during the run' WHERE status IN ({marks})",
+                    (time.time(), *ACTIVE),
+                ),
+            ]
         )
         return [r["id"] for r in rows]
 

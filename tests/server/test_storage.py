@@ -19,7 +19,7 @@ from fastapi.testclient import TestClient
 from server.main import create_app
 from server.store import Store
 from tests.conftest import EXAMPLE, ROOT
-from tests.server.conftest import follow, settings_for
+from tests.server.conftest import Server, follow, free_port, settings_for
 
 
 @pytest.fixture
@@ -149,3 +149,48 @@ def test_reads_can_need_the_token(tmp_path: Path) -> None:
             assert c.get(path, headers={"Authorization": "Bearer s3cret"}).status_code == 200
         assert c.get("/health").status_code == 200  # for monitoring, says nothing private
         assert json.loads(c.get("/health").text)["status"] == "ok"
+
+
+def test_a_data_dir_takes_one_server(tmp_path: Path) -> None:
+    server = Server(tmp_path / "data")
+    server.start()
+    try:
+        with httpx.Client(base_url=server.url, timeout=60) as c:
+            source = EXAMPLE.read_text() + "MOVE ARM TO above_pickup\nMOVE ARM TO park\n" * 20
+            run_id = c.post("/runs", json={"source": source}).json()["id"]
+            second = subprocess.run(
+                [sys.executable, "-m", "bridge.cli", "serve", "--port", str(free_port())],
+                cwd=ROOT,
+                env={**os.environ, "REPRISE_DATA_DIR": str(tmp_path / "data")},
+                capture_output=True,
+                text=True,
+                timeout=60,
+            )
+            assert second.returncode == 2
+            assert server.proc is not None
+            assert f"in use by another Reprise server (pid {server.proc.pid})" in second.stderr
+            follow(c, run_id)  # the first server's run is its own to the end
+            assert c.get(f"/runs/{run_id}").json()["status"] == "completed"
+    finally:
+        server.stop()
+    alone = Store(tmp_path / "data")  # free again once the server is gone
+    alone.open()
+    alone.close()
+
+
+def test_runs_a_stopped_server_left_are_interrupted_saying_how_far_they_got(
+    tmp_path: Path,
+) -> None:
+    store = Store(tmp_path)
+    store.open()
+    for rid in ("run-waiting", "run-going"):
+        run = {"id": rid, "program_id": None, "source": "", "faults": [], "seed": 0}
+        store.add_run(run | {"monitor": "full"})
+    store.set_status("run-going", "running")
+    assert sorted(store.interrupt_active_runs()) == ["run-going", "run-waiting"]
+    reasons = {rid: store.run(rid)["reason"] for rid in ("run-waiting", "run-going")}
+    store.close()
+    assert reasons == {
+        "run-waiting": "the server stopped before it started",
+        "run-going": "the server stopped during the run",
+    }

@@ -7,6 +7,7 @@ out-of-memory killer would.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import threading
@@ -155,6 +156,58 @@ def test_cancel_stops_a_run_while_a_rule_computes(c: httpx.Client) -> None:
     a_run_completes(c)
 
 
+def no_workers(c: httpx.Client) -> set[int]:
+    """End every worker (the next job starts a fresh one); their pids."""
+    pids = {w["pid"] for w in c.get("/health").json()["workers"]}
+    for pid in pids:
+        with contextlib.suppress(ProcessLookupError):  # one may be gone already
+            os.kill(pid, signal.SIGKILL)
+    return pids
+
+
+def test_a_run_whose_worker_hangs_before_it_begins_goes_to_another(c: httpx.Client) -> None:
+    no_workers(c)
+    run_id = c.post("/runs", json={"source": EXAMPLE.read_text()}).json()["id"]
+    first = worker_of(c, run_id)  # listed as soon as it is started, before it is ready
+    os.kill(first["pid"], signal.SIGSTOP)
+    events = follow(c, run_id)
+    run = c.get(f"/runs/{run_id}").json()
+    assert run["status"] == "completed", run["reason"]
+    assert events[-1]["type"] == "completed"
+    assert first["pid"] not in [w["pid"] for w in c.get("/health").json()["workers"]]
+
+
+def test_a_run_cancelled_while_its_worker_starts_does_not_run(c: httpx.Client) -> None:
+    endless = EXAMPLE.read_text() + "MOVE ARM TO above_pickup\nMOVE ARM TO park\n" * 400
+    cancelled = []
+    for _ in range(5):  # each time the cancel comes as the fresh worker starts
+        no_workers(c)
+        run_id = c.post("/runs", json={"source": endless}).json()["id"]
+        assert c.post(f"/runs/{run_id}/cancel").json()["status"] == "halted"
+        assert follow(c, run_id) == []  # it never began
+        reason = c.get(f"/runs/{run_id}").json()["reason"]
+        assert reason == "cancelled by the user before it started"
+        cancelled.append(run_id)
+    deadline = time.monotonic() + 10  # the program would keep a worker busy for minutes
+    while any(w["job"] in cancelled for w in c.get("/health").json()["workers"]):
+        assert time.monotonic() < deadline, "a worker still carries out a cancelled run"
+        time.sleep(0.05)  # polling /health, bounded by the deadline
+    a_run_completes(c)
+
+
+def test_a_worker_that_dies_while_its_run_is_cancelled_halts_the_run(c: httpx.Client) -> None:
+    run_id = c.post("/runs", json={"source": LONG}).json()["id"]
+    worker = worker_of(c, run_id)
+    started(c, run_id)
+    os.kill(worker["pid"], signal.SIGSTOP)  # it cannot stop by itself
+    assert c.post(f"/runs/{run_id}/cancel").status_code == 200
+    os.kill(worker["pid"], signal.SIGKILL)  # within the grace
+    follow(c, run_id)
+    run = c.get(f"/runs/{run_id}").json()
+    assert run["status"] == "halted"
+    assert run["reason"] == "cancelled by the user (its worker died meanwhile: killed by SIGKILL)"
+
+
 def test_cancel_ends_a_worker_that_does_not_stop(c: httpx.Client) -> None:
     run_id = c.post("/runs", json={"source": LONG}).json()["id"]
     worker = worker_of(c, run_id)
@@ -224,8 +277,7 @@ def test_deep_terms_leave_the_service_answering(c: httpx.Client, served: Server)
 def test_a_rule_reaches_workers_that_start_later(c: httpx.Client, served: Server) -> None:
     rule = c.post("/rules", json={"text": "knowing_that(attack_later(yes))."}).json()
     try:
-        for worker in c.get("/health").json()["workers"]:  # every worker ends
-            os.kill(worker["pid"], signal.SIGKILL)
+        no_workers(c)
         run_id = c.post("/runs", json={"source": EXAMPLE.read_text()}).json()["id"]
         follow(c, run_id)
         q = c.post(f"/runs/{run_id}/query", json={"goal": "knowing_that(attack_later(X))"})
