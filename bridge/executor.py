@@ -65,6 +65,7 @@ ENGINES = ("local", "ray")
 ROOT = Path(__file__).resolve().parent.parent
 # what the code sent to a Ray cluster leaves out: environments, data, history
 NOT_SHIPPED = [".venv", ".deps", ".git", "data", "**/__pycache__", ".mypy_cache", ".ruff_cache"]
+FRESH_WORKERS_PER_RUN = 2  # a run that two fresh workers in a row end before it begins fails
 RAY_START_SECONDS = 120.0  # a Ray actor may wait for the cluster to have room for it
 POLL_SECONDS = 0.1  # how often a waiting slot looks at its worker's health and deadlines
 
@@ -539,21 +540,28 @@ class Executor:
             slot.run_id = job.run_id
             slot.cancel_at = None
         try:
-            for again in (True, False):
+            fresh_tries = FRESH_WORKERS_PER_RUN
+            while True:
                 if self._cancelled_before_start(slot, job.run_id):
                     return
+                waiting = slot.worker
                 try:
                     worker = self._worker(slot)
                 except WorkerGone as e:
                     self._end_worker(slot)
-                    if again:
+                    fresh_tries -= 1
+                    if fresh_tries:
                         continue
                     self._end_run(slot, job.run_id, "failed", f"no worker could start: {e}")
                     return
                 if self._cancelled_before_start(slot, job.run_id):  # while it started
                     return
                 self._listener.started(job.run_id, worker.name)
-                if self._follow(slot, worker, job, again):
+                # a worker that had waited for work and is gone before a word of the run
+                # (it died or hung idle) costs the run nothing; a fresh one, one try
+                fresh = worker is not waiting
+                fresh_tries -= fresh
+                if self._follow(slot, worker, job, again=not fresh or fresh_tries > 0):
                     return
                 log.warning("%s ended as run %s began: once more", worker.name, job.run_id)
         finally:
