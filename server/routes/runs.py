@@ -23,6 +23,33 @@ NOT_FOUND: dict[int | str, dict[str, Any]] = {
 }
 
 
+# GET /runs/{id}/models first: routes are matched in order, and it is read most.
+@router.get(
+    "/{run_id}/models",
+    response_model=schemas.ModelsOut,
+    responses={**NOT_FOUND, 409: {"model": schemas.Error}},
+)
+async def get_models(run_id: str, request: Request) -> Response:
+    """InitialModel, ExpectedModel and CurrentModel: live during the run (the latest its
+    worker sent: when they changed, at most 0.05 s ago), final after it."""
+    # read often while robots run: the manager is taken from the app itself, as a
+    # dependency costs more than the rest of the answer
+    runs: RunManager = request.app.state.runs
+    return Response(runs.models_json(run_id), media_type="application/json")
+
+
+@router.get(
+    "/{run_id}/models/{which}",
+    response_model=schemas.FactsOut,
+    responses={**NOT_FOUND, 409: {"model": schemas.Error}},
+)
+async def get_model(
+    run_id: str, which: Literal["initial", "expected", "current"], request: Request
+) -> JSONResponse:
+    runs: RunManager = request.app.state.runs  # as above
+    return JSONResponse({"facts": runs.models(run_id)[which]})
+
+
 @router.post(
     "",
     status_code=201,
@@ -66,32 +93,6 @@ def get_run(run_id: str, runs: Runs) -> dict[str, Any]:
 def cancel_run(run_id: str, runs: Runs) -> dict[str, Any]:
     """Stop the robot safely: the run ends ``halted``, the reason says it was cancelled."""
     return runs.cancel(run_id)
-
-
-@router.get(
-    "/{run_id}/models",
-    response_model=schemas.ModelsOut,
-    responses={**NOT_FOUND, 409: {"model": schemas.Error}},
-)
-async def get_models(run_id: str, request: Request) -> Response:
-    """InitialModel, ExpectedModel and CurrentModel: live during the run (the latest its
-    worker sent: it sends them whenever they change), final after it."""
-    # read often while robots run: the manager is taken from the app itself, as a
-    # dependency costs more than the rest of the answer
-    runs: RunManager = request.app.state.runs
-    return Response(runs.models_json(run_id), media_type="application/json")
-
-
-@router.get(
-    "/{run_id}/models/{which}",
-    response_model=schemas.FactsOut,
-    responses={**NOT_FOUND, 409: {"model": schemas.Error}},
-)
-async def get_model(
-    run_id: str, which: Literal["initial", "expected", "current"], request: Request
-) -> JSONResponse:
-    runs: RunManager = request.app.state.runs  # as above
-    return JSONResponse({"facts": runs.models(run_id)[which]})
 
 
 @router.get("/{run_id}/trace", response_model=schemas.TraceOut, responses=NOT_FOUND)
