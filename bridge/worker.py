@@ -167,12 +167,24 @@ class _SyncedKnowledgeBase(KnowledgeBase):
         self._inside = False
 
     def sync(self) -> None:
-        while True:
-            try:
-                change = self.changes.get_nowait()
-            except queue.Empty:
-                return
-            self._apply(change)
+        """Apply the rule changes that have come, in the order they came."""
+        inside, self._inside = self._inside, True  # the calls below do not sync again
+        try:
+            while True:
+                try:
+                    change = self.changes.get_nowait()
+                except queue.Empty:
+                    return
+                self._apply(change)
+                self._alive()  # many rules take a while: the sender is not left guessing
+        finally:
+            self._inside = inside
+
+    def _alive(self) -> None:
+        now = time.monotonic()
+        if now - self._beat > BEAT_SECONDS:
+            self._beat = now
+            self.send(Alive())
 
     def _apply(self, change: RuleChange) -> None:
         try:
@@ -194,12 +206,9 @@ class _SyncedKnowledgeBase(KnowledgeBase):
         try:
             self.sync()
             answer = super()._call(goal, **inputs)
-            now = time.monotonic()
-            if now - self._models_sent >= MODELS_EVERY_SECONDS:
+            if time.monotonic() - self._models_sent >= MODELS_EVERY_SECONDS:
                 self.send_models()
-            if now - self._beat > BEAT_SECONDS:
-                self._beat = now
-                self.send(Alive())
+            self._alive()
             return answer
         finally:
             self._inside = False

@@ -73,3 +73,28 @@ def test_the_same_runs_give_the_same_events_on_local_workers_and_on_ray() -> Non
     for run_id in ("slip", "squeeze", "without"):
         assert ray.events[run_id] == local.events[run_id], run_id
         assert ray.ends[run_id] == local.ends[run_id], run_id
+
+
+def test_rules_reach_a_worker_in_the_order_they_were_added() -> None:
+    # two rules that both put the squeezed hand right: the older one is tried first
+    rules = [
+        (f"rule-{name}", REOPEN.replace("reopen_user", name))
+        for name in ("older", "newer", "newest")
+    ]
+    heard = Heard()
+    executor = Executor("local", 1, 1, rules, 3, heard)
+    try:
+        executor.submit(RunJob("squeeze", EXAMPLE.read_text(), ("over_close@2",), 3, "full"))
+        heard.wait(["squeeze"])
+        executor.rule_changed(RuleChange("remove", "rule-older", 4))
+        executor.rule_changed(
+            RuleChange("add", "rule-later", 5, REOPEN.replace("reopen_user", "later"))
+        )
+        executor.submit(RunJob("again", EXAMPLE.read_text(), ("over_close@2",), 3, "full"))
+        heard.wait(["again"])
+    finally:
+        executor.shutdown()
+    planned = [e["rule"] for e in heard.events["squeeze"] if e["type"] == "recovery_planned"]
+    assert planned == ["older"]
+    planned = [e["rule"] for e in heard.events["again"] if e["type"] == "recovery_planned"]
+    assert planned == ["newer"]
