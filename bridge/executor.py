@@ -20,11 +20,19 @@ What can go wrong with a worker, and what follows:
   ``failed`` with the reason (its events up to then are kept by whoever
   listens); a query answers with a KnowledgeError saying so. A new worker
   takes its place at the next job.
-- it falls silent for ``silence_seconds`` during a run (a busy worker
-  says it is alive every second): it is ended, the run ``failed``.
+- it falls silent for ``silence_seconds`` (a busy worker says it is alive
+  every second), while it starts or during a run: it is ended, the run
+  ``failed``.
+- it is gone, or silent, before it has said a word of the run it was
+  given (it died or hung while it waited, or as it started): the run goes
+  to a fresh worker, once; it is not to blame.
 - a cancelled run does not stop within ``cancel_grace_seconds`` (a rule is
-  computing): the worker is ended, the run ``halted`` as cancelled.
+  computing), or its worker dies meanwhile: the worker is ended, the run
+  ``halted`` as cancelled.
 - a query takes longer than ``query_seconds``: its worker is ended.
+
+What goes to a local worker is written by a thread of its own, so a worker
+that does not read holds up nobody.
 """
 
 from __future__ import annotations
