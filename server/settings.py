@@ -47,7 +47,7 @@ class Settings(BaseSettings):
         "(ray://host:10001, or host:6379); unset starts a Ray of this machine on loopback.",
     )
     max_concurrent_runs: int = Field(
-        default_factory=lambda: os.cpu_count() or 1,
+        default_factory=lambda: len(os.sched_getaffinity(0)),  # the cores this process may use
         ge=1,
         le=256,
         description="Runs carried out at once, each by a worker process of its own (its own "
