@@ -74,7 +74,7 @@ ROOT = Path(__file__).resolve().parent.parent
 # what the code sent to a Ray cluster leaves out: environments, data, history
 NOT_SHIPPED = [".venv", ".deps", ".git", "data", "**/__pycache__", ".mypy_cache", ".ruff_cache"]
 FRESH_WORKERS_PER_RUN = 2  # a run that two fresh workers in a row end before it begins fails
-RAY_START_SECONDS = 120.0  # a Ray actor may wait for the cluster to have room for it
+RAY_START_SECONDS = 30.0  # at least: a Ray actor may wait for the cluster to have room for it
 POLL_SECONDS = 0.1  # how often a waiting slot looks at its worker's health and deadlines
 
 
@@ -206,11 +206,12 @@ class _RayEngine:
             ) from None
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no reports to anyone
         self._started_here = not ray.is_initialized()
+        on_sigterm = signal.getsignal(signal.SIGTERM)  # ray.init puts its own in place
         if self._started_here:
-            if address is None:  # a Ray of this machine only, on loopback
+            if address is None:  # a Ray of this machine only (its servers listen on every
+                # interface whatever node address is asked for: see the README)
                 ray.init(
                     include_dashboard=False,
-                    _node_ip_address="127.0.0.1",
                     logging_level=logging.WARNING,
                     log_to_driver=False,
                 )
@@ -220,6 +221,8 @@ class _RayEngine:
                     logging_level=logging.WARNING,
                     runtime_env={"working_dir": str(ROOT), "excludes": NOT_SHIPPED},
                 )
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, on_sigterm)  # the service stops as it always does
         self._ray = ray
 
         @ray.remote(num_cpus=1, max_restarts=0)
@@ -415,6 +418,7 @@ class Executor:
             for job in list(backlog):
                 if isinstance(job, RunJob) and job.run_id == run_id:
                     backlog.remove(job)  # whoever submitted it says how it ended
+                    del self._cancelled[run_id]  # no slot will look
             for slot in self._slots:
                 if slot.run_id == run_id and slot.worker is not None:
                     slot.cancel_at = time.monotonic() + self.limits.cancel_grace_seconds
@@ -528,7 +532,9 @@ class Executor:
             slot.worker = worker
         # a fresh local worker is ready in half a second (loading many rules, it says it
         # is alive meanwhile); one silent as long as a busy worker may be has hung
-        limit = RAY_START_SECONDS if isinstance(worker, _RayWorker) else self.limits.silence_seconds
+        limit = self.limits.silence_seconds
+        if isinstance(worker, _RayWorker):
+            limit = max(limit, RAY_START_SECONDS)
         heard = time.monotonic()
         while time.monotonic() - heard < limit:
             message = worker.recv(POLL_SECONDS)

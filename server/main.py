@@ -43,16 +43,22 @@ STATUS = {  # the one place bridge errors become HTTP codes
 }
 
 
-def create_app(settings: Settings | None = None) -> FastAPI:
-    """The application; nothing is opened until it starts (lifespan)."""
+def create_app(settings: Settings | None = None, store: Store | None = None) -> FastAPI:
+    """The application; nothing is opened until it starts (lifespan), but ``store``
+    when it is given open."""
     config = settings or Settings()
+    opened = store
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         kb = KnowledgeBase()
         kb.setup()
-        store = Store(config.data_dir)
-        store.open()
+        nonlocal opened
+        if opened is not None:  # serve() opened it, and holds the data dir, before uvicorn
+            store, opened = opened, None  # a second start of the app opens its own
+        else:
+            store = Store(config.data_dir)
+            store.open()
         interrupted = store.interrupt_active_runs()
         book = RuleBook(kb, store, config)
         broken = book.restore()
@@ -152,9 +158,8 @@ def serve(settings: Settings) -> None:
             f"refusing to serve on {settings.host} without REPRISE_TOKEN: anyone could add rules. "
             "Set REPRISE_TOKEN, or serve on 127.0.0.1"
         )
-    probe = Store(settings.data_dir)
-    probe.open()  # StorageError with the reason, before uvicorn starts
-    probe.close()
+    store = Store(settings.data_dir)
+    store.open()  # StorageError with the reason (a data dir in use too), before uvicorn starts
     if settings.token is None:
         print(
             "reprise: no REPRISE_TOKEN set: serving on loopback only, requests are not "
@@ -166,7 +171,7 @@ def serve(settings: Settings) -> None:
     GuardedH11.body_timeout = settings.body_timeout_seconds
     GuardedH11.max_connections = settings.max_connections
     uvicorn.run(
-        create_app(settings),
+        create_app(settings, store),
         host=settings.host,
         port=settings.port,
         log_level="info",

@@ -374,9 +374,15 @@ class RunManager:
         self._finish(run_id, status, reason, final_models or active.models, final_world)
 
     def _set_status(self, rid: str, status: str) -> None:
-        with contextlib.suppress(StorageError):  # the next event or the end says so
-            self.store.set_status(rid, status)
-        self._active[rid].status = status
+        active = self._active.get(rid)
+        if active is None:
+            return
+        with active.lock:  # never after its end is written (_finish marks it done first)
+            if active.done:
+                return
+            with contextlib.suppress(StorageError):  # the next event or the end says so
+                self.store.set_status(rid, status)
+            active.status = status
 
     def _finish(
         self,
