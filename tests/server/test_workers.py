@@ -166,9 +166,10 @@ def no_workers(c: httpx.Client) -> set[int]:
 
 
 def test_a_run_whose_worker_hangs_before_it_begins_goes_to_another(c: httpx.Client) -> None:
-    no_workers(c)
+    gone = no_workers(c)
     run_id = c.post("/runs", json={"source": EXAMPLE.read_text()}).json()["id"]
-    first = worker_of(c, run_id)  # listed as soon as it is started, before it is ready
+    # a fresh worker for it, listed as soon as it is started, before it is ready
+    first = a_worker(c, lambda w: w["job"] == run_id and w["pid"] not in gone)
     os.kill(first["pid"], signal.SIGSTOP)
     events = follow(c, run_id)
     run = c.get(f"/runs/{run_id}").json()
