@@ -499,11 +499,20 @@ class Executor:
                 job = self._next(slot)
                 if job is None:
                     return
-                if isinstance(job, RunJob):
-                    self._carry_out(slot, job)
-                else:
-                    query, done = job
-                    done.set_result(self._ask(slot, query))
+                try:
+                    if isinstance(job, RunJob):
+                        self._carry_out(slot, job)
+                    else:
+                        done = job[1]
+                        done.set_result(self._ask(slot, job[0]))
+                except Exception as e:  # a fault of ours: the job fails, the slot goes on
+                    log.exception("%s slot %d failed on %r", slot.kind, slot.number, job)
+                    self._end_worker(slot)
+                    why = f"the executor failed: {type(e).__name__}: {e}"
+                    if isinstance(job, RunJob):
+                        self._end_run(slot, job.run_id, "failed", why)
+                    elif not job[1].done():
+                        job[1].set_result(Answer(job[0].query_id, None, why))
         finally:
             if slot.worker is not None:
                 with contextlib.suppress(WorkerGone):

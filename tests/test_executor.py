@@ -98,3 +98,33 @@ def test_rules_reach_a_worker_in_the_order_they_were_added() -> None:
     assert planned == ["older"]
     planned = [e["rule"] for e in heard.events["again"] if e["type"] == "recovery_planned"]
     assert planned == ["newer"]
+
+
+class Clumsy(Heard):
+    """A listener that fails the first time it is told a run started."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.failed_once = False
+
+    def started(self, run_id: str, worker: str) -> None:
+        if not self.failed_once:
+            self.failed_once = True
+            raise RuntimeError("the listener broke")
+        super().started(run_id, worker)
+
+
+def test_a_fault_in_the_executor_fails_that_run_and_the_slot_goes_on() -> None:
+    heard = Clumsy()
+    executor = Executor("local", 1, 1, [], 0, heard)
+    try:
+        executor.submit(RunJob("first", EXAMPLE.read_text(), (), 3, "full"))
+        executor.submit(RunJob("second", EXAMPLE.read_text(), (), 3, "full"))
+        heard.wait(["first", "second"])
+    finally:
+        executor.shutdown()
+    assert heard.ends["first"][:2] == (
+        "failed",
+        "the executor failed: RuntimeError: the listener broke",
+    )
+    assert heard.ends["second"][0] == "completed"
