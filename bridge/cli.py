@@ -127,7 +127,7 @@ def _serve(args: argparse.Namespace) -> int:
     }
     overrides = {k: v for k, v in given.items() if v is not None}
     try:
-        serve(Settings(**overrides))
+        serve(Settings.load(**overrides))
     except RepriseError as e:
         print(f"reprise: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT

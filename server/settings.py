@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
-from pydantic import Field
+from pydantic import Field, ValidationError
 from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from bridge.errors import RepriseError
 
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
 
@@ -15,7 +17,23 @@ LOOPBACK = ("127.0.0.1", "localhost", "::1")
 class Settings(BaseSettings):
     """Every limit of the service, named once, with why."""
 
-    model_config = SettingsConfigDict(env_prefix="REPRISE_")
+    model_config = SettingsConfigDict(env_prefix="REPRISE_", allow_inf_nan=False)
+
+    @classmethod
+    def load(cls, **overrides: Any) -> Settings:
+        """The settings from the environment and ``overrides``.
+
+        Raises:
+            RepriseError: naming each setting (as its variable) that is wrong, and why.
+        """
+        try:
+            return cls(**overrides)
+        except ValidationError as e:
+            wrong = "; ".join(
+                f"REPRISE_{'_'.join(str(p) for p in err['loc']).upper()}: {err['msg']}"
+                for err in e.errors()
+            )
+            raise RepriseError(f"bad setting: {wrong}") from None
 
     token: str | None = Field(
         default=None, description="Bearer token that mutating requests must carry; unset: none."

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 from tests.conftest import EXAMPLE, ROOT
 
@@ -128,3 +131,28 @@ def test_bad_fault_specs_exit_2_naming_the_key() -> None:
         p = reprise("run", EXAMPLE, "--fault", spec)
         assert p.returncode == 2, spec
         assert said in p.stderr and "Traceback" not in p.stderr, p.stderr
+
+
+@pytest.mark.parametrize(
+    ("variable", "value", "says"),
+    [
+        ("REPRISE_MAX_CONCURRENT_RUNS", "0", "greater than or equal to 1"),
+        ("REPRISE_WORKER_SILENCE_SECONDS", "nan", "finite number"),
+        ("REPRISE_CANCEL_GRACE_SECONDS", "inf", "finite number"),
+        ("REPRISE_EXECUTOR", "bogus", "'local' or 'ray'"),
+    ],
+)
+def test_a_bad_setting_is_said_before_serving(
+    tmp_path: Path, variable: str, value: str, says: str
+) -> None:
+    done = subprocess.run(
+        [*REPRISE, "serve", "--port", "1"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=60,
+        env={**os.environ, "REPRISE_DATA_DIR": str(tmp_path), variable: value},
+    )
+    assert done.returncode == 2
+    assert f"reprise: bad setting: {variable}: " in done.stderr and says in done.stderr
+    assert "Traceback" not in done.stderr
