@@ -43,7 +43,7 @@ from bridge.errors import (
 from bridge.executor import Executor, Limits
 from bridge.kb import KnowledgeBase
 from bridge.language import Program, parse_program
-from bridge.monitor import MONITOR_MODES, Event, parse_faults
+from bridge.monitor import Event, parse_faults
 from bridge.worker import QueryJob, RuleChange, RunJob
 from server.settings import Settings
 from server.store import Store
@@ -282,8 +282,6 @@ class RunManager:
             StorageError when it cannot be stored (then nothing is queued).
         """
         parse_faults(faults, program)  # bad specs are refused before anything is stored
-        if mode not in MONITOR_MODES:
-            raise RepriseError(f"monitor mode {mode!r}: expected one of {', '.join(MONITOR_MODES)}")
         with self._lock:
             waiting = max(0, len(self._active) - self.settings.max_concurrent_runs)
             if waiting >= self.settings.max_pending_runs:
