@@ -33,6 +33,9 @@ class Observation:
     rules_version: int
 
 
+# What KnowledgeBase.look says.
+LOOK_SAME, LOOK_CHANGED, WATCH_STALE = 0, 1, 2
+
 _loaded = False
 _lock = threading.Lock()
 
@@ -155,7 +158,8 @@ class KnowledgeBase:
         return Observation(list(r["missing"]), [], int(r["rules_version"]))
 
     def expect(self, run: str, source: str, index: int) -> dict[str, Any]:
-        """Set InitialModel and ExpectedModel for a step; returns ``text`` and ``command``."""
+        """Set InitialModel and ExpectedModel for a step; returns ``text``, ``command``
+        and ``watch`` (the sensors to read while it runs, for :meth:`look`)."""
         result: dict[str, Any] = self._call("expect(Run, Src, K, R)", Run=run, Src=source, K=index)[
             "R"
         ]
@@ -177,6 +181,18 @@ class KnowledgeBase:
             "observe(Run, Src, K, Ph, S, R)", Run=run, Src=source, K=index, Ph=phase, S=readings
         )["R"]
         return Observation(list(r["missing"]), list(r["unexpected"]), int(r["rules_version"]))
+
+    def watch(self, run: str) -> list[str]:
+        """The sensors the step under way is watched through, worked out again with the
+        rules in force (after :meth:`look` said :data:`WATCH_STALE`)."""
+        sensors: list[str] = self._call("watch(Run, R)", Run=run)["R"]
+        return sensors
+
+    def look(self, run: str, readings: dict[str, Any]) -> int:
+        """The per-step test: :data:`LOOK_SAME` while the watched facts are as the
+        step must keep them, :data:`LOOK_CHANGED` when they are not (:meth:`observe`
+        says how), :data:`WATCH_STALE` when the rules changed since the watch was made."""
+        return int(self._call("look(Run, S, R)", Run=run, S=readings)["R"])
 
     def plan(self, run: str) -> dict[str, Any]:
         result: dict[str, Any] = self._call("plan(Run, R)", Run=run)["R"]

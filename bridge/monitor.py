@@ -1,14 +1,17 @@
 """The monitor: runs a robot program and keeps the world as the program meant it.
 
 It runs beside the program, interleaved with the robot's motion at every
-control period (1/30 s of simulated time), so what it sees during a motion
+physics step (1/240 s of simulated time), so what it sees during a motion
 it sees then, not at the next instruction. For each instruction it
 
 1. checks the preconditions in CurrentModel (modes ``full`` and ``pre``);
-2. computes ExpectedModel from the postconditions and starts the motion;
-3. reads the sensors every control period into CurrentModel: a fact the
-   instruction does not change that stops holding is an error at once
-   (mode ``full``);
+2. computes ExpectedModel from the postconditions, and the watch: the facts
+   the instruction does not change, which must keep holding while it runs,
+   the sensor rules that decide them and the sensors those rules read;
+3. starts the motion, and at every step reads the watched sensors and has
+   the knowledge base apply the watch's rules to them (``look``): a watched
+   fact that stops holding is an error at once, found by a full reading of
+   the sensors into CurrentModel (mode ``full``);
 4. at the end compares CurrentModel with ExpectedModel (mode ``full``).
 
 On a discrepancy it suspends the program, holds the robot still, asks the
@@ -28,24 +31,27 @@ from __future__ import annotations
 
 import threading
 import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from bridge.errors import FaultSpecError, KnowledgeError, RepriseError
-from bridge.kb import KnowledgeBase
+from bridge.kb import LOOK_SAME, WATCH_STALE, KnowledgeBase, Observation
 from bridge.language import Program
 from sim import faults as sim_faults
-from sim.sensors import read_sensors
-from sim.world import TIME_STEP, Layout, World
+from sim.sensors import SENSORS, read_sensors
+from sim.world import CONTROL_STEPS, TIME_STEP, Layout, World
 
 MONITOR_MODES = ("full", "pre", "none")
 PLACE_TOLERANCE = 0.02  # m: a part is on the fixture when its centre is this close to the fixture's
 # A run stops after this much simulated time: the paper's program takes 10 s, a long one of a
 # few hundred instructions a few minutes; longer is a program (or a fault) that never ends.
 MAX_SIMULATED_SECONDS = 900.0
+# While nothing changes, the looks at every step read only the watched sensors; CurrentModel
+# is read whole this often (every 1/4 s of simulated time), for those who follow the run.
+MODEL_REFRESH_STEPS = 60
 
 Event = dict[str, Any]
 EventSink = Callable[[Event], None]
@@ -143,8 +149,11 @@ class Monitor:
         mode: ``full``, ``pre`` (preconditions only) or ``none``.
         run_id: The id the run's models are kept under.
         on_event: Called with each event as it happens.
-        cancel: When set, the run stops safely at the next control period,
+        cancel: When set, the run stops safely at the next physics step,
             with ``cancel_reason`` as the reason.
+        look_steps: Physics steps between looks at the sensors while a step
+            runs (mode ``full``): 1 looks at every step (240 Hz),
+            ``CONTROL_STEPS`` once a control period (30 Hz).
     """
 
     kb: KnowledgeBase
@@ -156,6 +165,7 @@ class Monitor:
     on_event: EventSink | None = None
     cancel: threading.Event = field(default_factory=threading.Event)
     cancel_reason: str = "cancelled by the user"
+    look_steps: int = 1
     events: list[Event] = field(default_factory=list, init=False)
     world: World | None = field(default=None, init=False)
 
@@ -164,6 +174,8 @@ class Monitor:
             raise RepriseError(
                 f"monitor mode {self.mode!r}: expected one of {', '.join(MONITOR_MODES)}"
             )
+        if self.look_steps < 1:
+            raise RepriseError(f"look_steps {self.look_steps}: expected 1 or more")
         self._faults = parse_faults(self.faults, self.program)
         self._rng = np.random.default_rng(self.seed)  # sensor noise: the same for the same seed
         self._recoveries = 0
@@ -308,8 +320,9 @@ class Monitor:
             motion = world.set_hand(float(command["width"]), bool(command["grip"]))
         else:
             raise RepriseError(f"{step['text']}: the robot cannot do {command['op']!r}")
+        watch: list[str] = step["watch"]
         try:
-            for progress in motion:
+            for steps, progress in enumerate(motion, start=1):
                 if self.cancel.is_set():
                     raise _Halt(self.cancel_reason)
                 if world.steps * TIME_STEP > MAX_SIMULATED_SECONDS:
@@ -317,18 +330,17 @@ class Monitor:
                         f"the run has taken {MAX_SIMULATED_SECONDS:.0f} s of simulated time "
                         "(MAX_SIMULATED_SECONDS): stopped"
                     )
-                if at is not None:
+                if at is not None and steps % CONTROL_STEPS == 0:  # faults act per period
                     for fault in self._faults:
                         self._fault_event(fault.during(world, fault_at, progress), fault, at)
-                if self.mode == "full":
-                    seen = self.kb.observe(self.run_id, source, index, "during", self._readings())
-                    if seen.missing or seen.unexpected:
-                        # recovery starts from a robot at rest, and a model of where it rests
-                        world.hold()
-                        self.kb.sense(self.run_id, self._readings())
-                        return _Discrepancy(
-                            "during", seen.missing, seen.unexpected, seen.rules_version
-                        )
+                if self.mode != "full" or steps % self.look_steps:
+                    continue
+                watch, seen = self._look(source, index, watch, steps % MODEL_REFRESH_STEPS == 0)
+                if seen is not None and (seen.missing or seen.unexpected):
+                    # recovery starts from a robot at rest, and a model of where it rests
+                    world.hold()
+                    self.kb.sense(self.run_id, self._readings())
+                    return _Discrepancy("during", seen.missing, seen.unexpected, seen.rules_version)
         finally:
             if at is not None:
                 for fault in self._faults:
@@ -341,6 +353,29 @@ class Monitor:
         else:
             self.kb.sense(self.run_id, readings)
         return None
+
+    def _look(
+        self, source: str, index: int, watch: list[str], refresh: bool
+    ) -> tuple[list[str], Observation | None]:
+        """One look while a step runs: read the watched sensors and test them
+        (KnowledgeBase.look); when the watched facts changed, or ``refresh`` says
+        CurrentModel is due, read the rest too and observe.
+
+        Returns:
+            The watch (made again when the rules changed) and what observe found,
+            or None when it was not called.
+        """
+        readings = self._readings(watch)
+        verdict = self.kb.look(self.run_id, readings)
+        if verdict == WATCH_STALE:
+            watch = self.kb.watch(self.run_id)
+            readings = self._readings(watch)
+            verdict = self.kb.look(self.run_id, readings)
+        if verdict == LOOK_SAME and not refresh:
+            return watch, None
+        # the readings the look made, and the others of the same moment
+        readings |= self._readings(s for s in SENSORS if s not in readings)
+        return watch, self.kb.observe(self.run_id, source, index, "during", readings)
 
     # -- recovery -------------------------------------------------------
 
@@ -462,9 +497,9 @@ class Monitor:
         texts = self.program.texts
         return texts[index - 1] if index <= len(texts) else "(end of program)"
 
-    def _readings(self) -> dict[str, Any]:
+    def _readings(self, sensors: Iterable[str] = SENSORS) -> dict[str, Any]:
         assert self.world is not None
-        return read_sensors(self.world, self._faults, self._rng)
+        return read_sensors(self.world, self._faults, self._rng, sensors)
 
     def _fault_event(self, effect: str | None, fault: sim_faults.Fault, at: dict[str, int]) -> None:
         if effect is not None:

@@ -17,6 +17,8 @@
             expand/3,               % +Run, +Index, -Texts:list
             sense/2,                % +Run, +Readings:dict
             observe/6,              % +Run, +Source, +Index, +Phase, +Readings:dict, -Result:dict
+            watch/2,                % +Run, -Sensors:list
+            look/3,                 % +Run, +Readings:dict, -Verdict:integer
             plan/2,                 % +Run, -Result:dict
             plan_failed/1,          % +Run
             revise/2,               % +Run, +Index
@@ -49,7 +51,8 @@
 :- use_module(vocabulary, [vocabulary/4]).
 :- use_module(language, [syntax_table/1, program_terms/4, check_program/3,
                          normal_instruction/3, instruction_text/2]).
-:- use_module(sensing, [readings_terms/2, interpret/4, sensor_strata/1 as strata]).
+:- use_module(sensing, [readings_terms/2, interpret/4, interpret/5, sensor_watch/3,
+                        sensor_strata/1 as strata]).
 :- use_module(recovery, [plan_recovery/5, goal_holds/3, why_not/5]).
 :- use_module(rules, []).
 :- use_module(sandbox, [limited/1, run_query/4]).
@@ -62,7 +65,8 @@
            run_failed/2,             % Run, N: plans that did not work for these goals
            run_part/3,               % Run, K, the K-th part of a compound instruction
            run_plan_start/2,         % Run, CurrentModel when the plan under way was made
-           run_broken/2.             % Run, Goals: what a step of that plan found lost
+           run_broken/2,             % Run, Goals: what a step of that plan found lost
+           run_watch/2.              % Run, watch(...): what the step under way must keep, see watch/2
 
 /** <module> The knowledge base as the monitor sees it
 
@@ -216,7 +220,8 @@ end_run(Run) :-
     retractall(run_failed(Run, _)),
     retractall(run_part(Run, _, _)),
     retractall(run_plan_start(Run, _)),
-    retractall(run_broken(Run, _)).
+    retractall(run_broken(Run, _)),
+    retractall(run_watch(Run, _)).
 
 % step(+Run, +Source, +Index, -Step): a program instruction or a plan step.
 step(Run, program, I, Instr) :- !,
@@ -282,10 +287,12 @@ preconditions(Run, Source, Index, _{missing: Texts, rules_version: Version}) :-
 %
 %   InitialModel becomes CurrentModel, ExpectedModel the result of the
 %   instruction's postconditions. Result has `text` and `command` (what
-%   the robot must do: `op` move or hand, and its arguments).
-expect(Run, Source, Index, _{text: Text, command: Command}) :-
+%   the robot must do: `op` move or hand, and its arguments), and `watch`:
+%   the sensors to read while it runs (watch/2).
+expect(Run, Source, Index, _{text: Text, command: Command, watch: Sensors}) :-
     step(Run, Source, Index, Step),
-    step_command(Run, Step, Text, Command).
+    step_command(Run, Step, Text, Command),
+    watch_step(Run, Source, Index, Step, Sensors).
 
 step_command(Run, I, Text, Command) :-
     model(Run, current, Current),
@@ -355,10 +362,10 @@ observe(Run, Source, Index, Phase, Readings,
     remembered(Context, Known),
     interpret(Run, Rs, Known, Sensed0),
     (   Phase == during
-    ->  touched_attributes(I, Touched),
-        include(watched(Touched), Initial, Target),
+    ->  watched_attributes(I, Watched),
+        include(about_one_of(Watched), Initial, Target),
         settle(Run, Initial, Sensed0, Sensed),
-        include(watched(Touched), Sensed, Compared),
+        include(about_one_of(Watched), Sensed, Compared),
         remembered(Initial, Remembered)
     ;   model(Run, expected, Target),
         settle(Run, Target, Sensed0, Sensed),
@@ -368,11 +375,7 @@ observe(Run, Source, Index, Phase, Readings,
     ),
     append(Remembered, Sensed, Current),
     set_model(Run, current, Current),
-    compare_models(Run, Target, Compared, Missing0, Unexpected0),
-    (   Source == plan
-    ->  toward_goals(Run, Missing0, Unexpected0, Missing, Unexpected)
-    ;   Missing = Missing0, Unexpected = Unexpected0
-    ),
+    discrepancy(Run, Source, Target, Compared, Missing, Unexpected),
     maplist(fact_text, Missing, MT),
     maplist(fact_text, Unexpected, UT),
     (   Missing-Unexpected == []-[]
@@ -383,6 +386,72 @@ observe(Run, Source, Index, Phase, Readings,
         ;   plan_broke(Run, Goals)
         )
     ).
+
+% What Compared lacks of Target and has beyond it; for a plan step, only
+% what does not go toward the recovery's goals.
+discrepancy(Run, Source, Target, Compared, Missing, Unexpected) :-
+    compare_models(Run, Target, Compared, Missing0, Unexpected0),
+    (   Source == plan
+    ->  toward_goals(Run, Missing0, Unexpected0, Missing, Unexpected)
+    ;   Missing = Missing0, Unexpected = Unexpected0
+    ).
+
+%!  watch(+Run, -Sensors:list) is det.
+%
+%   The watch of the step under way, worked out again with the rules in
+%   force (look/3 says when they changed). While a step runs, the facts
+%   about the watched attributes (watched_during/1) it does not change
+%   must stay as in InitialModel. The watch holds those facts, the sensor
+%   rules that decide them (kb_sensing:sensor_watch/3: found from the
+%   rules, so a rule added while the run goes on is watched from then on)
+%   and Sensors, the readings those rules read.
+watch(Run, Sensors) :-
+    (   run_watch(Run, W)
+    ->  arg(2, W, Source), arg(3, W, Index)
+    ;   existence_error(step_under_way, Run)
+    ),
+    step(Run, Source, Index, Step),
+    watch_step(Run, Source, Index, Step, Sensors).
+
+watch_step(Run, Source, Index, Step, Sensors) :-
+    rule_set_version(Version),
+    watched_attributes(Step, Watched),
+    sensor_watch(Watched, Plan, Sensors),
+    model(Run, initial, Initial),
+    remembered(Initial, Known),
+    include(about_one_of(Watched), Initial, Target),
+    retractall(run_watch(Run, _)),
+    assertz(run_watch(Run, watch(Version, Source, Index, Plan, Known, Watched, Initial,
+                                 Target))).
+
+%!  look(+Run, +Readings:dict, -Verdict:integer) is det.
+%
+%   The test made at every physics step while a step runs: whether the
+%   watch's rules, applied to Readings (of the watch's sensors), make the
+%   watched facts differ from what the step must keep, as observe/6 in
+%   phase `during` would find them. Verdict is 0 (they do not), 1 (they do:
+%   observe/6 says how, and starts the recovery) or 2 (the rules changed
+%   since the watch was made: watch/2 makes it again).
+look(Run, Readings, Verdict) :-
+    run_watch(Run, watch(Version, Source, _, Plan, Known, Watched, Initial, Target)),
+    (   rule_set_version(Version)
+    ->  readings_terms(Readings, Rs),
+        interpret(Run, Plan, Rs, Known, Sensed0),
+        settle(Run, Initial, Sensed0, Sensed),
+        include(about_one_of(Watched), Sensed, Compared),
+        discrepancy(Run, Source, Target, Compared, Missing, Unexpected),
+        (   Missing-Unexpected == []-[] -> Verdict = 0 ; Verdict = 1 )
+    ;   Verdict = 2
+    ).
+
+% The attributes watched while Step runs: those it does not change.
+watched_attributes(Step, Watched) :-
+    touched_attributes(Step, Touched),
+    findall(A, ( kb_rules:watched_during(A), \+ memberchk(A, Touched) ), Watched).
+
+about_one_of(Attributes, F) :-
+    fact_attribute(F, A),
+    memberchk(A, Attributes).
 
 % While a recovery plan is carried out, a change toward its goals is no
 % trouble (the misplaced part nudged into its place as the hand comes down
@@ -413,12 +482,6 @@ plan_broke(Run, Goals) :-
 percept(F) :-
     sensor_fact(F),
     \+ sensed_fact(F).
-
-% F is watched while an instruction that changes Touched runs.
-watched(Touched, F) :-
-    fact_attribute(F, A),
-    kb_rules:watched_during(A),
-    \+ memberchk(A, Touched).
 
 remembered(Model, Facts) :-
     exclude(sensor_fact, Model, Facts).

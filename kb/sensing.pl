@@ -3,23 +3,32 @@
             reading/1,              % ?Reading
             set_sensor_rules/1,     % +Rules:list
             sensor_strata/1,        % -Strata:list
-            interpret/4             % +Run, +Readings:list, +Remembered:list, -Facts:list
+            sensor_watch/3,         % +Attributes:list, -Plan, -Sensors:list
+            interpret/4,            % +Run, +Readings:list, +Remembered:list, -Facts:list
+            interpret/5             % +Run, +Plan, +Readings:list, +Remembered:list, -Facts:list
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, append/3, nth1/3, last/2]).
 :- use_module(library(apply), [foldl/4, maplist/3]).
 :- use_module(library(pairs), [pairs_values/2, group_pairs_by_key/2]).
+:- use_module(library(ordsets), [ord_subtract/3, ord_union/3]).
 :- use_module(library(assoc), [list_to_assoc/2, get_assoc/3]).
 :- use_module(library(yall), [(>>)/2, (>>)/3]).
 :- use_module(library(error), [domain_error/2]).
 :- use_module(world, [with_model/3]).
-:- use_module(models, [conditions/1, condition_reads/2]).
+:- use_module(models, [conditions/1, condition_reads/2, fact_attribute/2]).
 :- use_module(vocabulary, [enter_rule/2, leave_rule/1]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(library(solution_sequences), [limit/2]).
 :- use_module(rules, []).
 
-:- dynamic sensor_plan/1.            % list of stratum(Recursive, Rules)
+:- dynamic sensor_plan/1,            % list of stratum(Recursive, Rules)
+           % The same rules indexed, for sensor_watch/3:
+           sensor_rule_at/3,         % Position, Level (its stratum's), rule(...)
+           sensor_stratum/2,         % Level, Recursive
+           sensor_concludes/2,       % Attribute ('$any' for a variable one), Position
+           sensor_needs/2,           % Position, Positions of the rules it reads the conclusions of
+           sensor_reads/2.           % Position, the keys of the raw readings it reads
 
 /** <module> From raw sensor readings to model facts
 
@@ -55,27 +64,39 @@ interpretation as sensor rules.
 %!  reading(?Reading) is nondet.
 %
 %   The raw readings there are (the terms readings_terms/2 makes).
-reading(finger_touch(_)).
-reading(gripper_width(_)).
-reading(gripper_target(_)).
-reading(arm_position(_)).
-reading(part_pose(_, _, _)).
+reading(Reading) :-
+    reading(Reading, _).
+
+% reading(?Reading, ?Sensor): the key of the readings dict each term comes from.
+reading(finger_touch(_), touching).
+reading(gripper_width(_), gripper_width).
+reading(gripper_target(_), gripper_target).
+reading(arm_position(_), arm_position).
+reading(part_pose(_, _, _), parts).
 
 %!  readings_terms(+Readings:dict, -Terms:list) is det.
 %
 %   Readings has `touching` (finger names), `gripper_width`,
 %   `gripper_target`, `arm_position` ([X,Y,Z]) and `parts` (a list of
-%   [Name, X, Y, Z, TiltDegrees] from the part sensor).
+%   [Name, X, Y, Z, TiltDegrees] from the part sensor), or some of them
+%   (those a watch reads, sensor_watch/3).
 readings_terms(R, Terms) :-
-    findall(finger_touch(F), ( member(S, R.touching), atom_string(F, S) ), Touch),
-    [X, Y, Z] = R.arm_position,
+    findall(finger_touch(F),
+            ( get_dict(touching, R, Names), member(S, Names), atom_string(F, S) ),
+            Touch),
+    findall(T, ( member(K, [gripper_width, gripper_target, arm_position]),
+                 get_dict(K, R, V),
+                 scalar_reading(K, V, T) ),
+            Scalars),
     findall(part_pose(P, xyz(PX, PY, PZ), Tilt),
-            ( member([N, PX, PY, PZ, Tilt], R.parts), atom_string(P, N) ),
+            ( get_dict(parts, R, Poses), member([N, PX, PY, PZ, Tilt], Poses),
+              atom_string(P, N) ),
             Parts),
-    append([Touch,
-            [gripper_width(R.gripper_width), gripper_target(R.gripper_target),
-             arm_position(xyz(X, Y, Z))],
-            Parts], Terms).
+    append([Touch, Scalars, Parts], Terms).
+
+scalar_reading(gripper_width, W, gripper_width(W)).
+scalar_reading(gripper_target, W, gripper_target(W)).
+scalar_reading(arm_position, [X, Y, Z], arm_position(xyz(X, Y, Z))).
 
 %!  set_sensor_rules(+Rules:list) is det.
 %
@@ -85,9 +106,68 @@ readings_terms(R, Terms) :-
 %   @error domain_error(sensor_strata, Message) naming the rules that read
 %   their own conclusions under negation.
 set_sensor_rules(Rules) :-
-    strata(Rules, Strata),
+    strata(Rules, Strata, Deps),
     retractall(sensor_plan(_)),
-    assertz(sensor_plan(Strata)).
+    assertz(sensor_plan(Strata)),
+    index_rules(Strata, Deps).
+
+% Each rule by position, and by what it concludes, needs and reads.
+index_rules(Strata, Deps) :-
+    retractall(sensor_rule_at(_, _, _)),
+    retractall(sensor_stratum(_, _)),
+    retractall(sensor_concludes(_, _)),
+    retractall(sensor_needs(_, _)),
+    retractall(sensor_reads(_, _)),
+    forall(nth1(Level, Strata, stratum(Recursive, Rules)),
+           ( assertz(sensor_stratum(Level, Recursive)),
+             forall(member(Rule, Rules), index_rule(Level, Deps, Rule)) )).
+
+index_rule(Level, Deps, Rule) :-
+    Rule = rule(Pos, _, _, Data, Conclusion),
+    assertz(sensor_rule_at(Pos, Level, Rule)),
+    (   fact_attribute(Conclusion, A), atom(A) -> true ; A = '$any' ),
+    assertz(sensor_concludes(A, Pos)),
+    (   Deps == none -> Ds = [] ; arg(Pos, Deps, Ds) ),
+    findall(P, member(dep(_, P), Ds), Ps0),
+    sort(Ps0, Ps),
+    assertz(sensor_needs(Pos, Ps)),
+    condition_reads(Data, Reads),
+    findall(K, ( member(Read, Reads), arg(1, Read, F), reads_sensor(F, K) ), Ks0),
+    sort(Ks0, Ks),
+    assertz(sensor_reads(Pos, Ks)).
+
+% A read of a variable (holds(F)) reads every sensor.
+reads_sensor(F, K) :- var(F), !, reading(_, K).
+reads_sensor(F, K) :- reading(R, K), \+ F \= R.
+
+%!  sensor_watch(+Attributes:list, -Plan, -Sensors:list) is det.
+%
+%   What decides the facts about Attributes: the sensor rules that can
+%   conclude one, and the rules whose conclusions those read, and so on
+%   (found through the index, never by going through every rule). Plan
+%   is their strata, for interpret/5: it concludes about Attributes what
+%   interpret/4 concludes. Sensors are the keys of the raw readings these
+%   rules read (readings_terms/2): what must be read to apply them.
+sensor_watch(Attributes, Plan, Sensors) :-
+    findall(P, ( ( member(A, Attributes) ; A = '$any' ), sensor_concludes(A, P) ), Ps0),
+    sort(Ps0, Ps1),
+    needed(Ps1, Ps1, Ps),
+    findall(L-R, ( member(P, Ps), sensor_rule_at(P, L, R) ), LRs),
+    keysort(LRs, Sorted),        % stable: by position within a stratum
+    group_pairs_by_key(Sorted, Groups),
+    findall(stratum(Recursive, Rs),
+            ( member(L-Rs, Groups), sensor_stratum(L, Recursive) ),
+            Plan),
+    findall(K, ( member(P, Ps), sensor_reads(P, Ks), member(K, Ks) ), K0),
+    sort(K0, Sensors).
+
+needed([], Seen, Seen).
+needed([P|Ps], Seen0, Seen) :-
+    sensor_needs(P, Qs),
+    ord_subtract(Qs, Seen0, New),
+    ord_union(Seen0, New, Seen1),
+    append(Ps, New, Work),
+    needed(Work, Seen1, Seen).
 
 %!  sensor_strata(-Strata:list) is det.
 %
@@ -104,8 +184,14 @@ sensor_strata(Strata) :-
 %   duplicates, in the order of the rules that concluded them. The rules
 %   see the Remembered facts of the model too (where a part was put, say),
 %   as they see the readings: to read, not to conclude.
-interpret(Run, Readings0, Remembered, Facts) :-
+interpret(Run, Readings, Remembered, Facts) :-
     (   sensor_plan(Plan) -> true ; Plan = [] ),
+    interpret(Run, Plan, Readings, Remembered, Facts).
+
+%!  interpret(+Run, +Plan, +Readings:list, +Remembered:list, -Facts:list) is det.
+%
+%   As interpret/4, applying the rules of Plan (from sensor_watch/3).
+interpret(Run, Plan, Readings0, Remembered, Facts) :-
     append(Readings0, Remembered, Readings),
     foldl(apply_stratum(Run, Readings), Plan, [], Concluded),
     keysort(Concluded, Sorted),
@@ -143,8 +229,8 @@ add_new(Pos, F, C0, C) :-
 
 % Strata: a list of stratum(Recursive, Rules), Rules each
 % rule(Position, Name, Id, Data, Conclusion).
-strata([], []) :- !.
-strata(Rules0, Strata) :-
+strata([], [], none) :- !.
+strata(Rules0, Strata, Deps1) :-
     findall(rule(Pos, Name, Id, Data, C),
             nth1(Pos, Rules0, sensor(Name, Id, Data, C)), Rules),
     length(Rules, N),

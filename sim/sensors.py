@@ -27,37 +27,52 @@ PART_NOISE = 0.001  # camera localisation
 TILT_NOISE = 0.5
 
 
+SENSORS = ("touching", "parts", "gripper_width", "gripper_target", "arm_position")
+
+
 def read_sensors(
-    world: World, faults: Iterable[Fault] = (), rng: np.random.Generator | None = None
+    world: World,
+    faults: Iterable[Fault] = (),
+    rng: np.random.Generator | None = None,
+    sensors: Iterable[str] = SENSORS,
 ) -> dict[str, Any]:
-    """Read every sensor once.
+    """Read the given sensors (every one by default) once.
 
     Args:
         world: The cell.
         faults: The run's faults (a lying sensor changes what is reported).
         rng: Where the noise comes from; None for exact readings.
+        sensors: Which of :data:`SENSORS` to read.
 
     Returns:
-        ``touching`` (finger names), ``gripper_width``, ``gripper_target``
-        (metres), ``arm_position`` ([x, y, z]) and ``parts``
+        Of those, ``touching`` (finger names), ``gripper_width``,
+        ``gripper_target`` (metres), ``arm_position`` ([x, y, z]) and ``parts``
         ([name, x, y, z, tilt in degrees] for each part).
     """
 
     def noisy(value: float, sigma: float) -> float:
         return value + float(rng.normal(0.0, sigma)) if rng is not None else value
 
-    touching = world.finger_contacts()
-    for fault in faults:
-        touching = fault.filter_touch(touching)
-    parts = []
-    for name in sorted(world.parts):
-        (x, y, z), tilt = world.part_pose(name)
-        xyz = [round(noisy(v, PART_NOISE), 4) for v in (x, y, z)]
-        parts.append([name, *xyz, round(max(0.0, noisy(tilt, TILT_NOISE)), 1)])
-    return {
-        "touching": touching,
-        "gripper_width": round(noisy(world.gripper_width(), WIDTH_NOISE), 5),
-        "gripper_target": round(world.hand_target, 5),
-        "arm_position": [round(noisy(v, ARM_NOISE), 5) for v in world.grasp_position()],
-        "parts": parts,
-    }
+    readings: dict[str, Any] = {}
+    for sensor in sensors:
+        if sensor == "touching":
+            touching = world.finger_contacts()
+            for fault in faults:
+                touching = fault.filter_touch(touching)
+            readings[sensor] = touching
+        elif sensor == "gripper_width":
+            readings[sensor] = round(noisy(world.gripper_width(), WIDTH_NOISE), 5)
+        elif sensor == "gripper_target":
+            readings[sensor] = round(world.hand_target, 5)
+        elif sensor == "arm_position":
+            readings[sensor] = [round(noisy(v, ARM_NOISE), 5) for v in world.grasp_position()]
+        elif sensor == "parts":
+            parts = []
+            for name in sorted(world.parts):
+                (x, y, z), tilt = world.part_pose(name)
+                xyz = [round(noisy(v, PART_NOISE), 4) for v in (x, y, z)]
+                parts.append([name, *xyz, round(max(0.0, noisy(tilt, TILT_NOISE)), 1)])
+            readings[sensor] = parts
+        else:
+            raise ValueError(f"no sensor {sensor!r}: the sensors are {', '.join(SENSORS)}")
+    return readings

@@ -4,10 +4,12 @@ One :class:`World` owns one PyBullet physics client (DIRECT mode), so many
 worlds can live in one process. Construction is cheap; :meth:`World.setup`
 connects and builds the cell, :meth:`World.shutdown` disconnects.
 
-Motions are generators: each ``next()`` advances the physics by one
-control period (:data:`CONTROL_STEPS` steps at :data:`TIME_STEP`) and
-yields the fraction of the motion done, so that a monitor can read the
-sensors while the robot moves, and stop it.
+Motions are generators: each ``next()`` advances the physics by one step
+(:data:`TIME_STEP`) and yields the fraction of the motion done, so that a
+monitor can read the sensors at every step while the robot moves, and stop
+it. The controller sets new joint targets once a control period
+(:data:`CONTROL_STEPS` steps); the fraction done changes at the end of a
+period.
 
 Coordinates are metres in the table frame: the table top is z = 0, the
 robot's base stands at the origin, x points away from the robot.
@@ -40,6 +42,7 @@ ARM_LOWER = (-2.9, -1.8, -2.9, -3.0, -2.9, -0.05, -2.9)  # inside the URDF limit
 ARM_UPPER = (2.9, 1.8, 2.9, -0.1, 2.9, 3.8, 2.9)
 CARTESIAN_SPEED = 0.25  # m/s along a straight (DIRECTLY) path
 JOINT_SPEED = 1.2  # rad/s of the joint that moves most in a joint-space move
+HAND_STILL = 0.002  # m/s: a finger moving slower than this has stopped
 ARM_SETTLED = 0.0005  # m: the hand is where it was sent when this close and still
 MOVE_TIMEOUT = 6.0  # s past the planned duration before a move gives up settling
 HAND_TIMEOUT = 1.5  # s for the fingers to reach their target or stall
@@ -209,14 +212,12 @@ class World:
             else:
                 q = tuple(start_q + s * (goal_q - start_q))
             self._drive_arm(q)
-            self._run_period()
-            yield k / periods
+            yield from self._period((k - 1) / periods, k / periods)
         final_q = self._ik(goal)
         self._drive_arm(final_q)
         limit = self.steps + int(MOVE_TIMEOUT / TIME_STEP)
         while self.steps < limit:
-            self._run_period()
-            yield 1.0
+            yield from self._period(1.0, 1.0)
             error = float(np.linalg.norm(np.array(self.grasp_position()) - goal))
             if error < ARM_SETTLED and self._arm_still():
                 return
@@ -237,22 +238,24 @@ class World:
         self._drive_hand()
         limit = self.steps + int(HAND_TIMEOUT / TIME_STEP)
         still = 0
+        done = 0.0
         while self.steps < limit:
-            self._run_period()
-            yield min(1.0, 1.0 - (limit - self.steps) * TIME_STEP / HAND_TIMEOUT)
-            speed = max(abs(self._joint_speed(j)) for j in FINGER_JOINTS)
-            still = still + 1 if speed < 0.002 else 0
+            before = done
+            done = min(1.0, 1.0 - (limit - self.steps - CONTROL_STEPS) * TIME_STEP / HAND_TIMEOUT)
+            yield from self._period(before, done)
+            still = still + 1 if self._hand_still() else 0
             if still >= 3:
                 return
 
     def hold(self) -> None:
         """Stop where the arm is: drive every joint to its present position, and wait
-        (at most STOP_TIMEOUT of simulated time) until the arm is still there."""
+        (at most STOP_TIMEOUT of simulated time) until the arm is still there and the
+        fingers have stopped (where they were driven, or on what they hold)."""
         self._drive_arm(tuple(self.arm_joints()))
         limit = self.steps + int(STOP_TIMEOUT / TIME_STEP)
         while True:
             self._run_period()
-            if self._arm_still() or self.steps >= limit:
+            if (self._arm_still() and self._hand_still()) or self.steps >= limit:
                 return
 
     def jam_hand(self) -> None:
@@ -284,24 +287,22 @@ class World:
 
     def gripper_width(self) -> float:
         """The distance between the finger pads."""
-        return float(
-            sum(
-                pybullet.getJointState(self.robot, j, physicsClientId=self.client)[0]
-                for j in FINGER_JOINTS
-            )
-        )
+        left, right = pybullet.getJointStates(self.robot, FINGER_JOINTS, physicsClientId=self.client)
+        return float(left[0] + right[0])
 
     def finger_contacts(self) -> list[str]:
         """The fingers (``left``, ``right``) touching some part."""
-        touching = []
-        for name, link in zip(FINGER_NAMES, FINGER_JOINTS, strict=True):
-            for part in self.parts.values():
-                if pybullet.getContactPoints(
-                    self.robot, part.body, linkIndexA=link, physicsClientId=self.client
-                ):
-                    touching.append(name)
-                    break
-        return touching
+        bodies = {part.body for part in self.parts.values()}
+        return [
+            name
+            for name, link in zip(FINGER_NAMES, FINGER_JOINTS, strict=True)
+            if any(
+                contact[2] in bodies  # the body the finger touches
+                for contact in pybullet.getContactPoints(
+                    self.robot, linkIndexA=link, physicsClientId=self.client
+                )
+            )
+        ]
 
     def part_pose(self, name: str) -> tuple[tuple[float, float, float], float]:
         """A part's centre and its tilt from upright, in degrees."""
@@ -391,12 +392,23 @@ class World:
     def _joint_speed(self, j: int) -> float:
         return float(pybullet.getJointState(self.robot, j, physicsClientId=self.client)[1])
 
+    def _hand_still(self) -> bool:
+        return max(abs(self._joint_speed(j)) for j in FINGER_JOINTS) < HAND_STILL
+
     def _arm_still(self) -> bool:
         return max(abs(self._joint_speed(j)) for j in ARM_JOINTS) < 0.01
 
     def _run_period(self) -> None:
-        for _ in range(CONTROL_STEPS):
+        for _ in self._period(0.0, 0.0):
+            pass
+
+    def _period(self, before: float, after: float) -> Iterator[float]:
+        """One control period, yielding after each physics step: ``before`` (the
+        fraction of the motion done as the period began) until its last step,
+        then ``after``."""
+        for k in range(1, CONTROL_STEPS + 1):
             self._step()
+            yield after if k == CONTROL_STEPS else before
 
     def _step(self) -> None:
         pybullet.stepSimulation(physicsClientId=self.client)
