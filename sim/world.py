@@ -287,7 +287,9 @@ class World:
 
     def gripper_width(self) -> float:
         """The distance between the finger pads."""
-        left, right = pybullet.getJointStates(self.robot, FINGER_JOINTS, physicsClientId=self.client)
+        left, right = pybullet.getJointStates(
+            self.robot, FINGER_JOINTS, physicsClientId=self.client
+        )
         return float(left[0] + right[0])
 
     def finger_contacts(self) -> list[str]:
