@@ -6,16 +6,20 @@ turns):
 - ``ratio_full_vs_none``: wall time of a run with monitor ``full`` against
   the same run with ``none``;
 - ``checks_per_sim_second``: looks at the sensors per simulated second of
-  motion;
-- ``check_p50_us`` and ``interpret_p50_us``: one look (``observe``: read the
-  sensors into CurrentModel through the sensor rules, compare); today every
-  look is a full interpretation, so both are the same figure;
-- ``slip_detection_latency_s``: simulated time from the slip to
-  ``error_detected``;
+  motion (the per-step test, at every physics step);
+- ``check_p50_us``: one per-step test that finds nothing changed: read the
+  watched sensors, apply the watch's rules (``look``);
+- ``interpret_p50_us``: one full interpretation (``observe``: every sensor
+  read through every sensor rule into CurrentModel, and compared), as made
+  when a look finds a change, every 1/4 s for CurrentModel, and at the end
+  of each instruction;
+- ``slip_detection_latency_s``: simulated time from the slip to the look
+  that sees it (``error_detected``), and ``..._30hz_s`` the same when the
+  monitor looks once a control period, as it did before;
 - ``plan_p50_ms``: one recovery plan (the slip's);
-- ``scale``: the look and the plan with 10,000 (and, with ``--big``,
-  100,000) extra sensor rules and as many extra recovery rules, none of
-  which ever applies (or how the run ended, when a look is cut off).
+- ``scale``: the per-step test and the plan with 10,000 (and, with
+  ``--big``, 100,000) extra sensor rules and as many extra recovery rules,
+  none of which ever applies, and each against the default knowledge base.
 
     .venv/bin/python bench/monitor.py [--runs N] [--big] [--json]
 """
@@ -38,6 +42,7 @@ from bridge.errors import KnowledgeError
 from bridge.kb import KnowledgeBase
 from bridge.language import Program, parse_program
 from bridge.monitor import Monitor, RunResult
+from sim.world import CONTROL_STEPS
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "feeder_pick_place.rp"
 CHUNK = 10_000  # rules added in one text (a text is checked within one call's limits)
@@ -50,14 +55,12 @@ class Timed:
         self.kb, self.name = kb, name
         self.original: Callable[..., Any] = getattr(kb, name)
         self.seconds: list[float] = []
-        self.phases: list[str] = []
 
     def __enter__(self) -> Timed:
         def timed(*args: Any, **kwargs: Any) -> Any:
             start = time.perf_counter()
             answer = self.original(*args, **kwargs)
             self.seconds.append(time.perf_counter() - start)
-            self.phases.append(str(args[3]) if len(args) > 3 else "")
             return answer
 
         setattr(self.kb, self.name, timed)
@@ -67,24 +70,57 @@ class Timed:
         delattr(self.kb, self.name)  # the class's own method again
 
 
-def run(kb: KnowledgeBase, program: Program, faults: list[str], mode: str) -> RunResult:
-    result = Monitor(kb, program, faults=faults, mode=mode).run()
+class LookTimed(Monitor):
+    """A monitor that keeps how long each look that found nothing changed took
+    (read the watched sensors, apply the watch's rules), and counts all looks."""
+
+    quiet: list[float]
+    looks: int
+
+    def _look(self, *args: Any) -> Any:
+        start = time.perf_counter()
+        seen = super()._look(*args)
+        if seen is None:
+            self.quiet.append(time.perf_counter() - start)
+        self.looks += 1
+        return seen
+
+
+def run(
+    kb: KnowledgeBase, program: Program, faults: list[str], mode: str, look_steps: int = 1
+) -> RunResult:
+    result = Monitor(kb, program, faults=faults, mode=mode, look_steps=look_steps).run()
     assert result.status == "completed", result.reason
     return result
 
 
-def looks(kb: KnowledgeBase, program: Program, runs: int) -> tuple[list[float], list[str]]:
-    with Timed(kb, "observe") as observe:
-        for _ in range(runs):
-            run(kb, program, [], "full")
-    return observe.seconds, observe.phases
+def looks(kb: KnowledgeBase, program: Program, runs: int) -> tuple[list[float], float]:
+    """The quiet looks' times, and looks per simulated second of motion."""
+    seconds: list[float] = []
+    rates = []
+    for _ in range(runs):
+        monitor = LookTimed(kb, program)
+        monitor.quiet, monitor.looks = seconds, 0
+        events = monitor.run().events
+        motion = events[-1]["t"] - events[0]["t"]  # from the first instruction on, all motion
+        rates.append(monitor.looks / motion)
+    return seconds, statistics.median(rates)
 
 
-def plans(kb: KnowledgeBase, program: Program, runs: int) -> list[float]:
-    with Timed(kb, "plan") as plan:
+def timed_calls(
+    kb: KnowledgeBase, name: str, program: Program, faults: list[str], runs: int
+) -> list[float]:
+    with Timed(kb, name) as calls:
         for _ in range(runs):
-            run(kb, program, ["slip@6"], "full")
-    return plan.seconds
+            run(kb, program, faults, "full")
+    return calls.seconds
+
+
+def slip_latency(kb: KnowledgeBase, program: Program, look_steps: int) -> float:
+    events = run(kb, program, ["slip@6"], "full", look_steps).events
+    (injected,) = [e for e in events if e["type"] == "fault_injected"]
+    detected = next(e for e in events if e["type"] == "error_detected")
+    return round(detected["t"] - injected["t"], 4)
 
 
 def add_inert_rules(kb: KnowledgeBase, n: int, start: int) -> None:
@@ -110,6 +146,14 @@ def add_inert_rules(kb: KnowledgeBase, n: int, start: int) -> None:
             raise KnowledgeError(f"with {first:,} of each in: {e}") from None
 
 
+def p50_us(seconds: list[float]) -> float:
+    return round(statistics.median(seconds) * 1e6, 1)
+
+
+def p50_ms(seconds: list[float]) -> float:
+    return round(statistics.median(seconds) * 1e3, 3)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--runs", type=int, default=5)
@@ -126,21 +170,18 @@ def main() -> None:
             start = time.perf_counter()
             run(kb, program, [], mode)
             times.append(time.perf_counter() - start)
-    seconds, phases = looks(kb, program, 1)
-    motion = [s for s, p in zip(seconds, phases, strict=True) if p == "during"]
-    sim_seconds = run(kb, program, [], "full").events[-1]["t"]  # all of it is motion
-    slip = run(kb, program, ["slip@6"], "full")
-    (injected,) = [e for e in slip.events if e["type"] == "fault_injected"]
-    detected = next(e for e in slip.events if e["type"] == "error_detected")
+    quiet, rate = looks(kb, program, args.runs)
+    check, plan = p50_us(quiet), p50_ms(timed_calls(kb, "plan", program, ["slip@6"], args.runs))
     figures: dict[str, Any] = {
         "machine": f"{platform.node()} {platform.machine()}, {os.cpu_count()} cores",
         "runs": args.runs,
         "ratio_full_vs_none": round(statistics.median(full) / statistics.median(none), 3),
-        "checks_per_sim_second": round(len(motion) / sim_seconds, 1),
-        "check_p50_us": round(statistics.median(motion) * 1e6, 1),
-        "interpret_p50_us": round(statistics.median(motion) * 1e6, 1),
-        "slip_detection_latency_s": round(detected["t"] - injected["t"], 4),
-        "plan_p50_ms": round(statistics.median(plans(kb, program, args.runs)) * 1e3, 3),
+        "checks_per_sim_second": round(rate, 1),
+        "check_p50_us": check,
+        "interpret_p50_us": p50_us(timed_calls(kb, "observe", program, [], args.runs)),
+        "slip_detection_latency_s": slip_latency(kb, program, 1),
+        "slip_detection_latency_30hz_s": slip_latency(kb, program, CONTROL_STEPS),
+        "plan_p50_ms": plan,
         "scale": {},
     }
     added = 0
@@ -152,35 +193,32 @@ def main() -> None:
             break
         added = n
         try:
-            seconds, phases = looks(kb, program, 1)
+            quiet, _ = looks(kb, program, 1)
+            plans = timed_calls(kb, "plan", program, ["slip@6"], 3)
         except AssertionError as e:  # the run did not complete: a look was cut off
             figures["scale"][str(n)] = {"run": str(e)}
             continue
-        during = [s for s, p in zip(seconds, phases, strict=True) if p == "during"]
         figures["scale"][str(n)] = {
-            "check_p50_us": round(statistics.median(during) * 1e6, 1),
-            "plan_p50_ms": round(statistics.median(plans(kb, program, 3)) * 1e3, 3),
+            "check_p50_us": p50_us(quiet),
+            "check_vs_default": round(p50_us(quiet) / check, 2),
+            "plan_p50_ms": p50_ms(plans),
+            "plan_vs_default": round(p50_ms(plans) / plan, 2),
         }
     if args.json:
         print(json.dumps(figures, indent=2))
         return
     print(f"{figures['machine']}; medians over {args.runs} runs taking turns")
-    for key in (
-        "ratio_full_vs_none",
-        "checks_per_sim_second",
-        "check_p50_us",
-        "interpret_p50_us",
-        "slip_detection_latency_s",
-        "plan_p50_ms",
-    ):
-        print(f"{key:26} {figures[key]}")
+    for key, value in figures.items():
+        if key not in ("machine", "runs", "scale"):
+            print(f"{key:30} {value}")
     for n, f in figures["scale"].items():
         if "run" in f:
             print(f"with {int(n):,} extra sensor and recovery rules: {f['run']}")
             continue
         print(
-            f"with {int(n):,} extra sensor and recovery rules: look p50 {f['check_p50_us']} us, "
-            f"plan p50 {f['plan_p50_ms']} ms"
+            f"with {int(n):,} extra sensor and recovery rules: per-step test p50 "
+            f"{f['check_p50_us']} us ({f['check_vs_default']}x), "
+            f"plan p50 {f['plan_p50_ms']} ms ({f['plan_vs_default']}x)"
         )
 
 

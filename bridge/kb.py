@@ -37,6 +37,14 @@ class Observation:
 LOOK_SAME, LOOK_CHANGED, WATCH_STALE = 0, 1, 2
 
 _loaded = False
+_rule_changes = 0  # see KnowledgeBase.rule_changes
+
+
+def _rules_changed() -> None:
+    global _rule_changes
+    _rule_changes += 1
+
+
 _lock = threading.Lock()
 
 
@@ -93,6 +101,7 @@ class KnowledgeBase:
                 instruction's semantics).
         """
         result = self._call("add_rules(T, O, V, R)", T=text, O=origin, V=version)["R"]
+        _rules_changed()
         if result["error"] != "none":
             if result["error_kind"] == "clash":
                 raise ConflictError(str(result["error"]))
@@ -107,6 +116,7 @@ class KnowledgeBase:
             ConflictError: rules that stay need them.
         """
         result = self._call("remove_rules(O, V, R)", O=origin, V=version)["R"]
+        _rules_changed()
         if result["error"] != "none":
             raise ConflictError(str(result["error"]))
         return bool(result["removed"])
@@ -116,6 +126,7 @@ class KnowledgeBase:
 
     def set_rule_set_version(self, version: int) -> None:
         self._call("set_rule_set_version(V)", V=version)
+        _rules_changed()
 
     def vocabulary(self) -> list[dict[str, Any]]:
         """The words rules and queries may call: ``name``, ``arity``, ``category``, ``summary``."""
@@ -188,11 +199,20 @@ class KnowledgeBase:
         sensors: list[str] = self._call("watch(Run, R)", Run=run)["R"]
         return sensors
 
-    def look(self, run: str, readings: dict[str, Any]) -> int:
+    def look(self, run: str, readings: dict[str, Any]) -> tuple[int, dict[str, Any] | None]:
         """The per-step test: :data:`LOOK_SAME` while the watched facts are as the
         step must keep them, :data:`LOOK_CHANGED` when they are not (:meth:`observe`
-        says how), :data:`WATCH_STALE` when the rules changed since the watch was made."""
-        return int(self._call("look(Run, S, R)", Run=run, S=readings)["R"])
+        says how), :data:`WATCH_STALE` when the rules changed since the watch was made;
+        with LOOK_SAME, the guards that say when that may change (bridge.watch), or None.
+        """
+        r = self._call("look(Run, S, R)", Run=run, S=readings)["R"]
+        guards = r["guards"]
+        return int(r["verdict"]), guards if isinstance(guards, dict) else None
+
+    def rule_changes(self) -> int:
+        """How many times rules were added, removed or re-versioned in this process (a
+        change shows here before the next call sees it in Prolog)."""
+        return _rule_changes
 
     def plan(self, run: str) -> dict[str, Any]:
         result: dict[str, Any] = self._call("plan(Run, R)", Run=run)["R"]

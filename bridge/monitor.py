@@ -40,8 +40,9 @@ import numpy as np
 from bridge.errors import FaultSpecError, KnowledgeError, RepriseError
 from bridge.kb import LOOK_SAME, WATCH_STALE, KnowledgeBase, Observation
 from bridge.language import Program
+from bridge.watch import Guards
 from sim import faults as sim_faults
-from sim.sensors import SENSORS, read_sensors
+from sim.sensors import SENSORS, Noise, Sensors
 from sim.world import CONTROL_STEPS, TIME_STEP, Layout, World
 
 MONITOR_MODES = ("full", "pre", "none")
@@ -84,6 +85,7 @@ class _Discrepancy:
     missing: list[str]
     unexpected: list[str]
     rules_version: int
+    steps: int  # the physics step it was seen at (before the robot was held)
 
 
 class _Halt(Exception):
@@ -93,6 +95,28 @@ class _Halt(Exception):
     def __init__(self, reason: str, **details: Any) -> None:
         super().__init__(reason)
         self.details = details
+
+
+@dataclass
+class _Watch:
+    """What the monitor keeps of a step's watch: the sensors to read at each step,
+    and the guards of the last look in the knowledge base (None: ask it each step),
+    made when ``rules`` rule changes had been made in this process."""
+
+    sensors: list[str]
+    guards: Guards | None = None
+    rules: int = -1
+
+    def holds(self, readings: dict[str, Any], rules: int) -> bool:
+        """Whether the guards say nothing changed (and the rules are the same)."""
+        return self.guards is not None and rules == self.rules and self.guards.hold(readings)
+
+    def guarded(self, spec: dict[str, Any] | None, rules: int) -> None:
+        try:
+            self.guards = Guards(spec) if spec is not None else None
+        except ValueError:  # an expression this side cannot evaluate: stay in Prolog
+            self.guards = None
+        self.rules = rules
 
 
 def _go_on(how: tuple[str, int], i: int) -> int:
@@ -177,7 +201,8 @@ class Monitor:
         if self.look_steps < 1:
             raise RepriseError(f"look_steps {self.look_steps}: expected 1 or more")
         self._faults = parse_faults(self.faults, self.program)
-        self._rng = np.random.default_rng(self.seed)  # sensor noise: the same for the same seed
+        self._noise = Noise(np.random.default_rng(self.seed))  # the same for the same seed
+        self._sensors: Sensors | None = None
         self._recoveries = 0
         self._parts = 0  # parts of the compound instruction under way
         self._told_missed: set[int] = set()  # the faults said to have missed (their ids)
@@ -188,6 +213,7 @@ class Monitor:
         """Run the program to its end or to a safe stop."""
         world = World(layout_of(self.program))
         self.world = world
+        self._sensors = Sensors(world, self._faults, self._noise)
         status, reason = "completed", None
         try:
             world.setup()
@@ -287,13 +313,16 @@ class Monitor:
             self._emit("instruction_finished", **at)
         if trouble is None:
             return ("next", index)
-        self._emit(
+        self._record(
             "error_detected",
-            **at,
-            phase=trouble.phase,
-            missing=trouble.missing,
-            unexpected=trouble.unexpected,
-            rules_in_force=trouble.rules_version,
+            trouble.steps,  # when it was seen, not when the robot came to rest
+            at
+            | {
+                "phase": trouble.phase,
+                "missing": trouble.missing,
+                "unexpected": trouble.unexpected,
+                "rules_in_force": trouble.rules_version,
+            },
         )
         return self._recover(instruction, trouble.phase, part)
 
@@ -320,7 +349,7 @@ class Monitor:
             motion = world.set_hand(float(command["width"]), bool(command["grip"]))
         else:
             raise RepriseError(f"{step['text']}: the robot cannot do {command['op']!r}")
-        watch: list[str] = step["watch"]
+        watch = _Watch(step["watch"])
         try:
             for steps, progress in enumerate(motion, start=1):
                 if self.cancel.is_set():
@@ -335,12 +364,15 @@ class Monitor:
                         self._fault_event(fault.during(world, fault_at, progress), fault, at)
                 if self.mode != "full" or steps % self.look_steps:
                     continue
-                watch, seen = self._look(source, index, watch, steps % MODEL_REFRESH_STEPS == 0)
+                seen = self._look(source, index, watch, steps % MODEL_REFRESH_STEPS == 0)
                 if seen is not None and (seen.missing or seen.unexpected):
+                    trouble = _Discrepancy(
+                        "during", seen.missing, seen.unexpected, seen.rules_version, world.steps
+                    )
                     # recovery starts from a robot at rest, and a model of where it rests
                     world.hold()
                     self.kb.sense(self.run_id, self._readings())
-                    return _Discrepancy("during", seen.missing, seen.unexpected, seen.rules_version)
+                    return trouble
         finally:
             if at is not None:
                 for fault in self._faults:
@@ -349,33 +381,38 @@ class Monitor:
         if self.mode == "full":
             seen = self.kb.observe(self.run_id, source, index, "after", readings)
             if seen.missing or seen.unexpected:
-                return _Discrepancy("after", seen.missing, seen.unexpected, seen.rules_version)
+                return _Discrepancy(
+                    "after", seen.missing, seen.unexpected, seen.rules_version, world.steps
+                )
         else:
             self.kb.sense(self.run_id, readings)
         return None
 
-    def _look(
-        self, source: str, index: int, watch: list[str], refresh: bool
-    ) -> tuple[list[str], Observation | None]:
-        """One look while a step runs: read the watched sensors and test them
-        (KnowledgeBase.look); when the watched facts changed, or ``refresh`` says
-        CurrentModel is due, read the rest too and observe.
+    def _look(self, source: str, index: int, watch: _Watch, refresh: bool) -> Observation | None:
+        """One look while a step runs: read the watched sensors and test them, by
+        the guards the last look in the knowledge base gave while they hold and the
+        rules are those they were made with, else in the knowledge base; when the
+        watched facts changed, or ``refresh`` says CurrentModel is due, read the
+        rest too and observe.
 
         Returns:
-            The watch (made again when the rules changed) and what observe found,
-            or None when it was not called.
+            What observe found, or None when it was not called.
         """
-        readings = self._readings(watch)
-        verdict = self.kb.look(self.run_id, readings)
-        if verdict == WATCH_STALE:
-            watch = self.kb.watch(self.run_id)
-            readings = self._readings(watch)
-            verdict = self.kb.look(self.run_id, readings)
+        readings = self._readings(watch.sensors)
+        if watch.holds(readings, self.kb.rule_changes()):
+            verdict = LOOK_SAME
+        else:
+            verdict, guards = self.kb.look(self.run_id, readings)
+            if verdict == WATCH_STALE:
+                watch.sensors = self.kb.watch(self.run_id)
+                readings = self._readings(watch.sensors)
+                verdict, guards = self.kb.look(self.run_id, readings)
+            watch.guarded(guards if verdict == LOOK_SAME else None, self.kb.rule_changes())
         if verdict == LOOK_SAME and not refresh:
-            return watch, None
+            return None
         # the readings the look made, and the others of the same moment
         readings |= self._readings(s for s in SENSORS if s not in readings)
-        return watch, self.kb.observe(self.run_id, source, index, "during", readings)
+        return self.kb.observe(self.run_id, source, index, "during", readings)
 
     # -- recovery -------------------------------------------------------
 
@@ -499,7 +536,8 @@ class Monitor:
 
     def _readings(self, sensors: Iterable[str] = SENSORS) -> dict[str, Any]:
         assert self.world is not None
-        return read_sensors(self.world, self._faults, self._rng, sensors)
+        assert self._sensors is not None
+        return self._sensors.read(sensors)
 
     def _fault_event(self, effect: str | None, fault: sim_faults.Fault, at: dict[str, int]) -> None:
         if effect is not None:
@@ -523,7 +561,10 @@ class Monitor:
                 )
 
     def _emit(self, type_: str, **data: Any) -> None:
-        steps = self.world.steps if self.world is not None else 0
+        self._record(type_, self.world.steps if self.world is not None else 0, data)
+
+    def _record(self, type_: str, steps: int, data: dict[str, Any]) -> None:
+        """Record an event that happened at physics step ``steps``."""
         event: Event = {
             "seq": len(self.events) + 1,
             "type": type_,

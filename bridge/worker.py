@@ -199,6 +199,9 @@ class _SyncedKnowledgeBase(KnowledgeBase):
             print(f"reprise worker {os.getpid()}: rule {change.rule_id}: {e}", flush=True)
             super().set_rule_set_version(change.version)
 
+    def rule_changes(self) -> int:
+        return super().rule_changes() + self.changes.qsize()  # those come count too
+
     def _call(self, goal: str, **inputs: Any) -> dict[str, Any]:
         if self._inside:
             return super()._call(goal, **inputs)

@@ -10,6 +10,11 @@
             condition/1,            % +Condition
             conditions/1,           % +Conditions:list
             condition_reads/2,      % +Conditions:list, -Reads:list
+            fact_condition/1,       % +Condition
+            conditions_goal/2,      % +Conditions:list, -Goal
+            comparison/4,           % +Condition, -Op, -Left, -Right
+            compare_values/3,       % +Op, +Left:number, +Right:number
+            knowledge/1,            % +Condition
             in_model/2,             % +Which, ?Fact
             postcondition_effects/4,% +Run, +Instruction, +Initial, -Effects
             apply_postcondition/5,  % +Run, +Instruction, +Initial, +Mode, -Result
@@ -114,8 +119,7 @@ fact_attribute(F, A) :- functor(F, A, _).
 %   Fact is of a kind that sensor rules conclude: CurrentModel has it from
 %   the sensors, never from memory.
 sensor_fact(Fact) :-
-    kb_rules:sensor_rule(_, if _ then C, _),
-    \+ Fact \= C, !.
+    kb_sensing:concluded(Fact).
 
 %!  sensed_fact(+Fact) is semidet.
 %
@@ -164,6 +168,46 @@ condition(C) :-
     kb_rules:knowing_that(C).
 condition(C) :-
     holds(C).
+
+%!  conditions_goal(+Conditions:list, -Goal) is det.
+%
+%   Goal holds as conditions(Conditions) does, each condition's kind (a
+%   fact, a comparison, knowledge...) found once, now, rather than at
+%   every call: what kb_sensing applies at every look. (It is made again
+%   whenever rules change, as what is knowledge may change with them.)
+conditions_goal([], true).
+conditions_goal([C|Cs], (G, Gs)) :-
+    condition_goal(C, G),
+    conditions_goal(Cs, Gs).
+
+condition_goal(C, kb_models:condition(C)) :-
+    var(C), !.
+condition_goal(not C, \+ G) :- !,
+    condition_goal(C, G).
+condition_goal(V is E, (kb_world:value(E, V0), V = V0)) :- !.
+condition_goal(C, (kb_world:value(A, VA), kb_world:value(B, VB),
+                   kb_models:compare_values(Op, VA, VB))) :-
+    comparison(C, Op, A, B), !.
+condition_goal(C, kb_world:holds(C)) :-
+    C = (_ = _), !.
+condition_goal(C, Goal) :-
+    vocabulary_goal(C, Goal), !.
+condition_goal(C, kb_models:condition(C)) :-   % knowledge: its clauses decide, at the call
+    knowledge(C), !.
+condition_goal(C, kb_world:holds(C)).
+
+%!  fact_condition(+Condition) is semidet.
+%
+%   Condition is read as a fact of the model (condition/1 looks it up
+%   with holds/1), not worked out.
+fact_condition(C) :-
+    nonvar(C),
+    C \= not(_),
+    C \= (_ is _),
+    \+ comparison(C, _, _, _),
+    (   C = (_ = _) -> true
+    ;   \+ vocabulary_goal(C, _), \+ knowledge(C)
+    ).
 
 % There is knowledge about C (knowing_that heads are never model facts).
 knowledge(C) :-

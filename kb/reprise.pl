@@ -18,7 +18,7 @@
             sense/2,                % +Run, +Readings:dict
             observe/6,              % +Run, +Source, +Index, +Phase, +Readings:dict, -Result:dict
             watch/2,                % +Run, -Sensors:list
-            look/3,                 % +Run, +Readings:dict, -Verdict:integer
+            look/3,                 % +Run, +Readings:dict, -Result:dict
             plan/2,                 % +Run, -Result:dict
             plan_failed/1,          % +Run
             revise/2,               % +Run, +Index
@@ -51,8 +51,9 @@
 :- use_module(vocabulary, [vocabulary/4]).
 :- use_module(language, [syntax_table/1, program_terms/4, check_program/3,
                          normal_instruction/3, instruction_text/2]).
-:- use_module(sensing, [readings_terms/2, interpret/4, interpret/5, sensor_watch/3,
+:- use_module(sensing, [readings_terms/2, interpret/4, interpret/5, sensor_watch/4,
                         sensor_strata/1 as strata]).
+:- use_module(watch, [guards/6]).
 :- use_module(recovery, [plan_recovery/5, goal_holds/3, why_not/5]).
 :- use_module(rules, []).
 :- use_module(sandbox, [limited/1, run_query/4]).
@@ -362,7 +363,9 @@ observe(Run, Source, Index, Phase, Readings,
     remembered(Context, Known),
     interpret(Run, Rs, Known, Sensed0),
     (   Phase == during
-    ->  watched_attributes(I, Watched),
+    ->  (   run_watch(Run, watch(_, Source, Index, _, _, Watched, _, _)) -> true
+        ;   watched_attributes(I, Watched)
+        ),
         include(about_one_of(Watched), Initial, Target),
         settle(Run, Initial, Sensed0, Sensed),
         include(about_one_of(Watched), Sensed, Compared),
@@ -402,7 +405,7 @@ discrepancy(Run, Source, Target, Compared, Missing, Unexpected) :-
 %   force (look/3 says when they changed). While a step runs, the facts
 %   about the watched attributes (watched_during/1) it does not change
 %   must stay as in InitialModel. The watch holds those facts, the sensor
-%   rules that decide them (kb_sensing:sensor_watch/3: found from the
+%   rules that decide them (kb_sensing:sensor_watch/4: found from the
 %   rules, so a rule added while the run goes on is watched from then on)
 %   and Sensors, the readings those rules read.
 watch(Run, Sensors) :-
@@ -416,23 +419,25 @@ watch(Run, Sensors) :-
 watch_step(Run, Source, Index, Step, Sensors) :-
     rule_set_version(Version),
     watched_attributes(Step, Watched),
-    sensor_watch(Watched, Plan, Sensors),
     model(Run, initial, Initial),
     remembered(Initial, Known),
+    sensor_watch(Watched, Known, Plan, Sensors),
     include(about_one_of(Watched), Initial, Target),
     retractall(run_watch(Run, _)),
     assertz(run_watch(Run, watch(Version, Source, Index, Plan, Known, Watched, Initial,
                                  Target))).
 
-%!  look(+Run, +Readings:dict, -Verdict:integer) is det.
+%!  look(+Run, +Readings:dict, -Result:dict) is det.
 %
 %   The test made at every physics step while a step runs: whether the
 %   watch's rules, applied to Readings (of the watch's sensors), make the
 %   watched facts differ from what the step must keep, as observe/6 in
-%   phase `during` would find them. Verdict is 0 (they do not), 1 (they do:
-%   observe/6 says how, and starts the recovery) or 2 (the rules changed
-%   since the watch was made: watch/2 makes it again).
-look(Run, Readings, Verdict) :-
+%   phase `during` would find them. Result.verdict is 0 (they do not), 1
+%   (they do: observe/6 says how, and starts the recovery) or 2 (the rules
+%   changed since the watch was made: watch/2 makes it again). With
+%   verdict 0, Result.guards are the tests of the readings that say when
+%   the outcome may change (kb_watch:guards/6), or `none`.
+look(Run, Readings, _{verdict: Verdict, guards: Guards}) :-
     run_watch(Run, watch(Version, Source, _, Plan, Known, Watched, Initial, Target)),
     (   rule_set_version(Version)
     ->  readings_terms(Readings, Rs),
@@ -440,8 +445,12 @@ look(Run, Readings, Verdict) :-
         settle(Run, Initial, Sensed0, Sensed),
         include(about_one_of(Watched), Sensed, Compared),
         discrepancy(Run, Source, Target, Compared, Missing, Unexpected),
-        (   Missing-Unexpected == []-[] -> Verdict = 0 ; Verdict = 1 )
-    ;   Verdict = 2
+        (   Missing-Unexpected == []-[]
+        ->  Verdict = 0,
+            guards(Run, Plan, Watched, Readings, Known, Guards)
+        ;   Verdict = 1, Guards = none
+        )
+    ;   Verdict = 2, Guards = none
     ).
 
 % The attributes watched while Step runs: those it does not change.

@@ -3,7 +3,8 @@
             reading/1,              % ?Reading
             set_sensor_rules/1,     % +Rules:list
             sensor_strata/1,        % -Strata:list
-            sensor_watch/3,         % +Attributes:list, -Plan, -Sensors:list
+            sensor_watch/4,         % +Attributes:list, +Remembered:list, -Plan, -Sensors:list
+            concluded/1,            % +Fact
             interpret/4,            % +Run, +Readings:list, +Remembered:list, -Facts:list
             interpret/5             % +Run, +Plan, +Readings:list, +Remembered:list, -Facts:list
           ]).
@@ -16,7 +17,8 @@
 :- use_module(library(yall), [(>>)/2, (>>)/3]).
 :- use_module(library(error), [domain_error/2]).
 :- use_module(world, [with_model/3]).
-:- use_module(models, [conditions/1, condition_reads/2, fact_attribute/2]).
+:- use_module(models, [condition_reads/2, fact_attribute/2, fact_condition/1,
+                        conditions_goal/2]).
 :- use_module(vocabulary, [enter_rule/2, leave_rule/1]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(library(solution_sequences), [limit/2]).
@@ -28,6 +30,7 @@
            sensor_stratum/2,         % Level, Recursive
            sensor_concludes/2,       % Attribute ('$any' for a variable one), Position
            sensor_needs/2,           % Position, Positions of the rules it reads the conclusions of
+           sensor_requires/2,        % Position, the remembered facts it cannot apply without
            sensor_reads/2.           % Position, the keys of the raw readings it reads
 
 /** <module> From raw sensor readings to model facts
@@ -106,10 +109,16 @@ scalar_reading(arm_position, [X, Y, Z], arm_position(xyz(X, Y, Z))).
 %   @error domain_error(sensor_strata, Message) naming the rules that read
 %   their own conclusions under negation.
 set_sensor_rules(Rules) :-
-    strata(Rules, Strata, Deps),
+    strata(Rules, Strata0, Deps),
+    maplist(compile_stratum, Strata0, Strata),
     retractall(sensor_plan(_)),
     assertz(sensor_plan(Strata)),
     index_rules(Strata, Deps).
+
+% A rule as it is applied: rule(Position, Name, Id, Conditions, Conclusion, Goal),
+% Goal the conditions as one goal (kb_models:conditions_goal/2).
+compile_stratum(stratum(Recursive, Rules0), stratum(Recursive, Rules)) :-
+    maplist([rule(P, N, I, D, C), rule(P, N, I, D, C, G)]>>conditions_goal(D, G), Rules0, Rules).
 
 % Each rule by position, and by what it concludes, needs and reads.
 index_rules(Strata, Deps) :-
@@ -118,12 +127,33 @@ index_rules(Strata, Deps) :-
     retractall(sensor_concludes(_, _)),
     retractall(sensor_needs(_, _)),
     retractall(sensor_reads(_, _)),
+    retractall(sensor_requires(_, _)),
     forall(nth1(Level, Strata, stratum(Recursive, Rules)),
            ( assertz(sensor_stratum(Level, Recursive)),
-             forall(member(Rule, Rules), index_rule(Level, Deps, Rule)) )).
+             forall(member(Rule, Rules), index_rule(Level, Deps, Rule)) )),
+    forall(sensor_rule_at(Pos, _, rule(_, _, _, Data, _, _)),
+           ( include(remembered_fact, Data, Required),
+             assertz(sensor_requires(Pos, Required)) )).
+
+% A condition a rule cannot hold without, that only the remembered facts
+% of the model can meet: a fact read as such (not under negation, not
+% worked out), which no reading is and no sensor rule concludes.
+remembered_fact(C) :-
+    fact_condition(C),
+    \+ reading(C),
+    \+ concluded(C).
+
+%!  concluded(+Fact) is semidet.
+%
+%   Some sensor rule concludes facts like Fact.
+concluded(Fact) :-
+    (   fact_attribute(Fact, A), atom(A) -> true ; A = '$any' ),
+    (   sensor_concludes(A, P) ; A \== '$any', sensor_concludes('$any', P) ),
+    sensor_rule_at(P, _, rule(_, _, _, _, C, _)),
+    \+ Fact \= C, !.
 
 index_rule(Level, Deps, Rule) :-
-    Rule = rule(Pos, _, _, Data, Conclusion),
+    Rule = rule(Pos, _, _, Data, Conclusion, _),
     assertz(sensor_rule_at(Pos, Level, Rule)),
     (   fact_attribute(Conclusion, A), atom(A) -> true ; A = '$any' ),
     assertz(sensor_concludes(A, Pos)),
@@ -140,18 +170,23 @@ index_rule(Level, Deps, Rule) :-
 reads_sensor(F, K) :- var(F), !, reading(_, K).
 reads_sensor(F, K) :- reading(R, K), \+ F \= R.
 
-%!  sensor_watch(+Attributes:list, -Plan, -Sensors:list) is det.
+%!  sensor_watch(+Attributes:list, +Remembered:list, -Plan, -Sensors:list) is det.
 %
-%   What decides the facts about Attributes: the sensor rules that can
-%   conclude one, and the rules whose conclusions those read, and so on
-%   (found through the index, never by going through every rule). Plan
-%   is their strata, for interpret/5: it concludes about Attributes what
-%   interpret/4 concludes. Sensors are the keys of the raw readings these
-%   rules read (readings_terms/2): what must be read to apply them.
-sensor_watch(Attributes, Plan, Sensors) :-
-    findall(P, ( ( member(A, Attributes) ; A = '$any' ), sensor_concludes(A, P) ), Ps0),
+%   What decides the facts about Attributes, given the Remembered facts of
+%   the model: the sensor rules that can conclude one, and the rules whose
+%   conclusions those read, and so on (found through the index, never by
+%   going through every rule), leaving out the rules that need a
+%   remembered fact that is not there (`part_placed(P, At)` before any part
+%   was put anywhere). Plan is their strata, for interpret/5: with
+%   Remembered it concludes about Attributes what interpret/4 concludes.
+%   Sensors are the keys of the raw readings these rules read
+%   (readings_terms/2): what must be read to apply them.
+sensor_watch(Attributes, Remembered, Plan, Sensors) :-
+    findall(P, ( ( member(A, Attributes) ; A = '$any' ), sensor_concludes(A, P),
+                 can_apply(Remembered, P) ),
+            Ps0),
     sort(Ps0, Ps1),
-    needed(Ps1, Ps1, Ps),
+    needed(Ps1, Remembered, Ps1, Ps),
     findall(L-R, ( member(P, Ps), sensor_rule_at(P, L, R) ), LRs),
     keysort(LRs, Sorted),        % stable: by position within a stratum
     group_pairs_by_key(Sorted, Groups),
@@ -161,13 +196,18 @@ sensor_watch(Attributes, Plan, Sensors) :-
     findall(K, ( member(P, Ps), sensor_reads(P, Ks), member(K, Ks) ), K0),
     sort(K0, Sensors).
 
-needed([], Seen, Seen).
-needed([P|Ps], Seen0, Seen) :-
-    sensor_needs(P, Qs),
+needed([], _, Seen, Seen).
+needed([P|Ps], Remembered, Seen0, Seen) :-
+    sensor_needs(P, Qs0),
+    include(can_apply(Remembered), Qs0, Qs),
     ord_subtract(Qs, Seen0, New),
     ord_union(Seen0, New, Seen1),
     append(Ps, New, Work),
-    needed(Work, Seen1, Seen).
+    needed(Work, Remembered, Seen1, Seen).
+
+can_apply(Remembered, P) :-
+    sensor_requires(P, Required),
+    forall(member(F, Required), \+ \+ memberchk(F, Remembered)).
 
 %!  sensor_strata(-Strata:list) is det.
 %
@@ -175,7 +215,7 @@ needed([P|Ps], Seen0, Seen) :-
 %   rules in the order they are applied.
 sensor_strata(Strata) :-
     (   sensor_plan(Plan) -> true ; Plan = [] ),
-    maplist([stratum(R, Rs), stratum(R, Ns)]>>maplist([rule(_, N, _, _, _), N]>>true, Rs, Ns),
+    maplist([stratum(R, Rs), stratum(R, Ns)]>>maplist([rule(_, N, _, _, _, _), N]>>true, Rs, Ns),
             Plan, Strata).
 
 %!  interpret(+Run, +Readings:list, +Remembered:list, -Facts:list) is det.
@@ -193,32 +233,39 @@ interpret(Run, Readings, Remembered, Facts) :-
 %   As interpret/4, applying the rules of Plan (from sensor_watch/3).
 interpret(Run, Plan, Readings0, Remembered, Facts) :-
     append(Readings0, Remembered, Readings),
-    foldl(apply_stratum(Run, Readings), Plan, [], Concluded),
+    kb_setting(max_facts_per_rule, Max),
+    foldl(apply_stratum(Run, Readings, Max), Plan, []-Readings, Concluded-_),
     keysort(Concluded, Sorted),
     pairs_values(Sorted, Facts).
 
-% Concluded: Position-Fact pairs, newest first.
-apply_stratum(Run, Readings, stratum(false, Rules), C0, C) :- !,
-    foldl(apply_sensor_rule(Run, Readings), Rules, C0, C).
-apply_stratum(Run, Readings, stratum(true, Rules), C0, C) :-
-    foldl(apply_sensor_rule(Run, Readings), Rules, C0, C1),
-    (   C1 == C0 -> C = C1 ; apply_stratum(Run, Readings, stratum(true, Rules), C1, C) ).
+% The state threaded through the rules: Concluded-Known. Concluded are
+% Position-Fact pairs, newest first; Known what the next rule sees, the
+% readings and the facts concluded so far (made again only when one was).
+apply_stratum(Run, Readings, Max, stratum(false, Rules), S0, S) :- !,
+    foldl(apply_sensor_rule(Run, Readings, Max), Rules, S0, S).
+apply_stratum(Run, Readings, Max, stratum(true, Rules), S0, S) :-
+    foldl(apply_sensor_rule(Run, Readings, Max), Rules, S0, S1),
+    S0 = C0-_, S1 = C1-_,
+    (   C1 == C0 -> S = S1 ; apply_stratum(Run, Readings, Max, stratum(true, Rules), S1, S) ).
 
-apply_sensor_rule(Run, Readings, rule(Pos, _, Id, Data, Conclusion), C0, C) :-
-    pairs_values(C0, Facts0),
-    append(Readings, Facts0, Known),
-    kb_setting(max_facts_per_rule, Max),
+apply_sensor_rule(Run, Readings, Max, rule(Pos, _, Id, _, Conclusion, Goal), C0-Known,
+                  C-Known1) :-
     Max1 is Max + 1,
     findall(Conclusion,
             limit(Max1, ( enter_rule(Id, Outer),
-                          with_model(Run, Known, conditions(Data)),
+                          with_model(Run, Known, Goal),
                           leave_rule(Outer) )),
             Cs),
     (   length(Cs, N), N > Max
     ->  throw(error(resource_error(max_facts_per_rule), rule_limit(Max, Id)))
     ;   true
     ),
-    foldl(add_new(Pos), Cs, C0, C).
+    foldl(add_new(Pos), Cs, C0, C),
+    (   C == C0
+    ->  Known1 = Known
+    ;   pairs_values(C, Facts),
+        append(Readings, Facts, Known1)
+    ).
 
 add_new(Pos, F, C0, C) :-
     (   memberchk(_-F, C0) -> C = C0 ; C = [Pos-F|C0] ).

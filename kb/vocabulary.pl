@@ -438,6 +438,8 @@ term_size_within(Term, Max) :-
 
 size_left(_, Left, Left) :- Left < 0, !.
 size_left(T, Left0, Left) :- var(T), !, Left is Left0 - 1.
+size_left(T, Left0, Left) :- float(T), !, Left is Left0 - 1.      % one word, however printed
+size_left(T, Left0, Left) :- integer(T), !, Left is Left0 - 1 - msb(abs(T) + 1) // 3.  % >= digits
 size_left(T, Left0, Left) :- atomic(T), !, atom_length(T, N), Left is Left0 - 1 - N.
 size_left(T, Left0, Left) :-
     compound_name_arity(T, _, A),

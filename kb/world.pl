@@ -27,7 +27,8 @@
 
 :- meta_predicate with_model(+, +, 0).
 
-:- dynamic world_declaration/2.
+:- dynamic world_declaration/2,
+           world_frame/3.            % Run, Frame, xyz(X, Y, Z): where each frame is, worked out once
 
 /** <module> The world a run's program declares, and reasoning about places
 
@@ -61,11 +62,20 @@ declare_world(Run, Declarations) :-
     must_be(atom, Run),
     must_be(list, Declarations),
     forget_world(Run),
-    forall(member(D, Declarations), assertz(world_declaration(Run, D))).
+    forall(member(D, Declarations), assertz(world_declaration(Run, D))),
+    forall(( declared_frame(Run, F), frame_position(Run, F, P, [F]) ),
+           assertz(world_frame(Run, F, P))).
 
 %!  forget_world(+Run) is det.
 forget_world(Run) :-
-    retractall(world_declaration(Run, _)).
+    retractall(world_declaration(Run, _)),
+    retractall(world_frame(Run, _, _)).
+
+declared_frame(Run, Frame) :-
+    (   world_declaration(Run, frame(Frame, _))
+    ;   world_declaration(Run, feeder(Frame, _, _, _, _))
+    ;   world_declaration(Run, fixture(Frame, _))
+    ).
 
 %!  with_model(+Run, +Facts:list, :Goal) is nondet.
 %
@@ -90,10 +100,7 @@ current_run(Run) :-
 %   Frame is declared in the current run (a feeder is a frame too).
 frame(Frame) :-
     current_run(Run),
-    (   world_declaration(Run, frame(Frame, _))
-    ;   world_declaration(Run, feeder(Frame, _, _, _, _))
-    ;   world_declaration(Run, fixture(Frame, _))
-    ).
+    declared_frame(Run, Frame).
 
 %!  position(+Place, -Position) is semidet.
 %
@@ -113,7 +120,7 @@ position(A - B, xyz(X, Y, Z)) :- !,
 position(Frame, Position) :-
     atom(Frame),
     current_run(Run),
-    frame_position(Run, Frame, Position, [Frame]).
+    world_frame(Run, Frame, Position).
 
 frame_position(Run, Frame, Position, Seen) :-
     (   world_declaration(Run, frame(Frame, Spec))

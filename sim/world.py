@@ -28,6 +28,7 @@ from sim.physics import pybullet, pybullet_data, quiet_stdout
 # Physics and control (named here once; see SETUP-NOTES for the probe).
 TIME_STEP = 1.0 / 240.0
 CONTROL_STEPS = 8  # a control period: 1/30 s
+SETTLE_STEPS = 8 * CONTROL_STEPS  # the cell settles before a run (whole periods: see sim.sensors)
 ARM_JOINTS = (0, 1, 2, 3, 4, 5, 6)
 FINGER_JOINTS = (9, 10)  # left, right
 FINGER_NAMES = ("left", "right")
@@ -135,7 +136,7 @@ class World:
             self.add_part(name, centre, size, slot)
         self._drive_arm(self.arm_target)
         self._drive_hand()
-        for _ in range(60):
+        for _ in range(SETTLE_STEPS):
             self._step()
 
     def shutdown(self) -> None:
@@ -311,9 +312,15 @@ class World:
         pos, orn = pybullet.getBasePositionAndOrientation(
             self.parts[name].body, physicsClientId=self.client
         )
-        # A cube is upright on any face: tilt is the angle of its nearest axis to vertical.
-        axes = np.array(pybullet.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        tilt = math.degrees(math.acos(min(1.0, float(np.max(np.abs(axes[2, :]))))))
+        # A cube is upright on any face: tilt is the angle of its nearest axis to vertical
+        # (the last row of the rotation matrix of the quaternion holds each axis's vertical part).
+        qx, qy, qz, qw = orn
+        vertical = max(
+            abs(2.0 * (qx * qz - qw * qy)),
+            abs(2.0 * (qy * qz + qw * qx)),
+            abs(1.0 - 2.0 * (qx * qx + qy * qy)),
+        )
+        tilt = math.degrees(math.acos(min(1.0, vertical)))
         x, y, z = pos
         return (float(x), float(y), float(z)), tilt
 

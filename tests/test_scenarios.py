@@ -7,6 +7,7 @@ also names the rule that fired and checks where the program resumed.
 
 from __future__ import annotations
 
+import re
 import threading
 
 import pytest
@@ -187,12 +188,14 @@ def test_failed_plan_is_not_repeated_and_the_next_slot_is_tried(run: RunFn) -> N
 def test_uncovered_fault_halts_safely_and_says_why(run: RunFn) -> None:
     r = run("gripper_jam@8")
     assert r.status == "halted"
-    assert r.reason == (
-        "instruction 8 (OPEN HAND TO 0.08): it should be that the hand is empty and the hand is "
-        "open 0.08 m and the hand holds nothing, and no recovery rule applies (hand_too_closed: "
-        "it needs that the hand is empty, which is not so; part_size_varies: it needs that "
-        "abs(0.0513-0.08) =< part_size_tolerance, which is not so)"
-    )
+    # the width the jammed fingers hold the part at, as measured (with the sensor's noise)
+    assert re.fullmatch(
+        r"instruction 8 \(OPEN HAND TO 0\.08\): it should be that the hand is empty and the "
+        r"hand is open 0\.08 m and the hand holds nothing, and no recovery rule applies "
+        r"\(hand_too_closed: it needs that the hand is empty, which is not so; part_size_varies: "
+        r"it needs that abs\(0\.05\d+-0\.08\) =< part_size_tolerance, which is not so\)",
+        str(r.reason),
+    ), r.reason
     (halted,) = of_type(r, "halted")  # the facts stay in the data
     assert halted["goals"] == ["clear_hand", "hand_opening = 0.08", "not object_held"]
     assert [t["rule"] for t in halted["rules_tried"]] == ["hand_too_closed", "part_size_varies"]

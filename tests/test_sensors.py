@@ -7,7 +7,7 @@ from collections.abc import Iterator
 import pytest
 
 from sim.faults import parse_fault
-from sim.sensors import read_sensors
+from sim.sensors import Sensors
 from sim.world import Layout, World
 
 CUBE = 0.05
@@ -38,7 +38,7 @@ def grasp(world: World) -> None:
 
 def test_arm_goes_where_it_is_sent(world: World) -> None:
     finish(world.move((0.5, 0.1, 0.2), directly=False))
-    x, y, z = read_sensors(world)["arm_position"]
+    x, y, z = Sensors(world).read()["arm_position"]
     assert abs(x - 0.5) < 0.001 and abs(y - 0.1) < 0.001 and abs(z - 0.2) < 0.001
 
 
@@ -52,7 +52,7 @@ def test_directly_follows_a_straight_line(world: World) -> None:
 
 
 def test_open_hand_touches_nothing(world: World) -> None:
-    r = read_sensors(world)
+    r = Sensors(world).read()
     assert r["touching"] == []
     assert r["gripper_width"] == pytest.approx(0.08, abs=0.001)
     assert r["parts"][0][0] == "cube1"
@@ -61,19 +61,19 @@ def test_open_hand_touches_nothing(world: World) -> None:
 
 def test_grasp_is_felt_by_both_fingers_and_the_width(world: World) -> None:
     grasp(world)
-    r = read_sensors(world)
+    r = Sensors(world).read()
     assert r["touching"] == ["left", "right"]
     assert r["gripper_width"] == pytest.approx(CUBE, abs=0.002)
     assert r["gripper_target"] == pytest.approx(CUBE - 0.01)  # squeezing: driven past the part
     finish(world.move((0.45, 0.0, 0.2), directly=False))
     assert world.holding() == "cube1"
-    assert read_sensors(world)["parts"][0][3] > 0.15  # carried up with the hand
+    assert Sensors(world).read()["parts"][0][3] > 0.15  # carried up with the hand
 
 
 def test_closing_on_nothing_reaches_the_target(world: World) -> None:
     finish(world.move((0.3, 0.2, 0.2), directly=False))
     finish(world.set_hand(CUBE, grip=True))
-    r = read_sensors(world)
+    r = Sensors(world).read()
     assert r["touching"] == []
     assert r["gripper_width"] == pytest.approx(r["gripper_target"], abs=0.001)
 
@@ -82,7 +82,7 @@ def test_stuck_touch_sensor_lies_while_the_width_tells_the_truth(world: World) -
     stuck = parse_fault("touch_sensor_stuck@1", ["hand"], [])
     stuck.start(world, (1, None), "hand")
     grasp(world)
-    r = read_sensors(world, [stuck])
+    r = Sensors(world, [stuck]).read()
     assert world.finger_contacts() == ["left", "right"]  # the fingers do touch
     assert r["touching"] == []  # the sensor says they do not
     assert r["gripper_width"] > r["gripper_target"] + 0.005

@@ -1,0 +1,118 @@
+"""The per-step test the knowledge base hands the monitor: guards over the readings.
+
+While a step runs, the knowledge base decides the watched facts from a
+few readings (``KnowledgeBase.look``). With the verdict it gives guards
+(``kb/watch.pl``): each comparison its rules made of a number from a
+sensor, as an expression of the readings, with its outcome, and the
+readings that are not numbers (which fingers touch, which parts the
+camera sees). While every guard keeps its outcome and those readings stay
+the same, the rules would conclude what they concluded: :meth:`Guards.hold`
+tests that at every physics step without calling Prolog, and when it
+fails the monitor asks the knowledge base again. Nothing here knows what
+a rule means; it evaluates the expressions it is given, with the
+operations both sides evaluate alike (IEEE doubles, as Prolog's).
+
+An expression is a number, a reading ``["r", sensor, *path]`` or
+``[op, *arguments]``. The guards become one Python function, written here
+from those trees: every piece of its text comes from the tables below or
+is a number printed by ``repr``, so nothing of a rule's text reaches it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+Readings = dict[str, Any]
+
+# operation/arity: how its text is written
+OPERATIONS: dict[tuple[str, int], str] = {
+    ("+", 2): "({} + {})",
+    ("-", 2): "({} - {})",
+    ("*", 2): "({} * {})",
+    ("/", 2): "({} / {})",
+    ("**", 2): "({} ** {})",
+    ("min", 2): "min({}, {})",
+    ("max", 2): "max({}, {})",
+    ("-", 1): "(-{})",
+    ("abs", 1): "abs({})",
+    ("sqrt", 1): "sqrt({})",
+}
+COMPARISONS = {"<": "<", ">": ">", "=<": "<=", ">=": ">=", "=:=": "==", "=\\=": "!="}
+
+
+class Guards:
+    """The guards of one look, ready to test readings against.
+
+    Args:
+        spec: What ``KnowledgeBase.look`` gave: ``guards`` ([op, left,
+            right, outcome] each), and ``touching`` and ``parts`` when the
+            watch reads them.
+
+    Raises:
+        ValueError: an operation or reading this module does not know (the
+            knowledge base and this module disagree: the caller keeps the
+            per-step test in Prolog).
+    """
+
+    def __init__(self, spec: dict[str, Any]) -> None:
+        self.touching: list[str] | None = spec.get("touching")
+        self.parts: list[str] | None = spec.get("parts")
+        self._place = {name: k for k, name in enumerate(self.parts or [])}
+        lines = ["def tests(r):"]
+        if self.parts is not None:
+            lines.append("    p = r['parts']")
+        for op, left, right, outcome in spec["guards"]:
+            if op not in COMPARISONS or outcome not in (0, 1):
+                raise ValueError(f"not a guard: {[op, left, right, outcome]!r}")
+            test = f"{self._text(left)} {COMPARISONS[op]} {self._text(right)}"
+            lines.append(f"    if {'not ' if outcome else ''}({test}): return False")
+        lines.append("    return True")
+        namespace: dict[str, Any] = {
+            "sqrt": math.sqrt,
+            "__builtins__": {"min": min, "max": max, "abs": abs},
+        }
+        exec(compile("\n".join(lines), "<guards>", "exec"), namespace)
+        self._tests: Callable[[Readings], bool] = namespace["tests"]
+
+    def hold(self, readings: Readings) -> bool:
+        """Whether ``readings`` keep every guard's outcome (and the readings that
+        are not numbers as they were)."""
+        if self.touching is not None and readings["touching"] != self.touching:
+            return False
+        if self.parts is not None and [p[0] for p in readings["parts"]] != self.parts:
+            return False
+        try:
+            return self._tests(readings)
+        except (ArithmeticError, TypeError, ValueError):  # as Prolog would not compute it
+            return False
+
+    def _text(self, expression: Any) -> str:
+        if isinstance(expression, bool) or not isinstance(expression, (int, float, list)):
+            raise ValueError(f"not an expression: {expression!r}")
+        if not isinstance(expression, list):
+            if not math.isfinite(expression):
+                raise ValueError(f"not a finite number: {expression!r}")
+            return f"({expression!r})"
+        if not expression:
+            raise ValueError("an empty expression")
+        head, *rest = expression
+        if head == "r":
+            return self._reading(rest)
+        template = OPERATIONS.get((head, len(rest)))
+        if template is None:
+            raise ValueError(f"no operation {head!r}/{len(rest)}")
+        return template.format(*(self._text(a) for a in rest))
+
+    def _reading(self, path: list[Any]) -> str:
+        match path:
+            case ["gripper_width"]:
+                return "r['gripper_width']"
+            case ["gripper_target"]:
+                return "r['gripper_target']"
+            case ["arm_position", int(i)] if not isinstance(i, bool) and 0 <= i < 3:
+                return f"r['arm_position'][{i}]"
+            case ["parts", str(name), int(i)] if name in self._place and 1 <= i <= 4:
+                return f"p[{self._place[name]}][{i}]"
+        raise ValueError(f"no reading {path!r}")

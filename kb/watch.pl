@@ -1,0 +1,411 @@
+:- module(kb_watch,
+          [ guards/6                % +Run, +Plan, +Watched, +Readings:dict, +Remembered, -Guards
+          ]).
+:- use_module(ops, [op(_, _, _)]).
+:- use_module(library(lists), [member/2, append/3]).
+:- use_module(library(apply), [foldl/4, maplist/3, maplist/4]).
+:- use_module(library(occurs), [sub_term/2]).
+:- use_module(library(pairs), [pairs_values/2, pairs_keys_values/3]).
+:- use_module(library(solution_sequences), [limit/2]).
+:- use_module(world, [with_model/3]).
+:- use_module(models, [comparison/4, compare_values/3, knowledge/1, fact_attribute/2]).
+:- use_module(vocabulary, [vocabulary_goal/2, goal_reads/2]).
+:- use_module(settings, [kb_setting/2]).
+:- use_module(rules, []).
+
+/** <module> The per-step test as tests of numbers
+
+While a step runs, the watched facts (reprise:watch/2) are decided by a
+few sensor rules over a few readings. Applying those rules at every
+physics step costs a call into Prolog each step; guards/5 works out
+instead, once, around the readings of one step, the tests those rules
+and the knowledge they use make of numbers that come from the sensors:
+each comparison (`W > T + stall_margin`, `dist(P, Frame) =< Tol`, the
+order msort/2 puts distances in) as an expression of the readings, with
+its outcome now. While each guard keeps its outcome and the readings
+that are not numbers (which fingers touch, which parts the camera sees)
+stay as they were, the rules take the same path through their
+conditions and knowledge, and so conclude the same facts: the monitor
+tests the guards at every step (bridge.watch), and asks Prolog again
+(reprise:look/3) only when one flips.
+
+guards/5 applies the rules as kb_sensing:interpret/5 does (in the same
+order, with the same model), with each number read from a sensor
+standing as '$v'(Expression, Value): comparisons decide by Value and
+note the guard; arithmetic builds the Expression and the Value; the
+knowledge a rule uses is interpreted here clause by clause. Where the
+rules do with such a number anything else (round it, unify it with a
+constant, sort by it other than msort/2, give it to a predicate, or
+conclude a watched fact that holds it), no guard can say when the
+outcome changes: guards/5 gives `none`, and the per-step test stays in
+Prolog. It is never wrong, only slower.
+
+An expression is a number, a reading `[r, Sensor|Path]` (`[r,
+gripper_width]`, `[r, arm_position, 0]`, `[r, parts, cube1, 1]`: the
+part's x; 1-4 are x, y, z and tilt) or `[Op|Args]` with Op one of
++ - * / ** sqrt abs min max (and - with one argument).
+*/
+
+%!  guards(+Run, +Plan, +Watched:list, +Readings:dict, +Remembered:list, -Guards) is det.
+%
+%   Guards is `none`, or a dict with `guards`, a list of [Op, Left,
+%   Right, Outcome] (Outcome 1 or 0), and for each of `touching` and
+%   `parts` that Readings has, the finger names or part names (in order)
+%   that must stay the same. Plan and Remembered are as for
+%   kb_sensing:interpret/5; Watched the attributes whose facts must not
+%   change.
+guards(Run, Plan, Watched, Readings, Remembered, Guards) :-
+    symbolic_readings(Readings, Terms),
+    nb_setval(reprise_guards, []),
+    catch(( symbolic_interpret(Run, Plan, Terms, Remembered, Facts),
+            (   member(F, Facts), fact_attribute(F, A), memberchk(A, Watched), has_value(F)
+            ->  Outcome = none              % a watched fact holds a sensor's number
+            ;   Outcome = found
+            ) ),
+          Error,
+          not_compilable(Error, Outcome)),
+    nb_getval(reprise_guards, Found),
+    nb_setval(reprise_guards, []),
+    (   Outcome == found
+    ->  sort(Found, Tests),
+        findall(K-V, ( member(K, [touching, parts]), get_dict(K, Readings, V0),
+                       shape(K, V0, V) ),
+                Shapes),
+        dict_pairs(Guards, _, [guards-Tests|Shapes])
+    ;   Guards = none
+    ).
+
+% What cannot be followed gives no guards; limits and other errors the
+% rules would meet anyway (reprise:look/3 meets them) go on up.
+not_compilable(not_compilable(_), none) :- !.
+not_compilable(error(type_error(evaluable, _), _), none) :- !.
+not_compilable(error(evaluation_error(_), _), none) :- !.
+not_compilable(Error, _) :-
+    throw(Error).
+
+shape(touching, Names, Names).
+shape(parts, Poses, Names) :-
+    findall(N, member([N|_], Poses), Names).
+
+has_value(T) :-
+    sub_term(S, T), nonvar(S), S = '$v'(_, _), !.
+
+no_value(T) :-
+    (   has_value(T) -> throw(not_compilable(T)) ; true ).
+
+% ---------------------------------------------------------------------
+% Readings with their numbers as '$v'(Expression, Value)
+% ---------------------------------------------------------------------
+
+symbolic_readings(R, Terms) :-
+    findall(finger_touch(F),
+            ( get_dict(touching, R, Names), member(S, Names), atom_string(F, S) ),
+            Touch),
+    findall(T, ( member(K, [gripper_width, gripper_target]), get_dict(K, R, W),
+                 T =.. [K, '$v'([r, K], W)] ),
+            Widths),
+    findall(arm_position(xyz(X, Y, Z)),
+            ( get_dict(arm_position, R, Xyz),
+              maplist(numbered([r, arm_position]), [0, 1, 2], Xyz, [X, Y, Z]) ),
+            Arm),
+    findall(part_pose(P, xyz(X, Y, Z), Tilt),
+            ( get_dict(parts, R, Poses), member([N|Pose], Poses), atom_string(P, N),
+              maplist(numbered([r, parts, N]), [1, 2, 3, 4], Pose, [X, Y, Z, Tilt]) ),
+            Parts),
+    append([Touch, Widths, Arm, Parts], Terms).
+
+numbered(Path, I, V, '$v'(Slot, V)) :-
+    append(Path, [I], Slot).
+
+% ---------------------------------------------------------------------
+% The rules, as kb_sensing:interpret/5 applies them
+% ---------------------------------------------------------------------
+
+symbolic_interpret(Run, Plan, Readings0, Remembered, Facts) :-
+    append(Readings0, Remembered, Readings),
+    kb_setting(max_facts_per_rule, Max),
+    foldl(apply_stratum(Run, Readings, Max), Plan, [], Concluded),
+    keysort(Concluded, Sorted),
+    pairs_values(Sorted, Facts).
+
+apply_stratum(Run, Readings, Max, stratum(false, Rules), C0, C) :- !,
+    foldl(apply_rule(Run, Readings, Max), Rules, C0, C).
+apply_stratum(Run, Readings, Max, stratum(true, Rules), C0, C) :-
+    foldl(apply_rule(Run, Readings, Max), Rules, C0, C1),
+    (   C1 == C0 -> C = C1 ; apply_stratum(Run, Readings, Max, stratum(true, Rules), C1, C) ).
+
+apply_rule(Run, Readings, Max, rule(Pos, _, _, Data, Conclusion, _), C0, C) :-
+    pairs_values(C0, Facts0),
+    append(Readings, Facts0, Known),
+    Max1 is Max + 1,
+    findall(Conclusion, limit(Max1, with_model(Run, Known, conditions(Data))), Cs),
+    (   length(Cs, N), N > Max -> throw(not_compilable(max_facts_per_rule)) ; true ),
+    foldl(add_new(Pos), Cs, C0, C).
+
+% As kb_sensing's add_new/4; two facts that differ only in numbers that
+% are equal now are one fact now, and may not be later.
+add_new(Pos, F, C0, C) :-
+    (   memberchk(_-F, C0)
+    ->  C = C0
+    ;   has_value(F), value_free(F, V), member(_-G, C0), value_free(G, V)
+    ->  throw(not_compilable(F))
+    ;   C = [Pos-F|C0]
+    ).
+
+value_free(T, T) :- var(T), !.
+value_free('$v'(_, V), V) :- !.
+value_free(T, T) :- atomic(T), !.
+value_free(T, F) :- T =.. [N|As], maplist(value_free, As, Bs), F =.. [N|Bs].
+
+% As kb_models:condition/1.
+conditions([]).
+conditions([C|Cs]) :-
+    condition(C),
+    conditions(Cs).
+
+condition(C) :-
+    var(C), !,
+    fail.
+condition(not C) :- !,
+    \+ condition(C).
+condition(V is E) :- !,
+    value(E, V0),
+    bind(V, V0).
+condition(C) :-
+    comparison(C, Op, A, B), !,
+    value(A, VA),
+    value(B, VB),
+    test(Op, VA, VB).
+condition(C) :-
+    C = (_ = _), !,
+    holds(C).
+condition(C) :-
+    vocabulary_goal(C, Goal), !,
+    body(Goal, 0).
+condition(C) :-
+    knowledge(C), !,
+    knowing_that(C, 0).
+condition(C) :-
+    holds(C).
+
+holds(F) :-
+    b_getval(reprise_model, model(_, Facts)),
+    member(G, Facts),
+    match(F, G).
+
+% F = G as unification, where a number from a sensor may only meet a
+% variable (or the same expression).
+match(F, G) :- var(F), !, F = G.
+match(F, G) :- var(G), !, G = F.
+match(F, G) :- ( F = '$v'(_, _) ; G = '$v'(_, _) ), !,
+    (   F == G -> true ; throw(not_compilable(match(F, G))) ).
+match(F, G) :- atomic(F), !, F == G.
+match(F, G) :-
+    compound(G),
+    compound_name_arity(F, N, A),
+    compound_name_arity(G, N, A),
+    match_args(1, A, F, G).
+
+match_args(I, A, _, _) :- I > A, !.
+match_args(I, A, F, G) :-
+    arg(I, F, FI), arg(I, G, GI),
+    match(FI, GI),
+    I1 is I + 1,
+    match_args(I1, A, F, G).
+
+bind(V, V0) :- var(V), !, V = V0.
+bind(V, V0) :- number(V), number(V0), !, V = V0.
+bind(V, V0) :- throw(not_compilable(V = V0)).
+
+% As kb_world:value/2.
+value(E, _) :- var(E), !, fail.
+value(V, V) :- V = '$v'(_, _), !.
+value(N, N) :- number(N), !.
+value(dist(A, B), D) :- !, dist(A, B, D).
+value(Name, V) :- atom(Name), !, kb_setting(Name, V).
+value(abs(E), V) :- !, value(E, V0), eval(abs(V0), V).
+value(round(E), V) :- !, value(E, V0), no_value(V0), V is round(V0).
+value(min(A, B), V) :- !, value(A, VA), value(B, VB), eval(min(VA, VB), V).
+value(max(A, B), V) :- !, value(A, VA), value(B, VB), eval(max(VA, VB), V).
+value(E, V) :-
+    compound(E),
+    E =.. [Op, A, B],
+    memberchk(Op, [+, -, *, /]), !,
+    value(A, VA), value(B, VB),
+    F =.. [Op, VA, VB],
+    eval(F, V).
+
+% Prolog arithmetic (is/2, comparisons in knowledge).
+arith(E, _) :- var(E), !, throw(not_compilable(unbound)).
+arith(V, V) :- V = '$v'(_, _), !.
+arith(N, N) :- number(N), !.
+arith(E, V) :-
+    \+ has_value(E), !,
+    V is E.
+arith(E, V) :-
+    compound(E),
+    compound_name_arity(E, Op, N),
+    operation(Op, N), !,
+    E =.. [Op|As],
+    maplist(arith, As, Vs),
+    F =.. [Op|Vs],
+    eval(F, V).
+arith(E, _) :-
+    throw(not_compilable(E)).
+
+% The operations bridge.watch evaluates the same way.
+operation(+, 2). operation(-, 2). operation(*, 2). operation(/, 2).
+operation(**, 2). operation(min, 2). operation(max, 2).
+operation(-, 1). operation(abs, 1). operation(sqrt, 1).
+
+% F applied to values: a number when none is from a sensor.
+eval(F, V) :-
+    F =.. [Op|Args],
+    (   maplist(number, Args)
+    ->  V is F
+    ;   maplist(value_of, Args, Xs),
+        G =.. [Op|Xs],
+        X is G,
+        maplist(expression, Args, Es),
+        V = '$v'([Op|Es], X)
+    ).
+
+value_of('$v'(_, X), X) :- !.
+value_of(X, X).
+
+expression('$v'(E, _), E) :- !.
+expression(X, X).
+
+% A comparison: decided by the values; noted when a side is from a sensor.
+test(Op, A, B) :-
+    value_of(A, XA),
+    value_of(B, XB),
+    (   compare_values(Op, XA, XB) -> Outcome = 1 ; Outcome = 0 ),
+    (   ( A = '$v'(_, _) ; B = '$v'(_, _) )
+    ->  expression(A, EA), expression(B, EB),
+        note([Op, EA, EB, Outcome])
+    ;   true
+    ),
+    Outcome == 1.
+
+note(Guard) :-
+    nb_getval(reprise_guards, Gs),
+    nb_setval(reprise_guards, [Guard|Gs]).
+
+% As kb_world:position/2 and dist/3.
+position(P, Pos) :-
+    \+ has_value(P), !,
+    kb_world:position(P, Pos0),
+    match(Pos, Pos0).
+position(xyz(X, Y, Z), Pos) :- !,
+    match(Pos, xyz(X, Y, Z)).
+position(A + B, Pos) :- !,
+    position(A, xyz(X1, Y1, Z1)),
+    position(B, xyz(X2, Y2, Z2)),
+    eval(X1 + X2, X), eval(Y1 + Y2, Y), eval(Z1 + Z2, Z),
+    match(Pos, xyz(X, Y, Z)).
+position(A - B, Pos) :- !,
+    position(A, xyz(X1, Y1, Z1)),
+    position(B, xyz(X2, Y2, Z2)),
+    eval(X1 - X2, X), eval(Y1 - Y2, Y), eval(Z1 - Z2, Z),
+    match(Pos, xyz(X, Y, Z)).
+position(P, _) :-
+    throw(not_compilable(position(P))).
+
+dist(P1, P2, D) :-
+    position(P1, xyz(X1, Y1, Z1)),
+    position(P2, xyz(X2, Y2, Z2)),
+    arith(sqrt((X1-X2)**2 + (Y1-Y2)**2 + (Z1-Z2)**2), D).
+
+% ---------------------------------------------------------------------
+% Knowledge, clause by clause
+% ---------------------------------------------------------------------
+
+knowing_that(_, Depth) :-
+    Depth > 16, !,
+    throw(not_compilable(depth)).
+knowing_that(K, Depth) :-
+    D1 is Depth + 1,
+    clause(kb_rules:knowing_that(Head), Body),
+    match(Head, K),
+    (   cut_at(Body, Before, After)
+    ->  body(Before, D1), !, body(After, D1)
+    ;   body(Body, D1)
+    ).
+
+% Body is Before, !, After (a cut in the clause's own conjunction).
+cut_at(Body, true, After) :-
+    nonvar(Body), Body = (C, After), C == !, !.
+cut_at(Body, true, true) :-
+    Body == !, !.
+cut_at(Body, (A, Before), After) :-
+    nonvar(Body), Body = (A, B),
+    cut_at(B, Before, After).
+
+body(G, _) :- var(G), !, throw(not_compilable(unbound_goal)).
+body(true, _) :- !.
+body((A, B), D) :- !, body(A, D), body(B, D).
+body((C -> T ; E), D) :- !, ( body(C, D) -> body(T, D) ; body(E, D) ).
+body((C *-> T ; E), D) :- !, ( body(C, D) *-> body(T, D) ; body(E, D) ).
+body((A ; B), D) :- !, ( body(A, D) ; body(B, D) ).
+body((C -> T), D) :- !, ( body(C, D) -> body(T, D) ).
+body(\+ A, D) :- !, \+ body(A, D).
+body(once(A), D) :- !, once(body(A, D)).
+body(forall(C, A), D) :- !, \+ ( body(C, D), \+ body(A, D) ).
+body(findall(T, G, L), D) :- !, findall(T, body(G, D), L0), match(L, L0).
+body(!, _) :- !, throw(not_compilable(cut)).
+body(system:G, D) :- !, body(G, D).
+body(kb_rules:G, D) :- !, body(G, D).
+body(knowing_that(K), D) :- !, knowing_that(K, D).
+body(kb_world:holds(F), _) :- !, holds(F).
+body(kb_world:value(E, V), _) :- !, value(E, V0), bind(V, V0).
+body(kb_world:position(P, Pos), _) :- !, position(P, Pos).
+body(kb_world:dist(A, B, D), _) :- !, dist(A, B, D0), bind(D, D0).
+body(kb_vocabulary:bounded_msort(L, S), _) :- !, msort_values(L, S0), match(S, S0).
+body(V is E, _) :- !, arith(E, V0), bind(V, V0).
+body(G, _) :-
+    comparison(G, Op, A, B), !,
+    arith(A, VA), arith(B, VB),
+    test(Op, VA, VB).
+body(G, _) :-                 % anything else: without sensor numbers, reading no model
+    (   has_value(G) -> throw(not_compilable(G)) ; true ),
+    (   goal_reads(G, []) -> true ; throw(not_compilable(G)) ),
+    call(G).
+
+% msort/2 of numbers or Key-Value pairs whose keys may be sensor numbers
+% (the distances to each frame, say): sorted by the values now; the
+% order stays while each key keeps its place against the next.
+msort_values(L, Sorted) :-
+    must_be_list(L),
+    maplist(sort_key, L, Keyed),
+    pairs_keys_values(Keyed, Keys, _),
+    kb_vocabulary:bounded_msort(Keys, _),        % the same limits
+    msort(Keyed, SortedKeyed),
+    pairs_values(SortedKeyed, Sorted),
+    order_guards(Sorted).
+
+must_be_list(L) :-
+    (   is_list(L) -> true ; throw(not_compilable(msort(L))) ).
+
+% Key: the element as msort/2 would compare it now.
+sort_key(E, K-E) :-
+    (   E = K0-V -> no_value(V), value_of(K0, KX), K = KX-V
+    ;   value_of(E, K)
+    ),
+    no_value(K).
+
+order_guards([]).
+order_guards([_]) :- !.
+order_guards([A, B|T]) :-
+    key_expression(A, EA, XA),
+    key_expression(B, EB, XB),
+    (   ( EA = '$v'(_, _) ; EB = '$v'(_, _) )
+    ->  (   XA =:= XB -> Op = (=:=) ; Op = (<) ),
+        test(Op, EA, EB)
+    ;   true
+    ),
+    order_guards([B|T]).
+
+key_expression(E, K, X) :-
+    (   nonvar(E), E = K-_ -> true ; K = E ),
+    value_of(K, X).
