@@ -99,7 +99,11 @@ changed_since(Run, Which, G0) :-
 
 %!  model(+Run, ?Which, -Facts:list) is nondet.
 model(Run, Which, Facts) :-
-    model_fact(Run, Which, Facts).
+    (   atom(Which)
+    ->  once(model_fact(Run, Which, F)),    % one each: no choice left behind
+        Facts = F
+    ;   model_fact(Run, Which, Facts)
+    ).
 
 %!  forget_models(+Run) is det.
 forget_models(Run) :-

@@ -15,7 +15,7 @@
                        sensed_fact/1]).
 :- use_module(language, [normal_instruction/3, primitive/1, instruction_text/2]).
 :- use_module(settings, [kb_setting/2]).
-:- use_module(rulebase, [recovery_rule_in_order/4, rule_public_id/2, rule_set_version/1]).
+:- use_module(rulebase, [recovery_rule_for/5, rule_public_id/2, rule_set_version/1]).
 :- use_module(vocabulary, [enter_rule/2, leave_rule/1]).
 :- use_module(rules, []).
 
@@ -75,7 +75,7 @@ plan_recovery(Run, Goals, Current, Tried, plan(Goal, Steps, Resume, Proof)) :-
 % as the plan is built, so a rule that expands without end stops there).
 obtain(Candidates, Search, Goal, M0, M, L0, L, Steps, Resume, Proof) :-
     Search = search(Run, _, _),
-    recovery_rule_in_order(Name, to_obtain Gs when Ss do Rs, VNs, Id),
+    recovery_rule_for(Candidates, Name, to_obtain Gs when Ss do Rs, VNs, Id),
     member(Goal, Candidates),
     member(G, Gs),
     G = Goal,
@@ -178,7 +178,7 @@ why_not(Run, Goals, M, Tried, Reasons) :-
     findall(R, limit(Max, rule_why_not(Run, Goals, M, Tried, R)), Reasons).
 
 rule_why_not(Run, Goals, M, Tried, _{rule: Name, goal: GoalText, reason: Why}) :-
-    recovery_rule_in_order(Name, to_obtain Gs when Ss do Rs, _, _),
+    recovery_rule_for(Goals, Name, to_obtain Gs when Ss do Rs, _, _),
     once(( member(Goal, Goals), member(G, Gs), G = Goal )),
     fact_text(Goal, GoalText),
     kb_setting(max_recovery_depth, Depth),

@@ -12,11 +12,12 @@
             rule_public_id/2,       % +Id, -PublicId
             error_text/2,           % +Error, -Text:string
             error_rule/2,           % +Error, -Rule:dict
-            recovery_rule_in_order/4 % -Name, -Rule, -VarNames, -Id
+            recovery_rule_in_order/4,% -Name, -Rule, -VarNames, -Id
+            recovery_rule_for/5     % +Goals, -Name, -Rule, -VarNames, -Id
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(apply), [maplist/2, maplist/3, exclude/3, include/3]).
-:- use_module(library(lists), [member/2, append/3, subtract/3]).
+:- use_module(library(lists), [member/2, append/3, subtract/3, nth1/3]).
 :- use_module(library(ordsets), [ord_intersection/3]).
 :- use_module(library(error), [domain_error/2, permission_error/3]).
 :- use_module(library(aggregate), [aggregate_all/3]).
@@ -24,7 +25,7 @@
 :- use_module(rules, []).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(sandbox, [checked_body/2, read_user_term/4]).
-:- use_module(models, [shrunk/3]).
+:- use_module(models, [shrunk/3, fact_attribute/2]).
 :- use_module(vocabulary, [vocabulary_goal/2]).
 :- use_module(sensing, [reading/1, set_sensor_rules/1]).
 
@@ -32,7 +33,10 @@
            rule_clause/2,            % Id, ClauseRef
            rule_key/3,               % Key, Origin, Id: what a text defines
            rule_text/2,              % Id, Text: the clause as written
-           version/1.                % the rule set's version
+           version/1,                % the rule set's version
+           % The recovery rules indexed (order_recovery_rules/0):
+           recovery_rank/2,          % Id, its place in the order recovery tries rules in
+           recovery_goal/2.          % Key (goal_key/2), Id: a rule with a goal like that
 
 /** <module> Reading rules into the knowledge base
 
@@ -393,7 +397,8 @@ check_knowledge(New) :-
     knowledge_is_not_a_model_fact,
     recovery_actions_known,
     one_tolerance_each,
-    order_sensor_rules.
+    order_sensor_rules,
+    order_recovery_rules.
 
 unique_name(Id) :-
     rule_record(Id, Kind, Name, _, _),
@@ -745,3 +750,36 @@ recovery_rule_in_order(Name, Rule, VNs, Id) :-
     ),
     rule_clause(Id, Ref),
     clause(kb_rules:recovery_rule(Name, Rule, VNs), true, Ref).
+
+%!  recovery_rule_for(+Goals:list, -Name, -Rule, -VNs, -Id) is nondet.
+%
+%   As recovery_rule_in_order/4, the rules that have a goal like one of
+%   Goals (by goal_key/2), found through the index rather than by going
+%   through every rule.
+recovery_rule_for(Goals, Name, Rule, VNs, Id) :-
+    findall(Rank-Id0,
+            ( member(G, Goals), goal_key(G, K),
+              ( recovery_goal(K, Id0) ; K \== '$any', recovery_goal('$any', Id0) ),
+              recovery_rank(Id0, Rank) ),
+            Ranked0),
+    sort(Ranked0, Ranked),
+    member(_-Id, Ranked),
+    rule_clause(Id, Ref),
+    clause(kb_rules:recovery_rule(Name, Rule, VNs), true, Ref).
+
+% What a goal is about: its attribute, or not(Attribute); '$any' for a
+% goal that is a variable (it is about anything).
+goal_key(G, '$any') :- var(G), !.
+goal_key(not F, K) :- !,
+    (   nonvar(F), fact_attribute(F, A), atom(A) -> K = not(A) ; K = '$any' ).
+goal_key(F, K) :-
+    (   fact_attribute(F, A), atom(A) -> K = A ; K = '$any' ).
+
+% The recovery rules by rank and by what their goals are about.
+order_recovery_rules :-
+    retractall(recovery_rank(_, _)),
+    retractall(recovery_goal(_, _)),
+    findall(Id-Gs, recovery_rule_in_order(_, to_obtain Gs when _ do _, _, Id), Rules),
+    forall(nth1(Rank, Rules, Id-Gs),
+           ( assertz(recovery_rank(Id, Rank)),
+             forall(( member(G, Gs), goal_key(G, K) ), assertz(recovery_goal(K, Id))) )).

@@ -120,7 +120,8 @@ position(A - B, xyz(X, Y, Z)) :- !,
 position(Frame, Position) :-
     atom(Frame),
     current_run(Run),
-    world_frame(Run, Frame, Position).
+    once(world_frame(Run, Frame, P)),
+    Position = P.
 
 frame_position(Run, Frame, Position, Seen) :-
     (   world_declaration(Run, frame(Frame, Spec))
