@@ -18,7 +18,7 @@
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(apply), [maplist/2, maplist/3, exclude/3, include/3]).
 :- use_module(library(lists), [member/2, append/3, subtract/3, nth1/3]).
-:- use_module(library(ordsets), [ord_intersection/3]).
+:- use_module(library(ordsets), [ord_memberchk/2]).
 :- use_module(library(error), [domain_error/2, permission_error/3]).
 :- use_module(library(aggregate), [aggregate_all/3]).
 :- use_module(library(yall), [(>>)/2, (>>)/3]).
@@ -27,7 +27,7 @@
 :- use_module(sandbox, [checked_body/2, read_user_term/4]).
 :- use_module(models, [shrunk/3, fact_attribute/2]).
 :- use_module(vocabulary, [vocabulary_goal/2]).
-:- use_module(sensing, [reading/1, set_sensor_rules/1]).
+:- use_module(sensing, [reading/1, set_sensor_rules/1, add_sensor_rules/1, sensor_produces/2]).
 
 :- dynamic rule_record/5,            % Id, Kind, Name, Origin, Time
            rule_clause/2,            % Id, ClauseRef
@@ -391,14 +391,22 @@ rule_public_id(Id, Public) :-
 % ---------------------------------------------------------------------
 
 % New: the ids just added (all are checked when removing).
+% New: the ids just added, [] when some were removed (then all is checked
+% and ordered again; adding rules, what was there stays as it was).
 check_knowledge(New) :-
     maplist(unique_name, New),
     maplist(own_knowledge, New),
+    (   New \== [],
+        \+ ( member(Id, New), rule_record(Id, knowing_that, _, _, _) ),
+        sensor_rules(New, Added),
+        add_sensor_rules(Added)   % added to those in force, when nothing reads them
+    ->  true
+    ;   order_sensor_rules
+    ),
     knowledge_is_not_a_model_fact,
-    recovery_actions_known,
+    (   New == [] -> recovery_actions_known(_) ; maplist(recovery_actions_known, New) ),
     one_tolerance_each,
-    order_sensor_rules,
-    order_recovery_rules.
+    (   New == [] -> order_recovery_rules ; maplist(index_recovery_rule, New) ).
 
 unique_name(Id) :-
     rule_record(Id, Kind, Name, _, _),
@@ -492,15 +500,21 @@ word_shape(W, W).
 % The facts a model may hold, as Name/Arity: `Attribute = Value` facts,
 % sensed and watched attributes, what sensor rules conclude, what
 % postconditions add, delete or update, and the raw readings.
-model_fact_functor((=)/2).
-model_fact_functor(F) :-
-    (   kb_rules:sensed_attribute(A), F = A/0
-    ;   kb_rules:watched_during(A), F = A/0
-    ;   kb_rules:sensor_rule(_, if _ then C, _), callable(C), functor(C, N, Ar), F = N/Ar
-    ;   clause(kb_rules:post(_, Effects), _), effect_fact(Effects, Fact),
-        callable(Fact), functor(Fact, N, Ar), F = N/Ar
-    ;   reading(R), functor(R, N, Ar), F = N/Ar
-    ).
+% model_fact_functor(+Name/Arity, +PostFacts) is semidet (PostFacts: what
+% postconditions add, delete or update, post_facts/1).
+model_fact_functor((=)/2, _) :- !.
+model_fact_functor(N/Ar, PostFacts) :-
+    (   Ar == 0, ( kb_rules:sensed_attribute(N) ; kb_rules:watched_during(N) )
+    ;   sensor_produces(N/Ar, _)                 % what sensor rules conclude (indexed)
+    ;   ord_memberchk(N/Ar, PostFacts)
+    ;   reading(R), functor(R, N, Ar)
+    ), !.
+
+post_facts(Facts) :-
+    findall(N/Ar, ( clause(kb_rules:post(_, Effects), _), effect_fact(Effects, Fact),
+                    callable(Fact), functor(Fact, N, Ar) ),
+            Fs),
+    sort(Fs, Facts).
 
 effect_fact(Effects, F) :-
     is_list(Effects),
@@ -513,11 +527,10 @@ effect_fact(Effects, F) :-
 % (As sets, so that the check takes time in the size of the knowledge base,
 % not in its square.)
 knowledge_is_not_a_model_fact :-
-    findall(F, model_fact_functor(F), Fs0), sort(Fs0, Facts),
     findall(N/A, ( clause(kb_rules:knowing_that(K), _), callable(K), functor(K, N, A) ), Ks0),
     sort(Ks0, Knowledge),
-    ord_intersection(Facts, Knowledge, Both),
-    (   Both = [N/A|_]
+    post_facts(PostFacts),
+    (   member(N/A, Knowledge), model_fact_functor(N/A, PostFacts)
     ->  once(( clause(kb_rules:knowing_that(K), _, Ref), callable(K), functor(K, N, A) )),
         rule_clause(Id, Ref), rule_record(Id, _, _, Origin, _), where(Origin, Where),
         format(atom(M), "knowing_that(~w) (~w) is about ~w/~w, a fact the models hold: the sensors and the semantics decide it, not knowledge",
@@ -526,14 +539,22 @@ knowledge_is_not_a_model_fact :-
     ;   true
     ).
 
-recovery_actions_known :-
-    forall(kb_rules:recovery_rule(Name, to_obtain _ when _ do Actions, _),
+% The actions of the recovery rules and compound actions of Id, or of all
+% of them for a variable Id (a removal may leave an action unknown).
+recovery_actions_known(Id) :-
+    forall(( rule_of(Id, recovery_rule, Ref),
+             clause(kb_rules:recovery_rule(Name, to_obtain _ when _ do Actions, _), true, Ref) ),
            forall(member(A, Actions), known_action(A, recovery_rule(Name)))),
-    forall(clause(kb_rules:compound_action(C, Steps), _),
+    forall(( rule_of(Id, compound_action, Ref),
+             clause(kb_rules:compound_action(C, Steps), _, Ref) ),
            (   is_list(Steps)
            ->  forall(member(S, Steps), known_action(S, compound_action(C)))
            ;   true
            )).
+
+rule_of(Id, Kind, Ref) :-
+    rule_record(Id, Kind, _, _, _),
+    rule_clause(Id, Ref).
 
 known_action(A, In) :-
     (   var(A)
@@ -573,6 +594,15 @@ one_tolerance_each :-
         permission_error(add, rule, M)
     ;   true
     ).
+
+% The sensor rules among Ids, as kb_sensing takes them.
+sensor_rules(Ids, Rules) :-
+    findall(sensor(Name, Id, Data, Conclusion),
+            ( member(Id, Ids),
+              rule_record(Id, sensor_rule, Name, _, _),
+              rule_clause(Id, Ref),
+              clause(kb_rules:sensor_rule(Name, if Data then Conclusion, _), true, Ref) ),
+            Rules).
 
 % The sensor rules, with their ids and knowledge, go to kb_sensing to be
 % put in strata (an error when they cannot be).
@@ -689,7 +719,7 @@ cut_off_text(R, Limit, Rules, Text) :-
     ;   R == stack
     ->  MB is Limit // (1024 * 1024),
         format(string(Cut), "cut off at ~D MB of Prolog stacks (max_stack_bytes_per_call)", [MB])
-    ;   format(string(Cut), "cut off after ~D inferences (max_inferences_per_call)", [Limit])
+    ;   format(string(Cut), "cut off after ~D inferences (max_inferences_per_call and max_inferences_per_rule)", [Limit])
     ),
     (   culprit(Rules, Id)
     ->  rule_record(Id, Kind, Name, Origin, _),
@@ -779,7 +809,17 @@ goal_key(F, K) :-
 order_recovery_rules :-
     retractall(recovery_rank(_, _)),
     retractall(recovery_goal(_, _)),
-    findall(Id-Gs, recovery_rule_in_order(_, to_obtain Gs when _ do _, _, Id), Rules),
-    forall(nth1(Rank, Rules, Id-Gs),
-           ( assertz(recovery_rank(Id, Rank)),
-             forall(( member(G, Gs), goal_key(G, K) ), assertz(recovery_goal(K, Id))) )).
+    forall(rule_record(Id, recovery_rule, _, _, _), index_recovery_rule(Id)).
+
+% A rule's rank: the added ones first, oldest first (ids count up as
+% clauses come), then the built-in ones in the order of default_rules.pl.
+index_recovery_rule(Id) :-
+    (   rule_record(Id, recovery_rule, _, Origin, _),
+        rule_clause(Id, Ref),
+        clause(kb_rules:recovery_rule(_, to_obtain Gs when _ do _, _), true, Ref)
+    ->  atom_concat(r, N0, Id), atom_number(N0, N),
+        (   Origin == builtin -> Rank = 1-N ; Rank = 0-N ),
+        assertz(recovery_rank(Id, Rank)),
+        forall(( member(G, Gs), goal_key(G, K) ), assertz(recovery_goal(K, Id)))
+    ;   true                                % not a recovery rule
+    ).

@@ -32,7 +32,8 @@ Two walls stand between a user's text and the machine:
      database.
 
 And every call into the knowledge base from the monitor or a query runs
-under limited/1: at most max_inferences_per_call inferences and
+under limited/1: at most max_inferences_per_call inferences (and
+max_inferences_per_rule more for each rule in the knowledge base) and
 max_seconds_per_call seconds, its own stacks at most
 max_stack_bytes_per_call, integers at most max_integer_bytes. The
 vocabulary has no way to catch the exceptions that cut a call off
@@ -121,7 +122,7 @@ no_quasi_quotations(QQ) :-
 %   past a limit (RuleIds the rules that were running, innermost first,
 %   then the rule entered last; [] when none ran).
 limited(Goal) :-
-    kb_setting(max_inferences_per_call, Inferences),
+    inference_limit(Inferences),
     kb_setting(max_seconds_per_call, Seconds),
     thread_limits,
     b_setval(reprise_limited, true),
@@ -138,6 +139,16 @@ limited(Goal) :-
     ->  cut_off(inferences, [], Seconds, Inferences)
     ;   true
     ).
+
+% max_inferences_per_call, and max_inferences_per_rule for each rule there is.
+inference_limit(Inferences) :-
+    kb_setting(max_inferences_per_call, Base),
+    kb_setting(max_inferences_per_rule, PerRule),
+    (   predicate_property(kb_rulebase:rule_record(_, _, _, _, _), number_of_clauses(Rules))
+    ->  true
+    ;   Rules = 0
+    ),
+    Inferences is Base + PerRule * Rules.
 
 % The stacks overflowed: the rules running where they did are named (the
 % stack of rules has unwound by now; kb_vocabulary keeps a copy that does

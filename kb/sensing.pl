@@ -2,6 +2,8 @@
           [ readings_terms/2,       % +Readings:dict, -Terms:list
             reading/1,              % ?Reading
             set_sensor_rules/1,     % +Rules:list
+            add_sensor_rules/1,     % +Rules:list
+            sensor_produces/2,      % ?Name/Arity, ?Position
             sensor_strata/1,        % -Strata:list
             sensor_watch/4,         % +Attributes:list, +Remembered:list, -Plan, -Sensors:list
             concluded/1,            % +Fact
@@ -9,10 +11,11 @@
             interpret/5             % +Run, +Plan, +Readings:list, +Remembered:list, -Facts:list
           ]).
 :- use_module(ops, [op(_, _, _)]).
-:- use_module(library(lists), [member/2, append/3, nth1/3, last/2]).
+:- use_module(library(lists), [member/2, append/3, nth1/3, last/2, max_list/2]).
 :- use_module(library(apply), [foldl/4, maplist/3]).
-:- use_module(library(pairs), [pairs_values/2, group_pairs_by_key/2]).
-:- use_module(library(ordsets), [ord_subtract/3, ord_union/3]).
+:- use_module(library(pairs), [pairs_values/2, pairs_keys_values/3, group_pairs_by_key/2]).
+:- use_module(library(ordsets), [ord_subtract/3, ord_union/3, ord_memberchk/2]).
+:- use_module(library(aggregate), [aggregate_all/3]).
 :- use_module(library(assoc), [list_to_assoc/2, get_assoc/3]).
 :- use_module(library(yall), [(>>)/2, (>>)/3]).
 :- use_module(library(error), [domain_error/2]).
@@ -24,14 +27,18 @@
 :- use_module(library(solution_sequences), [limit/2]).
 :- use_module(rules, []).
 
-:- dynamic sensor_plan/1,            % list of stratum(Recursive, Rules)
-           % The same rules indexed, for sensor_watch/3:
+:- dynamic
+           % The sensor rules, indexed for interpret/4 and sensor_watch/4:
            sensor_rule_at/3,         % Position, Level (its stratum's), rule(...)
            sensor_stratum/2,         % Level, Recursive
            sensor_concludes/2,       % Attribute ('$any' for a variable one), Position
+           sensor_produces/2,        % Name/Arity of what it concludes, Position
+           sensor_reader/2,          % Name/Arity ('$any') of what it reads, Position
            sensor_needs/2,           % Position, Positions of the rules it reads the conclusions of
+           sensor_reads/2,           % Position, the keys of the raw readings it reads
            sensor_requires/2,        % Position, the remembered facts it cannot apply without
-           sensor_reads/2.           % Position, the keys of the raw readings it reads
+           sensor_trigger/2,         % Key, Position: it reads a raw reading like Key (reading_key/2)
+           sensor_untriggered/1.     % Position: it reads no raw reading for sure
 
 /** <module> From raw sensor readings to model facts
 
@@ -104,36 +111,139 @@ scalar_reading(arm_position, [X, Y, Z], arm_position(xyz(X, Y, Z))).
 %!  set_sensor_rules(+Rules:list) is det.
 %
 %   Rules (each sensor(Name, Id, Data, Conclusion), in the order they were
-%   added) become the rules interpret/3 applies, in strata.
+%   added) become the rules interpret/4 applies, in strata, indexed.
 %
 %   @error domain_error(sensor_strata, Message) naming the rules that read
 %   their own conclusions under negation.
 set_sensor_rules(Rules) :-
-    strata(Rules, Strata0, Deps),
-    maplist(compile_stratum, Strata0, Strata),
-    retractall(sensor_plan(_)),
-    assertz(sensor_plan(Strata)),
-    index_rules(Strata, Deps).
+    strata(Rules, Strata, Deps),
+    forget_sensor_rules,
+    forall(nth1(Level, Strata, stratum(Recursive, Rs)),
+           ( assertz(sensor_stratum(Level, Recursive)),
+             forall(member(rule(P, N, I, D, C), Rs),
+                    ( (   Deps == none -> Needs = [] ; arg(P, Deps, Ds), needs(Ds, Needs) ),
+                      index_rule(rule(P, N, I, D, C), Level, Needs) )) )),
+    forall(sensor_rule_at(P, _, _), index_requires(P)).
 
-% A rule as it is applied: rule(Position, Name, Id, Conditions, Conclusion, Goal),
-% Goal the conditions as one goal (kb_models:conditions_goal/2).
-compile_stratum(stratum(Recursive, Rules0), stratum(Recursive, Rules)) :-
-    maplist([rule(P, N, I, D, C), rule(P, N, I, D, C, G)]>>conditions_goal(D, G), Rules0, Rules).
+%!  add_sensor_rules(+Rules:list) is semidet.
+%
+%   Adds Rules (as set_sensor_rules/1 takes them), the newest there are,
+%   to the rules in force without ordering them all again, when no rule
+%   reads what they conclude (as most rules a user adds: they conclude
+%   something for the monitor to compare, or that nothing reads yet):
+%   nothing that was there changes its place, and each goes in the first
+%   stratum after what it reads. Fails, changing nothing, otherwise.
+add_sensor_rules(Rules) :-
+    sensor_rule_at(_, _, _), !,                 % there are rules to add to
+    aggregate_all(max(P), sensor_rule_at(P, _, _), Last),
+    findall(rule(Pos, N, I, D, C),
+            ( nth1(K, Rules, sensor(N, I, D, C)), Pos is Last + K ),
+            New),
+    findall(Key, ( member(rule(_, _, _, _, C), New), conclusion_key(C, Key) ), Keys),
+    sort(Keys, Concluded),
+    \+ ( member(rule(_, _, _, D, _), New), condition_reads(D, Reads), member(Read, Reads),
+          arg(1, Read, F), read_key(F, Key), ( Key == '$any' ; ord_memberchk(Key, Concluded) ) ),
+    \+ ( member(Key, Concluded), ( sensor_reader(Key, _) ; sensor_reader('$any', _) ) ),
+    forall(member(Rule, New), add_sink(Rule)).
+add_sensor_rules([]).
 
-% Each rule by position, and by what it concludes, needs and reads.
-index_rules(Strata, Deps) :-
+add_sink(Rule) :-
+    Rule = rule(_, _, _, Data, _),
+    condition_reads(Data, Reads),
+    findall(L-P,
+            ( member(Read, Reads), Read =.. [Sign, F], read_key(F, Key),
+              sensor_produces(Key, P), sensor_rule_at(P, L0, _),
+              (   Sign == neg -> L is L0 + 1 ; L = L0 ) ),
+            Found),
+    pairs_keys_values(Found, Levels, Ps0),
+    max_list([1|Levels], Level),
+    sort(Ps0, Needs),
+    (   sensor_stratum(Level, _) -> true ; assertz(sensor_stratum(Level, false)) ),
+    index_rule(Rule, Level, Needs),
+    arg(1, Rule, Pos),
+    index_requires(Pos).
+
+forget_sensor_rules :-
     retractall(sensor_rule_at(_, _, _)),
     retractall(sensor_stratum(_, _)),
     retractall(sensor_concludes(_, _)),
+    retractall(sensor_produces(_, _)),
+    retractall(sensor_reader(_, _)),
     retractall(sensor_needs(_, _)),
     retractall(sensor_reads(_, _)),
     retractall(sensor_requires(_, _)),
-    forall(nth1(Level, Strata, stratum(Recursive, Rules)),
-           ( assertz(sensor_stratum(Level, Recursive)),
-             forall(member(Rule, Rules), index_rule(Level, Deps, Rule)) )),
-    forall(sensor_rule_at(Pos, _, rule(_, _, _, Data, _, _)),
-           ( include(remembered_fact, Data, Required),
-             assertz(sensor_requires(Pos, Required)) )).
+    retractall(sensor_trigger(_, _)),
+    retractall(sensor_untriggered(_)).
+
+needs(Deps, Needs) :-
+    findall(P, member(dep(_, P), Deps), Ps),
+    sort(Ps, Needs).
+
+% A rule as it is applied: rule(Position, Name, Id, Conditions, Conclusion, Goal),
+% Goal the conditions as one goal (kb_models:conditions_goal/2); and what it
+% concludes, reads and needs.
+index_rule(rule(Pos, Name, Id, Data, Conclusion), Level, Needs) :-
+    conditions_goal(Data, Goal),
+    assertz(sensor_rule_at(Pos, Level, rule(Pos, Name, Id, Data, Conclusion, Goal))),
+    (   fact_attribute(Conclusion, A), atom(A) -> true ; A = '$any' ),
+    assertz(sensor_concludes(A, Pos)),
+    conclusion_key(Conclusion, Produced),
+    assertz(sensor_produces(Produced, Pos)),
+    assertz(sensor_needs(Pos, Needs)),
+    condition_reads(Data, Reads),
+    findall(Key, ( member(Read, Reads), arg(1, Read, F), read_key(F, Key) ), Keys0),
+    sort(Keys0, Keys),
+    forall(member(Key, Keys), assertz(sensor_reader(Key, Pos))),
+    findall(K, ( member(Read, Reads), arg(1, Read, F), reads_sensor(F, K) ), Ks0),
+    sort(Ks0, Ks),
+    assertz(sensor_reads(Pos, Ks)),
+    (   member(C, Data), fact_condition(C), reading(C)
+    ->  reading_key(C, Trigger),
+        assertz(sensor_trigger(Trigger, Pos))
+    ;   assertz(sensor_untriggered(Pos))
+    ).
+
+% What the rule at Pos cannot apply without (once every rule's conclusions
+% are known).
+index_requires(Pos) :-
+    sensor_rule_at(Pos, _, rule(_, _, _, Data, _, _)),
+    include(remembered_fact, Data, Required),
+    assertz(sensor_requires(Pos, Required)).
+
+% By name and arity, as the strata are made (a conclusion is a pattern).
+conclusion_key(C, N/A) :- functor(C, N, A).
+
+read_key(F, '$any') :- var(F), !.
+read_key(F, N/A) :- callable(F), !, functor(F, N, A).
+read_key(_, none).
+
+% A raw reading's key: its name and arity, and its first argument when that
+% is atomic (finger_touch/1-left); '$any' in its place otherwise.
+reading_key(R, F/A-K) :-
+    functor(R, F, A),
+    (   A > 0, arg(1, R, X), atomic(X) -> K = X ; K = '$any' ).
+
+% The rules that can apply to Readings: those that read no raw reading for
+% sure, and those whose first raw reading is like one of Readings (the
+% sensor rules indexed by the readings they use).
+applicable(Readings, Positions) :-
+    findall(P, sensor_untriggered(P), Untriggered),
+    findall(P, ( member(R, Readings), reading_key(R, F/A-K),
+                 (   sensor_trigger(F/A-K, P)
+                 ;   K \== '$any', sensor_trigger(F/A-'$any', P)
+                 ) ),
+            Triggered),
+    append(Untriggered, Triggered, Ps0),
+    sort(Ps0, Positions).
+
+% The strata of the rules at Positions (sorted), as interpret/5 applies them.
+plan_of(Positions, Plan) :-
+    findall(L-R, ( member(P, Positions), sensor_rule_at(P, L, R) ), LRs),
+    keysort(LRs, Sorted),        % stable: by position within a stratum
+    group_pairs_by_key(Sorted, Groups),
+    findall(stratum(Recursive, Rs),
+            ( member(L-Rs, Groups), sensor_stratum(L, Recursive) ),
+            Plan).
 
 % A condition a rule cannot hold without, that only the remembered facts
 % of the model can meet: a fact read as such (not under negation, not
@@ -151,20 +261,6 @@ concluded(Fact) :-
     (   sensor_concludes(A, P) ; A \== '$any', sensor_concludes('$any', P) ),
     sensor_rule_at(P, _, rule(_, _, _, _, C, _)),
     \+ Fact \= C, !.
-
-index_rule(Level, Deps, Rule) :-
-    Rule = rule(Pos, _, _, Data, Conclusion, _),
-    assertz(sensor_rule_at(Pos, Level, Rule)),
-    (   fact_attribute(Conclusion, A), atom(A) -> true ; A = '$any' ),
-    assertz(sensor_concludes(A, Pos)),
-    (   Deps == none -> Ds = [] ; arg(Pos, Deps, Ds) ),
-    findall(P, member(dep(_, P), Ds), Ps0),
-    sort(Ps0, Ps),
-    assertz(sensor_needs(Pos, Ps)),
-    condition_reads(Data, Reads),
-    findall(K, ( member(Read, Reads), arg(1, Read, F), reads_sensor(F, K) ), Ks0),
-    sort(Ks0, Ks),
-    assertz(sensor_reads(Pos, Ks)).
 
 % A read of a variable (holds(F)) reads every sensor.
 reads_sensor(F, K) :- var(F), !, reading(_, K).
@@ -187,12 +283,7 @@ sensor_watch(Attributes, Remembered, Plan, Sensors) :-
             Ps0),
     sort(Ps0, Ps1),
     needed(Ps1, Remembered, Ps1, Ps),
-    findall(L-R, ( member(P, Ps), sensor_rule_at(P, L, R) ), LRs),
-    keysort(LRs, Sorted),        % stable: by position within a stratum
-    group_pairs_by_key(Sorted, Groups),
-    findall(stratum(Recursive, Rs),
-            ( member(L-Rs, Groups), sensor_stratum(L, Recursive) ),
-            Plan),
+    plan_of(Ps, Plan),
     findall(K, ( member(P, Ps), sensor_reads(P, Ks), member(K, Ks) ), K0),
     sort(K0, Sensors).
 
@@ -214,7 +305,8 @@ can_apply(Remembered, P) :-
 %   The strata in force, each stratum(Recursive, Names): the names of its
 %   rules in the order they are applied.
 sensor_strata(Strata) :-
-    (   sensor_plan(Plan) -> true ; Plan = [] ),
+    findall(P, sensor_rule_at(P, _, _), Ps),
+    plan_of(Ps, Plan),
     maplist([stratum(R, Rs), stratum(R, Ns)]>>maplist([rule(_, N, _, _, _, _), N]>>true, Rs, Ns),
             Plan, Strata).
 
@@ -225,7 +317,8 @@ sensor_strata(Strata) :-
 %   see the Remembered facts of the model too (where a part was put, say),
 %   as they see the readings: to read, not to conclude.
 interpret(Run, Readings, Remembered, Facts) :-
-    (   sensor_plan(Plan) -> true ; Plan = [] ),
+    applicable(Readings, Positions),
+    plan_of(Positions, Plan),
     interpret(Run, Plan, Readings, Remembered, Facts).
 
 %!  interpret(+Run, +Plan, +Readings:list, +Remembered:list, -Facts:list) is det.

@@ -59,6 +59,8 @@ Lengths are in metres.
 % Limits on every call into the knowledge base (rules from users may loop).
 :- setting(max_inferences_per_call, nonneg, 5000000,
            'A monitoring decision takes a few thousand inferences; five million means a rule that loops.').
+:- setting(max_inferences_per_rule, nonneg, 1000,
+           'Added to max_inferences_per_call for each rule in the knowledge base: adding rules, or reading the sensors through all of them, goes through every rule once (a few hundred inferences each).').
 :- setting(max_seconds_per_call, float, 2.0,
            'Wall time one call into the knowledge base may take (a control period is 1/30 s of simulated time).').
 :- setting(max_stack_bytes_per_call, nonneg, 134217728,
