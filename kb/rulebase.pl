@@ -13,7 +13,8 @@
             error_text/2,           % +Error, -Text:string
             error_rule/2,           % +Error, -Rule:dict
             recovery_rule_in_order/4,% -Name, -Rule, -VarNames, -Id
-            recovery_rule_for/5     % +Goals, -Name, -Rule, -VarNames, -Id
+            recovery_rule_for/5,    % +Goals, -Name, -Rule, -VarNames, -Id
+            rule_count/1            % -N
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(apply), [maplist/2, maplist/3, exclude/3, include/3]).
@@ -34,6 +35,7 @@
            rule_key/3,               % Key, Origin, Id: what a text defines
            rule_text/2,              % Id, Text: the clause as written
            version/1,                % the rule set's version
+           clauses_held/2,           % builtin or added, how many clauses there are of them
            % The recovery rules indexed (order_recovery_rules/0):
            recovery_rank/2,          % Id, its place in the order recovery tries rules in
            recovery_goal/2.          % Key (goal_key/2), Id: a rule with a goal like that
@@ -192,16 +194,30 @@ read_clauses(In, Text, Clauses) :-
 add_clauses(Clauses, Origin, Version, Ids) :-
     room_for(Clauses, Origin),
     transaction(( maplist(add_clause(Origin), Clauses, Ids),
+                  length(Ids, Added),
+                  count_clauses(Origin, Added),
                   check_knowledge(Ids),
                   retractall(version(_)),
                   assertz(version(Version)) )).
+
+count_clauses(Origin, N) :-
+    (   Origin == builtin -> Kind = builtin ; Kind = added ),
+    (   retract(clauses_held(Kind, N0)) -> true ; N0 = 0 ),
+    N1 is N0 + N,
+    assertz(clauses_held(Kind, N1)).
+
+%!  rule_count(-N:integer) is det.
+%
+%   How many clauses the knowledge base holds, built-in and added.
+rule_count(N) :-
+    aggregate_all(sum(K), clauses_held(_, K), N).
 
 % The knowledge base holds at most max_added_clauses clauses added by users.
 room_for(Clauses, Origin) :-
     (   Origin == builtin
     ->  true
     ;   kb_setting(max_added_clauses, Max),
-        aggregate_all(count, ( rule_record(_, _, _, O, _), O \== builtin ), Have),
+        (   clauses_held(added, Have) -> true ; Have = 0 ),
         length(Clauses, New),
         (   Have + New > Max
         ->  format(atom(M), "the knowledge base holds ~D added clauses; ~D more would pass max_added_clauses (~D)",
@@ -222,7 +238,10 @@ remove_origin(Origin, Version, Error) :-
     ->  Error = not_found
     ;   \+ rule_record(_, _, _, Origin, _)
     ->  Error = not_found
-    ;   catch(( transaction(( forall(rule_record(Id, _, _, Origin, _), remove_rules(Id)),
+    ;   catch(( transaction(( aggregate_all(count, rule_record(_, _, _, Origin, _), Removed),
+                              forall(rule_record(Id, _, _, Origin, _), remove_rules(Id)),
+                              Gone is -Removed,
+                              count_clauses(Origin, Gone),
                               check_knowledge([]),
                               retractall(version(_)),
                               assertz(version(Version)) )),

@@ -144,8 +144,8 @@ limited(Goal) :-
 inference_limit(Inferences) :-
     kb_setting(max_inferences_per_call, Base),
     kb_setting(max_inferences_per_rule, PerRule),
-    (   predicate_property(kb_rulebase:rule_record(_, _, _, _, _), number_of_clauses(Rules))
-    ->  true
+    (   current_predicate(kb_rulebase:rule_count/1)
+    ->  kb_rulebase:rule_count(Rules)
     ;   Rules = 0
     ),
     Inferences is Base + PerRule * Rules.
