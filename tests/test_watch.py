@@ -1,0 +1,274 @@
+"""The per-step test: guards the knowledge base derives, and the monitor that uses them.
+
+The guards must be true to the rules: while they hold, the knowledge base
+applied to the same readings finds what it found when it made them. That
+is tried here against the real knowledge base, on the example program
+under faults, with readings moved off those of the look that made the
+guards by small and large amounts.
+"""
+
+from __future__ import annotations
+
+import copy
+import random
+from typing import Any
+
+import pytest
+
+from bridge.kb import LOOK_CHANGED, LOOK_SAME, KnowledgeBase
+from bridge.language import Program, parse_program
+from bridge.monitor import Monitor, RunResult, _Watch
+from bridge.watch import Guards
+from sim.world import CONTROL_STEPS
+
+# -- the guards alone ------------------------------------------------------
+
+
+def test_guards_test_what_they_are_given() -> None:
+    g = Guards(
+        {
+            "touching": ["left", "right"],
+            "guards": [
+                [">", ["r", "gripper_width"], ["+", ["r", "gripper_target"], 0.003], 1],
+                ["<", ["sqrt", ["**", ["-", ["r", "arm_position", 2], 0.4], 2]], 0.004, 0],
+            ],
+        }
+    )
+    r = {
+        "touching": ["left", "right"],
+        "gripper_width": 0.05,
+        "gripper_target": 0.04,
+        "arm_position": [0.3, 0.0, 0.2],
+    }
+    assert g.hold(r)
+    assert not g.hold(r | {"gripper_width": 0.042})  # the fingers closed on nothing
+    assert not g.hold(r | {"touching": ["left"]})
+    assert not g.hold(r | {"arm_position": [0.3, 0.0, 0.401]})  # the second outcome flips
+
+
+def test_a_part_is_found_by_its_place_in_the_frame_not_by_its_name() -> None:
+    name = "x'] or __import__('os').system('true') or r['"  # as the camera might name a part
+    g = Guards({"parts": [name], "guards": [["<", ["r", "parts", name, 4], 15.0, 1]]})
+    assert g.hold({"parts": [[name, 0.4, 0.2, 0.03, 1.0]]})
+    assert not g.hold({"parts": [[name, 0.4, 0.2, 0.03, 20.0]]})
+    assert not g.hold({"parts": [["other", 0.4, 0.2, 0.03, 1.0]]})
+
+
+@pytest.mark.parametrize(
+    "guard",
+    [
+        ["<", ["open", "/etc/passwd"], 1, 1],  # no such operation
+        ["<", ["r", "gripper_width", 0], 1, 1],  # no such reading
+        ["<", ["r", "parts", "ghost", 1], 1, 1],  # a part the frame does not have
+        ["<", "gripper_width", 1, 1],  # a name is not an expression
+        ["<", True, 1, 1],
+        ["<", float("nan"), 1, 1],
+        ["is", 1, 1, 1],  # not a comparison
+        ["<", 1, 2, 2],  # an outcome is 0 or 1
+        ["<", [], 1, 1],
+    ],
+)
+def test_what_is_not_a_guard_is_refused(guard: list[Any]) -> None:
+    with pytest.raises(ValueError):
+        Guards({"parts": [], "guards": [guard]})
+
+
+def test_what_cannot_be_computed_does_not_hold() -> None:
+    g = Guards({"guards": [["<", ["sqrt", ["r", "gripper_width"]], 1.0, 1]]})
+    assert g.hold({"gripper_width": 0.04})
+    assert not g.hold({"gripper_width": -0.01})  # Prolog would not compute it either
+
+
+# -- the guards against the knowledge base ---------------------------------
+
+
+def moved(readings: dict[str, Any], rng: random.Random, scale: float) -> dict[str, Any]:
+    """The readings with every number moved by up to ``scale`` (degrees: 1000x)."""
+    r = copy.deepcopy(readings)
+    for key in ("gripper_width", "gripper_target"):
+        if key in r:
+            r[key] += rng.uniform(-scale, scale)
+    if "arm_position" in r:
+        r["arm_position"] = [v + rng.uniform(-scale, scale) for v in r["arm_position"]]
+    for pose in r.get("parts", []):
+        pose[1:4] = [v + rng.uniform(-scale, scale) for v in pose[1:4]]
+        pose[4] = max(0.0, pose[4] + rng.uniform(-1000 * scale, 1000 * scale))
+    if "touching" in r and rng.random() < 0.05:
+        r["touching"] = rng.choice([[], ["left"], ["left", "right"]])
+    return r
+
+
+class Probing(Monitor):
+    """A monitor that, whenever a look in the knowledge base gives guards, tries
+    them against the knowledge base on readings moved off that look's."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.rng = random.Random(7)
+        self.outcomes: list[
+            tuple[bool, int]
+        ] = []  # (the guards held, the knowledge base's verdict)
+
+    def _look(self, source: str, index: int, watch: _Watch, refresh: bool) -> Any:
+        before = watch.guards
+        seen = super()._look(source, index, watch, refresh)
+        if watch.guards is not None and watch.guards is not before:
+            base = self._readings(watch.sensors)
+            for scale in (1e-5, 1e-4, 1e-3, 3e-3, 1e-2, 3e-2):
+                for _ in range(4):
+                    r = moved(base, self.rng, scale)
+                    holds = watch.guards.hold(r)
+                    verdict, _ = self.kb.look(self.run_id, r)
+                    self.outcomes.append((holds, verdict))
+        return seen
+
+
+@pytest.mark.parametrize("faults", [[], ["slip@6"], ["displaced_part@3"], ["arm_offset@7:dy=0.01"]])
+def test_while_the_guards_hold_the_rules_find_nothing_changed(
+    kb: KnowledgeBase, program: Program, faults: list[str]
+) -> None:
+    monitor = Probing(kb, program, faults=faults)
+    monitor.run()
+    outcomes = monitor.outcomes
+    assert len(outcomes) > 100
+    wrong = [(h, v) for h, v in outcomes if h and v != LOOK_SAME]
+    assert not wrong, (
+        f"{len(wrong)} of {len(outcomes)} readings held the guards but changed the facts"
+    )
+    # and the guards are not vacuous: readings that change the facts break them
+    assert any(not h and v == LOOK_CHANGED for h, v in outcomes)
+    assert any(h for h, _ in outcomes)
+
+
+# -- the monitor at the physics rate ---------------------------------------
+
+
+class Counting(Monitor):
+    """A monitor that counts its looks, and those that called Prolog."""
+
+    looks = 0
+    in_prolog = 0
+
+    def _look(self, source: str, index: int, watch: _Watch, refresh: bool) -> Any:
+        self.looks += 1
+        return super()._look(source, index, watch, refresh)
+
+    def run(self) -> RunResult:
+        look = self.kb.look
+
+        def counted(*args: Any) -> Any:
+            self.in_prolog += 1
+            return look(*args)
+
+        self.kb.look = counted  # type: ignore[method-assign]
+        try:
+            return super().run()
+        finally:
+            del self.kb.look
+
+
+def motion_steps(result: RunResult) -> int:
+    events = result.events
+    return round((events[-1]["t"] - events[0]["t"]) * 240)
+
+
+def test_the_monitor_looks_at_every_physics_step_and_mostly_without_prolog(
+    kb: KnowledgeBase, program: Program
+) -> None:
+    every = Counting(kb, program)
+    result = every.run()
+    assert result.status == "completed"
+    assert abs(every.looks - motion_steps(result)) <= 30  # the last steps of each motion
+    assert every.in_prolog < 0.05 * every.looks
+    period = Counting(kb, program, look_steps=CONTROL_STEPS)
+    period.run()
+    assert abs(period.looks * CONTROL_STEPS - every.looks) <= 10 * CONTROL_STEPS
+
+
+@pytest.mark.parametrize(
+    "fault", ["slip@6", "slip@6:at=0.1", "slip@6:at=0.8", "slip@5:at=0.5", "slip@7:at=0.3"]
+)
+@pytest.mark.parametrize("seed", [0, 3])
+def test_a_slip_is_seen_in_the_same_instruction_and_no_later_than_at_30_hz(
+    kb: KnowledgeBase, program: Program, fault: str, seed: int
+) -> None:
+    def first_error(look_steps: int) -> tuple[RunResult, dict[str, Any]]:
+        r = Monitor(kb, program, faults=[fault], seed=seed, look_steps=look_steps).run()
+        detected = [e for e in r.events if e["type"] in ("error_detected", "precondition_failed")]
+        assert detected, r.events
+        return r, detected[0]
+
+    fast, seen = first_error(1)
+    slow, seen_slowly = first_error(CONTROL_STEPS)
+    assert (seen["instruction"], seen.get("phase")) == (
+        seen_slowly["instruction"],
+        seen_slowly.get("phase"),
+    )
+    assert seen["t"] <= seen_slowly["t"]
+    assert fast.status == slow.status
+    assert fast.final_world["on_fixture"] == slow.final_world["on_fixture"]
+
+
+def test_a_sensor_rule_added_mid_motion_is_watched_from_then_on(
+    kb: KnowledgeBase, program: Program
+) -> None:
+    # a keep-out zone the carry passes through: nothing the built-in watch reads
+    rule = "sensor_rule(t_keep_out, if [arm_position(xyz(_, Y, _)), Y > 0.1] then part_misplaced(zone))."
+    sensors: list[tuple[int, list[str]]] = []
+
+    class AddingMidway(Monitor):
+        looks_in_6 = 0
+
+        def _look(self, source: str, index: int, watch: _Watch, refresh: bool) -> Any:
+            if source == "program" and index == 6:
+                self.looks_in_6 += 1
+                if self.looks_in_6 == 20:  # the carry is under way
+                    version = self.kb.rule_set_version() + 1
+                    self.kb.add_rules(rule, "t-keep-out", version)
+                sensors.append((self.looks_in_6, list(watch.sensors)))
+            return super()._look(source, index, watch, refresh)
+
+    try:
+        r = AddingMidway(kb, program).run()
+    finally:
+        kb.remove_rules("t-keep-out", kb.rule_set_version() + 1)
+    assert all("arm_position" not in s for n, s in sensors if n <= 20)
+    assert any("arm_position" in s for n, s in sensors if n > 20)
+    (error, *_) = [e for e in r.events if e["type"] == "error_detected"]
+    assert (error["instruction"], error["phase"]) == (6, "during")
+    assert "part_misplaced(zone)" in error["unexpected"]
+    assert error["rules_in_force"] > 0
+    started = next(
+        e for e in r.events if e["type"] == "instruction_started" and e["instruction"] == 6
+    )
+    assert error["t"] > started["t"] + 20 / 240  # seen after the rule came, before the move ended
+
+
+def test_the_guards_keep_the_nearest_frame_the_nearest(kb: KnowledgeBase) -> None:
+    # two frames 5 mm apart, both within arm_position_tolerance (4 mm) of a point between
+    source = (
+        "FRAME a AT (0.4, 0.0, 0.2)\nFRAME b AT (0.405, 0.0, 0.2)\n"
+        "MOVE ARM TO a\nOPEN HAND TO 0.08\n"
+    )
+    program = parse_program(source, kb)
+    readings = {
+        "touching": [],
+        "gripper_width": 0.08,
+        "gripper_target": 0.08,
+        "arm_position": [0.4015, 0.0, 0.2],
+        "parts": [],
+    }
+    kb.start_run("t_near", program.kb_declarations(), program.kb_instructions(), readings)
+    try:
+        step = kb.expect("t_near", "program", 2)  # the hand opens: the arm must stay at a
+        assert step["watch"] == ["arm_position"]
+        verdict, spec = kb.look("t_near", {"arm_position": readings["arm_position"]})
+        assert verdict == LOOK_SAME and spec is not None
+        guards = Guards(spec)
+        for x in (0.4005, 0.4015, 0.4024, 0.4026, 0.403, 0.4035, 0.4039):
+            r = {"arm_position": [x, 0.0, 0.2]}
+            held, (verdict, _) = guards.hold(r), kb.look("t_near", r)
+            assert not held or verdict == LOOK_SAME, x
+            assert held == (x < 0.4025), x  # past half way b is the nearer
+    finally:
+        kb.end_run("t_near")
