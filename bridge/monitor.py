@@ -51,8 +51,8 @@ PLACE_TOLERANCE = 0.02  # m: a part is on the fixture when its centre is this cl
 # few hundred instructions a few minutes; longer is a program (or a fault) that never ends.
 MAX_SIMULATED_SECONDS = 900.0
 # While nothing changes, the looks at every step read only the watched sensors; CurrentModel
-# is read whole this often (every 1/4 s of simulated time), for those who follow the run.
-MODEL_REFRESH_STEPS = 60
+# is read whole this often (every 1/2 s of simulated time), for those who follow the run.
+MODEL_REFRESH_STEPS = 120
 
 Event = dict[str, Any]
 EventSink = Callable[[Event], None]

@@ -111,4 +111,14 @@ Lengths are in metres.
 %
 %   @error existence_error(setting, Name) if there is no such setting.
 kb_setting(Name, Value) :-
-    setting(kb_settings:Name, Value).
+    (   setting_value(Name, V)
+    ->  Value = V
+    ;   setting(kb_settings:Name, V),
+        assertz(setting_value(Name, V)),
+        Value = V
+    ).
+
+% Settings are fixed once loaded (nothing sets them): each is looked up
+% in library(settings) once, and kept here (that lookup costs as much as a
+% sensor rule, and the monitor reads a dozen settings at every look).
+:- dynamic setting_value/2.

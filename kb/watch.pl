@@ -5,6 +5,7 @@
 :- use_module(library(lists), [member/2, append/3]).
 :- use_module(library(apply), [foldl/4, maplist/3, maplist/4]).
 :- use_module(library(occurs), [sub_term/2]).
+:- use_module(library(yall), [(>>)/3]).
 :- use_module(library(pairs), [pairs_values/2, pairs_keys_values/3]).
 :- use_module(library(solution_sequences), [limit/2]).
 :- use_module(world, [with_model/3]).
@@ -56,7 +57,7 @@ part's x; 1-4 are x, y, z and tilt) or `[Op|Args]` with Op one of
 %   change.
 guards(Run, Plan, Watched, Readings, Remembered, Guards) :-
     symbolic_readings(Readings, Terms),
-    nb_setval(reprise_guards, []),
+    retractall(noted(_)),
     catch(( symbolic_interpret(Run, Plan, Terms, Remembered, Facts),
             (   member(F, Facts), fact_attribute(F, A), memberchk(A, Watched), has_value(F)
             ->  Outcome = none              % a watched fact holds a sensor's number
@@ -64,8 +65,7 @@ guards(Run, Plan, Watched, Readings, Remembered, Guards) :-
             ) ),
           Error,
           not_compilable(Error, Outcome)),
-    nb_getval(reprise_guards, Found),
-    nb_setval(reprise_guards, []),
+    findall(G, retract(noted(G)), Found),
     (   Outcome == found
     ->  sort(Found, Tests),
         findall(K-V, ( member(K, [touching, parts]), get_dict(K, Readings, V0),
@@ -121,41 +121,57 @@ numbered(Path, I, V, '$v'(Slot, V)) :-
 % The rules, as kb_sensing:interpret/5 applies them
 % ---------------------------------------------------------------------
 
+% The model holds each fact as Fact-Shape, Shape the fact with its sensor
+% numbers as variables: what a pattern is matched against first.
 symbolic_interpret(Run, Plan, Readings0, Remembered, Facts) :-
-    append(Readings0, Remembered, Readings),
+    append(Readings0, Remembered, Readings1),
+    maplist(shaped, Readings1, Readings),
     kb_setting(max_facts_per_rule, Max),
-    foldl(apply_stratum(Run, Readings, Max), Plan, [], Concluded),
+    foldl(apply_stratum(Run, Readings, Max), Plan, []-Readings, Concluded-_),
     keysort(Concluded, Sorted),
     pairs_values(Sorted, Facts).
 
-apply_stratum(Run, Readings, Max, stratum(false, Rules), C0, C) :- !,
-    foldl(apply_rule(Run, Readings, Max), Rules, C0, C).
-apply_stratum(Run, Readings, Max, stratum(true, Rules), C0, C) :-
-    foldl(apply_rule(Run, Readings, Max), Rules, C0, C1),
-    (   C1 == C0 -> C = C1 ; apply_stratum(Run, Readings, Max, stratum(true, Rules), C1, C) ).
+shaped(F, F-S) :- value_free(F, S, shape).
 
-apply_rule(Run, Readings, Max, rule(Pos, _, _, Data, Conclusion, _), C0, C) :-
-    pairs_values(C0, Facts0),
-    append(Readings, Facts0, Known),
+apply_stratum(Run, Readings, Max, stratum(false, Rules), S0, S) :- !,
+    foldl(apply_rule(Run, Readings, Max), Rules, S0, S).
+apply_stratum(Run, Readings, Max, stratum(true, Rules), S0, S) :-
+    foldl(apply_rule(Run, Readings, Max), Rules, S0, S1),
+    S0 = C0-_, S1 = C1-_,
+    (   C1 == C0 -> S = S1 ; apply_stratum(Run, Readings, Max, stratum(true, Rules), S1, S) ).
+
+% As kb_sensing's apply_sensor_rule/6: Concluded-Known, Known made again
+% only when a fact was concluded.
+apply_rule(Run, Readings, Max, rule(Pos, _, _, Data, Conclusion, _), C0-Known, C-Known1) :-
     Max1 is Max + 1,
     findall(Conclusion, limit(Max1, with_model(Run, Known, conditions(Data))), Cs),
     (   length(Cs, N), N > Max -> throw(not_compilable(max_facts_per_rule)) ; true ),
-    foldl(add_new(Pos), Cs, C0, C).
+    foldl(add_new(Pos), Cs, C0, C),
+    (   C == C0
+    ->  Known1 = Known
+    ;   pairs_values(C, Facts),
+        maplist(shaped, Facts, Shaped),
+        append(Readings, Shaped, Known1)
+    ).
 
 % As kb_sensing's add_new/4; two facts that differ only in numbers that
 % are equal now are one fact now, and may not be later.
 add_new(Pos, F, C0, C) :-
     (   memberchk(_-F, C0)
     ->  C = C0
-    ;   has_value(F), value_free(F, V), member(_-G, C0), value_free(G, V)
+    ;   has_value(F), value_free(F, V, value), member(_-G, C0), value_free(G, V, value)
     ->  throw(not_compilable(F))
     ;   C = [Pos-F|C0]
     ).
 
-value_free(T, T) :- var(T), !.
-value_free('$v'(_, V), V) :- !.
-value_free(T, T) :- atomic(T), !.
-value_free(T, F) :- T =.. [N|As], maplist(value_free, As, Bs), F =.. [N|Bs].
+% T with each sensor number as its value now (value), or as a variable (shape).
+value_free(T, T, _) :- var(T), !.
+value_free('$v'(_, V), X, How) :- !, ( How == value -> X = V ; true ).
+value_free(T, T, _) :- atomic(T), !.
+value_free(T, F, How) :-
+    T =.. [N|As],
+    maplist([A, B]>>value_free(A, B, How), As, Bs),
+    F =.. [N|Bs].
 
 % As kb_models:condition/1.
 conditions([]).
@@ -190,7 +206,8 @@ condition(C) :-
 
 holds(F) :-
     b_getval(reprise_model, model(_, Facts)),
-    member(G, Facts),
+    member(G-Shape, Facts),
+    \+ F \= Shape,                  % the same but for numbers from sensors
     match(F, G).
 
 % F = G as unification, where a number from a sensor may only meet a
@@ -288,9 +305,11 @@ test(Op, A, B) :-
     ),
     Outcome == 1.
 
+% Noted where backtracking does not undo it: the guards of the paths not
+% taken count too.
+:- thread_local noted/1.
 note(Guard) :-
-    nb_getval(reprise_guards, Gs),
-    nb_setval(reprise_guards, [Guard|Gs]).
+    assertz(noted(Guard)).
 
 % As kb_world:position/2 and dist/3.
 position(P, Pos) :-

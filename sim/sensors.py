@@ -33,26 +33,26 @@ TILT_NOISE = 0.5
 
 
 SENSORS = ("touching", "parts", "gripper_width", "gripper_target", "arm_position")
-NOISE_BLOCK = 4096  # standard normal draws made at a time
 CAMERA_STEPS = CONTROL_STEPS  # physics steps between camera frames (1/30 s): at each period's end
+NOISE_TABLE = 1 << 16  # standard normal draws a run's noise is taken from
+# Which draw a measurement takes: its channel (CHANNELS, then 4 for each part) and the step.
+CHANNELS = {"gripper_width": 0, "arm_x": 1, "arm_y": 2, "arm_z": 3, "parts": 4}
+STEP_STRIDE, CHANNEL_STRIDE = 7919, 104729  # primes
 
 
 class Noise:
     """Measurement noise from a seeded generator: the same seed gives the same
-    noise. Draws are made a block at a time (a reading at every physics step
-    would otherwise pay for a call into numpy per number)."""
+    noise. A measurement's noise depends on what is measured and at which
+    physics step, not on how often anything was read before: a monitor that
+    looks at every step reads, at the end of a control period, what one that
+    looks once a period reads there."""
 
     def __init__(self, rng: np.random.Generator) -> None:
-        self._rng = rng
-        self._block: list[float] = []
-        self._next = 0
+        self._table: list[float] = rng.standard_normal(NOISE_TABLE).tolist()
 
-    def draw(self, sigma: float) -> float:
-        if self._next == len(self._block):
-            self._block = self._rng.standard_normal(NOISE_BLOCK).tolist()
-            self._next = 0
-        self._next += 1
-        return sigma * self._block[self._next - 1]
+    def at(self, step: int, channel: int) -> float:
+        """A standard normal draw for ``channel`` at physics step ``step``."""
+        return self._table[(step * STEP_STRIDE + channel * CHANNEL_STRIDE) % NOISE_TABLE]
 
 
 class Sensors:
@@ -69,7 +69,7 @@ class Sensors:
     ) -> None:
         self.world = world
         self.faults = list(faults)
-        self._draw = noise.draw if noise is not None else lambda _: 0.0
+        self._noise = noise
         self._frame: tuple[int, list[list[Any]]] | None = None  # (step, poses)
 
     def read(self, sensors: Iterable[str] = SENSORS) -> dict[str, Any]:
@@ -83,6 +83,7 @@ class Sensors:
         """
         world, draw = self.world, self._draw
         readings: dict[str, Any] = {}
+        g, ax, ay, az = (CHANNELS[c] for c in ("gripper_width", "arm_x", "arm_y", "arm_z"))
         for sensor in sensors:
             if sensor == "touching":
                 touching = world.finger_contacts()
@@ -90,16 +91,26 @@ class Sensors:
                     touching = fault.filter_touch(touching)
                 readings[sensor] = touching
             elif sensor == "gripper_width":
-                readings[sensor] = round(world.gripper_width() + draw(WIDTH_NOISE), 5)
+                readings[sensor] = round(world.gripper_width() + draw(g, WIDTH_NOISE), 5)
             elif sensor == "gripper_target":
                 readings[sensor] = round(world.hand_target, 5)
             elif sensor == "arm_position":
-                readings[sensor] = [round(v + draw(ARM_NOISE), 5) for v in world.grasp_position()]
+                x, y, z = world.grasp_position()
+                readings[sensor] = [
+                    round(x + draw(ax, ARM_NOISE), 5),
+                    round(y + draw(ay, ARM_NOISE), 5),
+                    round(z + draw(az, ARM_NOISE), 5),
+                ]
             elif sensor == "parts":
                 readings[sensor] = [list(pose) for pose in self._camera()]
             else:
                 raise ValueError(f"no sensor {sensor!r}: the sensors are {', '.join(SENSORS)}")
         return readings
+
+    def _draw(self, channel: int, sigma: float) -> float:
+        if self._noise is None:
+            return 0.0
+        return sigma * self._noise.at(self.world.steps, channel)
 
     def _camera(self) -> list[list[Any]]:
         """The last frame: taken now when none was taken since the last frame time."""
@@ -107,15 +118,16 @@ class Sensors:
         due = world.steps - world.steps % CAMERA_STEPS
         if self._frame is None or self._frame[0] != due:
             poses = []
-            for name in sorted(world.parts):
+            for k, name in enumerate(sorted(world.parts)):
                 (x, y, z), tilt = world.part_pose(name)
+                c = CHANNELS["parts"] + 4 * k
                 poses.append(
                     [
                         name,
-                        round(x + draw(PART_NOISE), 4),
-                        round(y + draw(PART_NOISE), 4),
-                        round(z + draw(PART_NOISE), 4),
-                        round(max(0.0, tilt + draw(TILT_NOISE)), 1),
+                        round(x + draw(c, PART_NOISE), 4),
+                        round(y + draw(c + 1, PART_NOISE), 4),
+                        round(z + draw(c + 2, PART_NOISE), 4),
+                        round(max(0.0, tilt + draw(c + 3, TILT_NOISE)), 1),
                     ]
                 )
             self._frame = (due, poses)
