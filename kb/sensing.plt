@@ -81,4 +81,32 @@ test(positive_circles_run_to_a_fixpoint,
     readings([], 0.0401, 0.04, [0.3, 0, 0.4], Facts),
     memberchk(t_a, Facts), memberchk(t_b, Facts), memberchk(t_c, Facts).
 
+test(a_rule_nothing_reads_is_put_where_ordering_all_would_put_it,
+     [setup(setup), cleanup((cleanup, kb_rulebase:remove_origin(t_sink, 0, _)))]) :-
+    kb_rulebase:add_rules_text("sensor_rule(t_wide, if [not object_held, gripper_width(W), W > 0.07] then t_wide_open).",
+                               t_sink, 0, _, none),
+    sensor_strata(Added),
+    kb_rulebase:order_sensor_rules,             % every rule ordered again
+    sensor_strata(Ordered),
+    Added == Ordered,
+    readings([], 0.08, 0.08, [0.3, 0, 0.4], Facts),
+    memberchk(t_wide_open, Facts).
+test(the_watch_leaves_out_rules_that_need_a_fact_not_there) :-
+    sensor_watch([part_misplaced], [], _, Nothing),
+    Nothing == [],
+    sensor_watch([part_misplaced], [part_placed(cube1, pickup)], _, Sensors),
+    Sensors == [parts],
+    sensor_watch([object_held, clear_hand], [], _, Hand),
+    Hand == [gripper_target, gripper_width, touching].
+test(a_rule_is_applied_only_to_readings_it_can_use,
+     [setup(setup), cleanup((cleanup, kb_rulebase:remove_origin(t_inert, 0, _)))]) :-
+    kb_rulebase:add_rules_text("sensor_rule(t_inert, if [finger_touch(t_nowhere)] then t_never).",
+                               t_inert, 0, _, none),
+    once(kb_sensing:sensor_rule_at(P, _, rule(_, t_inert, _, _, _, _))),
+    readings_terms(_{touching: ["left"], gripper_width: 0.05}, Rs),
+    kb_sensing:applicable(Rs, Ps), \+ memberchk(P, Ps),
+    kb_sensing:applicable([finger_touch(t_nowhere)|Rs], Ps2), memberchk(P, Ps2),
+    interpret(r_sense, [finger_touch(t_nowhere)|Rs], [], Facts),
+    memberchk(t_never, Facts).
+
 :- end_tests(kb_sensing).

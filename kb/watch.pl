@@ -345,6 +345,7 @@ knowing_that(_, Depth) :-
     throw(not_compilable(depth)).
 knowing_that(K, Depth) :-
     D1 is Depth + 1,
+    (   callable(K) -> functor(K, N, A), functor(Head, N, A) ; true ),  % its clauses only
     clause(kb_rules:knowing_that(Head), Body),
     match(Head, K),
     (   cut_at(Body, Before, After)
