@@ -50,9 +50,6 @@ PLACE_TOLERANCE = 0.02  # m: a part is on the fixture when its centre is this cl
 # A run stops after this much simulated time: the paper's program takes 10 s, a long one of a
 # few hundred instructions a few minutes; longer is a program (or a fault) that never ends.
 MAX_SIMULATED_SECONDS = 900.0
-# While nothing changes, the looks at every step read only the watched sensors; CurrentModel
-# is read whole this often (every 1/2 s of simulated time), for those who follow the run.
-MODEL_REFRESH_STEPS = 120
 
 Event = dict[str, Any]
 EventSink = Callable[[Event], None]
@@ -364,7 +361,7 @@ class Monitor:
                         self._fault_event(fault.during(world, fault_at, progress), fault, at)
                 if self.mode != "full" or steps % self.look_steps:
                     continue
-                seen = self._look(source, index, watch, steps % MODEL_REFRESH_STEPS == 0)
+                seen = self._look(source, index, watch)
                 if seen is not None and (seen.missing or seen.unexpected):
                     trouble = _Discrepancy(
                         "during", seen.missing, seen.unexpected, seen.rules_version, world.steps
@@ -388,27 +385,26 @@ class Monitor:
             self.kb.sense(self.run_id, readings)
         return None
 
-    def _look(self, source: str, index: int, watch: _Watch, refresh: bool) -> Observation | None:
+    def _look(self, source: str, index: int, watch: _Watch) -> Observation | None:
         """One look while a step runs: read the watched sensors and test them, by
         the guards the last look in the knowledge base gave while they hold and the
         rules are those they were made with, else in the knowledge base; when the
-        watched facts changed, or ``refresh`` says CurrentModel is due, read the
-        rest too and observe.
+        watched facts changed, read the rest too and observe (CurrentModel is read
+        whole then, and at the end of the step: between, nothing watched changed).
 
         Returns:
             What observe found, or None when it was not called.
         """
         readings = self._readings(watch.sensors)
         if watch.holds(readings, self.kb.rule_changes()):
-            verdict = LOOK_SAME
-        else:
+            return None
+        verdict, guards = self.kb.look(self.run_id, readings)
+        if verdict == WATCH_STALE:
+            watch.sensors = self.kb.watch(self.run_id)
+            readings = self._readings(watch.sensors)
             verdict, guards = self.kb.look(self.run_id, readings)
-            if verdict == WATCH_STALE:
-                watch.sensors = self.kb.watch(self.run_id)
-                readings = self._readings(watch.sensors)
-                verdict, guards = self.kb.look(self.run_id, readings)
-            watch.guarded(guards if verdict == LOOK_SAME else None, self.kb.rule_changes())
-        if verdict == LOOK_SAME and not refresh:
+        watch.guarded(guards if verdict == LOOK_SAME else None, self.kb.rule_changes())
+        if verdict == LOOK_SAME:
             return None
         # the readings the look made, and the others of the same moment
         readings |= self._readings(s for s in SENSORS if s not in readings)

@@ -427,7 +427,25 @@ bounded_list_to_set(L, S) :- check_sort(L), list_to_set(L, S).
 check_sort(L) :-
     check_list(L),
     kb_setting(max_sort_size, Max),
-    (   term_size_within(L, Max) -> true ; too_long(max_sort_size, Max) ).
+    (   flat_size(L, 0, Size) -> Size =< Max   % numbers, names and pairs of them
+    ;   term_size_within(L, Max)
+    ->  true
+    ;   too_long(max_sort_size, Max)
+    ).
+
+% The size of a list of numbers, atoms and Key-Value pairs of them, as
+% term_size_within/2 counts it (3 for each cell and each pair, 1 and its
+% length for each atom): what most sorts sort (distances to places).
+flat_size([], S0, S) :- S is S0 + 1.
+flat_size([E|Es], S0, S) :-
+    (   E = K-V -> atomic_size(K, SK), atomic_size(V, SV), S1 is S0 + 8 + SK + SV
+    ;   atomic_size(E, SE), S1 is S0 + 4 + SE
+    ),
+    flat_size(Es, S1, S).
+
+atomic_size(X, 0) :- float(X), !.
+atomic_size(X, N) :- integer(X), !, N is msb(abs(X) + 1) // 3.
+atomic_size(X, N) :- atom(X), atom_length(X, N).
 
 % Term has at most Max nodes and characters of text, shared parts counted
 % as often as they occur (so a term with shared parts is as large as the

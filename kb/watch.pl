@@ -257,9 +257,6 @@ arith(E, _) :- var(E), !, throw(not_compilable(unbound)).
 arith(V, V) :- V = '$v'(_, _), !.
 arith(N, N) :- number(N), !.
 arith(E, V) :-
-    \+ has_value(E), !,
-    V is E.
-arith(E, V) :-
     compound(E),
     compound_name_arity(E, Op, N),
     operation(Op, N), !,
@@ -267,6 +264,9 @@ arith(E, V) :-
     maplist(arith, As, Vs),
     F =.. [Op|Vs],
     eval(F, V).
+arith(E, V) :-                  % any other evaluable, of no sensor number (pi, cot(1))
+    \+ has_value(E), !,
+    V is E.
 arith(E, _) :-
     throw(not_compilable(E)).
 
@@ -277,14 +277,22 @@ operation(-, 1). operation(abs, 1). operation(sqrt, 1).
 
 % F applied to values: a number when none is from a sensor.
 eval(F, V) :-
-    F =.. [Op|Args],
-    (   maplist(number, Args)
+    compound_name_arguments(F, Op, Args),
+    eval(Args, Op, F, V).
+
+eval([A], Op, F, V) :-
+    (   number(A)
     ->  V is F
-    ;   maplist(value_of, Args, Xs),
-        G =.. [Op|Xs],
-        X is G,
-        maplist(expression, Args, Es),
-        V = '$v'([Op|Es], X)
+    ;   value_of(A, X), G =.. [Op, X], XV is G,
+        expression(A, E),
+        V = '$v'([Op, E], XV)
+    ).
+eval([A, B], Op, F, V) :-
+    (   number(A), number(B)
+    ->  V is F
+    ;   value_of(A, XA), value_of(B, XB), G =.. [Op, XA, XB], XV is G,
+        expression(A, EA), expression(B, EB),
+        V = '$v'([Op, EA, EB], XV)
     ).
 
 value_of('$v'(_, X), X) :- !.

@@ -108,9 +108,8 @@ class Sensors:
         return readings
 
     def _draw(self, channel: int, sigma: float) -> float:
-        if self._noise is None:
-            return 0.0
-        return sigma * self._noise.at(self.world.steps, channel)
+        noise = self._noise
+        return 0.0 if noise is None else sigma * noise.at(self.world.steps, channel)
 
     def _camera(self) -> list[list[Any]]:
         """The last frame: taken now when none was taken since the last frame time."""

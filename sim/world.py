@@ -106,6 +106,7 @@ class World:
     hand_offset: float = 0.0  # added to every hand target
     arm_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # added to move targets
     move_goal: tuple[float, float, float] | None = None  # where the move under way goes
+    _part_bodies: set[int] = field(default_factory=set, repr=False)  # of self.parts
 
     # -- set-up ---------------------------------------------------------
 
@@ -161,6 +162,7 @@ class World:
         )
         part = Part(name, body, size, slot, centre)
         self.parts[name] = part
+        self._part_bodies.add(body)
         return part
 
     def feeder_part(self, slot: int) -> Part | None:
@@ -183,6 +185,7 @@ class World:
     def remove_part(self, name: str) -> None:
         """Take a part out of the world."""
         part = self.parts.pop(name)
+        self._part_bodies.discard(part.body)
         pybullet.removeBody(part.body, physicsClientId=self.client)
 
     # -- motion ---------------------------------------------------------
@@ -295,14 +298,14 @@ class World:
 
     def finger_contacts(self) -> list[str]:
         """The fingers (``left``, ``right``) touching some part."""
-        bodies = {part.body for part in self.parts.values()}
+        bodies, robot, client = self._part_bodies, self.robot, self.client
         return [
             name
             for name, link in zip(FINGER_NAMES, FINGER_JOINTS, strict=True)
             if any(
                 contact[2] in bodies  # the body the finger touches
                 for contact in pybullet.getContactPoints(
-                    self.robot, linkIndexA=link, physicsClientId=self.client
+                    robot, linkIndexA=link, physicsClientId=client
                 )
             )
         ]

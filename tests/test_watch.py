@@ -109,9 +109,9 @@ class Probing(Monitor):
             tuple[bool, int]
         ] = []  # (the guards held, the knowledge base's verdict)
 
-    def _look(self, source: str, index: int, watch: _Watch, refresh: bool) -> Any:
+    def _look(self, source: str, index: int, watch: _Watch) -> Any:
         before = watch.guards
-        seen = super()._look(source, index, watch, refresh)
+        seen = super()._look(source, index, watch)
         if watch.guards is not None and watch.guards is not before:
             base = self._readings(watch.sensors)
             for scale in (1e-5, 1e-4, 1e-3, 3e-3, 1e-2, 3e-2):
@@ -149,9 +149,9 @@ class Counting(Monitor):
     looks = 0
     in_prolog = 0
 
-    def _look(self, source: str, index: int, watch: _Watch, refresh: bool) -> Any:
+    def _look(self, source: str, index: int, watch: _Watch) -> Any:
         self.looks += 1
-        return super()._look(source, index, watch, refresh)
+        return super()._look(source, index, watch)
 
     def run(self) -> RunResult:
         look = self.kb.look
@@ -219,14 +219,14 @@ def test_a_sensor_rule_added_mid_motion_is_watched_from_then_on(
     class AddingMidway(Monitor):
         looks_in_6 = 0
 
-        def _look(self, source: str, index: int, watch: _Watch, refresh: bool) -> Any:
+        def _look(self, source: str, index: int, watch: _Watch) -> Any:
             if source == "program" and index == 6:
                 self.looks_in_6 += 1
                 if self.looks_in_6 == 20:  # the carry is under way
                     version = self.kb.rule_set_version() + 1
                     self.kb.add_rules(rule, "t-keep-out", version)
                 sensors.append((self.looks_in_6, list(watch.sensors)))
-            return super()._look(source, index, watch, refresh)
+            return super()._look(source, index, watch)
 
     try:
         r = AddingMidway(kb, program).run()
