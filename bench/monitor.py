@@ -11,8 +11,11 @@ turns):
   watched sensors, apply the watch's rules (``look``);
 - ``interpret_p50_us``: one full interpretation (``observe``: every sensor
   read through every sensor rule into CurrentModel, and compared), as made
-  when a look finds a change, every 1/4 s for CurrentModel, and at the end
-  of each instruction;
+  when a look finds a change and at the end of each instruction;
+- ``interpret_inferences_p50`` and ``interpret_again_p50_us``: what bounds
+  it: its Prolog inferences, and its time when made again at once with the
+  same readings (its data still in the caches, as it is not after the
+  physics step before it);
 - ``slip_detection_latency_s``: simulated time from the slip to the look
   that sees it (``error_detected``), and ``..._30hz_s`` the same when the
   monitor looks once a control period, as it did before;
@@ -116,6 +119,35 @@ def timed_calls(
     return calls.seconds
 
 
+def interpretations(kb: KnowledgeBase, program: Program, runs: int) -> dict[str, float]:
+    """What bounds a full interpretation: its inferences, and its time when made again
+    at once with the same readings (warm), against its time in the run."""
+    import janus_swi as janus  # the knowledge base's Prolog, to count its inferences
+
+    original = kb.observe
+    inferences, warm = [], []
+
+    def observe(*args: Any) -> Any:
+        before = janus.query_once("statistics(inferences, I)")["I"]
+        answer = original(*args)
+        inferences.append(janus.query_once("statistics(inferences, I)")["I"] - before)
+        start = time.perf_counter()
+        original(*args)  # the same again: the caches hold what it needs
+        warm.append(time.perf_counter() - start)
+        return answer
+
+    kb.observe = observe  # type: ignore[method-assign]
+    try:
+        for _ in range(runs):
+            run(kb, program, [], "full")
+    finally:
+        del kb.observe
+    return {
+        "interpret_inferences_p50": statistics.median(inferences),
+        "interpret_again_p50_us": p50_us(warm),
+    }
+
+
 def slip_latency(kb: KnowledgeBase, program: Program, look_steps: int) -> float:
     events = run(kb, program, ["slip@6"], "full", look_steps).events
     (injected,) = [e for e in events if e["type"] == "fault_injected"]
@@ -179,6 +211,7 @@ def main() -> None:
         "checks_per_sim_second": round(rate, 1),
         "check_p50_us": check,
         "interpret_p50_us": p50_us(timed_calls(kb, "observe", program, [], args.runs)),
+        **interpretations(kb, program, args.runs),
         "slip_detection_latency_s": slip_latency(kb, program, 1),
         "slip_detection_latency_30hz_s": slip_latency(kb, program, CONTROL_STEPS),
         "plan_p50_ms": plan,

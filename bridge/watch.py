@@ -26,20 +26,28 @@ from typing import Any
 
 Readings = dict[str, Any]
 
-# operation/arity: how its text is written
+# operation/arity: how its text is written. Each result goes through f(), which raises where
+# SWI-Prolog raises (a float overflow or an undefined result, where Python would go on with
+# inf, nan or a complex number): a guard that Prolog could not compute does not hold.
 OPERATIONS: dict[tuple[str, int], str] = {
-    ("+", 2): "({} + {})",
-    ("-", 2): "({} - {})",
-    ("*", 2): "({} * {})",
-    ("/", 2): "({} / {})",
-    ("**", 2): "({} ** {})",
+    ("+", 2): "f({} + {})",
+    ("-", 2): "f({} - {})",
+    ("*", 2): "f({} * {})",
+    ("/", 2): "f({} / {})",
+    ("**", 2): "f({} ** {})",
     ("min", 2): "min({}, {})",
     ("max", 2): "max({}, {})",
     ("-", 1): "(-{})",
     ("abs", 1): "abs({})",
-    ("sqrt", 1): "sqrt({})",
+    ("sqrt", 1): "f(sqrt({}))",
 }
 COMPARISONS = {"<": "<", ">": ">", "=<": "<=", ">=": ">=", "=:=": "==", "=\\=": "!="}
+
+
+def _finite(x: Any) -> float:
+    if type(x) is not float or not math.isfinite(x):
+        raise ArithmeticError(f"{x!r}: not a finite float")
+    return x
 
 
 class Guards:
@@ -66,14 +74,22 @@ class Guards:
         for op, left, right, outcome in spec["guards"]:
             if op not in COMPARISONS or outcome not in (0, 1):
                 raise ValueError(f"not a guard: {[op, left, right, outcome]!r}")
-            test = f"{self._text(left)} {COMPARISONS[op]} {self._text(right)}"
+            try:
+                test = f"{self._text(left)} {COMPARISONS[op]} {self._text(right)}"
+            except RecursionError:
+                raise ValueError("a guard too deep to write out") from None
             lines.append(f"    if {'not ' if outcome else ''}({test}): return False")
         lines.append("    return True")
         namespace: dict[str, Any] = {
             "sqrt": math.sqrt,
+            "f": _finite,
             "__builtins__": {"min": min, "max": max, "abs": abs},
         }
-        exec(compile("\n".join(lines), "<guards>", "exec"), namespace)
+        try:
+            code = compile("\n".join(lines), "<guards>", "exec")
+        except (SyntaxError, RecursionError, MemoryError) as e:  # too deep for Python's parser
+            raise ValueError(f"guards too deep to compile: {e}") from None
+        exec(code, namespace)  # text made above from the tables and numbers only
         self._tests: Callable[[Readings], bool] = namespace["tests"]
 
     def hold(self, readings: Readings) -> bool:
@@ -92,9 +108,13 @@ class Guards:
         if isinstance(expression, bool) or not isinstance(expression, (int, float, list)):
             raise ValueError(f"not an expression: {expression!r}")
         if not isinstance(expression, list):
-            if not math.isfinite(expression):
-                raise ValueError(f"not a finite number: {expression!r}")
-            return f"({expression!r})"
+            # as SWI-Prolog computes with a number beside a float: as a float (the
+            # knowledge base gives no integer that is not exactly one)
+            if not math.isfinite(expression) or (
+                isinstance(expression, int) and abs(expression) > 2**53
+            ):
+                raise ValueError(f"not a number a guard computes with: {expression!r}")
+            return f"({float(expression)!r})"
         if not expression:
             raise ValueError("an empty expression")
         head, *rest = expression

@@ -90,6 +90,8 @@ Lengths are in metres.
            'Deepest term a fact prints in full; deeper parts print as ... (a rule may build terms of any depth, text must stay small).').
 
 % Limits of the recovery search and of recovery at run time.
+:- setting(max_guard_size, nonneg, 200,
+           'Largest expressions (in operations, readings and numbers, shared parts counted as often as they occur) one per-step guard may compare (kb/watch.pl): a distance to a frame is 18; past this the per-step test stays in Prolog.').
 :- setting(max_added_clauses, nonneg, 200000,
            'Clauses users may add in all: every check of a new text looks over the knowledge base, and 200,000 keep it within max_seconds_per_call.').
 

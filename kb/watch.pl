@@ -292,8 +292,14 @@ eval([A, B], Op, F, V) :-
     ->  V is F
     ;   value_of(A, XA), value_of(B, XB), G =.. [Op, XA, XB], XV is G,
         expression(A, EA), expression(B, EB),
+        maplist(exact_as_float, [EA, EB]),
         V = '$v'([Op, EA, EB], XV)
     ).
+
+% A number beside a sensor's is compared and computed with as a float (as
+% SWI-Prolog and Python both do): an integer past 2^53 is not one exactly.
+exact_as_float(E) :-
+    (   integer(E), abs(E) > 9007199254740992 -> throw(not_compilable(E)) ; true ).
 
 value_of('$v'(_, X), X) :- !.
 value_of(X, X).
@@ -308,6 +314,7 @@ test(Op, A, B) :-
     (   compare_values(Op, XA, XB) -> Outcome = 1 ; Outcome = 0 ),
     (   ( A = '$v'(_, _) ; B = '$v'(_, _) )
     ->  expression(A, EA), expression(B, EB),
+        maplist(exact_as_float, [EA, EB]),
         note([Op, EA, EB, Outcome])
     ;   true
     ),
@@ -317,7 +324,22 @@ test(Op, A, B) :-
 % taken count too.
 :- thread_local noted/1.
 note(Guard) :-
+    Guard = [_, Left, Right, _],
+    kb_setting(max_guard_size, Max),
+    (   size_left(Left, Max, L1), size_left(Right, L1, L2), L2 >= 0
+    ->  true
+    ;   throw(not_compilable(too_large))
+    ),
     assertz(noted(Guard)).
+
+% The nodes of an expression (its tree: shared parts as often as they
+% occur), counted down from Left0, stopping below 0.
+size_left(_, Left, Left) :- Left < 0, !.
+size_left([r|_], Left0, Left) :- !, Left is Left0 - 1.
+size_left([_|Args], Left0, Left) :- !,
+    Left1 is Left0 - 1,
+    foldl(size_left, Args, Left1, Left).
+size_left(_, Left0, Left) :- Left is Left0 - 1.
 
 % As kb_world:position/2 and dist/3.
 position(P, Pos) :-
@@ -422,18 +444,22 @@ sort_key(E, K-E) :-
     ),
     no_value(K).
 
+% Two neighbours are in order by their values only when both are numbers,
+% or both pairs with numbers for keys; otherwise standard order puts them
+% by their kinds (a number before a pair), whatever the values.
 order_guards([]).
 order_guards([_]) :- !.
 order_guards([A, B|T]) :-
-    key_expression(A, EA, XA),
-    key_expression(B, EB, XB),
-    (   ( EA = '$v'(_, _) ; EB = '$v'(_, _) )
+    (   sort_number(A, EA, XA, Kind), sort_number(B, EB, XB, Kind),
+        ( EA = '$v'(_, _) ; EB = '$v'(_, _) )
     ->  (   XA =:= XB -> Op = (=:=) ; Op = (<) ),
         test(Op, EA, EB)
     ;   true
     ),
     order_guards([B|T]).
 
-key_expression(E, K, X) :-
-    (   nonvar(E), E = K-_ -> true ; K = E ),
-    value_of(K, X).
+% E is a number (Kind bare) or a pair with a number for its key (Kind pair).
+sort_number(E, K, X, Kind) :-
+    (   nonvar(E), E = K-_ -> Kind = pair ; K = E, Kind = bare ),
+    value_of(K, X),
+    number(X).

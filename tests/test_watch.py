@@ -15,6 +15,7 @@ from typing import Any
 
 import pytest
 
+from bridge.errors import KnowledgeError
 from bridge.kb import LOOK_CHANGED, LOOK_SAME, KnowledgeBase
 from bridge.language import Program, parse_program
 from bridge.monitor import Monitor, RunResult, _Watch
@@ -272,3 +273,92 @@ def test_the_guards_keep_the_nearest_frame_the_nearest(kb: KnowledgeBase) -> Non
             assert held == (x < 0.4025), x  # past half way b is the nearer
     finally:
         kb.end_run("t_near")
+
+
+# -- what a stranger found (each once made the guards hold through a change) --
+
+BASE = {
+    "touching": [],
+    "gripper_width": 0.08,
+    "gripper_target": 0.08,
+    "arm_position": [0.45, -0.2, 0.175],
+    "parts": [["cube1", 0.45, -0.2, 0.025, 0.0], ["cube2", 0.55, -0.2, 0.025, 0.0]],
+}
+
+
+def both(w: float) -> dict[str, Any]:
+    """Width and target the same: the built-in stall guard keeps its outcome."""
+    return {"gripper_width": w, "gripper_target": w}
+
+
+def chain(n: int, step: str) -> str:
+    body = ", ".join(f"X{i + 1} is {step.format(f'X{i}')}" for i in range(n))
+    return (
+        f"knowing_that(t_chain(X0)) :- {body}, X{n} > 0.\n"
+        "sensor_rule(t_chained, if [gripper_width(W), knowing_that(t_chain(W))] then object_held)."
+    )
+
+
+@pytest.mark.parametrize(
+    ("rules", "moved_to"),
+    [
+        # Python's ** gives a complex number where Prolog's is undefined
+        (
+            "knowing_that(t_pw(Y)) :- V is (Y + 0.3) ** 0.5, V =\\= 7.\n"
+            "sensor_rule(t_pow, if [arm_position(xyz(_, Y, _)), knowing_that(t_pw(Y))] "
+            "then object_held).",
+            {"arm_position": [0.45, -0.4, 0.175]},
+        ),
+        # Python goes on with inf where Prolog's float overflows
+        (
+            "sensor_rule(t_huge, if [gripper_width(W), V is W * 1.0e308, V > 1] then object_held).",
+            both(10.0),
+        ),
+        # an integer past 2^53 beside a float: SWI-Prolog and Python compare it apart
+        (
+            "sensor_rule(t_int, if [gripper_width(W), "
+            "not max(W * 1.2e17, 9007199254740993) =:= 9007199254740992.0] then object_held).",
+            both(0.06),
+        ),
+        # msort puts a number before a pair whatever their values
+        (
+            "knowing_that(t_ms(W, Y)) :- msort([W, Y-a], _), W > 0.07.\n"
+            "sensor_rule(t_sorted, if [gripper_width(W), arm_position(xyz(_, Y, _)), "
+            "knowing_that(t_ms(W, Y))] then object_held).",
+            both(0.06),
+        ),
+        # a tree shared in Prolog, exponential written out: too large to be a guard
+        (chain(40, "{0} + {0}"), both(-0.01)),
+        # deeper than Python's parser goes
+        (chain(300, "{0} + 1"), both(-400.0)),
+    ],
+)
+def test_what_the_guards_cannot_follow_they_do_not_hold_through(
+    kb: KnowledgeBase, program: Program, rules: str, moved_to: dict[str, Any]
+) -> None:
+    version = kb.rule_set_version() + 1
+    kb.add_rules(rules, "t-stranger", version)
+    try:
+        kb.start_run("t_stranger", program.kb_declarations(), program.kb_instructions(), BASE)
+        step = kb.expect("t_stranger", "program", 1)
+        watched = {k: BASE[k] for k in step["watch"]}
+        verdict, spec = kb.look("t_stranger", watched)
+        assert verdict == LOOK_SAME
+        r = watched | moved_to
+        try:
+            changed = kb.look("t_stranger", r)[0] != LOOK_SAME
+        except KnowledgeError:  # Prolog cannot compute it there: no more can the guards
+            changed = True
+        assert changed  # the readings moved to do change what the rules find
+        assert spec is None or not Guards(spec).hold(r)
+    finally:
+        kb.end_run("t_stranger")
+        kb.remove_rules("t-stranger", kb.rule_set_version() + 1)
+
+
+def test_guards_too_deep_for_python_are_refused_not_a_crash() -> None:
+    deep: Any = ["r", "gripper_width"]
+    for _ in range(400):
+        deep = ["+", deep, 1.0]
+    with pytest.raises(ValueError):
+        Guards({"guards": [["<", deep, 1.0, 1]]})
