@@ -410,7 +410,7 @@ class Executor:
         return job
 
     def cancel(self, run_id: str, reason: str) -> None:
-        """Stop a run safely: at once if it waits, at its next control period if it
+        """Stop a run safely: at once if it waits, at its next physics step if it
         runs (its worker is ended past ``cancel_grace_seconds``)."""
         with self._lock:
             self._cancelled[run_id] = reason
@@ -455,7 +455,7 @@ class Executor:
         return answer.result
 
     def shutdown(self) -> None:
-        """Stop every run (each ends halted within a control period or its grace),
+        """Stop every run (each ends halted within a physics step or its grace),
         then every worker."""
         with self._lock:
             running = [s.run_id for s in self._slots if s.run_id is not None]

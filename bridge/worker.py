@@ -10,10 +10,11 @@ To a worker:
 
 - :class:`RuleChange`: a rule added or removed, as a version of the rule
   set. Sent to every worker in version order; a worker applies what has
-  come before each call into its knowledge base, so a rule takes effect in
-  a live run at its next monitoring decision.
+  come before each call into its knowledge base, and a change waiting makes
+  the monitor's next look a call (KnowledgeBase.rule_changes), so a rule
+  takes effect in a live run at its next physics step.
 - :class:`RunJob`: run a program (one at a time). :class:`Cancel`: stop it
-  safely at the next control period.
+  safely at the next physics step.
 - :class:`QueryJob`: answer a goal against models the worker is given.
 - :class:`Stop`: end the worker.
 

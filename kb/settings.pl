@@ -62,7 +62,7 @@ Lengths are in metres.
 :- setting(max_inferences_per_rule, nonneg, 1000,
            'Added to max_inferences_per_call for each rule in the knowledge base: adding rules, or reading the sensors through all of them, goes through every rule once (a few hundred inferences each).').
 :- setting(max_seconds_per_call, float, 2.0,
-           'Wall time one call into the knowledge base may take (a control period is 1/30 s of simulated time).').
+           'Wall time one call into the knowledge base may take (a monitored run calls it at instruction ends and when a watched fact changes).').
 :- setting(max_stack_bytes_per_call, nonneg, 134217728,
            'Prolog stacks one call may use (per thread, 128 MB): the models of a run take a few kB; copying, comparing or collecting this much is one step of at most about 0.3 s (the margin of max_seconds_per_call).').
 :- setting(max_integer_bytes, nonneg, 4096,

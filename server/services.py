@@ -10,8 +10,9 @@ evaluated in it.
 
 When a rule takes effect: every rule added or removed is sent to every
 worker, which applies it before its next call into its knowledge base, so
-a live run uses it from its next monitoring decision on (the next sensor
-reading, at most one control period of 1/30 s of simulated time later).
+a live run uses it from its next monitoring decision on (its next look,
+at most one physics step of 1/240 s of simulated time later: a rule change
+waiting makes the look ask the knowledge base).
 The rule set has a version, one more with every rule added or removed;
 every decision event of the trace (``precondition_failed``,
 ``error_detected``, ``recovery_planned``) carries ``rules_in_force``, the

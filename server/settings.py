@@ -80,7 +80,7 @@ class Settings(BaseSettings):
     cancel_grace_seconds: float = Field(
         default=0.5,
         gt=0,
-        description="A cancelled run stops at its next control period; if its worker is still "
+        description="A cancelled run stops at its next physics step; if its worker is still "
         "busy after this (a rule computing), the worker is ended.",
     )
     query_worker_seconds: float = Field(

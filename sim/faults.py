@@ -207,7 +207,8 @@ class Fault:
         return None
 
     def during(self, world: World, at: tuple[int, int | None], progress: float) -> str | None:
-        """Called each control period of the step ``at``."""
+        """Called each control period of the step ``at`` (faults act at the
+        controller's rate; the monitor looks at every physics step)."""
         if not self.aims_at(at) or self.happened or self.missed:
             return None
         if self.type == "obstacle" and world.move_goal is not None:
