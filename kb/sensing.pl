@@ -8,8 +8,10 @@
             sensor_watch/4,         % +Attributes:list, +Remembered:list, -Plan, -Sensors:list
             concluded/1,            % +Fact
             interpret/4,            % +Run, +Readings:list, +Remembered:list, -Facts:list
-            interpret/5             % +Run, +Plan, +Readings:list, +Remembered:list, -Facts:list
+            interpret/5,            % +Run, +Plan, +Readings:list, +Remembered:list, -Facts:list
+            apply_strata/4          % :Apply, +Plan, +State0, -State
           ]).
+:- meta_predicate apply_strata(3, +, +, -).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, append/3, nth1/3, last/2, max_list/2]).
 :- use_module(library(apply), [foldl/4, maplist/3]).
@@ -327,19 +329,26 @@ interpret(Run, Readings, Remembered, Facts) :-
 interpret(Run, Plan, Readings0, Remembered, Facts) :-
     append(Readings0, Remembered, Readings),
     kb_setting(max_facts_per_rule, Max),
-    foldl(apply_stratum(Run, Readings, Max), Plan, []-Readings, Concluded-_),
+    apply_strata(apply_sensor_rule(Run, Readings, Max), Plan, []-Readings, Concluded-_),
     keysort(Concluded, Sorted),
     pairs_values(Sorted, Facts).
 
-% The state threaded through the rules: Concluded-Known. Concluded are
-% Position-Fact pairs, newest first; Known what the next rule sees, the
-% readings and the facts concluded so far (made again only when one was).
-apply_stratum(Run, Readings, Max, stratum(false, Rules), S0, S) :- !,
-    foldl(apply_sensor_rule(Run, Readings, Max), Rules, S0, S).
-apply_stratum(Run, Readings, Max, stratum(true, Rules), S0, S) :-
-    foldl(apply_sensor_rule(Run, Readings, Max), Rules, S0, S1),
+%!  apply_strata(:Apply, +Plan, +State0, -State) is det.
+%
+%   Applies the rules of Plan stratum by stratum, call(Apply, Rule, S0, S)
+%   for each in turn, a recursive stratum until nothing new follows. The
+%   state is Concluded-Known: Concluded are Position-Fact pairs, newest
+%   first; Known what the next rule sees, the readings and the facts
+%   concluded so far (made again only when one was).
+apply_strata(Apply, Plan, S0, S) :-
+    foldl(apply_stratum(Apply), Plan, S0, S).
+
+apply_stratum(Apply, stratum(false, Rules), S0, S) :- !,
+    foldl(Apply, Rules, S0, S).
+apply_stratum(Apply, stratum(true, Rules), S0, S) :-
+    foldl(Apply, Rules, S0, S1),
     S0 = C0-_, S1 = C1-_,
-    (   C1 == C0 -> S = S1 ; apply_stratum(Run, Readings, Max, stratum(true, Rules), S1, S) ).
+    (   C1 == C0 -> S = S1 ; apply_stratum(Apply, stratum(true, Rules), S1, S) ).
 
 apply_sensor_rule(Run, Readings, Max, rule(Pos, _, Id, _, Conclusion, Goal), C0-Known,
                   C-Known1) :-

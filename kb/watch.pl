@@ -9,6 +9,7 @@
 :- use_module(library(pairs), [pairs_values/2, pairs_keys_values/3]).
 :- use_module(library(solution_sequences), [limit/2]).
 :- use_module(world, [with_model/3]).
+:- use_module(sensing, [apply_strata/4]).
 :- use_module(models, [comparison/4, compare_values/3, knowledge/1, fact_attribute/2]).
 :- use_module(vocabulary, [vocabulary_goal/2, goal_reads/2]).
 :- use_module(settings, [kb_setting/2]).
@@ -127,18 +128,11 @@ symbolic_interpret(Run, Plan, Readings0, Remembered, Facts) :-
     append(Readings0, Remembered, Readings1),
     maplist(shaped, Readings1, Readings),
     kb_setting(max_facts_per_rule, Max),
-    foldl(apply_stratum(Run, Readings, Max), Plan, []-Readings, Concluded-_),
+    apply_strata(apply_rule(Run, Readings, Max), Plan, []-Readings, Concluded-_),
     keysort(Concluded, Sorted),
     pairs_values(Sorted, Facts).
 
 shaped(F, F-S) :- value_free(F, S, shape).
-
-apply_stratum(Run, Readings, Max, stratum(false, Rules), S0, S) :- !,
-    foldl(apply_rule(Run, Readings, Max), Rules, S0, S).
-apply_stratum(Run, Readings, Max, stratum(true, Rules), S0, S) :-
-    foldl(apply_rule(Run, Readings, Max), Rules, S0, S1),
-    S0 = C0-_, S1 = C1-_,
-    (   C1 == C0 -> S = S1 ; apply_stratum(Run, Readings, Max, stratum(true, Rules), S1, S) ).
 
 % As kb_sensing's apply_sensor_rule/6: Concluded-Known, Known made again
 % only when a fact was concluded.
