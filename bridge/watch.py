@@ -45,6 +45,8 @@ COMPARISONS = {"<": "<", ">": ">", "=<": "<=", ">=": ">=", "=:=": "==", "=\\=": 
 
 
 def _finite(x: Any) -> float:
+    """x, when it is a finite float (as every reading and computed value of a guard is
+    in Prolog); else an error, and the guards do not hold."""
     if type(x) is not float or not math.isfinite(x):
         raise ArithmeticError(f"{x!r}: not a finite float")
     return x
@@ -68,9 +70,8 @@ class Guards:
         self.touching: list[str] | None = spec.get("touching")
         self.parts: list[str] | None = spec.get("parts")
         self._place = {name: k for k, name in enumerate(self.parts or [])}
-        lines = ["def tests(r):"]
-        if self.parts is not None:
-            lines.append("    p = r['parts']")
+        self._slots: dict[str, str] = {}  # a reading's place in the readings: its local name
+        tests = []
         for op, left, right, outcome in spec["guards"]:
             if op not in COMPARISONS or outcome not in (0, 1):
                 raise ValueError(f"not a guard: {[op, left, right, outcome]!r}")
@@ -78,8 +79,11 @@ class Guards:
                 test = f"{self._text(left)} {COMPARISONS[op]} {self._text(right)}"
             except RecursionError:
                 raise ValueError("a guard too deep to write out") from None
-            lines.append(f"    if {'not ' if outcome else ''}({test}): return False")
-        lines.append("    return True")
+            tests.append(f"    if {'not ' if outcome else ''}({test}): return False")
+        # each reading once, a float as Prolog has it (not a nan, an inf or an integer)
+        lines = ["def tests(r):", "    p = r.get('parts')"]
+        lines += [f"    {name} = f({place})" for place, name in self._slots.items()]
+        lines += [*tests, "    return True"]
         namespace: dict[str, Any] = {
             "sqrt": math.sqrt,
             "f": _finite,
@@ -128,11 +132,13 @@ class Guards:
     def _reading(self, path: list[Any]) -> str:
         match path:
             case ["gripper_width"]:
-                return "r['gripper_width']"
+                place = "r['gripper_width']"
             case ["gripper_target"]:
-                return "r['gripper_target']"
+                place = "r['gripper_target']"
             case ["arm_position", int(i)] if not isinstance(i, bool) and 0 <= i < 3:
-                return f"r['arm_position'][{i}]"
+                place = f"r['arm_position'][{i}]"
             case ["parts", str(name), int(i)] if name in self._place and 1 <= i <= 4:
-                return f"p[{self._place[name]}][{i}]"
-        raise ValueError(f"no reading {path!r}")
+                place = f"p[{self._place[name]}][{i}]"
+            case _:
+                raise ValueError(f"no reading {path!r}")
+        return self._slots.setdefault(place, f"v{len(self._slots)}")

@@ -806,11 +806,14 @@ recovery_rule_in_order(Name, Rule, VNs, Id) :-
 %   Goals (by goal_key/2), found through the index rather than by going
 %   through every rule.
 recovery_rule_for(Goals, Name, Rule, VNs, Id) :-
-    findall(Rank-Id0,
-            ( member(G, Goals), goal_key(G, K),
-              ( recovery_goal(K, Id0) ; K \== '$any', recovery_goal('$any', Id0) ),
-              recovery_rank(Id0, Rank) ),
-            Ranked0),
+    (   member(G, Goals), goal_key(G, '$any')     % a goal about anything: every rule
+    ->  findall(Rank-Id0, recovery_rank(Id0, Rank), Ranked0)
+    ;   findall(Rank-Id0,
+                ( member(G, Goals), goal_key(G, K),
+                  ( recovery_goal(K, Id0) ; recovery_goal('$any', Id0) ),
+                  recovery_rank(Id0, Rank) ),
+                Ranked0)
+    ),
     sort(Ranked0, Ranked),
     member(_-Id, Ranked),
     rule_clause(Id, Ref),

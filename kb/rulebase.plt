@@ -114,6 +114,20 @@ test(a_large_knowledge_base_still_takes_rules,
              kb_sandbox:limited(kb_rulebase:add_rules_text(Text, O, 0, _, none)) )),
     kb_sandbox:limited(kb_rulebase:add_rules_text("recovery_rule(t_last, to_obtain [t_zzz] when [] do [stop(x)]).", t_last, 0, _, none)).
 
+test(the_index_gives_the_rules_in_the_order_recovery_tries_them,
+     [cleanup(remove_origin(t_idx, 0, _))]) :-
+    add_rules_text("recovery_rule(t_arm, to_obtain [arm = F] when [] do [move(F)]).
+                    recovery_rule(t_any, to_obtain [G] when [] do [stop(G)]).",
+                   t_idx, 0, _, none),
+    findall(N, recovery_rule_in_order(N, _, _, _), All),
+    findall(N, recovery_rule_for([_], N, _, _, _), ForAnything),   % a goal about anything
+    ForAnything == All,
+    findall(N, ( recovery_rule_in_order(N, to_obtain Gs when _ do _, _, _),
+                 \+ \+ member(arm = pickup, Gs) ), ForArm),
+    findall(N, ( recovery_rule_for([arm = pickup], N, to_obtain Gs when _ do _, _, _),
+                 \+ \+ member(arm = pickup, Gs) ), ForArm),
+    ForArm = [t_arm, t_any|_].
+
 contains(S, Sub) :- once(sub_string(S, _, _, _, Sub)).
 
 :- end_tests(kb_rulebase).

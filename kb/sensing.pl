@@ -198,19 +198,20 @@ index_rule(rule(Pos, Name, Id, Data, Conclusion), Level, Needs) :-
     forall(member(Key, Keys), assertz(sensor_reader(Key, Pos))),
     findall(K, ( member(Read, Reads), arg(1, Read, F), reads_sensor(F, K) ), Ks0),
     sort(Ks0, Ks),
-    assertz(sensor_reads(Pos, Ks)),
-    (   member(C, Data), fact_condition(C), reading(C)
+    assertz(sensor_reads(Pos, Ks)).
+
+% What the rule at Pos cannot apply without: the remembered facts, and the
+% first raw reading it needs (one no rule concludes: a rule may conclude a
+% fact like a reading), once every rule's conclusions are known.
+index_requires(Pos) :-
+    sensor_rule_at(Pos, _, rule(_, _, _, Data, _, _)),
+    include(remembered_fact, Data, Required),
+    assertz(sensor_requires(Pos, Required)),
+    (   member(C, Data), fact_condition(C), reading(C), \+ concluded(C)
     ->  reading_key(C, Trigger),
         assertz(sensor_trigger(Trigger, Pos))
     ;   assertz(sensor_untriggered(Pos))
     ).
-
-% What the rule at Pos cannot apply without (once every rule's conclusions
-% are known).
-index_requires(Pos) :-
-    sensor_rule_at(Pos, _, rule(_, _, _, Data, _, _)),
-    include(remembered_fact, Data, Required),
-    assertz(sensor_requires(Pos, Required)).
 
 % By name and arity, as the strata are made (a conclusion is a pattern).
 conclusion_key(C, N/A) :- functor(C, N, A).

@@ -109,4 +109,13 @@ test(a_rule_is_applied_only_to_readings_it_can_use,
     interpret(r_sense, [finger_touch(t_nowhere)|Rs], [], Facts),
     memberchk(t_never, Facts).
 
+test(a_fact_like_a_reading_that_a_rule_concludes_is_read_as_concluded,
+     [setup(setup), cleanup((cleanup, kb_rulebase:remove_origin(t_like, 0, _)))]) :-
+    kb_rulebase:add_rules_text("sensor_rule(t_vl, if [gripper_width(W), W < 0.01] then finger_touch(left)).
+                                sensor_rule(t_vr, if [gripper_width(W), W < 0.01] then finger_touch(right)).",
+                               t_like, 0, _, none),
+    readings([], 0.005, 0.0, [0.3, 0, 0.4], Facts),
+    memberchk(touch_sensor_triggered, Facts),    % the built-in touch rule, applied
+    memberchk(object_held, Facts).
+
 :- end_tests(kb_sensing).

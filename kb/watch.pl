@@ -284,6 +284,8 @@ eval([A], Op, F, V) :-
 eval([A, B], Op, F, V) :-
     (   number(A), number(B)
     ->  V is F
+    ;   memberchk(Op, [min, max]), ( integer(A) ; integer(B) )
+    ->  throw(not_compilable(F))        % an integer or a float, as the values fall
     ;   value_of(A, XA), value_of(B, XB), G =.. [Op, XA, XB], XV is G,
         expression(A, EA), expression(B, EB),
         maplist(exact_as_float, [EA, EB]),
@@ -446,8 +448,10 @@ order_guards([_]) :- !.
 order_guards([A, B|T]) :-
     (   sort_number(A, EA, XA, Kind), sort_number(B, EB, XB, Kind),
         ( EA = '$v'(_, _) ; EB = '$v'(_, _) )
-    ->  (   XA =:= XB -> Op = (=:=) ; Op = (<) ),
-        test(Op, EA, EB)
+    ->  (   XA =:= XB                   % a tie: standard order looks at more than
+        ->  throw(not_compilable(tie))  % the value (-0.0 before 0.0, 1.0 before 1)
+        ;   test(<, EA, EB)
+        )
     ;   true
     ),
     order_guards([B|T]).

@@ -327,6 +327,29 @@ def chain(n: int, step: str) -> str:
             "knowing_that(t_ms(W, Y))] then object_held).",
             both(0.06),
         ),
+        # msort puts -0.0 before 0.0, equal as they are: a tie gives no guard
+        (
+            "knowing_that(t_sg(Y)) :- V is Y * 0.0, msort([V-b, 0.0-a], [_-a|_]).\n"
+            "sensor_rule(t_sign, if [arm_position(xyz(_, Y, _)), knowing_that(t_sg(Y))] "
+            "then object_held).",
+            {"arm_position": [0.45, 0.1, 0.175]},
+        ),
+        # min of a nan is nan in Prolog, the other number in Python
+        (
+            "sensor_rule(t_min, if [gripper_width(W), not min(0.5, W) < 1.0] then object_held).",
+            {"gripper_width": float("nan")},
+        ),
+        # max of a float and an integer is either, as the values fall: msort tells them apart
+        (
+            "knowing_that(t_mx(W)) :- V is max(W, 1), msort([V-b, 1-a], [_-b|_]).\n"
+            "sensor_rule(t_max, if [gripper_width(W), knowing_that(t_mx(W))] then object_held).",
+            both(1.0),
+        ),
+        # an integer reading past 2^53: Prolog compares it as a float
+        (
+            "sensor_rule(t_intr, if [gripper_width(W), W =:= 9007199254740992.0] then object_held).",
+            {"gripper_width": 2**53 + 1, "gripper_target": 2**53 + 2},
+        ),
         # a tree shared in Prolog, exponential written out: too large to be a guard
         (chain(40, "{0} + {0}"), both(-0.01)),
         # deeper than Python's parser goes
