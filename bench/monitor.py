@@ -4,11 +4,13 @@ In this process, over the example program (medians over runs that take
 turns):
 
 - ``ratio_full_vs_none``: wall time of a run with monitor ``full`` against
-  the same run with ``none``;
+  the same run with ``none`` just after it (the median of those ratios);
 - ``checks_per_sim_second``: looks at the sensors per simulated second of
   motion (the per-step test, at every physics step);
 - ``check_p50_us``: one per-step test that finds nothing changed: read the
   watched sensors, apply the watch's rules (``look``);
+- ``physics_step_p50_us``: one physics step of the cell, the unit the
+  per-step test is paid in (the VM's speed drifts: compare figures with it);
 - ``interpret_p50_us``: one full interpretation (``observe``: every sensor
   read through every sensor rule into CurrentModel, and compared), as made
   when a look finds a change and at the end of each instruction;
@@ -44,8 +46,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from bridge.errors import KnowledgeError
 from bridge.kb import KnowledgeBase
 from bridge.language import Program, parse_program
-from bridge.monitor import Monitor, RunResult
-from sim.world import CONTROL_STEPS
+from bridge.monitor import Monitor, RunResult, layout_of
+from sim.world import CONTROL_STEPS, World
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "feeder_pick_place.rp"
 CHUNK = 10_000  # rules added in one text (a text is checked within one call's limits)
@@ -148,6 +150,21 @@ def interpretations(kb: KnowledgeBase, program: Program, runs: int) -> dict[str,
     }
 
 
+def physics_step_us(program: Program) -> float:
+    """One physics step of the example's cell, p50: the unit the per-step test is paid in."""
+    world = World(layout_of(program))
+    world.setup()
+    try:
+        seconds = []
+        for _ in range(2000):
+            start = time.perf_counter()
+            world._step()
+            seconds.append(time.perf_counter() - start)
+        return p50_us(seconds)
+    finally:
+        world.shutdown()
+
+
 def slip_latency(kb: KnowledgeBase, program: Program, look_steps: int) -> float:
     events = run(kb, program, ["slip@6"], "full", look_steps).events
     (injected,) = [e for e in events if e["type"] == "fault_injected"]
@@ -207,9 +224,13 @@ def main() -> None:
     figures: dict[str, Any] = {
         "machine": f"{platform.node()} {platform.machine()}, {os.cpu_count()} cores",
         "runs": args.runs,
-        "ratio_full_vs_none": round(statistics.median(full) / statistics.median(none), 3),
+        # each run against the one just before it: the VM's speed drifts over seconds
+        "ratio_full_vs_none": round(
+            statistics.median(f / n for f, n in zip(full, none, strict=True)), 3
+        ),
         "checks_per_sim_second": round(rate, 1),
         "check_p50_us": check,
+        "physics_step_p50_us": physics_step_us(program),
         "interpret_p50_us": p50_us(timed_calls(kb, "observe", program, [], args.runs)),
         **interpretations(kb, program, args.runs),
         "slip_detection_latency_s": slip_latency(kb, program, 1),
