@@ -14,7 +14,7 @@ reported, never in the models.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -35,8 +35,8 @@ TILT_NOISE = 0.5
 SENSORS = ("touching", "parts", "gripper_width", "gripper_target", "arm_position")
 CAMERA_STEPS = CONTROL_STEPS  # physics steps between camera frames (1/30 s): at each period's end
 NOISE_TABLE = 1 << 16  # standard normal draws a run's noise is taken from
-# Which draw a measurement takes: its channel (CHANNELS, then 4 for each part) and the step.
-CHANNELS = {"gripper_width": 0, "arm_x": 1, "arm_y": 2, "arm_z": 3, "parts": 4}
+# Which draw a measurement takes: its channel (these, then 4 for each part) and the step.
+WIDTH, ARM_X, ARM_Y, ARM_Z, PARTS = range(5)
 STEP_STRIDE, CHANNEL_STRIDE = 7919, 104729  # primes
 
 
@@ -71,6 +71,13 @@ class Sensors:
         self.faults = list(faults)
         self._noise = noise
         self._frame: tuple[int, list[list[Any]]] | None = None  # (step, poses)
+        self._readers: dict[str, Callable[[], Any]] = {
+            "touching": self._touching,
+            "gripper_width": self._gripper_width,
+            "gripper_target": self._gripper_target,
+            "arm_position": self._arm_position,
+            "parts": self._parts,
+        }
 
     def read(self, sensors: Iterable[str] = SENSORS) -> dict[str, Any]:
         """Read the given sensors (every one by default) once.
@@ -81,31 +88,35 @@ class Sensors:
             ``parts`` ([name, x, y, z, tilt in degrees] for each part, as the
             camera's last frame shows them).
         """
-        world, draw = self.world, self._draw
-        readings: dict[str, Any] = {}
-        g, ax, ay, az = (CHANNELS[c] for c in ("gripper_width", "arm_x", "arm_y", "arm_z"))
-        for sensor in sensors:
-            if sensor == "touching":
-                touching = world.finger_contacts()
-                for fault in self.faults:
-                    touching = fault.filter_touch(touching)
-                readings[sensor] = touching
-            elif sensor == "gripper_width":
-                readings[sensor] = round(world.gripper_width() + draw(g, WIDTH_NOISE), 5)
-            elif sensor == "gripper_target":
-                readings[sensor] = round(world.hand_target, 5)
-            elif sensor == "arm_position":
-                x, y, z = world.grasp_position()
-                readings[sensor] = [
-                    round(x + draw(ax, ARM_NOISE), 5),
-                    round(y + draw(ay, ARM_NOISE), 5),
-                    round(z + draw(az, ARM_NOISE), 5),
-                ]
-            elif sensor == "parts":
-                readings[sensor] = [list(pose) for pose in self._camera()]
-            else:
-                raise ValueError(f"no sensor {sensor!r}: the sensors are {', '.join(SENSORS)}")
-        return readings
+        readers = self._readers
+        try:
+            return {sensor: readers[sensor]() for sensor in sensors}
+        except KeyError as e:
+            raise ValueError(f"no sensor {e}: the sensors are {', '.join(SENSORS)}") from None
+
+    def _touching(self) -> list[str]:
+        touching = self.world.finger_contacts()
+        for fault in self.faults:
+            touching = fault.filter_touch(touching)
+        return touching
+
+    def _gripper_width(self) -> float:
+        return round(self.world.gripper_width() + self._draw(WIDTH, WIDTH_NOISE), 5)
+
+    def _gripper_target(self) -> float:
+        return round(self.world.hand_target, 5)
+
+    def _arm_position(self) -> list[float]:
+        x, y, z = self.world.grasp_position()
+        draw = self._draw
+        return [
+            round(x + draw(ARM_X, ARM_NOISE), 5),
+            round(y + draw(ARM_Y, ARM_NOISE), 5),
+            round(z + draw(ARM_Z, ARM_NOISE), 5),
+        ]
+
+    def _parts(self) -> list[list[Any]]:
+        return [list(pose) for pose in self._camera()]
 
     def _draw(self, channel: int, sigma: float) -> float:
         noise = self._noise
@@ -119,7 +130,7 @@ class Sensors:
             poses = []
             for k, name in enumerate(sorted(world.parts)):
                 (x, y, z), tilt = world.part_pose(name)
-                c = CHANNELS["parts"] + 4 * k
+                c = PARTS + 4 * k
                 poses.append(
                     [
                         name,
