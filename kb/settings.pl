@@ -92,6 +92,8 @@ Lengths are in metres.
 % Limits of the recovery search and of recovery at run time.
 :- setting(max_guard_size, nonneg, 200,
            'Largest expressions (in operations, readings and numbers, shared parts counted as often as they occur) one per-step guard may compare (kb/watch.pl): a distance to a frame is 18; past this the per-step test stays in Prolog.').
+:- setting(max_guard_inferences, nonneg, 200000,
+           'Inferences the guards of one look may take (kb/watch.pl follows the rules again, clause by clause: a few thousand for the built-in ones); past this the per-step test stays in Prolog rather than the look being cut off.').
 :- setting(max_added_clauses, nonneg, 200000,
            'Clauses users may add in all: every check of a new text looks over the knowledge base, and 200,000 keep it within max_seconds_per_call.').
 

@@ -19,7 +19,7 @@
 
 While a step runs, the watched facts (reprise:watch/2) are decided by a
 few sensor rules over a few readings. Applying those rules at every
-physics step costs a call into Prolog each step; guards/5 works out
+physics step costs a call into Prolog each step; guards/6 works out
 instead, once, around the readings of one step, the tests those rules
 and the knowledge they use make of numbers that come from the sensors:
 each comparison (`W > T + stall_margin`, `dist(P, Frame) =< Tol`, the
@@ -31,7 +31,7 @@ conditions and knowledge, and so conclude the same facts: the monitor
 tests the guards at every step (bridge.watch), and asks Prolog again
 (reprise:look/3) only when one flips.
 
-guards/5 applies the rules as kb_sensing:interpret/5 does (in the same
+guards/6 applies the rules as kb_sensing:interpret/5 does (in the same
 order, with the same model), with each number read from a sensor
 standing as '$v'(Expression, Value): comparisons decide by Value and
 note the guard; arithmetic builds the Expression and the Value; the
@@ -39,8 +39,10 @@ knowledge a rule uses is interpreted here clause by clause. Where the
 rules do with such a number anything else (round it, unify it with a
 constant, sort by it other than msort/2, give it to a predicate, or
 conclude a watched fact that holds it), no guard can say when the
-outcome changes: guards/5 gives `none`, and the per-step test stays in
-Prolog. It is never wrong, only slower.
+outcome changes: guards/6 gives `none`, and the per-step test stays in
+Prolog. It is never wrong, only slower; and what would take it longer than
+max_guard_inferences gives `none` too, never an error the rules would not
+meet themselves.
 
 An expression is a number, a reading `[r, Sensor|Path]` (`[r,
 gripper_width]`, `[r, arm_position, 0]`, `[r, parts, cube1, 1]`: the
@@ -59,6 +61,10 @@ part's x; 1-4 are x, y, z and tilt) or `[Op|Args]` with Op one of
 guards(Run, Plan, Watched, Readings, Remembered, Guards) :-
     symbolic_readings(Readings, Terms),
     retractall(noted(_)),
+    kb_setting(max_guard_inferences, Budget),
+    statistics(inferences, Now),
+    Until is Now + Budget,
+    b_setval(reprise_guards_until, Until),
     catch(( symbolic_interpret(Run, Plan, Terms, Remembered, Facts),
             (   member(F, Facts), fact_attribute(F, A), memberchk(A, Watched), has_value(F)
             ->  Outcome = none              % a watched fact holds a sensor's number
@@ -175,6 +181,9 @@ conditions([C|Cs]) :-
 
 condition(C) :-
     var(C), !,
+    fail.
+condition(_) :-
+    within_budget,
     fail.
 condition(not C) :- !,
     \+ condition(C).
@@ -316,6 +325,14 @@ test(Op, A, B) :-
     ),
     Outcome == 1.
 
+% The guards cost no more than max_guard_inferences: what would gives none.
+within_budget :-
+    (   nb_current(reprise_guards_until, Until), integer(Until)
+    ->  statistics(inferences, Now),
+        (   Now > Until -> throw(not_compilable(budget)) ; true )
+    ;   true
+    ).
+
 % Noted where backtracking does not undo it: the guards of the paths not
 % taken count too.
 :- thread_local noted/1.
@@ -389,6 +406,7 @@ cut_at(Body, (A, Before), After) :-
     cut_at(B, Before, After).
 
 body(G, _) :- var(G), !, throw(not_compilable(unbound_goal)).
+body(_, _) :- within_budget, fail.
 body(true, _) :- !.
 body((A, B), D) :- !, body(A, D), body(B, D).
 body((C -> T ; E), D) :- !, ( body(C, D) -> body(T, D) ; body(E, D) ).

@@ -385,3 +385,24 @@ def test_guards_too_deep_for_python_are_refused_not_a_crash() -> None:
         deep = ["+", deep, 1.0]
     with pytest.raises(ValueError):
         Guards({"guards": [["<", deep, 1.0, 1]]})
+
+
+def test_guards_that_would_cost_too_much_are_none_not_a_look_cut_off(
+    kb: KnowledgeBase, program: Program
+) -> None:
+    # followed clause by clause, a guard noted 300,000 times: past max_guard_inferences
+    rules = (
+        "knowing_that(t_spin(W)) :- W > 0.01, forall(between(1, 300000, _), W > 0.0).\n"
+        "sensor_rule(t_spun, if [gripper_width(W), knowing_that(t_spin(W))] then object_held)."
+    )
+    kb.add_rules(rules, "t-spin", kb.rule_set_version() + 1)
+    try:
+        kb.start_run("t_spin", program.kb_declarations(), program.kb_instructions(), BASE)
+        step = kb.expect("t_spin", "program", 1)
+        verdict, spec = kb.look("t_spin", {k: BASE[k] for k in step["watch"]})
+        assert (verdict, spec) == (LOOK_SAME, None)  # as at the start; and no guards
+        verdict, _ = kb.look("t_spin", {k: BASE[k] for k in step["watch"]} | both(0.005))
+        assert verdict == LOOK_CHANGED  # the rule no longer holds: the look in Prolog sees it
+    finally:
+        kb.end_run("t_spin")
+        kb.remove_rules("t-spin", kb.rule_set_version() + 1)
