@@ -82,12 +82,14 @@ class Guards:
             tests.append(f"    if {'not ' if outcome else ''}({test}): return False")
         # each reading once, a float as Prolog has it (not a nan, an inf or an integer)
         lines = ["def tests(r):", "    p = r.get('parts')"]
+        if any(place.startswith("r['arm_position']") for place in self._slots):
+            lines.append("    if len(r['arm_position']) != 3: return False")
         lines += [f"    {name} = f({place})" for place, name in self._slots.items()]
         lines += [*tests, "    return True"]
         namespace: dict[str, Any] = {
             "sqrt": math.sqrt,
             "f": _finite,
-            "__builtins__": {"min": min, "max": max, "abs": abs},
+            "__builtins__": {"min": min, "max": max, "abs": abs, "len": len},
         }
         try:
             code = compile("\n".join(lines), "<guards>", "exec")
@@ -101,8 +103,11 @@ class Guards:
         are not numbers as they were)."""
         if self.touching is not None and readings["touching"] != self.touching:
             return False
-        if self.parts is not None and [p[0] for p in readings["parts"]] != self.parts:
-            return False
+        if (
+            self.parts is not None
+            and [p[0] for p in readings["parts"] if len(p) == 5] != self.parts
+        ):
+            return False  # a part the camera sees, and only those the knowledge base reads
         try:
             return self._tests(readings)
         except (ArithmeticError, TypeError, ValueError):  # as Prolog would not compute it

@@ -20,6 +20,7 @@
 :- use_module(library(apply), [maplist/2, maplist/3, exclude/3, include/3]).
 :- use_module(library(lists), [member/2, append/3, subtract/3, nth1/3]).
 :- use_module(library(ordsets), [ord_memberchk/2]).
+:- use_module(library(occurs), [sub_term/2]).
 :- use_module(library(error), [domain_error/2, permission_error/3]).
 :- use_module(library(aggregate), [aggregate_all/3]).
 :- use_module(library(yall), [(>>)/2, (>>)/3]).
@@ -266,6 +267,11 @@ check_clause(clause(T, _, _)) :-
     (   rule_kind(T, Kind)
     ->  check_shape(Kind, T)
     ;   domain_error(rule, T)
+    ),
+    (   sub_term(S, T), compound(S), compound_name_arity(S, '$v', _)
+    ->  domain_error(rule_without_reserved_terms,
+                     "'$v'/N stands for a sensor's number inside the monitor (kb/watch.pl): no rule may write it")
+    ;   true
     ).
 
 check_shape(Kind, (Head :- _)) :-

@@ -40,7 +40,7 @@ rules do with such a number anything else (round it, unify it with a
 constant, sort by it other than msort/2, give it to a predicate, or
 conclude a watched fact that holds it), no guard can say when the
 outcome changes: guards/6 gives `none`, and the per-step test stays in
-Prolog. It is never wrong, only slower; and what would take it longer than
+Prolog. It is never wrong, only slower; and what would take it more than
 max_guard_inferences gives `none` too, never an error the rules would not
 meet themselves.
 
@@ -62,11 +62,12 @@ guards(Run, Plan, Watched, Readings, Remembered, Guards) :-
     symbolic_readings(Readings, Terms),
     retractall(noted(_)),
     kb_setting(max_guard_inferences, Budget),
-    statistics(inferences, Now),
-    Until is Now + Budget,
-    b_setval(reprise_guards_until, Until),
-    catch(( symbolic_interpret(Run, Plan, Terms, Remembered, Facts),
-            (   member(F, Facts), fact_attribute(F, A), memberchk(A, Watched), has_value(F)
+    b_setval(reprise_limited, false),     % this limit is ours (kb_sandbox's hook leaves it)
+    catch(( call_with_inference_limit(
+                symbolic_interpret(Run, Plan, Terms, Remembered, Facts), Budget, Ended),
+            (   Ended == inference_limit_exceeded
+            ->  Outcome = none              % too costly to follow
+            ;   member(F, Facts), fact_attribute(F, A), memberchk(A, Watched), has_value(F)
             ->  Outcome = none              % a watched fact holds a sensor's number
             ;   Outcome = found
             ) ),
@@ -91,8 +92,8 @@ not_compilable(Error, _) :-
     throw(Error).
 
 shape(touching, Names, Names).
-shape(parts, Poses, Names) :-
-    findall(N, member([N|_], Poses), Names).
+shape(parts, Poses, Names) :-               % as readings_terms/2 takes them
+    findall(N, member([N, _, _, _, _], Poses), Names).
 
 has_value(T) :-
     sub_term(S, T), nonvar(S), S = '$v'(_, _), !.
@@ -181,9 +182,6 @@ conditions([C|Cs]) :-
 
 condition(C) :-
     var(C), !,
-    fail.
-condition(_) :-
-    within_budget,
     fail.
 condition(not C) :- !,
     \+ condition(C).
@@ -325,14 +323,6 @@ test(Op, A, B) :-
     ),
     Outcome == 1.
 
-% The guards cost no more than max_guard_inferences: what would gives none.
-within_budget :-
-    (   nb_current(reprise_guards_until, Until), integer(Until)
-    ->  statistics(inferences, Now),
-        (   Now > Until -> throw(not_compilable(budget)) ; true )
-    ;   true
-    ).
-
 % Noted where backtracking does not undo it: the guards of the paths not
 % taken count too.
 :- thread_local noted/1.
@@ -406,7 +396,6 @@ cut_at(Body, (A, Before), After) :-
     cut_at(B, Before, After).
 
 body(G, _) :- var(G), !, throw(not_compilable(unbound_goal)).
-body(_, _) :- within_budget, fail.
 body(true, _) :- !.
 body((A, B), D) :- !, body(A, D), body(B, D).
 body((C -> T ; E), D) :- !, ( body(C, D) -> body(T, D) ; body(E, D) ).
@@ -433,8 +422,12 @@ body(G, _) :-
     test(Op, VA, VB).
 body(G, _) :-                 % anything else: without sensor numbers, reading no model
     (   has_value(G) -> throw(not_compilable(G)) ; true ),
-    (   goal_reads(G, []) -> true ; throw(not_compilable(G)) ),
+    (   goal_reads(G, []), \+ stored_models(G) -> true ; throw(not_compilable(G)) ),
     call(G).
+
+% A goal that reads a run's models as stored (in_model/2), not the model
+% interpreted: the guards cannot know when those change.
+stored_models(kb_models:in_model(_, _)).
 
 % msort/2 of numbers or Key-Value pairs whose keys may be sensor numbers
 % (the distances to each frame, say): sorted by the values now; the

@@ -15,7 +15,7 @@ from typing import Any
 
 import pytest
 
-from bridge.errors import KnowledgeError
+from bridge.errors import KnowledgeError, RuleError
 from bridge.kb import LOOK_CHANGED, LOOK_SAME, KnowledgeBase
 from bridge.language import Program, parse_program
 from bridge.monitor import Monitor, RunResult, _Watch
@@ -350,6 +350,18 @@ def chain(n: int, step: str) -> str:
             "sensor_rule(t_intr, if [gripper_width(W), W =:= 9007199254740992.0] then object_held).",
             {"gripper_width": 2**53 + 1, "gripper_target": 2**53 + 2},
         ),
+        # a part the knowledge base cannot read (six fields) is, to it, not there
+        (
+            "sensor_rule(t_six, if [not part_seen(cube2, _)] then object_held).",
+            {"parts": [BASE["parts"][0], ["cube2", 0.55, -0.2, 0.025, 0.0, 0.0]]},
+        ),
+        # a goal as long again as the look's own work: no guards, not a look cut off
+        (
+            "knowing_that(t_big(W)) :- aggregate_all(count, between(1, 1000000, _), N), N > 0,"
+            " W > 0.07.\n"
+            "sensor_rule(t_big, if [gripper_width(W), knowing_that(t_big(W))] then object_held).",
+            both(0.06),
+        ),
         # a tree shared in Prolog, exponential written out: too large to be a guard
         (chain(40, "{0} + {0}"), both(-0.01)),
         # deeper than Python's parser goes
@@ -406,3 +418,51 @@ def test_guards_that_would_cost_too_much_are_none_not_a_look_cut_off(
     finally:
         kb.end_run("t_spin")
         kb.remove_rules("t-spin", kb.rule_set_version() + 1)
+
+
+def test_an_arm_position_the_knowledge_base_cannot_read_breaks_the_guards(
+    kb: KnowledgeBase, program: Program
+) -> None:
+    kb.start_run("t_arm4", program.kb_declarations(), program.kb_instructions(), BASE)
+    try:
+        kb.expect("t_arm4", "program", 1)
+        kb.observe("t_arm4", "program", 1, "after", BASE)  # at above_pickup
+        step = kb.expect("t_arm4", "program", 2)  # the hand opens: the arm must stay
+        assert step["watch"] == ["arm_position"]
+        verdict, spec = kb.look("t_arm4", {"arm_position": BASE["arm_position"]})
+        assert verdict == LOOK_SAME and spec is not None
+        four = {"arm_position": [*BASE["arm_position"], 0.0]}
+        assert kb.look("t_arm4", four)[0] == LOOK_CHANGED  # no arm position: no arm fact
+        assert not Guards(spec).hold(four)
+    finally:
+        kb.end_run("t_arm4")
+
+
+def test_a_rule_may_not_write_a_sensor_number(kb: KnowledgeBase) -> None:
+    forged = (
+        "sensor_rule(t_forge, if [gripper_width(W), not '$v'([r, gripper_width], 0.08) > 0.07,"
+        " W < 0.075] then object_held)."
+    )
+    with pytest.raises(RuleError, match="sensor's number"):
+        kb.add_rules(forged, "t-forge", kb.rule_set_version() + 1)
+
+
+def test_a_rule_reading_the_stored_models_has_no_guards(
+    kb: KnowledgeBase, program: Program
+) -> None:
+    # in_model/2 reads the models as stored, which may change without a reading changing
+    rule = (
+        "sensor_rule(t_imc, if [arm_position(xyz(X, _, _)), X > 0.3,"
+        " in_model(current, hand_opening = W), W < 0.07] then part_misplaced(zz))."
+    )
+    kb.add_rules(rule, "t-imc", kb.rule_set_version() + 1)
+    kb.start_run("t_imc", program.kb_declarations(), program.kb_instructions(), BASE)
+    try:
+        kb.expect("t_imc", "program", 1)
+        kb.observe("t_imc", "program", 1, "after", BASE)
+        step = kb.expect("t_imc", "program", 2)
+        verdict, spec = kb.look("t_imc", {k: BASE[k] for k in step["watch"]})
+        assert (verdict, spec) == (LOOK_SAME, None)
+    finally:
+        kb.end_run("t_imc")
+        kb.remove_rules("t-imc", kb.rule_set_version() + 1)
