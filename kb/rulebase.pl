@@ -29,7 +29,8 @@
 :- use_module(sandbox, [checked_body/2, read_user_term/4]).
 :- use_module(models, [shrunk/3, fact_attribute/2]).
 :- use_module(vocabulary, [vocabulary_goal/2]).
-:- use_module(sensing, [reading/1, set_sensor_rules/1, add_sensor_rules/1, sensor_produces/2]).
+:- use_module(sensing, [reading/1, set_sensor_rules/1, add_sensor_rules/1,
+                        remove_sensor_rules/1, sensor_produces/2]).
 
 :- dynamic rule_record/5,            % Id, Kind, Name, Origin, Time
            rule_clause/2,            % Id, ClauseRef
@@ -37,7 +38,7 @@
            rule_text/2,              % Id, Text: the clause as written
            version/1,                % the rule set's version
            clauses_held/2,           % builtin or added, how many clauses there are of them
-           % The recovery rules indexed (order_recovery_rules/0):
+           % The recovery rules indexed (index_recovery_rule/1):
            recovery_rank/2,          % Id, its place in the order recovery tries rules in
            recovery_goal/2.          % Key (goal_key/2), Id: a rule with a goal like that
 
@@ -239,11 +240,12 @@ remove_origin(Origin, Version, Error) :-
     ->  Error = not_found
     ;   \+ rule_record(_, _, _, Origin, _)
     ->  Error = not_found
-    ;   catch(( transaction(( aggregate_all(count, rule_record(_, _, _, Origin, _), Removed),
-                              forall(rule_record(Id, _, _, Origin, _), remove_rules(Id)),
-                              Gone is -Removed,
-                              count_clauses(Origin, Gone),
-                              check_knowledge([]),
+    ;   catch(( transaction(( findall(Id-Kind, rule_record(Id, Kind, _, Origin, _), Gone),
+                              forall(member(Id-_, Gone), remove_rules(Id)),
+                              length(Gone, Removed),
+                              Fewer is -Removed,
+                              count_clauses(Origin, Fewer),
+                              check_knowledge(removed(Gone)),
                               retractall(version(_)),
                               assertz(version(Version)) )),
                 Error = none ),
@@ -416,22 +418,36 @@ rule_public_id(Id, Public) :-
 % ---------------------------------------------------------------------
 
 % New: the ids just added (all are checked when removing).
-% New: the ids just added, [] when some were removed (then all is checked
-% and ordered again; adding rules, what was there stays as it was).
+% check_knowledge(+Change): Change is the ids just added, or removed(Gone),
+% Gone the Id-Kind pairs just removed. What was there stays as it was where
+% the change cannot have moved it; else all is checked and ordered again.
+check_knowledge(removed(Gone)) :- !,
+    (   \+ memberchk(_-knowing_that, Gone),
+        findall(Id, member(Id-sensor_rule, Gone), Sensor),
+        remove_sensor_rules(Sensor)   % taken out, when no rule that stays reads them
+    ->  true
+    ;   order_sensor_rules
+    ),
+    knowledge_is_not_a_model_fact,
+    (   ( memberchk(_-instruction, Gone) ; memberchk(_-compound_action, Gone) )
+    ->  recovery_actions_known(_)     % an action a rule that stays names may be gone
+    ;   true
+    ),
+    one_tolerance_each,
+    forall(member(Id-recovery_rule, Gone), forget_recovery_rule(Id)).
 check_knowledge(New) :-
     maplist(unique_name, New),
     maplist(own_knowledge, New),
-    (   New \== [],
-        \+ ( member(Id, New), rule_record(Id, knowing_that, _, _, _) ),
+    (   \+ ( member(Id, New), rule_record(Id, knowing_that, _, _, _) ),
         sensor_rules(New, Added),
         add_sensor_rules(Added)   % added to those in force, when nothing reads them
     ->  true
     ;   order_sensor_rules
     ),
     knowledge_is_not_a_model_fact,
-    (   New == [] -> recovery_actions_known(_) ; maplist(recovery_actions_known, New) ),
+    maplist(recovery_actions_known, New),
     one_tolerance_each,
-    (   New == [] -> order_recovery_rules ; maplist(index_recovery_rule, New) ).
+    maplist(index_recovery_rule, New).
 
 unique_name(Id) :-
     rule_record(Id, Kind, Name, _, _),
@@ -833,11 +849,11 @@ goal_key(not F, K) :- !,
 goal_key(F, K) :-
     (   fact_attribute(F, A), atom(A) -> K = A ; K = '$any' ).
 
-% The recovery rules by rank and by what their goals are about.
-order_recovery_rules :-
-    retractall(recovery_rank(_, _)),
-    retractall(recovery_goal(_, _)),
-    forall(rule_record(Id, recovery_rule, _, _, _), index_recovery_rule(Id)).
+% The recovery rules by rank and by what their goals are about, each
+% indexed as it comes (index_recovery_rule/1) and forgotten as it goes.
+forget_recovery_rule(Id) :-
+    retractall(recovery_rank(Id, _)),
+    retractall(recovery_goal(_, Id)).
 
 % A rule's rank: the added ones first, oldest first (ids count up as
 % clauses come), then the built-in ones in the order of default_rules.pl.

@@ -3,6 +3,7 @@
             reading/1,              % ?Reading
             set_sensor_rules/1,     % +Rules:list
             add_sensor_rules/1,     % +Rules:list
+            remove_sensor_rules/1,  % +Ids:list
             sensor_produces/2,      % ?Name/Arity, ?Position
             sensor_strata/1,        % -Strata:list
             sensor_watch/4,         % +Attributes:list, +Remembered:list, -Plan, -Sensors:list
@@ -32,6 +33,7 @@
 :- dynamic
            % The sensor rules, indexed for interpret/4 and sensor_watch/4:
            sensor_rule_at/3,         % Position, Level (its stratum's), rule(...)
+           sensor_position/2,        % Id, Position
            sensor_stratum/2,         % Level, Recursive
            sensor_concludes/2,       % Attribute ('$any' for a variable one), Position
            sensor_produces/2,        % Name/Arity of what it concludes, Position
@@ -165,8 +167,48 @@ add_sink(Rule) :-
     arg(1, Rule, Pos),
     index_requires(Pos).
 
+%!  remove_sensor_rules(+Ids:list) is semidet.
+%
+%   Takes the sensor rules Ids out of the rules in force without ordering
+%   them all again, when no rule that stays reads what they conclude: the
+%   rest keep their places (and their strata, the flag of those that
+%   recurse made again). Fails, changing nothing, otherwise.
+remove_sensor_rules(Ids) :-
+    findall(P, ( member(Id, Ids), sensor_position(Id, P) ), Ps0),
+    sort(Ps0, Ps),
+    \+ ( member(P, Ps), sensor_produces(Key, P),
+          ( sensor_reader(Key, Q) ; sensor_reader('$any', Q) ),
+          \+ ord_memberchk(Q, Ps) ),
+    findall(L, ( member(P, Ps), sensor_rule_at(P, L, _) ), Ls0),
+    sort(Ls0, Levels),
+    forall(member(P, Ps), forget_sensor_rule(P)),
+    forall(member(L, Levels), recursive_again(L)).
+
+forget_sensor_rule(P) :-
+    retract(sensor_rule_at(P, _, rule(_, _, Id, _, _, _))),
+    retractall(sensor_position(Id, _)),
+    retractall(sensor_concludes(_, P)),
+    retractall(sensor_produces(_, P)),
+    retractall(sensor_reader(_, P)),
+    retractall(sensor_needs(P, _)),
+    retractall(sensor_reads(P, _)),
+    retractall(sensor_requires(P, _)),
+    retractall(sensor_trigger(_, P)),
+    retractall(sensor_untriggered(P)).
+
+% A stratum recurses when one of its rules reads one at its place or after.
+recursive_again(L) :-
+    (   sensor_rule_at(P, L, _), sensor_needs(P, Qs), member(Q, Qs), Q >= P,
+        sensor_rule_at(Q, L, _)
+    ->  Recursive = true
+    ;   Recursive = false
+    ),
+    retractall(sensor_stratum(L, _)),
+    (   sensor_rule_at(_, L, _) -> assertz(sensor_stratum(L, Recursive)) ; true ).
+
 forget_sensor_rules :-
     retractall(sensor_rule_at(_, _, _)),
+    retractall(sensor_position(_, _)),
     retractall(sensor_stratum(_, _)),
     retractall(sensor_concludes(_, _)),
     retractall(sensor_produces(_, _)),
@@ -187,6 +229,7 @@ needs(Deps, Needs) :-
 index_rule(rule(Pos, Name, Id, Data, Conclusion), Level, Needs) :-
     conditions_goal(Data, Goal),
     assertz(sensor_rule_at(Pos, Level, rule(Pos, Name, Id, Data, Conclusion, Goal))),
+    assertz(sensor_position(Id, Pos)),
     (   fact_attribute(Conclusion, A), atom(A) -> true ; A = '$any' ),
     assertz(sensor_concludes(A, Pos)),
     conclusion_key(Conclusion, Produced),

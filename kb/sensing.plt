@@ -91,6 +91,20 @@ test(a_rule_nothing_reads_is_put_where_ordering_all_would_put_it,
     Added == Ordered,
     readings([], 0.08, 0.08, [0.3, 0, 0.4], Facts),
     memberchk(t_wide_open, Facts).
+test(a_rule_nothing_reads_is_taken_out_leaving_the_rest_as_ordering_all_would,
+     [setup(setup), cleanup(cleanup)]) :-
+    sensor_strata(Before),
+    kb_rulebase:add_rules_text("sensor_rule(t_out1, if [not object_held, gripper_width(W), W > 0.07] then t_open_wide).
+                                sensor_rule(t_out2, if [t_open_wide] then t_very_open).",
+                               t_out, 0, _, none),
+    kb_rulebase:remove_origin(t_out, 0, none),
+    sensor_strata(After),
+    After == Before,
+    kb_rulebase:order_sensor_rules,
+    sensor_strata(Ordered),
+    Ordered == Before,
+    readings([], 0.08, 0.08, [0.3, 0, 0.4], Facts),
+    \+ memberchk(t_open_wide, Facts).
 test(the_watch_leaves_out_rules_that_need_a_fact_not_there) :-
     sensor_watch([part_misplaced], [], _, Nothing),
     Nothing == [],
