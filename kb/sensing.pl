@@ -47,9 +47,16 @@
 /** <module> From raw sensor readings to model facts
 
 The robot's raw readings arrive as a dict (from Python); readings_terms/2
-turns them into terms, and interpret/3 applies the sensor rules
+turns them into terms, and interpret/4 applies the sensor rules
 `if D.. then C` of kb_rules. The conclusions are the sensed part of
 CurrentModel.
+
+The rules are indexed by what they conclude, what they read and the first
+raw reading they need: interpret/4 applies only the rules that can apply
+to the readings there are, and sensor_watch/4 finds the few rules that
+decide the facts a step must keep, and the sensors they read (what the
+monitor tests at every physics step, with kb_watch's guards). Rules that
+no rule reads are added and removed without ordering every rule again.
 
 Sensor rules are evaluated in strata, so that every rule sees all there
 is to see of what it asks about: a rule that reads a fact comes after
@@ -369,7 +376,7 @@ interpret(Run, Readings, Remembered, Facts) :-
 
 %!  interpret(+Run, +Plan, +Readings:list, +Remembered:list, -Facts:list) is det.
 %
-%   As interpret/4, applying the rules of Plan (from sensor_watch/3).
+%   As interpret/4, applying the rules of Plan (from sensor_watch/4).
 interpret(Run, Plan, Readings0, Remembered, Facts) :-
     append(Readings0, Remembered, Readings),
     kb_setting(max_facts_per_rule, Max),
