@@ -134,3 +134,31 @@ def test_four_runs_at_once_and_a_rule_added_while_they_run(four_at_once: Server)
             assert marks == sorted(marks)
             assert set(marks) <= {0, version}
         assert c.get("/health").json()["active_runs"] == 0
+
+
+def test_a_sensor_rule_posted_mid_run_is_watched_by_the_run_in_its_worker(
+    server: Server,
+) -> None:
+    # a long run in a worker; a keep-out zone (y > 0.1, which the arm reaches over the
+    # fixture) comes while it moves: a reading nothing watched, now part of the watch
+    source = EXAMPLE.read_text() + "MOVE ARM TO above_place\nMOVE ARM TO park\n" * 30
+    zone = (
+        "sensor_rule(keep_out, if [arm_position(xyz(_, Y, _)), Y > 0.1] then part_misplaced(zone))."
+    )
+    with httpx.Client(base_url=server.url, timeout=60) as c:
+        run_id = c.post("/runs", json={"source": source}).json()["id"]
+        with c.stream("GET", f"/runs/{run_id}/events") as r:  # wait: it is going
+            for line in r.iter_lines():
+                if line.startswith("event: instruction_started"):
+                    break
+        rule = c.post("/rules", json={"text": zone})
+        assert rule.status_code == 201
+        try:
+            events = follow(c, run_id)
+            (seen, *_) = [e for e in events if e["type"] == "error_detected"]
+            assert seen["phase"] == "during"  # while an instruction ran, not after it
+            assert seen["unexpected"] == ["part_misplaced(zone)"]
+            assert seen["rules_in_force"] == rule.json()["version"]
+            assert c.get(f"/runs/{run_id}").json()["status"] == "halted"  # nothing recovers it
+        finally:
+            assert c.delete(f"/rules/{rule.json()['id']}").status_code == 204
