@@ -192,16 +192,19 @@ remove_sensor_rules(Ids) :-
     forall(member(L, Levels), recursive_again(L)).
 
 forget_sensor_rule(P) :-
-    retract(sensor_rule_at(P, _, rule(_, _, Id, _, _, _))),
-    retractall(sensor_position(Id, _)),
-    retractall(sensor_concludes(_, P)),
-    retractall(sensor_produces(_, P)),
-    retractall(sensor_reader(_, P)),
-    retractall(sensor_needs(P, _)),
-    retractall(sensor_reads(P, _)),
-    retractall(sensor_requires(P, _)),
-    retractall(sensor_trigger(_, P)),
-    retractall(sensor_untriggered(P)).
+    forall(index_entry(Entry, P), retractall(Entry)).
+
+% The index's entries, each with the position of the rule it is about.
+index_entry(sensor_rule_at(P, _, _), P).
+index_entry(sensor_position(_, P), P).
+index_entry(sensor_concludes(_, P), P).
+index_entry(sensor_produces(_, P), P).
+index_entry(sensor_reader(_, P), P).
+index_entry(sensor_needs(P, _), P).
+index_entry(sensor_reads(P, _), P).
+index_entry(sensor_requires(P, _), P).
+index_entry(sensor_trigger(_, P), P).
+index_entry(sensor_untriggered(P), P).
 
 % A stratum recurses when one of its rules reads one at its place or after.
 recursive_again(L) :-
@@ -214,17 +217,8 @@ recursive_again(L) :-
     (   sensor_rule_at(_, L, _) -> assertz(sensor_stratum(L, Recursive)) ; true ).
 
 forget_sensor_rules :-
-    retractall(sensor_rule_at(_, _, _)),
-    retractall(sensor_position(_, _)),
-    retractall(sensor_stratum(_, _)),
-    retractall(sensor_concludes(_, _)),
-    retractall(sensor_produces(_, _)),
-    retractall(sensor_reader(_, _)),
-    retractall(sensor_needs(_, _)),
-    retractall(sensor_reads(_, _)),
-    retractall(sensor_requires(_, _)),
-    retractall(sensor_trigger(_, _)),
-    retractall(sensor_untriggered(_)).
+    forall(index_entry(Entry, _), retractall(Entry)),
+    retractall(sensor_stratum(_, _)).
 
 needs(Deps, Needs) :-
     findall(P, member(dep(_, P), Deps), Ps),
