@@ -110,7 +110,7 @@ class Guards:
             return False  # a part the camera sees, and only those the knowledge base reads
         try:
             return self._tests(readings)
-        except (ArithmeticError, TypeError, ValueError):  # as Prolog would not compute it
+        except (ArithmeticError, LookupError, TypeError, ValueError):  # Prolog would not compute it
             return False
 
     def _text(self, expression: Any) -> str:
