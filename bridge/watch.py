@@ -101,14 +101,14 @@ class Guards:
     def hold(self, readings: Readings) -> bool:
         """Whether ``readings`` keep every guard's outcome (and the readings that
         are not numbers as they were)."""
-        if self.touching is not None and readings["touching"] != self.touching:
-            return False
-        if (
-            self.parts is not None
-            and [p[0] for p in readings["parts"] if len(p) == 5] != self.parts
-        ):
-            return False  # a part the camera sees, and only those the knowledge base reads
         try:
+            if self.touching is not None and readings["touching"] != self.touching:
+                return False
+            if (
+                self.parts is not None  # the parts the camera sees, as the KB reads them
+                and [p[0] for p in readings["parts"] if len(p) == 5] != self.parts
+            ):
+                return False
             return self._tests(readings)
         except (ArithmeticError, LookupError, TypeError, ValueError):  # Prolog would not compute it
             return False
