@@ -67,7 +67,8 @@
            run_part/3,               % Run, K, the K-th part of a compound instruction
            run_plan_start/2,         % Run, CurrentModel when the plan under way was made
            run_broken/2,             % Run, Goals: what a step of that plan found lost
-           run_watch/2.              % Run, watch(...): what the step under way must keep, see watch/2
+           run_watch/2,              % Run, watch(...): what the step under way must keep, see watch/2
+           run_unguarded/1.          % Run: the watch's rules gave no guards (look/3 tries no more)
 
 /** <module> The knowledge base as the monitor sees it
 
@@ -222,7 +223,8 @@ end_run(Run) :-
     retractall(run_part(Run, _, _)),
     retractall(run_plan_start(Run, _)),
     retractall(run_broken(Run, _)),
-    retractall(run_watch(Run, _)).
+    retractall(run_watch(Run, _)),
+    retractall(run_unguarded(Run)).
 
 % step(+Run, +Source, +Index, -Step): a program instruction or a plan step.
 step(Run, program, I, Instr) :- !,
@@ -424,6 +426,7 @@ watch_step(Run, Source, Index, Step, Sensors) :-
     sensor_watch(Watched, Known, Plan, Sensors),
     include(about_one_of(Watched), Initial, Target),
     retractall(run_watch(Run, _)),
+    retractall(run_unguarded(Run)),
     assertz(run_watch(Run, watch(Version, Source, Index, Plan, Known, Watched, Initial,
                                  Target))).
 
@@ -436,7 +439,9 @@ watch_step(Run, Source, Index, Step, Sensors) :-
 %   (they do: observe/6 says how, and starts the recovery) or 2 (the rules
 %   changed since the watch was made: watch/2 makes it again). With
 %   verdict 0, Result.guards are the tests of the readings that say when
-%   the outcome may change (kb_watch:guards/6), or `none`.
+%   the outcome may change (kb_watch:guards/6), or `none`: then none are
+%   sought again until the watch is made again (the next step, or new rules),
+%   so a step whose rules the guards cannot follow pays for one attempt.
 look(Run, Readings, _{verdict: Verdict, guards: Guards}) :-
     run_watch(Run, watch(Version, Source, _, Plan, Known, Watched, Initial, Target)),
     (   rule_set_version(Version)
@@ -447,7 +452,11 @@ look(Run, Readings, _{verdict: Verdict, guards: Guards}) :-
         discrepancy(Run, Source, Target, Compared, Missing, Unexpected),
         (   Missing-Unexpected == []-[]
         ->  Verdict = 0,
-            guards(Run, Plan, Watched, Readings, Known, Guards)
+            (   run_unguarded(Run)
+            ->  Guards = none             % as the first time, for the rest of the step
+            ;   guards(Run, Plan, Watched, Readings, Known, Guards),
+                (   Guards == none -> assertz(run_unguarded(Run)) ; true )
+            )
         ;   Verdict = 1, Guards = none
         )
     ;   Verdict = 2, Guards = none
