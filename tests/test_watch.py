@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import copy
 import random
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import pytest
@@ -291,6 +293,24 @@ def both(w: float) -> dict[str, Any]:
     return {"gripper_width": w, "gripper_target": w}
 
 
+@contextmanager
+def running(
+    kb: KnowledgeBase, program: Program, run: str, readings: dict[str, Any], rules: str = ""
+) -> Iterator[None]:
+    """A run started on ``readings``, with ``rules`` added for it (taken out after)."""
+    if rules:
+        kb.add_rules(rules, f"{run}-rules", kb.rule_set_version() + 1)
+    try:
+        kb.start_run(run, program.kb_declarations(), program.kb_instructions(), readings)
+        try:
+            yield
+        finally:
+            kb.end_run(run)
+    finally:
+        if rules:
+            kb.remove_rules(f"{run}-rules", kb.rule_set_version() + 1)
+
+
 def chain(n: int, step: str) -> str:
     body = ", ".join(f"X{i + 1} is {step.format(f'X{i}')}" for i in range(n))
     return (
@@ -371,10 +391,7 @@ def chain(n: int, step: str) -> str:
 def test_what_the_guards_cannot_follow_they_do_not_hold_through(
     kb: KnowledgeBase, program: Program, rules: str, moved_to: dict[str, Any]
 ) -> None:
-    version = kb.rule_set_version() + 1
-    kb.add_rules(rules, "t-stranger", version)
-    try:
-        kb.start_run("t_stranger", program.kb_declarations(), program.kb_instructions(), BASE)
+    with running(kb, program, "t_stranger", BASE, rules):
         step = kb.expect("t_stranger", "program", 1)
         watched = {k: BASE[k] for k in step["watch"]}
         verdict, spec = kb.look("t_stranger", watched)
@@ -386,9 +403,6 @@ def test_what_the_guards_cannot_follow_they_do_not_hold_through(
             changed = True
         assert changed  # the readings moved to do change what the rules find
         assert spec is None or not Guards(spec).hold(r)
-    finally:
-        kb.end_run("t_stranger")
-        kb.remove_rules("t-stranger", kb.rule_set_version() + 1)
 
 
 def test_guards_too_deep_for_python_are_refused_not_a_crash() -> None:
@@ -407,24 +421,18 @@ def test_guards_that_would_cost_too_much_are_none_not_a_look_cut_off(
         "knowing_that(t_spin(W)) :- W > 0.01, forall(between(1, 300000, _), W > 0.0).\n"
         "sensor_rule(t_spun, if [gripper_width(W), knowing_that(t_spin(W))] then object_held)."
     )
-    kb.add_rules(rules, "t-spin", kb.rule_set_version() + 1)
-    try:
-        kb.start_run("t_spin", program.kb_declarations(), program.kb_instructions(), BASE)
+    with running(kb, program, "t_spin", BASE, rules):
         step = kb.expect("t_spin", "program", 1)
         verdict, spec = kb.look("t_spin", {k: BASE[k] for k in step["watch"]})
         assert (verdict, spec) == (LOOK_SAME, None)  # as at the start; and no guards
         verdict, _ = kb.look("t_spin", {k: BASE[k] for k in step["watch"]} | both(0.005))
         assert verdict == LOOK_CHANGED  # the rule no longer holds: the look in Prolog sees it
-    finally:
-        kb.end_run("t_spin")
-        kb.remove_rules("t-spin", kb.rule_set_version() + 1)
 
 
 def test_an_arm_position_the_knowledge_base_cannot_read_breaks_the_guards(
     kb: KnowledgeBase, program: Program
 ) -> None:
-    kb.start_run("t_arm4", program.kb_declarations(), program.kb_instructions(), BASE)
-    try:
+    with running(kb, program, "t_arm4", BASE):
         kb.expect("t_arm4", "program", 1)
         kb.observe("t_arm4", "program", 1, "after", BASE)  # at above_pickup
         step = kb.expect("t_arm4", "program", 2)  # the hand opens: the arm must stay
@@ -434,8 +442,6 @@ def test_an_arm_position_the_knowledge_base_cannot_read_breaks_the_guards(
         four = {"arm_position": [*BASE["arm_position"], 0.0]}
         assert kb.look("t_arm4", four)[0] == LOOK_CHANGED  # no arm position: no arm fact
         assert not Guards(spec).hold(four)
-    finally:
-        kb.end_run("t_arm4")
 
 
 def test_a_rule_may_not_write_a_sensor_number(kb: KnowledgeBase) -> None:
@@ -455,14 +461,34 @@ def test_a_rule_reading_the_stored_models_has_no_guards(
         "sensor_rule(t_imc, if [arm_position(xyz(X, _, _)), X > 0.3,"
         " in_model(current, hand_opening = W), W < 0.07] then part_misplaced(zz))."
     )
-    kb.add_rules(rule, "t-imc", kb.rule_set_version() + 1)
-    kb.start_run("t_imc", program.kb_declarations(), program.kb_instructions(), BASE)
-    try:
+    with running(kb, program, "t_imc", BASE, rule):
         kb.expect("t_imc", "program", 1)
         kb.observe("t_imc", "program", 1, "after", BASE)
         step = kb.expect("t_imc", "program", 2)
         verdict, spec = kb.look("t_imc", {k: BASE[k] for k in step["watch"]})
         assert (verdict, spec) == (LOOK_SAME, None)
-    finally:
-        kb.end_run("t_imc")
-        kb.remove_rules("t-imc", kb.rule_set_version() + 1)
+
+
+def test_a_step_without_guards_seeks_them_once(kb: KnowledgeBase, program: Program) -> None:
+    # the arm off every frame while the hand opens: arm = xyz(..) holds the sensor's numbers
+    import janus_swi as janus
+
+    def inferences(readings: dict[str, Any]) -> tuple[int, Any]:
+        # counted in the one Prolog engine that makes the look
+        r = janus.query_once(
+            "statistics(inferences, I0), reprise:look(t_once, S, R), statistics(inferences, I1),"
+            " I is I1 - I0, get_dict(verdict, R, V), get_dict(guards, R, G)",
+            {"S": readings},
+        )
+        return r["I"], (r["V"], None if r["G"] == "none" else r["G"])
+
+    off = BASE | {"arm_position": [0.3, 0.1, 0.3]}
+    with running(kb, program, "t_once", off):
+        kb.expect("t_once", "program", 1)
+        kb.observe("t_once", "program", 1, "after", off)
+        kb.expect("t_once", "program", 2)
+        first, answer = inferences({"arm_position": off["arm_position"]})
+        assert answer == (LOOK_SAME, None)
+        again, answer = inferences({"arm_position": off["arm_position"]})
+        assert answer == (LOOK_SAME, None)
+        assert again < first / 2  # the guards were not followed again
