@@ -2,11 +2,15 @@
 
     reprise run PROGRAM [--fault SPEC]... [--rules FILE]... [--seed N] [--monitor full|pre|none]
                 [--json]
-    reprise check PROGRAM [--coverage] [--rules FILE]...
+    reprise check PROGRAM [--coverage [--campaign REPORT]] [--rules FILE]... [--json]
+    reprise campaign PROGRAM --trials N [--faults T,...] [--vary cell] [--seed S]
+                [--monitor full|pre|none|all] [--rules FILE]... [--executor local|ray]
+                [--address A] [--workers W] [--out DIR] [--json]
     reprise serve [--host H] [--port P]      (the HTTP service, ``server/``)
 
 Exit codes: 0 the run completed (recovered or not needed), 3 it stopped
-safely with no recovery, 2 bad input (program, fault spec, arguments).
+safely with no recovery, 2 bad input (program, fault spec, arguments). A
+campaign exits 0 when no trial was a silent failure, 4 when one was.
 """
 
 from __future__ import annotations
@@ -15,9 +19,11 @@ import argparse
 import json
 import os
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
+from bridge import campaign, report
 from bridge.errors import RepriseError
 from bridge.kb import KnowledgeBase
 from bridge.language import Program, parse_program
@@ -26,6 +32,7 @@ from bridge.monitor import MONITOR_MODES, Monitor
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
 EXIT_HALTED = 3
+EXIT_SILENT = 4
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -49,9 +56,44 @@ def _parser() -> argparse.ArgumentParser:
     check = sub.add_parser("check", help="parse and check a program, without running it")
     check.add_argument("program", type=Path)
     check.add_argument(
-        "--coverage", action="store_true", help="list the facts no recovery rule could obtain again"
+        "--coverage",
+        action="store_true",
+        help="for each instruction and fault that can strike it, the recovery rules that "
+        "could obtain what it takes; the gaps first",
     )
+    check.add_argument(
+        "--campaign",
+        type=Path,
+        metavar="REPORT",
+        help="with --coverage: a campaign's report.json, to show what its trials did",
+    )
+    check.add_argument("--json", action="store_true", help="print one JSON object")
     _rules_option(check)
+    campaign = sub.add_parser(
+        "campaign", help="run many randomized trials of a program, judged by ground truth"
+    )
+    campaign.add_argument("program", type=Path)
+    campaign.add_argument("--trials", type=int, required=True)
+    campaign.add_argument(
+        "--faults",
+        default="",
+        metavar="T,...",
+        help="fault types to draw (default: every type), each TYPE or "
+        "TYPE:key=LO..HI;key=V to narrow a key's range (';' between keys)",
+    )
+    campaign.add_argument(
+        "--vary", choices=("cell",), default=None, help="also vary the cell, within bounds"
+    )
+    campaign.add_argument("--seed", type=int, default=0)
+    campaign.add_argument("--monitor", choices=(*MONITOR_MODES, "all"), default="full")
+    _rules_option(campaign)
+    campaign.add_argument("--executor", choices=("local", "ray"), default="local")
+    campaign.add_argument("--address", default=None, help="with --executor ray: a Ray cluster")
+    campaign.add_argument(
+        "--workers", type=int, default=None, help="runs at once (default: the CPUs here)"
+    )
+    campaign.add_argument("--out", type=Path, default=Path("campaign"), help="default ./campaign")
+    campaign.add_argument("--json", action="store_true", help="print the report as JSON")
     serve = sub.add_parser("serve", help="the HTTP service (settings also from REPRISE_*)")
     serve.add_argument("--host", default=None, help="default 127.0.0.1")
     serve.add_argument("--port", type=int, default=None, help="default 8000")
@@ -90,7 +132,9 @@ def main(argv: list[str] | None = None) -> int:
         where = args.program
         program = _load(args.program, kb)
         if args.command == "check":
-            return _check(program, kb, args.coverage)
+            return _check(program, kb, args)
+        if args.command == "campaign":
+            return _campaign(program, kb, args)
         return _run(program, kb, args)
     except RepriseError as e:
         print(f"reprise: {where}: {e}", file=sys.stderr)
@@ -138,17 +182,112 @@ def _load(path: Path, kb: KnowledgeBase) -> Program:
     return parse_program(_read(path, "program"), kb)
 
 
-def _check(program: Program, kb: KnowledgeBase, coverage: bool) -> int:
-    print(f"{len(program.instructions)} instructions, {len(program.declarations)} declarations: ok")
-    if coverage:
-        report = kb.coverage(program.kb_declarations(), program.kb_instructions())
-        for row in report:
-            gaps = ", ".join(row["unrecoverable"]) or "none"
-            print(f"line {row['line']}: {row['instruction']}")
-            print(f"    establishes: {', '.join(row['establishes']) or '-'}")
-            print(f"    needs: {', '.join(row['needs']) or '-'}")
-            print(f"    no recovery rule obtains: {gaps}")
+def _check(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> int:
+    summary = f"{len(program.instructions)} instructions, {len(program.declarations)} declarations"
+    if not args.coverage:
+        print(json.dumps({"ok": True, "summary": summary}) if args.json else f"{summary}: ok")
+        return EXIT_OK
+    rows = campaign.coverage(program, kb)
+    if args.campaign is not None:
+        where = args.campaign
+        try:
+            trials = json.loads(_read(where, "campaign report"))["trials_detail"]
+            mode = trials[0]["monitor"] if trials else "full"
+            rows = report.measured_coverage(rows, [t for t in trials if t["monitor"] == mode])
+        except (ValueError, KeyError, TypeError, IndexError) as e:
+            raise RepriseError(f"{where}: not a campaign's report.json ({e})") from None
+    if args.json:
+        print(json.dumps({"ok": True, "summary": summary, "coverage": rows}, indent=2))
+        return EXIT_OK
+    print(f"{summary}: ok")
+    gaps = [(r, g) for r in rows for g in r["gaps"]]
+    print(f"gaps (a fault can take a fact no recovery rule obtains): {len(gaps)}")
+    for r, g in gaps:
+        print(f"    line {r['line']}: {r['instruction']}: {g}")
+    if args.campaign is not None:
+        fails = [
+            (r, f)
+            for r in rows
+            for f in r["faults"]
+            if f["static"] == "covered" and f["verdict"] == "fails"
+        ]
+        print(f"believed covered, but a trial of the campaign was not placed: {len(fails)}")
+        for r, f in fails:
+            m = f["measured"]
+            print(
+                f"    line {r['line']}: {r['instruction']}: {f['fault']}: {m['placed']} of "
+                f"{m['trials']} placed"
+            )
+    print()
+    for line in report.coverage_lines(rows):
+        print(line)
     return EXIT_OK
+
+
+def _campaign(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> int:
+    modes = list(MONITOR_MODES) if args.monitor == "all" else [args.monitor]
+    choices = campaign.parse_fault_choices(
+        [f.replace(";", ",") for f in args.faults.split(",") if f.strip()] if args.faults else []
+    )
+    trials = campaign.plan(program, kb, args.trials, choices, args.seed, args.vary == "cell")
+    rules = [(f"file:{p}", _read(p, "rule file")) for p in args.rules]
+    out: Path = args.out
+    program_path = str(args.program)
+    if args.vary:
+        (out / "variants").mkdir(parents=True, exist_ok=True)
+    paths = {}
+    for t in trials:
+        paths[t.number] = program_path
+        if t.variant is not None:
+            path = out / "variants" / f"trial-{t.number:05d}.rp"
+            path.write_text(t.source, encoding="utf-8")
+            paths[t.number] = str(path)
+    workers = args.workers or os.cpu_count() or 1
+    meta = campaign.describe(
+        program_path,
+        choices,
+        args.trials,
+        args.seed,
+        args.vary == "cell",
+        modes,
+        args.executor,
+        workers,
+        [str(p) for p in args.rules],
+    )
+    total = len(trials) * len(modes)
+    with campaign.progress(total, enabled=sys.stderr.isatty()) as advance:
+        started = time.monotonic()
+        with campaign.executor(args.executor, workers, rules, args.address) as pool:
+            entries = campaign.run_trials(trials, modes, pool, 2 * workers, on_done=advance)
+    meta["seconds"] = round(time.monotonic() - started, 1)
+    meta["interrupted"] = len(entries) < total
+    by_number = {t.number: t for t in trials}
+    for e in entries:
+        e["reproduce"] = campaign.reproduce_command(
+            paths[e["trial"]], by_number[e["trial"]], e["monitor"], [str(p) for p in args.rules]
+        )
+    result = report.build(meta, entries, campaign.coverage(program, kb))
+    written = report.write(result, out)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        _print_campaign(result, written)
+    return (
+        EXIT_SILENT if any(f["outcomes"]["silent"] for f in result["by_mode"].values()) else EXIT_OK
+    )
+
+
+def _print_campaign(result: dict[str, Any], written: list[Path]) -> None:
+    for mode, f in result["by_mode"].items():
+        o = f["outcomes"]
+        rate = f["success_rate"]
+        print(
+            f"{mode}: {sum(o.values())} trials: {o['placed']} placed ({rate * 100:.1f} %), "
+            f"{o['halted']} halted, {o['failed']} failed, {o['silent']} silent"
+        )
+        for s in f["silent_failures"]:
+            print(f"    silent: {s['reproduce']}")
+    print("report: " + ", ".join(str(p) for p in written))
 
 
 def _run(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> int:

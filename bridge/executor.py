@@ -360,6 +360,7 @@ class Executor:
         self._rules = dict(rules)  # in the order they were added
         self._rules_version = rules_version
         self._listener = listener
+        self._listeners: dict[str, Listener] = {}  # runs submitted with a listener of their own
         self._rules_lock = threading.Lock()  # rule changes and worker starts, in order
         self._lock = threading.Lock()
         # jobs no slot is free for, in order; the slots free for a job, by kind
@@ -382,9 +383,20 @@ class Executor:
 
     # -- what the service asks ------------------------------------------
 
-    def submit(self, job: RunJob) -> None:
-        """Carry out a run when a run worker is free (in the order submitted)."""
+    def submit(self, job: RunJob, listener: Listener | None = None) -> None:
+        """Carry out a run when a run worker is free (in the order submitted), told to
+        ``listener`` if one is given (else to the executor's)."""
+        if listener is not None:
+            with self._lock:
+                self._listeners[job.run_id] = listener
         self._dispatch("run", job)
+
+    def _told(self, run_id: str, last: bool = False) -> Listener:
+        """Who hears of the run (``last``: its end, after which nobody does)."""
+        with self._lock:
+            if last:
+                return self._listeners.pop(run_id, self._listener)
+            return self._listeners.get(run_id, self._listener)
 
     def _dispatch(self, kind: str, job: _Job) -> None:
         """Give a job to a free slot, one whose worker has started if there is one
@@ -419,6 +431,7 @@ class Executor:
                 if isinstance(job, RunJob) and job.run_id == run_id:
                     backlog.remove(job)  # whoever submitted it says how it ended
                     del self._cancelled[run_id]  # no slot will look
+                    self._listeners.pop(run_id, None)
             for slot in self._slots:
                 if slot.run_id == run_id and slot.worker is not None:
                     slot.cancel_at = time.monotonic() + self.limits.cancel_grace_seconds
@@ -579,7 +592,7 @@ class Executor:
                     return
                 if self._cancelled_before_start(slot, job.run_id):  # while it started
                     return
-                self._listener.started(job.run_id, worker.name)
+                self._told(job.run_id).started(job.run_id, worker.name)
                 # a worker that had waited for work and is gone before a word of the run
                 # (it died or hung idle) costs the run nothing; a fresh one, one try
                 fresh = worker is not waiting
@@ -616,7 +629,7 @@ class Executor:
         with self._lock:
             slot.run_id = None
             slot.cancel_at = None
-        self._listener.finished(run_id, status, reason, final_models, final_world)
+        self._told(run_id, last=True).finished(run_id, status, reason, final_models, final_world)
 
     def _follow(self, slot: _Slot, worker: Worker, job: RunJob, again: bool) -> bool:
         """Hand the job over and pass the run's messages on until it finishes, or its
@@ -672,9 +685,9 @@ class Executor:
             heard = now
             said = said or isinstance(message, EventMsg | ModelsMsg | Finished)
             if isinstance(message, EventMsg):
-                self._listener.event(run_id, message.event)
+                self._told(run_id).event(run_id, message.event)
             elif isinstance(message, ModelsMsg):
-                self._listener.models_changed(run_id, message.models)
+                self._told(run_id).models_changed(run_id, message.models)
             elif isinstance(message, Finished):
                 self._end_run(
                     slot,

@@ -233,9 +233,17 @@ class KnowledgeBase:
         return models
 
     def coverage(
-        self, decls: list[dict[str, Any]], instrs: list[dict[str, Any]]
+        self,
+        decls: list[dict[str, Any]],
+        instrs: list[dict[str, Any]],
+        strikes: list[list[dict[str, Any]]],
     ) -> list[dict[str, Any]]:
-        report: list[dict[str, Any]] = self._call("coverage(D, I, R)", D=decls, I=instrs)["R"]
+        """Each instruction's facts and the faults that can strike it (``strikes``, one
+        list per instruction), with the recovery rules that could obtain each again:
+        see coverage/4 in kb/reprise.pl."""
+        report: list[dict[str, Any]] = self._call(
+            "coverage(D, I, S, R)", D=decls, I=instrs, S=strikes
+        )["R"]
         return report
 
     def places(self, decls: list[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -73,6 +73,7 @@ class RunJob:
     faults: tuple[str, ...]
     seed: int
     mode: str
+    live: bool = True  # send the run's models as they change (a campaign needs only its end)
 
 
 @dataclass(frozen=True)
@@ -310,7 +311,7 @@ def serve(channel: Channel) -> None:
         if reason is not None:
             monitor.cancel_reason = reason
             monitor.cancel.set()
-        kb.begin(job.run_id)
+        kb.begin(job.run_id if job.live else None)
         try:
             result = monitor.run()
             finished = Finished(

@@ -528,8 +528,11 @@ term_text(not X, Max, Depth, T) :- !,
     term_text(X, 900, D1, TX),
     bracketed(900, Max, "not ~w", [TX], T).
 term_text(X, Max, Depth, T) :-
-    format(string(T), "~W", [X, [quoted(true), spacing(next_argument), priority(Max),
-                                 max_depth(Depth), module(kb_ops)]]).
+    copy_term(X, Shown),
+    term_variables(Shown, Vs),
+    maplist(=('$VAR'('_')), Vs),                % an unbound part: `_`, at any depth
+    format(string(T), "~W", [Shown, [quoted(true), spacing(next_argument), priority(Max),
+                                     max_depth(Depth), module(kb_ops), numbervars(true)]]).
 
 bracketed(P, Max, Format, Args, T) :-
     format(string(T0), Format, Args),

@@ -25,7 +25,7 @@
             verify/2,               % +Run, -Result:dict
             models/2,               % +Run, -Models:dict
             models_since/3,         % +Run, +Generation, -Result
-            coverage/3,             % +Decls, +Instrs, -Report:list(dict)
+            coverage/4,             % +Decls, +Instrs, +Strikes, -Report:list(dict)
             places/2,               % +Decls, -Places:list(dict)
             setting/2,              % +Name, -Value
             query/4,                % +Run, +Text, +MaxAnswers, -Result:dict
@@ -691,21 +691,105 @@ model_texts(Run, Which, Texts) :-
     (   model(Run, Which, Facts) -> true ; Facts = [] ),
     maplist(fact_text, Facts, Texts).
 
-%!  coverage(+Decls, +Instrs, -Report:list(dict)) is det.
+%!  coverage(+Decls, +Instrs, +Strikes, -Report:list(dict)) is det.
 %
-%   For each instruction, the facts its postconditions establish and its
-%   preconditions need that no recovery rule could obtain again (the
-%   knowledge gaps): `line`, `instruction`, `establishes`, `needs`,
-%   `unrecoverable`.
-coverage(DeclDicts, InstrDicts, Report) :-
+%   The knowledge gaps of a program, read from the knowledge alone. Strikes
+%   has, for each instruction in order, the faults that can strike during
+%   it: `_{fault: Type, threatens: [_{goal: G, when: W}, ...]}`, G a fact a
+%   fault of Type can take from the world (text), W the fact that must be
+%   expected then for it to (`true`: always). For each instruction:
+%   `index`, `line`, `instruction`, `establishes` and `needs` (facts,
+%   `_{fact, rules}`: the recovery rules whose goals could obtain it
+%   again), `faults` (`_{fault, threatens: [_{fact, rules}]}`, the goals at
+%   risk at that point of the program), `gaps` (the facts of those with no
+%   rule) and `unrecoverable` (the facts established or needed that no rule
+%   could obtain).
+%
+%   What is expected along the program is followed symbolically, from an
+%   empty hand: each instruction's postconditions applied, a condition the
+%   sensors settle taken as the expected model anticipates it (it holds).
+coverage(DeclDicts, InstrDicts, Strikes, Report) :-
     program_terms(DeclDicts, InstrDicts, Decls0, Instrs),
     pairs_values(Decls0, Decls),
     thread_self(Me),
     format(atom(Run), "coverage-~w", [Me]),   % a world of its own: calls may run at once
+    length(Instrs, N),
+    length(Strikes, NS),
+    must_be(oneof([N]), NS),
     setup_call_cleanup(
         declare_world(Run, Decls),
-        findall(R, ( member(Line-I, Instrs), instruction_coverage(Run, Line, I, R) ), Report),
+        once(coverage_rows(Run, 1, Instrs, Strikes, [clear_hand, arm = _, hand_opening = _],
+                           Report)),
         forget_world(Run)).
+
+coverage_rows(_, _, [], [], _, []).
+coverage_rows(Run, K, [Line-I|Is], [S|Ss], Held0, [R|Rs]) :-
+    instruction_coverage(Run, K, Line, I, S, Held0, Held, R),
+    K1 is K + 1,
+    coverage_rows(Run, K1, Is, Ss, Held, Rs).
+
+instruction_coverage(Run, K, Line, I, Strikes, Held0, Held,
+                     _{index: K, line: Line, instruction: Text, establishes: ET, needs: NT,
+                       faults: FT, gaps: Gaps, unrecoverable: UT}) :-
+    instruction_text(I, Text),
+    (   clause(kb_rules:post(I, Effects), _) -> true ; Effects = [] ),
+    findall(F, effect_fact(Effects, F), Es0),
+    sort(Es0, Es),
+    with_model(Run, [], ( kb_rules:prec(I, Ps) -> true ; Ps = [] )),
+    expected_after(Effects, Held0, Held),
+    maplist(fact_rules, Es, ET),
+    maplist(fact_rules, Ps, NT),
+    append(Held0, Held, During),
+    maplist(fault_coverage(During), Strikes, FT),
+    findall(G, ( member(F, FT), member(T, F.threatens), T.rules == [], G = T.fact ), Gaps0),
+    sort(Gaps0, Gaps),
+    append(Es, Ps, All),
+    include(unrecoverable, All, Us),
+    maplist(fact_text, Us, UT).
+
+fault_coverage(During, Strike, _{fault: Type, threatens: Ts}) :-
+    atom_string(Type, Strike.fault),
+    findall(T, ( member(Threat, Strike.threatens),
+                 threat_at_risk(Threat, During, Goal),
+                 fact_rules(Goal, T) ), Ts).
+
+threat_at_risk(Threat, During, Goal) :-
+    term_string(Goal, Threat.goal, [module(kb_ops)]),
+    term_string(When, Threat.when, [module(kb_ops)]),
+    (   When == true -> true ; expected_holds(When, During) ).
+
+fact_rules(F, _{fact: Text, rules: Names}) :-
+    fact_text(F, Text),
+    findall(Name, ( kb_rules:recovery_rule(Name, to_obtain Gs when _ do _, _),
+                    member(G, Gs), \+ G \= F ), Names0),
+    list_to_set(Names0, Names).
+
+%   expected_after(+Effects, +Held0, -Held): the facts expected after the
+%   effects, followed symbolically (facts with unbound parts stand for any).
+expected_after([], H, H).
+expected_after([E|Es], H0, H) :-
+    expected_effect(E, H0, H1),
+    expected_after(Es, H1, H).
+
+expected_effect(if C then T else Else, H0, H) :- !,
+    (   expected_holds(C, H0) -> expected_after(T, H0, H) ; expected_after(Else, H0, H) ).
+expected_effect(if C then T, H0, H) :- !,
+    (   expected_holds(C, H0) -> expected_after(T, H0, H) ; H = H0 ).
+expected_effect(add(F), H0, [G|H0]) :- !, copy_term(F, G).
+expected_effect(upd(A = V), H0, [G|H]) :- !,
+    exclude(may_be(A = _), H0, H),
+    copy_term(A = V, G).
+expected_effect(upd(F), H0, [G|H0]) :- !, copy_term(F, G).
+expected_effect(del(F), H0, H) :- !,
+    exclude(may_be(F), H0, H).
+expected_effect(_, H, H).
+
+may_be(F, X) :- \+ X \= F.
+
+expected_holds(sensed(_), _) :- !.         % the expected model anticipates what sensors settle
+expected_holds(knowing_that(_), _) :- !.
+expected_holds(not C, H) :- !, \+ expected_holds(C, H).
+expected_holds(C, H) :- member(X, H), may_be(C, X), !.
 
 %!  places(+Decls:list(dict), -Places:list(dict)) is det.
 %

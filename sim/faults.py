@@ -71,6 +71,10 @@ class FaultType:
     keys: Mapping[str, Key]  # the keys it takes
     needs: str | None = None  # the instruction kind INDEX must name, if any
     default_index: int | None = None  # INDEX when the spec leaves it out
+    # What it can take from the world, for `reprise check --coverage`: (goal, when) pairs,
+    # the goal a recovery must then obtain (a model fact, Prolog syntax) and the fact that
+    # must be expected as it strikes for it to threaten that ("true": always)
+    threatens: tuple[tuple[str, str], ...] = ()
 
 
 FAULT_TYPES: dict[str, FaultType] = {
@@ -85,8 +89,14 @@ FAULT_TYPES: dict[str, FaultType] = {
                 "at": Key(0.3, 0.0, 1.0, "of the move"),
             },
             needs="move",
+            threatens=(("object_held", "object_held"), ("not part_misplaced(_)", "object_held")),
         ),
-        FaultType("missing_part", {"slot": SLOT}, default_index=1),
+        FaultType(
+            "missing_part",
+            {"slot": SLOT},
+            default_index=1,
+            threatens=(("object_held", "clear_hand"),),
+        ),
         FaultType(
             "displaced_part",
             {
@@ -95,10 +105,14 @@ FAULT_TYPES: dict[str, FaultType] = {
                 "dy": Key(0.0, -LENGTH, LENGTH, "m"),
             },
             default_index=1,
+            threatens=(("object_held", "clear_hand"),),
         ),
         # ds: the part's size plus ds must be a part the hand can hold (checked with the part)
         FaultType(
-            "size_variation", {"slot": SLOT, "ds": Key(0.006, -0.07, 0.07, "m")}, default_index=1
+            "size_variation",
+            {"slot": SLOT, "ds": Key(0.006, -0.07, 0.07, "m")},
+            default_index=1,
+            threatens=(("hand_opening = _", "clear_hand"), ("object_held", "clear_hand")),
         ),
         FaultType(
             "arm_offset",
@@ -108,19 +122,32 @@ FAULT_TYPES: dict[str, FaultType] = {
                 "dz": Key(0.0, -LENGTH, LENGTH, "m"),
             },
             needs="move",
+            threatens=(("arm = _", "true"),),
         ),
         FaultType(
             "obstacle",
             {"size": Key(0.06, 0.01, LENGTH, "m"), "rise": Key(0.09, 0.0, 0.3, "m")},
             needs="move",
+            threatens=(("arm = _", "true"),),
         ),
-        FaultType("over_close", {"dw": Key(0.03, 0.0, 0.08, "m")}, needs="hand"),
+        FaultType(
+            "over_close",
+            {"dw": Key(0.03, 0.0, 0.08, "m")},
+            needs="hand",
+            threatens=(("hand_opening = _", "true"), ("object_held", "object_held")),
+        ),
         FaultType(
             "touch_sensor_stuck",
             {"value": Key(0, 0, 1, "(0: nothing, 1: contact)", whole=True)},
             default_index=1,
+            threatens=(("object_held", "object_held"), ("clear_hand", "clear_hand")),
         ),
-        FaultType("gripper_jam", {}, default_index=1),
+        FaultType(
+            "gripper_jam",
+            {},
+            default_index=1,
+            threatens=(("hand_opening = _", "true"), ("object_held", "clear_hand")),
+        ),
     )
 }
 KIND_NAMES = {"move": "a MOVE", "hand": "an OPEN or CLOSE HAND"}

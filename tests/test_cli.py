@@ -63,16 +63,20 @@ def test_bad_program_exits_2_with_line_and_column(tmp_path: Path) -> None:
     assert reprise("check", tmp_path / "missing.rp").returncode == 2
 
 
-def test_check_with_coverage_lists_the_knowledge_gaps() -> None:
+def test_check_with_coverage_lists_the_knowledge_gaps_first() -> None:
     p = reprise("check", EXAMPLE, "--coverage")
     assert p.returncode == 0
-    assert p.stdout.startswith("10 instructions, 7 declarations: ok")
-    close = p.stdout.split("CLOSE HAND TO 0.05")[1].split("line ")[0]
-    assert "needs: clear_hand" in close
-    assert (
-        "no recovery rule obtains: grasp_missed_at = _, held_part = _, object_picked_up_at = _, object_size = 0.05, clear_hand"
-        in close
-    )
+    lines = p.stdout.splitlines()
+    assert lines[0] == "10 instructions, 7 declarations: ok"
+    assert lines[1] == "gaps (a fault can take a fact no recovery rule obtains): 7"
+    assert lines[2] == "    line 25: MOVE ARM TO above_pickup: clear_hand"
+    table = lines[lines.index("") + 3 :]
+    assert table[0].startswith("| **gap** | - | 1: MOVE ARM TO above_pickup | touch_sensor_stuck |")
+    carry = next(row for row in table if "| 6: MOVE ARM TO above_place | slip |" in row)
+    assert "object_held: regrasp_displaced, regrasp_next" in carry
+    assert "not part_misplaced(_): place_again, place_next" in carry
+    as_json = json.loads(reprise("check", EXAMPLE, "--json").stdout)
+    assert as_json == {"ok": True, "summary": "10 instructions, 7 declarations"}
 
 
 REOPEN = (

@@ -1,0 +1,612 @@
+"""Fault campaigns: many randomized trials of one program, judged by ground truth.
+
+A campaign draws its trials from one seed: for trial K, a generator seeded
+with ``(seed, K)`` draws, in this order, the cell variant (``--vary
+cell``), the fault type, the instruction it strikes and each of its keys
+within its range, and the run's own seed. Trial K is therefore the same
+whatever the number of trials, the executor or the order runs finish in.
+
+Each trial is run on the executor (``bridge/executor.py``, local worker
+processes or Ray) and judged by the simulator's ground truth, never by
+what the run says of itself:
+
+=========  ================================================================
+placed     completed, and every fixture of the program has a part on it
+halted     stopped safely, saying why
+failed     the knowledge base could not decide, or the worker failed
+silent     completed, but a fixture is empty: the worst bug
+=========  ================================================================
+
+With ``--monitor all`` every trial is run under ``full``, ``pre`` and
+``none``: the same faults, cell and seed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime
+import platform
+import re
+import shlex
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from bridge.errors import FaultSpecError, ProgramError, RepriseError
+from bridge.executor import Executor, Limits
+from bridge.kb import KnowledgeBase
+from bridge.language import Program, parse_program
+from bridge.monitor import MONITOR_MODES, layout_of
+from bridge.worker import RunJob
+from sim.faults import FAULT_TYPES, SLOT, SMALLEST_PART, Key, parse_fault
+from sim.world import HAND_MAX_OPENING
+
+OUTCOMES = ("placed", "halted", "failed", "silent")
+MAX_TRIALS = 100_000
+VARIANT_DRAWS = 50  # draws of a cell variant before the campaign gives up on the program
+
+
+@dataclass(frozen=True)
+class CellBounds:
+    """How far ``--vary cell`` varies the cell (each uniformly within its bound)."""
+
+    shift: float = 0.02  # m: each feeder and fixture moves this far along x and y at most
+    size: float = 0.10  # each part's size, by this fraction of it at most
+    pitch: float = 0.15  # each feeder's pitch, by this fraction at most (parts never touch)
+    gap: float = 0.015  # m: parts in a feeder stay at least this far apart
+
+    def as_json(self) -> dict[str, float]:
+        return {"shift": self.shift, "size": self.size, "pitch": self.pitch, "gap": self.gap}
+
+
+CELL = CellBounds()
+
+
+@dataclass(frozen=True)
+class FaultChoice:
+    """A fault type a campaign draws, with the range of each key (narrowed or whole)."""
+
+    type: str
+    ranges: dict[str, tuple[float, float]]
+
+    def text(self) -> str:
+        narrowed = [f"{k}={lo:g}..{hi:g}" for k, (lo, hi) in self.ranges.items()]
+        return self.type + (":" + ",".join(narrowed) if narrowed else "")
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One trial: what is run (under each monitor mode of the campaign)."""
+
+    number: int
+    seed: int
+    faults: tuple[str, ...]
+    variant: dict[str, Any] | None  # what --vary cell changed; None: the program's own cell
+    source: str = field(repr=False)  # the program (as varied) that is run
+
+
+def parse_fault_choices(texts: Sequence[str]) -> list[FaultChoice]:
+    """``TYPE[:key=LO..HI|key=V,...]`` for each fault type to draw (none: every type).
+
+    Raises:
+        FaultSpecError: an unknown type or key, or a range outside the key's.
+    """
+    if not texts:
+        return [FaultChoice(name, {}) for name in FAULT_TYPES]
+    choices = []
+    for text in texts:
+        name, _, rest = text.strip().partition(":")
+        ftype = FAULT_TYPES.get(name)
+        if ftype is None:
+            known = ", ".join(sorted(FAULT_TYPES))
+            raise FaultSpecError(f"--faults {text!r}: unknown fault type {name!r} (known: {known})")
+        ranges: dict[str, tuple[float, float]] = {}
+        for item in filter(None, (i.strip() for i in rest.split(","))):
+            key, sep, value = item.partition("=")
+            key = key.strip()
+            if not sep or key not in ftype.keys:
+                keys = ", ".join(ftype.keys) or "none"
+                raise FaultSpecError(
+                    f"--faults {text!r}: expected key=LO..HI or key=VALUE with a key of "
+                    f"{name} ({keys}), found {item!r}"
+                )
+            low, dots, high = value.partition("..")
+            try:
+                lo, hi = float(low), float(high if dots else low)
+            except ValueError:
+                raise FaultSpecError(
+                    f"--faults {text!r}: {item!r} is not a number or a range"
+                ) from None
+            k = ftype.keys[key]
+            top = k.high if k is not SLOT else float("inf")  # the program's slots: checked later
+            if not (np.isfinite(lo) and np.isfinite(hi) and k.low <= lo <= hi <= top):
+                raise FaultSpecError(
+                    f"--faults {text!r}: {key} must be within {k.low:g}..{k.high:g}"
+                    + (f" {k.unit}" if k.unit else "")
+                    + ", from low to high"
+                )
+            ranges[key] = (lo, hi)
+        choices.append(FaultChoice(name, ranges))
+    return choices
+
+
+def plan(
+    program: Program,
+    kb: KnowledgeBase,
+    trials: int,
+    choices: Sequence[FaultChoice],
+    seed: int,
+    vary: bool,
+    bounds: CellBounds = CELL,
+) -> list[Trial]:
+    """The campaign's trials (see the module doc for how each is drawn).
+
+    Raises:
+        RepriseError: too many trials, a fault type that cannot strike the program
+            anywhere, or a cell no variant of which passes the checks.
+    """
+    if not 1 <= trials <= MAX_TRIALS:
+        raise RepriseError(f"trials {trials}: expected 1 to {MAX_TRIALS}")
+    usable = [c for c in choices if _positions(program, c.type)]
+    if not usable:
+        raise RepriseError(
+            "none of the fault types asked for can strike this program: "
+            + ", ".join(c.type for c in choices)
+        )
+    result = []
+    for number in range(1, trials + 1):
+        rng = np.random.default_rng([seed, number])
+        source, variant = program.source, None
+        run_program = program
+        if vary:
+            run_program, variant = _vary(program, kb, rng, bounds, number)
+            source = run_program.source
+        choice = usable[int(rng.integers(len(usable)))]
+        spec = _draw_fault(run_program, choice, rng)
+        result.append(Trial(number, int(rng.integers(2**31)), (spec,), variant, source))
+    return result
+
+
+def _positions(program: Program, fault_type: str) -> list[int]:
+    """The instructions a fault of this type can strike (parts of instructions
+    defined by others are not drawn: their kinds are known only as they run)."""
+    needs = FAULT_TYPES[fault_type].needs
+    slots = sum(1 for _ in _feeder_slots(program))
+    if any(k is SLOT for k in FAULT_TYPES[fault_type].keys.values()) and slots == 0:
+        return []
+    return [i for i, kind in enumerate(program.kinds, start=1) if needs is None or kind == needs]
+
+
+def coverage(program: Program, kb: KnowledgeBase) -> list[dict[str, Any]]:
+    """The program's coverage by the knowledge alone: for each instruction, its facts and
+    the fault types that can strike it, each with the goals it puts at risk, the
+    recovery rules that could obtain each (``KnowledgeBase.coverage``) and ``static``:
+    ``gap`` (a goal no rule obtains), ``covered`` or ``nothing at risk``."""
+    where = {name: set(_positions(program, name)) for name in FAULT_TYPES}
+    strikes = [
+        [
+            {"fault": name, "threatens": [{"goal": g, "when": w} for g, w in t.threatens]}
+            for name, t in FAULT_TYPES.items()
+            if index in where[name]
+        ]
+        for index in range(1, len(program.instructions) + 1)
+    ]
+    rows = kb.coverage(program.kb_declarations(), program.kb_instructions(), strikes)
+    for row in rows:
+        for f in row["faults"]:
+            threats = f["threatens"]
+            f["static"] = (
+                "gap"
+                if any(not t["rules"] for t in threats)
+                else "covered"
+                if threats
+                else "nothing at risk"
+            )
+    return rows
+
+
+def _feeder_slots(program: Program) -> list[float]:
+    return [size for _, _, size, slot in layout_of(program).parts if slot is not None]
+
+
+def _draw_fault(program: Program, choice: FaultChoice, rng: np.random.Generator) -> str:
+    ftype = FAULT_TYPES[choice.type]
+    positions = _positions(program, choice.type)
+    index = positions[int(rng.integers(len(positions)))]
+    sizes = _feeder_slots(program)
+    params: dict[str, float] = {}
+    for key, k in ftype.keys.items():
+        lo, hi = choice.ranges.get(key, (k.low, k.high))
+        if k is SLOT:
+            hi = min(hi, len(sizes))
+            lo = min(lo, hi)
+        if key == "ds":  # the part stays one the hand can hold
+            size = sizes[int(params["slot"]) - 1]
+            lo, hi = max(lo, SMALLEST_PART - size), min(hi, HAND_MAX_OPENING - size)
+        params[key] = _draw(k, lo, hi, rng)
+    spec = f"{choice.type}@{index}" + (
+        ":" + ",".join(f"{k}={_text(v)}" for k, v in params.items()) if params else ""
+    )
+    parse_fault(spec, list(program.kinds), sizes)  # as the run will read it
+    return spec
+
+
+def _draw(k: Key, lo: float, hi: float, rng: np.random.Generator) -> float:
+    if k.whole:
+        return float(rng.integers(int(np.ceil(lo)), int(np.floor(hi)) + 1))
+    return round(float(rng.uniform(lo, hi)), 4)
+
+
+def _text(v: float) -> str:
+    return str(int(v)) if v == int(v) else repr(v)
+
+
+# -- cell variants --------------------------------------------------------
+
+
+def _vary(
+    program: Program, kb: KnowledgeBase, rng: np.random.Generator, bounds: CellBounds, number: int
+) -> tuple[Program, dict[str, Any]]:
+    """A variant of the program's cell that passes every check of ``reprise check``."""
+    problems = ""
+    for _ in range(VARIANT_DRAWS):
+        source, variant = _variant_source(program, rng, bounds)
+        try:
+            return parse_program(source, kb), variant
+        except ProgramError as e:
+            problems = str(e)
+    raise RepriseError(
+        f"trial {number}: no variant of the cell in {VARIANT_DRAWS} draws passes the checks "
+        f"(the last: {problems})"
+    )
+
+
+def _variant_source(
+    program: Program, rng: np.random.Generator, bounds: CellBounds
+) -> tuple[str, dict[str, Any]]:
+    """The program's text with its PART, FEEDER and FIXTURE lines redrawn."""
+    lines = program.source.splitlines()
+    sizes = {d.name: float(d.fields["size"]) for d in program.declared("part")}
+    new_sizes = {}
+    variant: dict[str, Any] = {}
+    for d in program.declarations:
+        if d.kind == "part":
+            size = sizes[d.name] * (1 + rng.uniform(-bounds.size, bounds.size))
+            size = round(min(max(size, SMALLEST_PART), HAND_MAX_OPENING), 4)
+            new_sizes[d.name] = size
+            variant[d.name] = {"size": size}
+            _replace(lines, d.line, f"PART {d.name} SIZE {_text(size)}")
+    for d in program.declarations:
+        if d.kind not in ("feeder", "fixture"):
+            continue
+        x, y, z = d.fields["at"]
+        dx, dy = (round(float(v), 4) for v in rng.uniform(-bounds.shift, bounds.shift, 2))
+        if d.kind == "fixture":
+            at = (round(x + dx, 4), y + dy, z)
+            at = (at[0], round(at[1], 4), at[2])
+            variant[d.name] = {"shift": [dx, dy]}
+            _replace(lines, d.line, f"FIXTURE {d.name} AT {_vector(at)}")
+            continue
+        part = d.fields["part"]
+        old, new = sizes[part], new_sizes.get(part, sizes[part])
+        # the parts rest on what they rested on: their centres rise or sink with their size
+        at = (round(x + dx, 4), round(y + dy, 4), round(z + (new - old) / 2, 4))
+        pitch = np.array(d.fields["pitch"], dtype=float)
+        length = float(np.linalg.norm(pitch))
+        factor = 1 + rng.uniform(-bounds.pitch, bounds.pitch)
+        if length > 0:
+            factor = max(factor, (new + bounds.gap) / length)
+        new_pitch = tuple(round(float(v), 4) for v in pitch * factor)
+        variant[d.name] = {"shift": [dx, dy], "pitch": list(new_pitch)}
+        count = int(d.fields["count"])
+        _replace(
+            lines,
+            d.line,
+            f"FEEDER {d.name} OF {part} AT {_vector(at)} PITCH {_vector(new_pitch)} COUNT {count}",
+        )
+    return "\n".join(lines) + "\n", variant
+
+
+def _replace(lines: list[str], number: int, text: str) -> None:
+    comment = lines[number - 1].partition("#")[2]
+    lines[number - 1] = text + (f"  # {comment.strip()}" if comment.strip() else "")
+
+
+def _vector(v: Sequence[float]) -> str:
+    return "(" + ", ".join(_text(round(float(c), 4)) for c in v) + ")"
+
+
+# -- running and judging --------------------------------------------------
+
+
+def judge(status: str, final_world: dict[str, Any] | None) -> str:
+    """The outcome by ground truth: placed, halted, failed or silent (see the module doc)."""
+    if status == "completed":
+        fixtures = (final_world or {}).get("fixtures")
+        if fixtures is None:
+            return "failed"  # no ground truth came back: nothing can be claimed
+        return "placed" if all(fixtures.values()) else "silent"
+    return "halted" if status == "halted" else "failed"
+
+
+def reproduce_command(program_path: str, trial: Trial, mode: str, rules: Sequence[str]) -> str:
+    """The ``reprise run`` command that runs the trial again, as it ran."""
+    words = ["reprise", "run", program_path]
+    for rule in rules:
+        words += ["--rules", rule]
+    for fault in trial.faults:
+        words += ["--fault", fault]
+    words += ["--seed", str(trial.seed)]
+    if mode != "full":
+        words += ["--monitor", mode]
+    return shlex.join(words)
+
+
+def summary(
+    trial: Trial,
+    mode: str,
+    status: str,
+    reason: str | None,
+    events: list[dict[str, Any]],
+    final_world: dict[str, Any] | None,
+    seconds: float,
+) -> dict[str, Any]:
+    """What the report keeps of one run of a trial (its ``trials_detail`` entry)."""
+    fault = next((e for e in events if e["type"] == "fault_injected"), None)
+    missed = next((e for e in events if e["type"] == "fault_missed"), None)
+    detected = next((e for e in events if e["type"] == "error_detected"), None)
+    halted = next((e for e in events if e["type"] == "halted"), None)
+    resumed = None
+    if detected is not None:
+        resumed = next(
+            (e for e in events if e["type"] == "resumed" and e["seq"] > detected["seq"]), None
+        )
+    struck = _struck(trial.faults[0])
+    detection = None
+    if fault is not None and detected is not None:
+        detection = {
+            "instructions": max(0, int(detected.get("instruction", struck)) - struck),
+            "seconds": round(max(0.0, detected["t"] - fault["t"]), 3),
+        }
+    return {
+        "trial": trial.number,
+        "monitor": mode,
+        "seed": trial.seed,
+        "faults": list(trial.faults),
+        "fault_type": trial.faults[0].partition("@")[0],
+        "instruction": struck,
+        "variant": trial.variant,
+        "outcome": judge(status, final_world),
+        "status": status,
+        "reason": reason,
+        "fault_happened": fault is not None,
+        "fault_effect": fault["effect"] if fault is not None else None,
+        "fault_missed": missed.get("reason") if missed is not None else None,
+        "detected": detected is not None,
+        "lost": (detected or {}).get("missing", [])
+        + [f"not {u}" for u in (detected or {}).get("unexpected", []) if "misplaced" in u],
+        "detection": detection,
+        "recovery_seconds": (
+            round(resumed["t"] - detected["t"], 3)
+            if resumed is not None and detected is not None
+            else None
+        ),
+        "rules": sorted({e["rule"] for e in events if e["type"] == "recovery_planned"}),
+        "recovered_by": sorted({e["rule"] for e in events if e["type"] == "recovery_succeeded"}),
+        "halt_goals": (halted or {}).get("goals"),
+        "fixtures": (final_world or {}).get("fixtures"),
+        "wall_seconds": round(seconds, 3),
+    }
+
+
+def _struck(spec: str) -> int:
+    m = re.match(r"^[a-z_]+@(\d+)", spec)
+    return int(m.group(1)) if m else 1
+
+
+Progress = Callable[[dict[str, Any]], None]
+
+
+class _Runs:
+    """The executor's listener for a campaign's runs: gathers each run's events and its
+    end, and hands the next run to the executor as one ends."""
+
+    def __init__(
+        self,
+        jobs: dict[str, tuple[Trial, str]],
+        pool: Executor,
+        window: int,
+        on_done: Progress | None,
+    ) -> None:
+        self.jobs = jobs
+        self.pool = pool
+        self.events: dict[str, list[dict[str, Any]]] = {rid: [] for rid in jobs}
+        self.began: dict[str, float] = {}
+        self.done: dict[str, dict[str, Any]] = {}
+        self.on_done = on_done
+        self.lock = threading.Lock()
+        self.all_done = threading.Event()
+        self.stopping: str | None = None  # why the campaign stops early
+        self._waiting = iter(list(jobs))
+        self._going: set[str] = set()
+        for _ in range(window):
+            self._submit_next()
+
+    def _submit_next(self) -> None:
+        with self.lock:
+            rid = None if self.stopping else next(self._waiting, None)
+            if rid is not None:
+                self._going.add(rid)
+        if rid is not None:
+            trial, mode = self.jobs[rid]
+            job = RunJob(rid, trial.source, trial.faults, trial.seed, mode, live=False)
+            self.pool.submit(job, listener=self)
+
+    def stop(self, reason: str) -> None:
+        """Submit no more; stop the runs under way (they are left out of the outcomes)."""
+        with self.lock:
+            self.stopping = reason
+            going = list(self._going)
+        for rid in going:
+            self.pool.cancel(rid, reason)
+
+    def started(self, run_id: str, worker: str) -> None:
+        self.began[run_id] = time.monotonic()
+
+    def event(self, run_id: str, event: dict[str, Any]) -> None:
+        self.events[run_id].append(event)
+
+    def models_changed(self, run_id: str, models: dict[str, list[str]]) -> None:
+        pass
+
+    def finished(
+        self,
+        run_id: str,
+        status: str,
+        reason: str | None,
+        final_models: dict[str, list[str]] | None,
+        final_world: dict[str, Any] | None,
+    ) -> None:
+        trial, mode = self.jobs[run_id]
+        took = time.monotonic() - self.began.get(run_id, time.monotonic())
+        entry = summary(trial, mode, status, reason, self.events.pop(run_id), final_world, took)
+        with self.lock:
+            self._going.discard(run_id)
+            counted = self.stopping is None
+            if counted:
+                self.done[run_id] = entry
+            ended = len(self.done) == len(self.jobs) or not (counted or self._going)
+        if counted and self.on_done is not None:
+            self.on_done(entry)
+        if ended:
+            self.all_done.set()
+        else:
+            self._submit_next()
+
+
+def run_trials(
+    trials: Sequence[Trial],
+    modes: Sequence[str],
+    pool: Executor,
+    window: int,
+    on_done: Progress | None = None,
+    stop: threading.Event | None = None,
+) -> list[dict[str, Any]]:
+    """Run every trial under every mode on the executor, ``window`` runs at a time (so
+    that other runs given to the same executor are not held up behind the campaign);
+    the trials' entries, in trial order.
+
+    ``stop`` set (or Ctrl-C) ends the campaign early: the runs finished are kept, the
+    runs under way are stopped safely and left out with those not begun.
+    """
+    for mode in modes:
+        if mode not in MONITOR_MODES:
+            raise RepriseError(f"monitor mode {mode!r}: expected one of {', '.join(MONITOR_MODES)}")
+    jobs = {f"campaign-trial-{t.number}-{mode}": (t, mode) for t in trials for mode in modes}
+    runs = _Runs(jobs, pool, max(1, window), on_done)
+    try:
+        while not runs.all_done.wait(0.2):
+            if stop is not None and stop.is_set():
+                runs.stop("the campaign was stopped")
+                break
+    except KeyboardInterrupt:  # Ctrl-C: the campaign stops, what was done is kept
+        runs.stop("the campaign was interrupted")
+    with runs.lock:
+        done = dict(runs.done)
+    order = {rid: n for n, rid in enumerate(jobs)}
+    return [done[rid] for rid in sorted(done, key=order.__getitem__)]
+
+
+@contextlib.contextmanager
+def executor(
+    engine: str, workers: int, rules: list[tuple[str, str]], address: str | None = None
+) -> Iterator[Executor]:
+    """An executor of ``workers`` run workers with ``rules`` in force, for a campaign of its
+    own (the command line); shut down at the end."""
+    pool = Executor(
+        engine,
+        run_workers=workers,
+        query_workers=0,
+        rules=rules,
+        rules_version=len(rules),
+        listener=_Nobody(),
+        limits=Limits(silence_seconds=30.0),
+        address=address,
+    )
+    try:
+        yield pool
+    finally:
+        pool.shutdown()
+
+
+class _Nobody:
+    """The listener of an executor whose every run has one of its own."""
+
+    def started(self, run_id: str, worker: str) -> None:
+        pass
+
+    def event(self, run_id: str, event: dict[str, Any]) -> None:
+        pass
+
+    def models_changed(self, run_id: str, models: dict[str, list[str]]) -> None:
+        pass
+
+    def finished(self, *args: Any) -> None:
+        pass
+
+
+def describe(
+    program: str,
+    choices: Sequence[FaultChoice],
+    trials: int,
+    seed: int,
+    vary: bool,
+    modes: Sequence[str],
+    executor: str,
+    workers: int,
+    rules: Sequence[str],
+) -> dict[str, Any]:
+    """The report's ``campaign``: what was run, how and where."""
+    return {
+        "program": program,
+        "trials": trials,
+        "seed": seed,
+        "faults": [c.text() for c in choices],
+        "vary": CELL.as_json() if vary else None,
+        "monitor": list(modes),
+        "executor": executor,
+        "workers": workers,
+        "rules": list(rules),
+        "started": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "machine": f"{platform.node()} {platform.machine()}, {platform.python_version()}",
+    }
+
+
+@contextlib.contextmanager
+def progress(total: int, enabled: bool) -> Iterator[Progress]:
+    """A progress bar (rich) on the terminal while runs finish; nothing when not ``enabled``."""
+    if not enabled:
+        yield lambda entry: None
+        return
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    counts = dict.fromkeys(OUTCOMES, 0)
+    with Progress(
+        "[progress.description]{task.description}",
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        transient=False,
+    ) as bar:
+        task = bar.add_task("trials", total=total)
+
+        def advance(entry: dict[str, Any]) -> None:
+            counts[entry["outcome"]] += 1
+            said = ", ".join(f"{n} {o}" for o, n in counts.items() if n)
+            bar.update(task, advance=1, description=f"trials ({said})")
+
+        yield advance

@@ -1,0 +1,286 @@
+"""Fault campaigns: trials drawn from a seed, run on real workers, judged by ground truth."""
+
+from __future__ import annotations
+
+import json
+import math
+import shlex
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from bridge import campaign
+from bridge.errors import FaultSpecError, RepriseError
+from bridge.kb import KnowledgeBase
+from bridge.language import Program, parse_program
+from sim.faults import FAULT_TYPES, parse_fault
+from tests.conftest import EXAMPLE
+from tests.test_cli import reprise
+
+# A rule set that makes the monitor blind on purpose: it believes the hand holds a part
+# whenever the fingers are closed, and "recovers" a part that is not where it was put by
+# forgetting that it was put there. A slip while carrying then ends "completed" with the
+# fixture empty: a silent failure that a campaign must catch.
+BLIND = (
+    "recovery_rule(shrug, to_obtain [not part_misplaced(P)] when [part_placed(P, At)]\n"
+    "    do [forget(part_placed(P, At))]).\n"
+    "sensor_rule(held_anyway, if [gripper_width(W), W < 0.07] then object_held).\n"
+)
+CLEAR_AGAIN = "recovery_rule(clear_again, to_obtain [clear_hand] when [] do [open_hand(0.08)]).\n"
+
+
+def plan(program: Program, kb: KnowledgeBase, n: int, seed: int, *faults: str, vary: bool = False):  # type: ignore[no-untyped-def]
+    return campaign.plan(program, kb, n, campaign.parse_fault_choices(list(faults)), seed, vary)
+
+
+def test_trials_are_drawn_from_the_seed(kb: KnowledgeBase, program: Program) -> None:
+    ten = plan(program, kb, 10, 7)
+    assert plan(program, kb, 10, 7) == ten
+    assert plan(program, kb, 4, 7) == ten[:4]  # trial K does not depend on how many there are
+    assert plan(program, kb, 10, 8) != ten
+    many = plan(program, kb, 200, 1)
+    assert {t.faults[0].partition("@")[0] for t in many} == set(FAULT_TYPES)
+    sizes = [0.05, 0.05, 0.05]
+    for t in many:
+        (spec,) = t.faults
+        fault = parse_fault(spec, list(program.kinds), sizes)  # in range, where it can strike
+        needs = FAULT_TYPES[fault.type].needs
+        assert needs is None or program.kinds[fault.index - 1] == needs
+    assert len({t.seed for t in many}) == len(many)
+
+
+def test_narrowed_ranges_are_kept(kb: KnowledgeBase, program: Program) -> None:
+    trials = plan(program, kb, 60, 2, "arm_offset:dx=-0.01..0.01,dy=0,dz=0..0.002")
+    for t in trials:
+        fault = parse_fault(t.faults[0], list(program.kinds), [0.05] * 3)
+        assert fault.type == "arm_offset"
+        assert -0.01 <= fault.params["dx"] <= 0.01 and fault.params["dy"] == 0
+        assert 0 <= fault.params["dz"] <= 0.002
+    assert len({t.faults for t in trials}) == len(trials)
+
+
+@pytest.mark.parametrize(
+    ("choice", "says"),
+    [
+        ("sleep", "unknown fault type 'sleep'"),
+        ("slip:grip=1", "expected key=LO..HI or key=VALUE with a key of slip"),
+        ("slip:force=0..99", "force must be within 0..20 N"),
+        ("slip:force=5..1", "from low to high"),
+        ("slip:force=nan", "force must be within"),
+        ("slip:force=x..y", "is not a number or a range"),
+    ],
+)
+def test_bad_fault_choices_are_refused_by_name(choice: str, says: str) -> None:
+    with pytest.raises(FaultSpecError, match="--faults") as e:
+        campaign.parse_fault_choices([choice])
+    assert says in str(e.value)
+
+
+def test_bad_campaigns_are_refused(kb: KnowledgeBase, program: Program) -> None:
+    with pytest.raises(RepriseError, match="trials 0: expected 1 to"):
+        plan(program, kb, 0, 1)
+    no_feeder = parse_program("FRAME a AT (0.4, 0.0, 0.3)\nMOVE ARM TO a\n", kb)
+    with pytest.raises(RepriseError, match="none of the fault types asked for can strike"):
+        plan(no_feeder, kb, 3, 1, "missing_part", "over_close")
+
+
+def test_cell_variants_stay_within_bounds_and_pass_the_checks(
+    kb: KnowledgeBase, program: Program
+) -> None:
+    bounds = campaign.CELL
+    trials = plan(program, kb, 40, 3, vary=True)
+    assert len({t.source for t in trials}) == len(trials)
+    for t in trials:
+        varied = parse_program(t.source, kb)  # every check of `reprise check`
+        assert varied.kinds == program.kinds
+        assert t.variant is not None
+        size = t.variant["cube"]["size"]
+        assert abs(size - 0.05) <= 0.05 * bounds.size + 1e-9
+        for name in ("pickup", "fixture"):
+            dx, dy = t.variant[name]["shift"]
+            assert max(abs(dx), abs(dy)) <= bounds.shift
+        pitch = math.hypot(*t.variant["pickup"]["pitch"])
+        assert abs(pitch - 0.10) <= 0.10 * bounds.pitch + 1e-4 and pitch >= size + bounds.gap
+        (feeder,) = varied.declared("feeder")
+        assert feeder.fields["at"][2] == pytest.approx(size / 2, abs=1e-4)  # on the table
+        fault = parse_fault(t.faults[0], list(varied.kinds), [size] * 3)
+        assert fault.type in FAULT_TYPES
+
+
+def test_judged_by_ground_truth() -> None:
+    placed = {"fixtures": {"fixture": ["cube1"]}}
+    empty = {"fixtures": {"fixture": []}}
+    assert campaign.judge("completed", placed) == "placed"
+    assert campaign.judge("completed", empty) == "silent"
+    assert campaign.judge("completed", None) == "failed"  # no ground truth: nothing claimed
+    assert campaign.judge("halted", empty) == "halted"
+    assert campaign.judge("failed", placed) == "failed"
+
+
+def _campaign(tmp_path: Path, *args: str) -> tuple[int, dict[str, Any]]:
+    out = tmp_path / "out"
+    p = reprise("campaign", EXAMPLE, "--out", out, "--json", "--workers", "2", *args)
+    assert p.returncode in (0, 4), p.stderr
+    assert json.loads(p.stdout) == json.loads((out / "report.json").read_text())
+    return p.returncode, json.loads(p.stdout)
+
+
+def test_a_campaign_reports_every_mode_side_by_side(tmp_path: Path) -> None:
+    code, report = _campaign(
+        tmp_path,
+        "--trials",
+        "4",
+        "--seed",
+        "1",
+        "--faults",
+        "slip:at=0.3..0.6;force=0..1;friction=0.1..0.3",
+        "--monitor",
+        "all",
+    )
+    assert report["trials"] == 4 and report["runs"] == 12
+    assert list(report["by_mode"]) == ["full", "pre", "none"]
+    detail = report["trials_detail"]
+    assert [(e["trial"], e["monitor"]) for e in detail] == [
+        (n, m) for n in range(1, 5) for m in ("full", "pre", "none")
+    ]
+    for n in range(1, 5):  # the same trial under each mode
+        same = [e for e in detail if e["trial"] == n]
+        assert len({(tuple(e["faults"]), e["seed"]) for e in same}) == 1
+    full, none = report["by_mode"]["full"], report["by_mode"]["none"]
+    slips = [e for e in detail if e["monitor"] == "full" and e["fault_effect"]]
+    held = [e for e in slips if "loosened" in e["fault_effect"]]
+    assert held, "some slip struck a part in the hand"
+    assert full["outcomes"]["silent"] == 0 and report["silent_failures"] == []
+    assert full["outcomes"]["placed"] == 4 and report["success_rate"] == 1.0
+    # unmonitored, a slip that loosens a held part loses it without a word
+    lost = [e for e in detail if e["monitor"] == "none" and e["outcome"] == "silent"]
+    assert lost and none["outcomes"]["silent"] == len(lost) and code == 4
+    assert {e["trial"] for e in lost} <= {e["trial"] for e in held}
+    lost_trials = {e["trial"] for e in lost}
+    for e in held:  # what the unmonitored run lost, the monitor saw and put right
+        if e["trial"] in lost_trials:
+            assert e["detected"] and e["detection"]["seconds"] > 0
+            assert e["recovered_by"] and e["recovery_seconds"] > 0
+    assert report["detection"]["trials"] == len([e for e in slips if e["detected"]])
+    rows = {r["fault_type"]: r for r in report["by_fault"]}
+    assert rows["slip"]["trials"] == 4 and rows["slip"]["placed"] == 4
+    assert sum(r["trials"] for r in report["by_instruction"]) == 4
+    out = tmp_path / "out"
+    md = (out / "report.md").read_text()
+    assert "| full | 4 | 4 | 0 | 0 | **0** | 100.0 % |" in md
+    assert f"| none | 4 | {4 - len(lost)} | 0 | 0 | **{len(lost)}** |" in md
+    for e in lost:
+        assert f"trial {e['trial']}: `{e['reproduce']}`" in md
+    for name in ("success_by_fault", "detection_latency"):
+        assert (out / f"{name}.png").read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
+    coverage = {(r["index"], f["fault"]): f for r in report["coverage"] for f in r["faults"]}
+    for e in held:
+        assert coverage[(e["instruction"], "slip")]["verdict"] == "holds"
+
+
+def test_a_silent_failure_is_caught_with_a_command_that_reproduces_it(tmp_path: Path) -> None:
+    blind = tmp_path / "blind.pl"
+    blind.write_text(BLIND)
+    code, report = _campaign(
+        tmp_path,
+        "--trials",
+        "3",
+        "--seed",
+        "1",
+        "--faults",
+        "slip:at=0.3..0.6;force=0..1;friction=0.1..0.3",
+        "--rules",
+        str(blind),
+    )
+    assert code == 4
+    silent = report["silent_failures"]
+    assert silent and report["outcomes"]["silent"] == len(silent)
+    for s in silent:
+        assert s["fixtures"] == {"fixture": []}
+    command = shlex.split(silent[0]["reproduce"])
+    assert command[:2] == ["reprise", "run"] and ["--rules", str(blind)] == command[3:5]
+    again = reprise(*command[1:], "--json")
+    assert again.returncode == 0, again.stderr
+    run = json.loads(again.stdout)
+    assert run["status"] == "completed" and run["final_world"]["on_fixture"] == []
+    assert "shrug" in [e.get("rule") for e in run["events"]]
+    # the knowledge believes a slip is covered; the campaign shows it fails in physics
+    struck = {
+        (e["instruction"], e["fault_type"])
+        for e in report["trials_detail"]
+        if e["outcome"] == "silent"
+    }
+    rows = {(r["index"], f["fault"]): f for r in report["coverage"] for f in r["faults"]}
+    for at in struck:
+        assert rows[at]["static"] == "covered" and rows[at]["verdict"] == "fails"
+        assert rows[at]["measured"]["silent"] >= 1
+    checked = reprise(
+        "check", EXAMPLE, "--coverage", "--campaign", tmp_path / "out" / "report.json"
+    )
+    assert checked.returncode == 0, checked.stderr
+    assert (
+        f"believed covered, but a trial of the campaign was not placed: {len(struck)}"
+        in checked.stdout
+    )
+
+
+def test_coverage_gaps_appear_and_disappear_with_a_rule(tmp_path: Path) -> None:
+    def gaps(*rules: Path) -> dict[int, list[str]]:
+        p = reprise(
+            "check", EXAMPLE, "--coverage", "--json", *(a for r in rules for a in ("--rules", r))
+        )
+        assert p.returncode == 0, p.stderr
+        return {r["index"]: r["gaps"] for r in json.loads(p.stdout)["coverage"]}
+
+    rule = tmp_path / "clear.pl"
+    rule.write_text(CLEAR_AGAIN)
+    without, with_rule = gaps(), gaps(rule)
+    assert without[1] == ["clear_hand"]  # touch sensors stuck: nothing obtains an empty hand
+    assert all(not g for g in with_rule.values())
+
+
+def test_static_coverage_follows_the_program(kb: KnowledgeBase, program: Program) -> None:
+    rows = campaign.coverage(program, kb)
+    assert [r["index"] for r in rows] == list(range(1, 11))
+    faults = {r["index"]: {f["fault"]: f for f in r["faults"]} for r in rows}
+    assert "slip" not in faults[4] and "over_close" not in faults[6]  # kinds
+    assert faults[1]["slip"]["static"] == "nothing at risk"  # the hand is empty yet
+    carried = faults[6]["slip"]
+    assert carried["static"] == "covered"
+    at_risk = {t["fact"]: t["rules"] for t in carried["threatens"]}
+    assert "regrasp_next" in at_risk["object_held"]
+    assert "place_again" in at_risk["not part_misplaced(_)"]
+    assert faults[1]["touch_sensor_stuck"]["static"] == "gap"
+
+
+@pytest.mark.ray
+def test_the_same_seed_gives_the_same_outcomes_locally_and_on_ray(
+    kb: KnowledgeBase, program: Program
+) -> None:
+    trials = plan(program, kb, 4, 11)
+    outcomes = {}
+    for engine in ("local", "ray"):
+        with campaign.executor(engine, 2, []) as pool:
+            entries = campaign.run_trials(trials, ["full", "none"], pool, 4)
+        outcomes[engine] = [{k: v for k, v in e.items() if k != "wall_seconds"} for e in entries]
+    assert len(outcomes["local"]) == 8
+    assert outcomes["ray"] == outcomes["local"]
+
+
+def test_a_stopped_campaign_keeps_the_trials_done(kb: KnowledgeBase, program: Program) -> None:
+    import threading
+
+    trials = plan(program, kb, 6, 4)
+    stop = threading.Event()
+    seen: list[dict[str, Any]] = []
+
+    def done(entry: dict[str, Any]) -> None:
+        seen.append(entry)
+        stop.set()  # after the first
+
+    with campaign.executor("local", 1, []) as pool:
+        entries = campaign.run_trials(trials, ["full"], pool, 1, on_done=done, stop=stop)
+    assert 1 <= len(entries) < 6
+    assert [e["trial"] for e in entries] == list(range(1, len(entries) + 1))
+    assert all(e["reason"] is None or "stopped" not in e["reason"] for e in entries)
