@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from bridge.errors import FaultSpecError, ProgramError, RepriseError
+from bridge.errors import CampaignError, FaultSpecError, ProgramError
 from bridge.executor import Executor, Limits
 from bridge.kb import KnowledgeBase
 from bridge.language import Program, parse_program
@@ -146,36 +146,51 @@ def plan(
     """The campaign's trials (see the module doc for how each is drawn).
 
     Raises:
-        RepriseError: too many trials, a fault type that cannot strike the program
+        CampaignError: too many trials, a fault type that cannot strike the program
             anywhere, or a cell no variant of which passes the checks.
     """
     if not 1 <= trials <= MAX_TRIALS:
-        raise RepriseError(f"trials {trials}: expected 1 to {MAX_TRIALS}")
-    usable = [c for c in choices if _positions(program, c.type)]
+        raise CampaignError(f"trials {trials}: expected 1 to {MAX_TRIALS}")
+    usable = strikable(program, choices)
     if not usable:
-        raise RepriseError(
+        raise CampaignError(
             "none of the fault types asked for can strike this program: "
             + ", ".join(c.type for c in choices)
         )
-    result = []
-    for number in range(1, trials + 1):
-        rng = np.random.default_rng([seed, number])
-        source, variant = program.source, None
-        run_program = program
-        if vary:
-            run_program, variant = _vary(program, kb, rng, bounds, number)
-            source = run_program.source
-        choice = usable[int(rng.integers(len(usable)))]
-        spec = _draw_fault(run_program, choice, rng)
-        result.append(Trial(number, int(rng.integers(2**31)), (spec,), variant, source))
-    return result
+    return [
+        draw(program, kb, number, usable, seed, vary, bounds) for number in range(1, trials + 1)
+    ]
+
+
+def draw(
+    program: Program,
+    kb: KnowledgeBase,
+    number: int,
+    choices: Sequence[FaultChoice],
+    seed: int,
+    vary: bool,
+    bounds: CellBounds = CELL,
+) -> Trial:
+    """Trial ``number`` of a campaign (the same whatever else the campaign holds)."""
+    rng = np.random.default_rng([seed, number])
+    run_program, variant = program, None
+    if vary:
+        run_program, variant = _vary(program, kb, rng, bounds, number)
+    choice = choices[int(rng.integers(len(choices)))]
+    spec = _draw_fault(run_program, choice, rng)
+    return Trial(number, int(rng.integers(2**31)), (spec,), variant, run_program.source)
+
+
+def strikable(program: Program, choices: Sequence[FaultChoice]) -> list[FaultChoice]:
+    """The fault types asked for that can strike the program somewhere."""
+    return [c for c in choices if _positions(program, c.type)]
 
 
 def _positions(program: Program, fault_type: str) -> list[int]:
     """The instructions a fault of this type can strike (parts of instructions
     defined by others are not drawn: their kinds are known only as they run)."""
     needs = FAULT_TYPES[fault_type].needs
-    slots = sum(1 for _ in _feeder_slots(program))
+    slots = len(_feeder_slots(program))
     if any(k is SLOT for k in FAULT_TYPES[fault_type].keys.values()) and slots == 0:
         return []
     return [i for i, kind in enumerate(program.kinds, start=1) if needs is None or kind == needs]
@@ -259,7 +274,7 @@ def _vary(
             return parse_program(source, kb), variant
         except ProgramError as e:
             problems = str(e)
-    raise RepriseError(
+    raise CampaignError(
         f"trial {number}: no variant of the cell in {VARIANT_DRAWS} draws passes the checks "
         f"(the last: {problems})"
     )
@@ -505,7 +520,9 @@ def run_trials(
     """
     for mode in modes:
         if mode not in MONITOR_MODES:
-            raise RepriseError(f"monitor mode {mode!r}: expected one of {', '.join(MONITOR_MODES)}")
+            raise CampaignError(
+                f"monitor mode {mode!r}: expected one of {', '.join(MONITOR_MODES)}"
+            )
     jobs = {f"campaign-trial-{t.number}-{mode}": (t, mode) for t in trials for mode in modes}
     runs = _Runs(jobs, pool, max(1, window), on_done)
     try:

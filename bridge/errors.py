@@ -67,3 +67,7 @@ class BusyError(RepriseError):
 
 class StorageError(RepriseError):
     """The store cannot be written (disk full, database file gone, read-only data dir)."""
+
+
+class CampaignError(RepriseError):
+    """A campaign that cannot be run as asked (too many trials, no fault that can strike)."""

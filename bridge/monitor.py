@@ -455,10 +455,10 @@ class Monitor:
             )
             failure = self._perform(plan)
             if failure is None:
-                verdict = self.kb.verify(self.run_id)
+                how = self._resume_point(plan, phase)
+                verdict = self.kb.verify(self.run_id, how[0])
                 if verdict["succeeded"]:
                     self._emit("recovery_succeeded", instruction=index, rule=plan["rule"])
-                    how = self._resume_point(plan, phase)
                     self._resumed(how, index, part)
                     return how
                 if verdict["goal_met"]:

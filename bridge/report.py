@@ -68,6 +68,7 @@ def _figures(entries: list[dict[str, Any]]) -> dict[str, Any]:
                     "fault_effect",
                     "fixtures",
                     "reproduce",
+                    "reproduce_request",
                 )
                 if k in e
             }

@@ -22,7 +22,7 @@
             plan/2,                 % +Run, -Result:dict
             plan_failed/1,          % +Run
             revise/2,               % +Run, +Index
-            verify/2,               % +Run, -Result:dict
+            verify/3,               % +Run, +Resume, -Result:dict
             models/2,               % +Run, -Models:dict
             models_since/3,         % +Run, +Generation, -Result
             coverage/4,             % +Decls, +Instrs, +Strikes, -Report:list(dict)
@@ -61,10 +61,13 @@
 :- dynamic kb_loaded/0,
            run_instruction/3,        % Run, Index, Instruction
            run_goals/2,              % Run, Goals: what recovery must obtain
+           run_suspended/5,          % Run, Source, Index, Before, After: what the program
+                                     %   expected before and after the step it suspended
            run_plan/2,               % Run, plan(Goal, Steps, Resume, Proof)
            run_tried/2,              % Run, Steps of a plan that failed
            run_failed/2,             % Run, N: plans that did not work for these goals
            run_part/3,               % Run, K, the K-th part of a compound instruction
+           run_compound/2,           % Run, Index: the program instruction those are parts of
            run_plan_start/2,         % Run, CurrentModel when the plan under way was made
            run_broken/2,             % Run, Goals: what a step of that plan found lost
            run_watch/2,              % Run, watch(...): what the step under way must keep, see watch/2
@@ -88,7 +91,7 @@ for the parts of a compound instruction, see expand/3):
     observe(Run, program, 3, during, Readings, R)   % while it moves
     observe(Run, program, 3, after, Readings, R)    % R.missing, R.unexpected
     plan(Run, R)                         % when something is missing
-    verify(Run, R)                       % after the plan was carried out
+    verify(Run, retry, R)                % after the plan was carried out
 
     ?- init_kb, syntax(Rows), length(Rows, N).
     N = 4.
@@ -217,10 +220,12 @@ end_run(Run) :-
     forget_models(Run),
     retractall(run_instruction(Run, _, _)),
     retractall(run_goals(Run, _)),
+    retractall(run_suspended(Run, _, _, _, _)),
     retractall(run_plan(Run, _)),
     retractall(run_tried(Run, _)),
     retractall(run_failed(Run, _)),
     retractall(run_part(Run, _, _)),
+    retractall(run_compound(Run, _)),
     retractall(run_plan_start(Run, _)),
     retractall(run_broken(Run, _)),
     retractall(run_watch(Run, _)),
@@ -254,6 +259,8 @@ expand(Run, Index, Texts) :-
     ;   existence_error(compound_action, I)
     ),
     retractall(run_part(Run, _, _)),
+    retractall(run_compound(Run, _)),
+    assertz(run_compound(Run, Index)),
     forall(nth1(K, Parts, P), assertz(run_part(Run, K, P))),
     maplist(instruction_text, Parts, Texts).
 
@@ -282,7 +289,8 @@ preconditions(Run, Source, Index, _{missing: Texts, rules_version: Version}) :-
     exclude(goal_holds(Run, Current), Precs, Missing),
     maplist(fact_text, Missing, Texts),
     (   Missing \== [], Source \== plan
-    ->  new_goals(Run, Missing)
+    ->  model(Run, expected, Before),         % the step has not begun: as the last left it
+        new_goals(Run, suspended(Source, Index, Before, Before), Missing)
     ;   true
     ).
 
@@ -387,7 +395,8 @@ observe(Run, Source, Index, Phase, Readings,
     ->  true
     ;   discrepancy_goals(Missing, Unexpected, Goals),
         (   Source \== plan
-        ->  new_goals(Run, Goals)
+        ->  model(Run, expected, Meant),
+            new_goals(Run, suspended(Source, Index, Initial, Meant), Goals)
         ;   plan_broke(Run, Goals)
         )
     ).
@@ -511,7 +520,9 @@ discrepancy_goals(Missing, Unexpected, Goals) :-
     findall(not U, ( member(U, Unexpected), fact_attribute(U, A), \+ memberchk(A, MAs) ), Nots),
     append(Missing, Nots, Goals).
 
-new_goals(Run, Goals) :-
+new_goals(Run, suspended(Source, Index, Before, After), Goals) :-
+    retractall(run_suspended(Run, _, _, _, _)),
+    assertz(run_suspended(Run, Source, Index, Before, After)),
     retractall(run_goals(Run, _)),
     retractall(run_plan(Run, _)),
     retractall(run_tried(Run, _)),
@@ -611,16 +622,23 @@ among(Goals, G) :-
 %
 %   Carries out plan step Index, `revise(Fact)`: Fact replaces what
 %   ExpectedModel and CurrentModel had about its attribute; or
-%   `forget(Fact)`: both models drop Fact.
+%   `forget(Fact)`: both models drop Fact. What the program expected where
+%   it resumes (run_suspended/5) is corrected the same way.
 revise(Run, K) :-
     step(Run, plan, K, Step),
     (   Step = revise(F)
-    ->  forall(member(W, [expected, current]),
-               ( model(Run, W, M0), update_fact(F, M0, M), set_model(Run, W, M) ))
+    ->  Correct = update_fact(F)
     ;   Step = forget(F)
-    ->  forall(member(W, [expected, current]),
-               ( model(Run, W, M0), exclude(==(F), M0, M), set_model(Run, W, M) ))
+    ->  Correct = exclude(==(F))
     ;   domain_error(model_correction, Step)
+    ),
+    forall(member(W, [expected, current]),
+           ( model(Run, W, M0), call(Correct, M0, M), set_model(Run, W, M) )),
+    % what the program expected where it resumes is corrected the same way
+    (   retract(run_suspended(Run, Source, Index, Before0, After0))
+    ->  call(Correct, Before0, Before), call(Correct, After0, After),
+        assertz(run_suspended(Run, Source, Index, Before, After))
+    ;   true
     ),
     (   retract(run_goals(Run, Goals0))
     ->  fact_attribute(F, A),
@@ -633,21 +651,27 @@ goal_about(A, G) :-
     (   G = (not F) -> true ; F = G ),
     fact_attribute(F, A).
 
-%!  verify(+Run, -Result:dict) is det.
+%!  verify(+Run, +Resume, -Result:dict) is det.
 %
 %   After the plan was carried out: `succeeded` is true when every goal
-%   holds in CurrentModel; `goal_met` says whether the goal the plan was
-%   for holds; `remaining` lists the goals still to obtain (the goals of
-%   the next plan). When the goal was met, a plan that failed before may be
+%   holds in CurrentModel and the world is as the program expects where it
+%   would resume (Resume: retry the suspended step, go on at the next, or
+%   goto a label; see unlike_resumption/4); `goal_met` says whether the goal
+%   the plan was for holds; `remaining` lists the goals still to obtain (the
+%   goals of the next plan). When the goal was met, a plan that failed before may be
 %   tried again: the world is not as it was when it failed (the monitor
 %   bounds the attempts).
-verify(Run, _{succeeded: Succeeded, goal_met: GoalMet, remaining: Texts}) :-
+verify(Run, Resume, _{succeeded: Succeeded, goal_met: GoalMet, remaining: Texts}) :-
     run_plan(Run, plan(Goal, _, _, _)),
     run_goals(Run, Goals),
     model(Run, current, Current),
     (   ( goal_holds(Run, Current, Goal) ; revised_goal(Run, Goal) )
     ->  GoalMet = @(true),
-        exclude(goal_holds(Run, Current), Goals, Remaining),
+        exclude(goal_holds(Run, Current), Goals, Remaining0),
+        (   Remaining0 == []
+        ->  unlike_resumption(Run, Resume, Current, Remaining)
+        ;   Remaining = Remaining0
+        ),
         retractall(run_goals(Run, _)),
         assertz(run_goals(Run, Remaining)),
         retractall(run_tried(Run, _)),
@@ -657,6 +681,40 @@ verify(Run, _{succeeded: Succeeded, goal_met: GoalMet, remaining: Texts}) :-
         Succeeded = @(false)
     ),
     maplist(fact_text, Remaining, Texts).
+
+% resumed_step(+Run, +Source, +Index, -Step): the step at Index, the program
+% instruction after a compound one past its last part, or `none` (the end).
+resumed_step(Run, Source, Index, Step) :-
+    (   Source == program, run_instruction(Run, Index, S) -> Step = S
+    ;   Source == part, run_part(Run, Index, S) -> Step = S
+    ;   Source == part, run_compound(Run, C), Next is C + 1, run_instruction(Run, Next, S)
+    ->  Step = S
+    ;   Step = none
+    ).
+
+% What still keeps the program from going on where it would resume (Resume:
+% retry, next or goto): the facts the program expects before that step,
+% about what the step does not itself change, and that CurrentModel does
+% not bear out. A recovery that obtained its goals but left the world
+% elsewhere (the part it went to put back still in the hand) is not done:
+% what differs becomes the goals. A jump to a label is the rule's own say.
+unlike_resumption(Run, Resume, Current, Goals) :-
+    (   Resume \== goto,
+        run_suspended(Run, Source, Index, Before, After)
+    ->  (   Resume == retry
+        ->  Expected = Before, resumed_step(Run, Source, Index, Step)
+        ;   Expected = After, Next is Index + 1, resumed_step(Run, Source, Next, Step)
+        ),
+        (   Step == none
+        ->  Touched = []                          % the end: all must be as expected
+        ;   touched_attributes(Step, Touched)
+        ),
+        exclude(about_one_of(Touched), Expected, Kept),
+        exclude(about_one_of(Touched), Current, Compared),
+        compare_models(Run, Kept, Compared, Missing, Unexpected),
+        discrepancy_goals(Missing, Unexpected, Goals)
+    ;   Goals = []
+    ).
 
 % A goal the plan settled by revising the model.
 revised_goal(Run, Goal) :-

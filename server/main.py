@@ -14,6 +14,7 @@ from fastapi.responses import JSONResponse
 
 from bridge.errors import (
     BusyError,
+    CampaignError,
     ConflictError,
     FaultSpecError,
     KnowledgeError,
@@ -24,8 +25,9 @@ from bridge.errors import (
 )
 from bridge.kb import KnowledgeBase
 from server import schemas
+from server.campaigns import CampaignManager
 from server.guards import GuardedH11, RequestGuard
-from server.routes import programs, rules, runs
+from server.routes import campaigns, programs, rules, runs
 from server.services import RuleBook, RunManager
 from server.settings import Settings
 from server.store import Store
@@ -35,6 +37,7 @@ log = logging.getLogger("reprise")
 STATUS = {  # the one place bridge errors become HTTP codes
     ProgramError: 422,
     FaultSpecError: 422,
+    CampaignError: 422,
     KnowledgeError: 422,
     NotFoundError: 404,
     ConflictError: 409,
@@ -68,13 +71,19 @@ def create_app(settings: Settings | None = None, store: Store | None = None) -> 
             log.warning("stored rules that no longer load, taken out: %s", ", ".join(broken))
         manager = RunManager(kb, store, config, book)
         manager.attach(asyncio.get_running_loop())
+        studies = CampaignManager(manager, book, config)
+        cut = studies.interrupt_unfinished()
+        if cut:
+            log.warning("campaigns cut off when the server last stopped: %s", ", ".join(cut))
         app.state.settings = config
         app.state.rules = book
         app.state.runs = manager
+        app.state.campaigns = studies
         app.state.store = store
         try:
             yield
         finally:
+            studies.shutdown()  # its runs end first, as cancelled; what was done is kept
             manager.shutdown()
             book.unload()
             store.close()
@@ -116,6 +125,7 @@ def create_app(settings: Settings | None = None, store: Store | None = None) -> 
     app.include_router(runs.router)
     app.include_router(programs.router)
     app.include_router(rules.router)
+    app.include_router(campaigns.router)
 
     @app.exception_handler(RepriseError)
     async def reprise_error(request: Request, exc: RepriseError) -> JSONResponse:

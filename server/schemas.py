@@ -205,3 +205,63 @@ class HealthOut(BaseModel):
     workers: list[WorkerOut] = Field(
         description="The worker processes started now (they start at their first job)."
     )
+
+
+class CampaignIn(BaseModel):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {
+                    "program_id": "prog-0123456789ab",
+                    "trials": 100,
+                    "faults": ["slip", "arm_offset:dx=-0.01..0.01,dy=0"],
+                    "vary": "cell",
+                    "seed": 1,
+                    "monitor": "all",
+                }
+            ]
+        }
+    )
+    program_id: str = Field(description="A program posted before.")
+    trials: int = Field(ge=1, le=100_000, description="Trials to draw (max_campaign_trials).")
+    faults: list[Text] = Field(
+        default_factory=list,
+        max_length=64,
+        description="Fault types to draw, each TYPE or TYPE:key=LO..HI,key=V (none: every type).",
+    )
+    vary: Literal["cell"] | None = Field(
+        default=None, description="cell: also vary feeders, fixtures, part size and pitch."
+    )
+    seed: int = Field(default=0, ge=0, le=2**31 - 1)
+    monitor: Literal["full", "pre", "none", "all"] = "full"
+
+
+class CampaignProgress(BaseModel):
+    runs_done: int
+    runs: int = Field(description="Trials times monitor modes.")
+    outcomes: dict[str, int] = Field(description="placed, halted, failed, silent so far.")
+
+
+class CampaignOut(BaseModel):
+    id: str
+    program_id: str
+    status: Literal["running", "done", "interrupted", "failed"]
+    reason: str | None = None
+    created: float
+    finished: float | None = None
+    request: dict[str, Any]
+    progress: CampaignProgress | None = None
+    report: dict[str, Any] | None = Field(
+        default=None,
+        description="Once it has ended: success_rate, silent_failures, safe_stops, by_fault, "
+        "by_instruction, detection, recovery, by_mode, coverage, trials_detail (see the README).",
+    )
+
+
+class CoverageOut(BaseModel):
+    program_id: str
+    campaign: str | None = Field(description="The campaign whose trials are measured, if any.")
+    coverage: list[dict[str, Any]] = Field(
+        description="Per instruction: its facts and each fault that can strike it, with the "
+        "rules that could obtain what it takes (static) and what the trials did (verdict)."
+    )

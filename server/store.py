@@ -1,10 +1,11 @@
 """Persistence on an embedded SQLite database under ``REPRISE_DATA_DIR``.
 
-Programs, runs, each run's events and the rules users added are written
-as they happen, each in its own transaction (WAL journal), so that after
-the server is killed everything it had acknowledged is still there. A run
-the server was in the middle of when it stopped is marked ``interrupted``
-when it starts again.
+Programs, runs, each run's events, the rules users added, campaigns and
+each campaign trial's outcome are written as they happen, each in its own
+transaction (WAL journal), so that after the server is killed everything
+it had acknowledged is still there. A run or a campaign the server was in
+the middle of when it stopped is marked ``interrupted`` when it starts
+again (a campaign keeps the trials it had done).
 
 The rule set has versions: every rule added or removed makes a new one,
 recorded in ``rule_versions`` in the same transaction as the rule, so a
@@ -47,6 +48,13 @@ CREATE TABLE IF NOT EXISTS rules (
 CREATE TABLE IF NOT EXISTS rule_versions (
     version INTEGER PRIMARY KEY, rule_id TEXT NOT NULL, op TEXT NOT NULL,
     reason TEXT, time REAL NOT NULL);
+CREATE TABLE IF NOT EXISTS campaigns (
+    id TEXT PRIMARY KEY, program_id TEXT NOT NULL, request TEXT NOT NULL,
+    status TEXT NOT NULL, reason TEXT, runs INTEGER NOT NULL, created REAL NOT NULL,
+    finished REAL, report TEXT);
+CREATE TABLE IF NOT EXISTS campaign_trials (
+    campaign_id TEXT NOT NULL, n INTEGER NOT NULL, body TEXT NOT NULL,
+    PRIMARY KEY (campaign_id, n));
 """
 ACTIVE = ("pending", "running", "recovering")
 RULE_OPS = ("add", "delete", "unload")  # unload: a stored rule that no longer loads
@@ -269,6 +277,59 @@ class Store:
         )
         return [json.loads(r["body"]) for r in rows]
 
+    # -- campaigns ------------------------------------------------------
+
+    def add_campaign(self, cid: str, program_id: str, request: dict[str, Any], runs: int) -> None:
+        self._exec(
+            "INSERT INTO campaigns (id, program_id, request, status, runs, created)"
+            " VALUES (?, ?, ?, 'running', ?, ?)",
+            (cid, program_id, json.dumps(request), runs, time.time()),
+        )
+
+    def add_campaign_trial(self, cid: str, n: int, entry: dict[str, Any]) -> None:
+        """One run of a campaign, done (``n``: its place in the campaign, from 0)."""
+        self._exec("INSERT INTO campaign_trials VALUES (?, ?, ?)", (cid, n, json.dumps(entry)))
+
+    def campaign_trials(self, cid: str) -> list[dict[str, Any]]:
+        rows = self._exec(
+            "SELECT body FROM campaign_trials WHERE campaign_id = ? ORDER BY n", (cid,)
+        )
+        return [json.loads(r["body"]) for r in rows]
+
+    def finish_campaign(
+        self, cid: str, status: str, reason: str | None, report: dict[str, Any] | None
+    ) -> None:
+        self._exec(
+            "UPDATE campaigns SET status = ?, reason = ?, finished = ?, report = ? WHERE id = ?",
+            (status, reason, time.time(), json.dumps(report) if report else None, cid),
+        )
+
+    def campaign(self, cid: str, report: bool = True) -> dict[str, Any] | None:
+        what = "*" if report else "id, program_id, request, status, reason, runs, created, finished"
+        rows = self._exec(f"SELECT {what} FROM campaigns WHERE id = ?", (cid,))
+        return _campaign(rows[0]) if rows else None
+
+    def campaigns(self) -> list[dict[str, Any]]:
+        """Every campaign, without its report."""
+        rows = self._exec(
+            "SELECT id, program_id, request, status, reason, runs, created, finished"
+            " FROM campaigns ORDER BY created"
+        )
+        return [_campaign(r) for r in rows]
+
+    def latest_campaign(self, program_id: str) -> dict[str, Any] | None:
+        """The program's latest campaign that has a report."""
+        rows = self._exec(
+            "SELECT * FROM campaigns WHERE program_id = ? AND report IS NOT NULL"
+            " ORDER BY created DESC LIMIT 1",
+            (program_id,),
+        )
+        return _campaign(rows[0]) if rows else None
+
+    def running_campaigns(self) -> list[str]:
+        rows = self._exec("SELECT id FROM campaigns WHERE status = 'running'")
+        return [r["id"] for r in rows]
+
     # -- rules ----------------------------------------------------------
 
     def rule_version(self) -> int:
@@ -349,4 +410,12 @@ def _run(row: sqlite3.Row) -> dict[str, Any]:
     d["faults"] = json.loads(d["faults"])
     for key in ("final_models", "final_world"):
         d[key] = json.loads(d[key]) if d[key] else None
+    return d
+
+
+def _campaign(row: sqlite3.Row) -> dict[str, Any]:
+    d = dict(row)
+    d["request"] = json.loads(d["request"])
+    if "report" in d:
+        d["report"] = json.loads(d["report"]) if d["report"] else None
     return d

@@ -11,7 +11,7 @@ from typing import Any
 import pytest
 
 from bridge import campaign
-from bridge.errors import FaultSpecError, RepriseError
+from bridge.errors import CampaignError, FaultSpecError
 from bridge.kb import KnowledgeBase
 from bridge.language import Program, parse_program
 from sim.faults import FAULT_TYPES, parse_fault
@@ -78,10 +78,10 @@ def test_bad_fault_choices_are_refused_by_name(choice: str, says: str) -> None:
 
 
 def test_bad_campaigns_are_refused(kb: KnowledgeBase, program: Program) -> None:
-    with pytest.raises(RepriseError, match="trials 0: expected 1 to"):
+    with pytest.raises(CampaignError, match="trials 0: expected 1 to"):
         plan(program, kb, 0, 1)
     no_feeder = parse_program("FRAME a AT (0.4, 0.0, 0.3)\nMOVE ARM TO a\n", kb)
-    with pytest.raises(RepriseError, match="none of the fault types asked for can strike"):
+    with pytest.raises(CampaignError, match="none of the fault types asked for can strike"):
         plan(no_feeder, kb, 3, 1, "missing_part", "over_close")
 
 

@@ -205,6 +205,24 @@ def test_uncovered_fault_halts_safely_and_says_why(run: RunFn) -> None:
     assert placed(r) == []
 
 
+def test_a_recovery_that_leaves_the_part_in_the_hand_does_not_resume(
+    kb: KnowledgeBase, program: Program
+) -> None:
+    # Found by a campaign (a silent failure before): a block knocks the placed part off
+    # the fixture as the arm rises; place_again grasps it where it fell, but the hand
+    # closes wider than planned and the plan stops with the part in the hand. Grasping it
+    # had made "not part_misplaced(cube1)" hold (the model forgot it was put down), and a
+    # revision settled the hand's opening: the program went on to park, part in hand, and
+    # said completed. The world must be as the program expects where it resumes.
+    r = Monitor(kb, program, faults=["obstacle@9:size=0.1026,rise=0.1025"], seed=1882988311).run()
+    assert r.status == "halted", r.reason
+    assert placed(r) == []
+    (halted,) = of_type(r, "halted")
+    assert {"clear_hand", "not object_held"} <= set(halted["goals"])
+    assert "place_again" in rules(r)
+    assert of_type(r, "resumed") == []
+
+
 def test_empty_feeder_halts_after_bounded_attempts(run: RunFn) -> None:
     r = run("missing_part@1:slot=1", "missing_part@2:slot=2", "missing_part@3:slot=3")
     assert r.status == "halted"

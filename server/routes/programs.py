@@ -1,4 +1,4 @@
-"""POST /programs, GET /programs, GET /programs/{id}."""
+"""POST /programs, GET /programs, GET /programs/{id}, GET /programs/{id}/coverage."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ from bridge.errors import NotFoundError, Problem, ProgramError
 from bridge.language import parse_program
 from server import schemas
 from server.bodies import body_doc, json_or_text
+from server.campaigns import CampaignManager
 from server.deps import Config, Runs
 from server.services import RunManager, new_id
 from server.settings import Settings
@@ -56,6 +57,20 @@ def get_program(program_id: str, runs: Runs) -> dict[str, object]:
     if program is None:
         raise NotFoundError(f"no program {program_id}")
     return program
+
+
+@router.get(
+    "/{program_id}/coverage",
+    response_model=schemas.CoverageOut,
+    responses={404: {"model": schemas.Error}},
+)
+def get_coverage(program_id: str, request: Request) -> dict[str, object]:
+    """For each instruction, each fact it establishes or needs and each fault type that can
+    strike it: the recovery rules that could obtain what it takes again (``static``: gap,
+    covered, nothing at risk), and, from the program's latest campaign, whether they did
+    (``verdict``: holds, fails, untried)."""
+    manager: CampaignManager = request.app.state.campaigns
+    return manager.coverage(program_id)
 
 
 def check_length(source: str, limit: int) -> None:

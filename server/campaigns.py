@@ -1,0 +1,315 @@
+"""Campaigns over HTTP: many trials of a stored program, on the service's own executor.
+
+A campaign's runs go to the same executor as users' runs, a few at a time
+(``max_concurrent_runs``), so a run posted meanwhile waits for one trial,
+not for the campaign. Each trial's outcome is stored as it ends; the report
+(``bridge/report.py``) is stored when the campaign ends. A campaign the
+server was in the middle of when it stopped is ``interrupted`` when it
+starts again, its report made from the trials it had done.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import threading
+import time
+from collections import Counter, OrderedDict
+from dataclasses import dataclass, field
+from typing import Any
+
+from bridge import campaign, report
+from bridge.errors import (
+    BusyError,
+    CampaignError,
+    ConflictError,
+    NotFoundError,
+    RepriseError,
+    StorageError,
+)
+from bridge.kb import KnowledgeBase
+from bridge.language import Program, parse_program
+from bridge.monitor import MONITOR_MODES
+from server.services import RuleBook, RunManager, new_id
+from server.settings import Settings
+from server.store import Store
+
+log = logging.getLogger("reprise")
+PLOTS_KEPT = 16  # plots drawn are kept for the next reader (they take a tenth of a second)
+
+
+@dataclass
+class _Going:
+    """A campaign under way."""
+
+    runs: int
+    outcomes: Counter[str] = field(default_factory=Counter)
+    stop: threading.Event = field(default_factory=threading.Event)
+    thread: threading.Thread | None = None
+
+
+class CampaignManager:
+    """Starts campaigns, keeps their trials and reports, and answers for them."""
+
+    def __init__(self, runs: RunManager, rules: RuleBook, settings: Settings) -> None:
+        self.kb: KnowledgeBase = runs.kb
+        self.rules = rules
+        self.store: Store = runs.store
+        self.runs = runs
+        self.settings = settings
+        self._going: dict[str, _Going] = {}
+        self._lock = threading.Lock()
+        self._plots: OrderedDict[tuple[str, str], bytes] = OrderedDict()
+
+    def interrupt_unfinished(self) -> list[str]:
+        """The campaigns a previous server left running: ended ``interrupted``, each
+        with the report of the trials it had done."""
+        ids = self.store.running_campaigns()
+        for cid in ids:
+            stored = self.store.campaign(cid, report=False)
+            assert stored is not None
+            entries = self.store.campaign_trials(cid)
+            self._end(cid, stored, entries, "interrupted", "the server stopped during it")
+        return ids
+
+    # -- starting -------------------------------------------------------
+
+    def submit(self, request: dict[str, Any]) -> dict[str, Any]:
+        """Check a campaign and start it in the background.
+
+        Raises:
+            NotFoundError (no such program), FaultSpecError or CampaignError (a bad
+            campaign: 422), BusyError (another campaign is under way).
+        """
+        stored = self.store.program(request["program_id"])
+        if stored is None:
+            raise NotFoundError(f"no program {request['program_id']}")
+        program = parse_program(str(stored["source"]), self.kb)
+        choices = campaign.parse_fault_choices(request["faults"])
+        if request["trials"] > self.settings.max_campaign_trials:
+            raise CampaignError(
+                f"trials {request['trials']}: at most {self.settings.max_campaign_trials} "
+                "(max_campaign_trials)"
+            )
+        campaign.plan(program, self.kb, 1, choices, request["seed"], request["vary"] == "cell")
+        modes = _modes(request["monitor"])
+        request = request | {"rules_version": self.rules.version()}
+        with self._lock:
+            if len(self._going) >= self.settings.max_concurrent_campaigns:
+                raise BusyError(
+                    f"{len(self._going)} campaign(s) already under way "
+                    "(max_concurrent_campaigns): try again when it ends"
+                )
+            cid = new_id("camp")
+            self.store.add_campaign(
+                cid, request["program_id"], request, request["trials"] * len(modes)
+            )
+            going = _Going(request["trials"] * len(modes))
+            self._going[cid] = going
+        going.thread = threading.Thread(
+            target=self._carry_out,
+            args=(cid, program, choices, request),
+            name=f"reprise-{cid}",
+            daemon=True,
+        )
+        going.thread.start()
+        return self.get(cid)
+
+    def _carry_out(
+        self,
+        cid: str,
+        program: Program,
+        choices: list[campaign.FaultChoice],
+        request: dict[str, Any],
+    ) -> None:
+        going = self._going[cid]
+        stored = self.store.campaign(cid, report=False)
+        assert stored is not None
+        entries: list[dict[str, Any]] = []
+        try:
+            trials = campaign.plan(
+                program,
+                self.kb,
+                request["trials"],
+                choices,
+                request["seed"],
+                request["vary"] == "cell",
+            )
+            numbers = {}
+            for n, (t, mode) in enumerate(
+                (t, m) for t in trials for m in _modes(request["monitor"])
+            ):
+                numbers[(t.number, mode)] = n
+            by_number = {t.number: t for t in trials}
+
+            def done(entry: dict[str, Any]) -> None:
+                _reproduce(entry, by_number[entry["trial"]], request["program_id"])
+                try:
+                    self.store.add_campaign_trial(
+                        cid, numbers[(entry["trial"], entry["monitor"])], entry
+                    )
+                except StorageError as e:
+                    log.error("campaign %s: a trial cannot be stored: %s", cid, e)
+                    going.stop.set()
+                going.outcomes[entry["outcome"]] += 1
+
+            entries = campaign.run_trials(
+                trials,
+                _modes(request["monitor"]),
+                self.runs.executor,
+                self.settings.max_concurrent_runs,
+                on_done=done,
+                stop=going.stop,
+            )
+            stopped = going.stop.is_set()
+            status = "interrupted" if stopped else "done"
+            reason = "the server stopped during it" if stopped else None
+        except Exception as e:  # a fault of ours: the campaign fails, the service goes on
+            log.exception("campaign %s failed", cid)
+            status, reason = "failed", f"{type(e).__name__}: {e}"
+            with contextlib.suppress(StorageError):
+                entries = self.store.campaign_trials(cid)
+        try:
+            self._end(cid, stored, entries, status, reason)
+        finally:
+            with self._lock:
+                del self._going[cid]
+
+    def _end(
+        self,
+        cid: str,
+        stored: dict[str, Any],
+        entries: list[dict[str, Any]],
+        status: str,
+        reason: str | None,
+    ) -> None:
+        request = stored["request"]
+        meta = campaign.describe(
+            f"program {stored['program_id']}",
+            campaign.parse_fault_choices(request["faults"]),
+            request["trials"],
+            request["seed"],
+            request["vary"] == "cell",
+            _modes(request["monitor"]),
+            self.runs.executor.engine,
+            self.settings.max_concurrent_runs,
+            [f"the service's rules, version {request.get('rules_version', 0)}"],
+        )
+        meta["started"] = stored["created"]
+        meta["seconds"] = round(time.time() - stored["created"], 1)
+        meta["interrupted"] = status == "interrupted"
+        result = None
+        try:
+            program = self._program(stored["program_id"])
+            result = report.build(meta, entries, campaign.coverage(program, self.kb))
+        except RepriseError as e:
+            status, reason = "failed", f"its report cannot be made: {e}"
+        self.store.finish_campaign(cid, status, reason, result)
+
+    def shutdown(self) -> None:
+        """Stop every campaign (its runs under way end as cancelled), keep what was done."""
+        with self._lock:
+            going = list(self._going.values())
+        for g in going:
+            g.stop.set()
+        for g in going:
+            if g.thread is not None:
+                g.thread.join(timeout=60)
+
+    # -- reading --------------------------------------------------------
+
+    def get(self, cid: str) -> dict[str, Any]:
+        stored = self.store.campaign(cid)
+        if stored is None:
+            raise NotFoundError(f"no campaign {cid}")
+        going = self._going.get(cid)
+        if going is not None:
+            outcomes = dict(going.outcomes)
+            done = sum(outcomes.values())
+        else:
+            r = stored["report"] or {}
+            done = r.get("runs", 0)
+            outcomes = _sum_outcomes(r)
+        progress = {
+            "runs_done": done,
+            "runs": stored["runs"],
+            "outcomes": {o: outcomes.get(o, 0) for o in campaign.OUTCOMES},
+        }
+        return _out(stored) | {"progress": progress, "report": stored["report"]}
+
+    def listing(self) -> list[dict[str, Any]]:
+        return [_out(c) for c in self.store.campaigns()]
+
+    def plot(self, cid: str, name: str) -> bytes:
+        if name not in report.PLOTS:
+            raise NotFoundError(f"no plot {name!r} (the plots: {', '.join(report.PLOTS)})")
+        key = (cid, name)
+        with self._lock:
+            if key in self._plots:
+                self._plots.move_to_end(key)
+                return self._plots[key]
+        stored = self.store.campaign(cid)
+        if stored is None:
+            raise NotFoundError(f"no campaign {cid}")
+        if stored["report"] is None:
+            raise ConflictError(f"campaign {cid} is {stored['status']}: it has no report yet")
+        png = report.plot(stored["report"], name)
+        with self._lock:
+            self._plots[key] = png
+            while len(self._plots) > PLOTS_KEPT:
+                self._plots.popitem(last=False)
+        return png
+
+    def coverage(self, program_id: str) -> dict[str, Any]:
+        """The program's coverage by the knowledge, with what its latest campaign measured."""
+        program = self._program(program_id)
+        rows = campaign.coverage(program, self.kb)
+        latest = self.store.latest_campaign(program_id)
+        if latest is None:
+            return {"program_id": program_id, "campaign": None, "coverage": rows}
+        trials = latest["report"]["trials_detail"]
+        first = latest["report"]["campaign"]["monitor"][0]
+        rows = report.measured_coverage(rows, [t for t in trials if t["monitor"] == first])
+        return {"program_id": program_id, "campaign": latest["id"], "coverage": rows}
+
+    def _program(self, program_id: str) -> Program:
+        stored = self.store.program(program_id)
+        if stored is None:
+            raise NotFoundError(f"no program {program_id}")
+        return parse_program(str(stored["source"]), self.kb, check_cell=False)
+
+
+def _modes(monitor: str) -> list[str]:
+    return list(MONITOR_MODES) if monitor == "all" else [monitor]
+
+
+def _sum_outcomes(r: dict[str, Any]) -> dict[str, int]:
+    total: Counter[str] = Counter()
+    for figures in r.get("by_mode", {}).values():
+        total.update(figures["outcomes"])
+    return dict(total)
+
+
+def _out(stored: dict[str, Any]) -> dict[str, Any]:
+    return {
+        k: stored[k] for k in ("id", "program_id", "status", "reason", "created", "finished")
+    } | {"request": stored["request"]}
+
+
+def _reproduce(entry: dict[str, Any], trial: campaign.Trial, program_id: str) -> None:
+    """How to run the trial again: the command (with the program saved as ``program.rp``:
+    GET /programs/{id}, or the trial's varied cell) and the body of POST /runs."""
+    entry["reproduce"] = campaign.reproduce_command("program.rp", trial, entry["monitor"], [])
+    body: dict[str, Any] = {
+        "faults": list(trial.faults),
+        "seed": trial.seed,
+        "monitor": entry["monitor"],
+    }
+    if trial.variant is None:
+        body["program_id"] = program_id
+    elif entry["outcome"] != "placed":  # the varied program, where someone will look
+        body["source"] = trial.source
+    else:  # a varied cell that worked: its program is not kept
+        entry["reproduce_request"] = None
+        return
+    entry["reproduce_request"] = {"method": "POST", "path": "/runs", "body": body}

@@ -1,0 +1,65 @@
+"""POST /campaigns, GET /campaigns, GET /campaigns/{id}, GET /campaigns/{id}/plots/{name}.png."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends, Request
+from fastapi.responses import Response
+
+from server import schemas
+from server.campaigns import CampaignManager
+
+router = APIRouter(prefix="/campaigns", tags=["campaigns"])
+NOT_FOUND: dict[int | str, dict[str, Any]] = {
+    404: {"model": schemas.Error, "description": "No such campaign"}
+}
+
+
+async def campaigns(request: Request) -> CampaignManager:
+    m: CampaignManager = request.app.state.campaigns
+    return m
+
+
+Campaigns = Annotated[CampaignManager, Depends(campaigns)]
+
+
+@router.post(
+    "",
+    status_code=201,
+    response_model=schemas.CampaignOut,
+    responses={
+        404: {"model": schemas.Error, "description": "No such program"},
+        422: {"model": schemas.Error},
+        429: {"model": schemas.Error},
+    },
+)
+def post_campaign(body: schemas.CampaignIn, manager: Campaigns) -> dict[str, Any]:
+    """Start a campaign of a stored program in the background; follow it with GET."""
+    return manager.submit(body.model_dump())
+
+
+@router.get("", response_model=list[schemas.CampaignOut])
+def list_campaigns(manager: Campaigns) -> list[dict[str, Any]]:
+    """Every campaign, without progress or report."""
+    return manager.listing()
+
+
+@router.get("/{campaign_id}", response_model=schemas.CampaignOut, responses=NOT_FOUND)
+def get_campaign(campaign_id: str, manager: Campaigns) -> dict[str, Any]:
+    """Progress while it runs; the report once it has ended (done, interrupted)."""
+    return manager.get(campaign_id)
+
+
+@router.get(
+    "/{campaign_id}/plots/{name}.png",
+    response_class=Response,
+    responses={
+        200: {"content": {"image/png": {}}},
+        **NOT_FOUND,
+        409: {"model": schemas.Error, "description": "It has no report yet"},
+    },
+)
+def get_plot(campaign_id: str, name: str, manager: Campaigns) -> Response:
+    """success_by_fault or detection_latency, drawn from the report."""
+    return Response(manager.plot(campaign_id, name), media_type="image/png")
