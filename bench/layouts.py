@@ -18,6 +18,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
+from bridge.campaign import OUTCOMES, judge
 from bridge.kb import KnowledgeBase
 from bridge.language import parse_program
 from bridge.monitor import Monitor
@@ -28,7 +29,6 @@ LAYOUTS = [
     ROOT / "examples" / "feeder_pick_place.rp",
     *sorted((ROOT / "examples" / "layouts").glob("*.rp")),
 ]
-OUTCOMES = ("placed", "halted", "failed", "silent")
 
 
 def main() -> None:
@@ -51,11 +51,7 @@ def main() -> None:
                     spec = f"{name}@{index}"
                     r = Monitor(kb, program, faults=[spec], seed=seed).run()
                     runs += 1
-                    placed = all(r.final_world["fixtures"].values())
-                    if r.status == "completed":
-                        outcome = "placed" if placed else "silent"
-                    else:
-                        outcome = "failed" if r.status == "failed" else "halted"
+                    outcome = judge(r.status, r.final_world)
                     row[outcome] += 1
                     if outcome == "silent":
                         rel = path.relative_to(ROOT)

@@ -30,6 +30,7 @@ import re
 import shlex
 import threading
 import time
+import uuid
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -39,10 +40,11 @@ import numpy as np
 from bridge.errors import CampaignError, FaultSpecError, ProgramError
 from bridge.executor import Executor, Limits
 from bridge.kb import KnowledgeBase
-from bridge.language import Program, parse_program
+from bridge.language import Declaration, Program, parse_program
 from bridge.monitor import MONITOR_MODES, layout_of
 from bridge.worker import RunJob
 from sim.faults import FAULT_TYPES, SLOT, SMALLEST_PART, Key, parse_fault
+from sim.faults import FaultSpecError as FaultSpecError_
 from sim.world import HAND_MAX_OPENING
 
 OUTCOMES = ("placed", "halted", "failed", "silent")
@@ -56,7 +58,9 @@ class CellBounds:
 
     shift: float = 0.02  # m: each feeder and fixture moves this far along x and y at most
     size: float = 0.10  # each part's size, by this fraction of it at most
-    pitch: float = 0.15  # each feeder's pitch, by this fraction at most (parts never touch)
+    # each feeder's pitch, by this fraction at most; never so close that the open hand
+    # reaches the next part, and kept when a frame of the program is at another slot
+    pitch: float = 0.15
     gap: float = 0.015  # m: parts in a feeder stay at least this far apart
 
     def as_json(self) -> dict[str, float]:
@@ -123,11 +127,16 @@ def parse_fault_choices(texts: Sequence[str]) -> list[FaultChoice]:
                 ) from None
             k = ftype.keys[key]
             top = k.high if k is not SLOT else float("inf")  # the program's slots: checked later
+            within = f"{k.low:g}..{k.high:g}" if k is not SLOT else "1 and the program's slots"
             if not (np.isfinite(lo) and np.isfinite(hi) and k.low <= lo <= hi <= top):
                 raise FaultSpecError(
-                    f"--faults {text!r}: {key} must be within {k.low:g}..{k.high:g}"
-                    + (f" {k.unit}" if k.unit else "")
+                    f"--faults {text!r}: {key} must be within {within}"
+                    + (f" {k.unit}" if k.unit and k is not SLOT else "")
                     + ", from low to high"
+                )
+            if k.whole and np.ceil(lo) > np.floor(hi):
+                raise FaultSpecError(
+                    f"--faults {text!r}: {key} takes whole numbers, and none is in {item!r}"
                 )
             ranges[key] = (lo, hi)
         choices.append(FaultChoice(name, ranges))
@@ -142,24 +151,43 @@ def plan(
     seed: int,
     vary: bool,
     bounds: CellBounds = CELL,
+    stop: threading.Event | None = None,
 ) -> list[Trial]:
-    """The campaign's trials (see the module doc for how each is drawn).
+    """The campaign's trials (see the module doc for how each is drawn); fewer if
+    ``stop`` is set meanwhile.
 
     Raises:
-        CampaignError: too many trials, a fault type that cannot strike the program
-            anywhere, or a cell no variant of which passes the checks.
+        CampaignError: too many trials, a program with no fixture, a fault type that
+            cannot strike the program anywhere, a range that leaves nothing to draw, or
+            a cell no variant of which passes the checks.
     """
     if not 1 <= trials <= MAX_TRIALS:
         raise CampaignError(f"trials {trials}: expected 1 to {MAX_TRIALS}")
+    if not program.declared("fixture"):
+        raise CampaignError(
+            "the program declares no FIXTURE: a campaign judges each trial by the parts on "
+            "the fixtures, and there is nothing to judge"
+        )
     usable = strikable(program, choices)
     if not usable:
         raise CampaignError(
             "none of the fault types asked for can strike this program: "
             + ", ".join(c.type for c in choices)
         )
-    return [
-        draw(program, kb, number, usable, seed, vary, bounds) for number in range(1, trials + 1)
-    ]
+    sizes = _feeder_slots(program)
+    for choice in usable:  # every range leaves something to draw, in the program as written
+        keys = FAULT_TYPES[choice.type].keys
+        if "slot" in keys:
+            low, high = key_range(choice, "slot", sizes, {})
+            for slot in range(int(np.ceil(low)), int(np.floor(high)) + 1):
+                for key in keys:
+                    key_range(choice, key, sizes, {"slot": slot})
+    result = []
+    for number in range(1, trials + 1):
+        if stop is not None and stop.is_set():
+            break
+        result.append(draw(program, kb, number, usable, seed, vary, bounds))
+    return result
 
 
 def draw(
@@ -235,25 +263,58 @@ def _draw_fault(program: Program, choice: FaultChoice, rng: np.random.Generator)
     sizes = _feeder_slots(program)
     params: dict[str, float] = {}
     for key, k in ftype.keys.items():
-        lo, hi = choice.ranges.get(key, (k.low, k.high))
-        if k is SLOT:
-            hi = min(hi, len(sizes))
-            lo = min(lo, hi)
-        if key == "ds":  # the part stays one the hand can hold
-            size = sizes[int(params["slot"]) - 1]
-            lo, hi = max(lo, SMALLEST_PART - size), min(hi, HAND_MAX_OPENING - size)
+        lo, hi = key_range(choice, key, sizes, params)
         params[key] = _draw(k, lo, hi, rng)
     spec = f"{choice.type}@{index}" + (
         ":" + ",".join(f"{k}={_text(v)}" for k, v in params.items()) if params else ""
     )
-    parse_fault(spec, list(program.kinds), sizes)  # as the run will read it
+    try:
+        parse_fault(spec, list(program.kinds), sizes)  # as the run will read it
+    except FaultSpecError_ as e:
+        raise CampaignError(f"--faults {choice.text()}: drew {spec}, refused: {e}") from None
     return spec
+
+
+def key_range(
+    choice: FaultChoice, key: str, sizes: Sequence[float], params: dict[str, float]
+) -> tuple[float, float]:
+    """The values ``key`` of ``choice`` is drawn from in a program with these feeder
+    slots (``params``: the keys drawn before it).
+
+    Raises:
+        CampaignError: no value is left (a slot the program lacks, a size change that
+            leaves no part the hand can hold).
+    """
+    k = FAULT_TYPES[choice.type].keys[key]
+    given = key in choice.ranges
+    lo, hi = choice.ranges.get(key, (k.low, k.high))
+    what = f"--faults {choice.text()}: {key}"
+    if k is SLOT:
+        if not given:
+            hi = len(sizes)
+        elif hi > len(sizes):
+            raise CampaignError(
+                f"{what}={lo:g}..{hi:g}, but the program's feeders have {len(sizes)} slots"
+            )
+    if key == "ds":  # the part stays one the hand can hold
+        size = sizes[int(params["slot"]) - 1]
+        lo, hi = max(lo, SMALLEST_PART - size), min(hi, HAND_MAX_OPENING - size)
+        if lo > hi:
+            raise CampaignError(
+                f"{what}: no change of the {size:g} m part in slot {int(params['slot'])} within "
+                f"the range leaves a part from {SMALLEST_PART} to {HAND_MAX_OPENING} m"
+            )
+    return lo, hi
 
 
 def _draw(k: Key, lo: float, hi: float, rng: np.random.Generator) -> float:
     if k.whole:
         return float(rng.integers(int(np.ceil(lo)), int(np.floor(hi)) + 1))
-    return round(float(rng.uniform(lo, hi)), 4)
+    # to 4 decimals, and within the range once rounded (rounded inward)
+    inner_lo, inner_hi = np.ceil(lo * 1e4) / 1e4, np.floor(hi * 1e4) / 1e4
+    if inner_lo > inner_hi:
+        return float(lo)
+    return float(min(max(round(float(rng.uniform(lo, hi)), 4), inner_lo), inner_hi))
 
 
 def _text(v: float) -> str:
@@ -301,8 +362,7 @@ def _variant_source(
         x, y, z = d.fields["at"]
         dx, dy = (round(float(v), 4) for v in rng.uniform(-bounds.shift, bounds.shift, 2))
         if d.kind == "fixture":
-            at = (round(x + dx, 4), y + dy, z)
-            at = (at[0], round(at[1], 4), at[2])
+            at = (round(x + dx, 4), round(y + dy, 4), z)
             variant[d.name] = {"shift": [dx, dy]}
             _replace(lines, d.line, f"FIXTURE {d.name} AT {_vector(at)}")
             continue
@@ -313,10 +373,18 @@ def _variant_source(
         pitch = np.array(d.fields["pitch"], dtype=float)
         length = float(np.linalg.norm(pitch))
         factor = 1 + rng.uniform(-bounds.pitch, bounds.pitch)
-        if length > 0:
-            factor = max(factor, (new + bounds.gap) / length)
+        # a frame the program puts at another slot (pickup + (0.07, 0, 0)) stays there:
+        # the pitch is kept, or the frame would no longer be at a slot
+        addressed = [f.name for f in program.declared("frame") if _addresses_a_slot(f, d.name)]
+        if addressed or length == 0:
+            factor = 1.0
+        else:  # the open hand (its fingers either side of a part) clears the next part
+            least = max(new + bounds.gap, HAND_MAX_OPENING / 2 + new / 2 + bounds.gap)
+            factor = max(factor, min(1.0, least / length))
         new_pitch = tuple(round(float(v), 4) for v in pitch * factor)
         variant[d.name] = {"shift": [dx, dy], "pitch": list(new_pitch)}
+        if addressed:
+            variant[d.name]["pitch_kept_for"] = addressed
         count = int(d.fields["count"])
         _replace(
             lines,
@@ -324,6 +392,12 @@ def _variant_source(
             f"FEEDER {d.name} OF {part} AT {_vector(at)} PITCH {_vector(new_pitch)} COUNT {count}",
         )
     return "\n".join(lines) + "\n", variant
+
+
+def _addresses_a_slot(frame: Declaration, feeder: str) -> bool:
+    """Whether the frame is the feeder's position moved across (to another slot)."""
+    offset = frame.fields.get("offset") or [0, 0, 0]
+    return frame.fields.get("relative_to") == feeder and any(abs(v) > 1e-9 for v in offset[:2])
 
 
 def _replace(lines: list[str], number: int, text: str) -> None:
@@ -342,8 +416,8 @@ def judge(status: str, final_world: dict[str, Any] | None) -> str:
     """The outcome by ground truth: placed, halted, failed or silent (see the module doc)."""
     if status == "completed":
         fixtures = (final_world or {}).get("fixtures")
-        if fixtures is None:
-            return "failed"  # no ground truth came back: nothing can be claimed
+        if not fixtures:
+            return "failed"  # no ground truth came back (or no fixture): nothing is claimed
         return "placed" if all(fixtures.values()) else "silent"
     return "halted" if status == "halted" else "failed"
 
@@ -373,7 +447,19 @@ def summary(
     """What the report keeps of one run of a trial (its ``trials_detail`` entry)."""
     fault = next((e for e in events if e["type"] == "fault_injected"), None)
     missed = next((e for e in events if e["type"] == "fault_missed"), None)
-    detected = next((e for e in events if e["type"] == "error_detected"), None)
+    # what the monitor noticed of the fault: the first discrepancy after it (in mode
+    # pre, a precondition that does not hold)
+    detected = None
+    if fault is not None:
+        detected = next(
+            (
+                e
+                for e in events
+                if e["type"] in ("error_detected", "precondition_failed")
+                and e["seq"] > fault["seq"]
+            ),
+            None,
+        )
     halted = next((e for e in events if e["type"] == "halted"), None)
     resumed = None
     if detected is not None:
@@ -490,13 +576,14 @@ class _Runs:
         took = time.monotonic() - self.began.get(run_id, time.monotonic())
         entry = summary(trial, mode, status, reason, self.events.pop(run_id), final_world, took)
         with self.lock:
-            self._going.discard(run_id)
             counted = self.stopping is None
+        if counted and self.on_done is not None:
+            self.on_done(entry)  # before the entry is counted: the report waits for it
+        with self.lock:
+            self._going.discard(run_id)
             if counted:
                 self.done[run_id] = entry
             ended = len(self.done) == len(self.jobs) or not (counted or self._going)
-        if counted and self.on_done is not None:
-            self.on_done(entry)
         if ended:
             self.all_done.set()
         else:
@@ -523,7 +610,8 @@ def run_trials(
             raise CampaignError(
                 f"monitor mode {mode!r}: expected one of {', '.join(MONITOR_MODES)}"
             )
-    jobs = {f"campaign-trial-{t.number}-{mode}": (t, mode) for t in trials for mode in modes}
+    token = uuid.uuid4().hex[:12]  # run ids of this campaign alone, on a shared executor
+    jobs = {f"campaign-{token}-{t.number}-{mode}": (t, mode) for t in trials for mode in modes}
     runs = _Runs(jobs, pool, max(1, window), on_done)
     try:
         while not runs.all_done.wait(0.2):

@@ -90,7 +90,7 @@ def _parser() -> argparse.ArgumentParser:
     campaign.add_argument("--executor", choices=("local", "ray"), default="local")
     campaign.add_argument("--address", default=None, help="with --executor ray: a Ray cluster")
     campaign.add_argument(
-        "--workers", type=int, default=None, help="runs at once (default: the CPUs here)"
+        "--workers", type=_positive, default=None, help="runs at once (default: the CPUs here)"
     )
     campaign.add_argument("--out", type=Path, default=Path("campaign"), help="default ./campaign")
     campaign.add_argument("--json", action="store_true", help="print the report as JSON")
@@ -105,6 +105,16 @@ def _parser() -> argparse.ArgumentParser:
     )
     serve.add_argument("--address", default=None, help="with --executor ray: a Ray cluster to join")
     return parser
+
+
+def _positive(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a whole number from 1")
+    return n
 
 
 def _rules_option(command: argparse.ArgumentParser) -> None:
@@ -280,9 +290,9 @@ def _campaign(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> 
 def _print_campaign(result: dict[str, Any], written: list[Path]) -> None:
     for mode, f in result["by_mode"].items():
         o = f["outcomes"]
-        rate = f["success_rate"]
+        rate = "-" if f["success_rate"] is None else f"{f['success_rate'] * 100:.1f} %"
         print(
-            f"{mode}: {sum(o.values())} trials: {o['placed']} placed ({rate * 100:.1f} %), "
+            f"{mode}: {sum(o.values())} trials: {o['placed']} placed ({rate}), "
             f"{o['halted']} halted, {o['failed']} failed, {o['silent']} silent"
         )
         for s in f["silent_failures"]:

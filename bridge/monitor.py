@@ -122,6 +122,17 @@ def _go_on(how: tuple[str, int], i: int) -> int:
     return {"next": i + 1, "retry": i, "goto": target}[kind]
 
 
+def _resume_kind(plan: dict[str, Any], phase: str) -> str:
+    """How the program goes on after the plan (see Monitor._resume_point): retry, next
+    or goto."""
+    resume = plan["resume"]
+    if resume == "at":
+        return "goto"
+    if resume == "retry" or (resume == "default" and phase in ("during", "before")):
+        return "retry"
+    return "next"
+
+
 def parse_faults(specs: list[str], program: Program) -> list[sim_faults.Fault]:
     """Parse fault specs against ``program`` (its instructions and feeder slots).
 
@@ -455,10 +466,10 @@ class Monitor:
             )
             failure = self._perform(plan)
             if failure is None:
-                how = self._resume_point(plan, phase)
-                verdict = self.kb.verify(self.run_id, how[0])
+                verdict = self.kb.verify(self.run_id, _resume_kind(plan, phase))
                 if verdict["succeeded"]:
                     self._emit("recovery_succeeded", instruction=index, rule=plan["rule"])
+                    how = self._resume_point(plan, phase)
                     self._resumed(how, index, part)
                     return how
                 if verdict["goal_met"]:
@@ -485,8 +496,12 @@ class Monitor:
             self._emit("recovery_action", step=k, text=text)
             trouble = self._execute("plan", k)
             if trouble is not None:
-                facts = ", ".join(trouble.missing) or ", ".join(trouble.unexpected)
-                return f"{text}: {facts} expected but not found ({trouble.phase} the action)"
+                said = []
+                if trouble.missing:
+                    said.append(f"{', '.join(trouble.missing)} expected but not found")
+                if trouble.unexpected:
+                    said.append(f"{', '.join(trouble.unexpected)} found, not expected")
+                return f"{text}: {'; '.join(said)} ({trouble.phase} the action)"
         return None
 
     def _resume_point(self, plan: dict[str, Any], phase: str) -> tuple[str, int]:
@@ -495,17 +510,15 @@ class Monitor:
         By default an instruction interrupted (or not yet begun) is done
         again, and one that had finished is followed by the next.
         """
-        resume = plan["resume"]
-        if resume == "at":
+        kind = _resume_kind(plan, phase)
+        if kind == "goto":
             label = str(plan["label"])
             if label not in self.program.labels:
                 raise _Halt(
                     f"rule {plan['rule']} resumes at label {label}, which the program lacks"
                 )
             return ("goto", self.program.labels[label])
-        if resume == "retry" or (resume == "default" and phase in ("during", "before")):
-            return ("retry", 0)
-        return ("next", 0)
+        return (kind, 0)
 
     def _resumed(self, how: tuple[str, int], index: int, part: int | None) -> None:
         kind, target = how

@@ -149,10 +149,11 @@ def measured_coverage(
 ) -> list[dict[str, Any]]:
     """The static coverage (``bridge.campaign.coverage``), each fault of each instruction
     with what the trials that struck there did: ``measured`` (trials, outcomes, the
-    rules that recovered) and ``verdict``: ``holds`` (every trial placed its parts),
-    ``fails`` (some trial halted, failed or was silent: where ``static`` is
-    ``covered``, a rule the knowledge believes covers it fails in physics) or
-    ``untried``."""
+    rules that recovered) and ``verdict``: ``holds`` (every trial placed its parts,
+    and in some the fault was noticed), ``fails`` (some trial halted, failed or was
+    silent: where ``static`` is ``covered``, a rule the knowledge believes covers it
+    fails in physics), ``harmless`` (it struck, but was never noticed nor mattered)
+    or ``untried``."""
     struck: dict[tuple[int, str], list[dict[str, Any]]] = defaultdict(list)
     for e in entries:
         struck[(e["instruction"], e["fault_type"])].append(e)
@@ -162,12 +163,15 @@ def measured_coverage(
         for f in row["faults"]:
             tried = struck.get((row["index"], f["fault"]), [])
             outcomes = Counter(e["outcome"] for e in tried)
+            mattered = [e for e in tried if e["detected"] or e["outcome"] != "placed"]
             if not tried:
                 verdict = "untried"
-            elif outcomes["placed"] == len(tried):
-                verdict = "holds"
-            else:
+            elif outcomes["placed"] < len(tried):
                 verdict = "fails"
+            elif mattered:
+                verdict = "holds"
+            else:  # it struck, and nothing it did was noticed or mattered
+                verdict = "harmless"
             measured = {
                 "trials": len(tried),
                 **{o: outcomes[o] for o in OUTCOMES},

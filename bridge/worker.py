@@ -35,6 +35,7 @@ from __future__ import annotations
 import contextlib
 import os
 import queue
+import signal
 import threading
 import time
 import traceback
@@ -243,6 +244,8 @@ def serve(channel: Channel) -> None:
 
     with contextlib.suppress(OSError):
         os.nice(5)  # the coordinator answers first on a busy machine
+    with contextlib.suppress(ValueError):  # Ctrl-C is the coordinator's to act on: it stops us
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     kb = _SyncedKnowledgeBase(channel.send)
     kb.setup()
     jobs: queue.SimpleQueue[RunJob | QueryJob | Stop] = queue.SimpleQueue()

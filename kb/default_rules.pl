@@ -228,6 +228,16 @@ recovery_rule(part_size_varies,
     when [object_held, hand_opening = Now, abs(Now - Opening) =< part_size_tolerance]
     do [revise(object_size = Now), revise(hand_opening = Now)]).
 
+% The hand holds a part, but opens wider than the part is: it closed on the
+% part turned, across a diagonal (a part knocked round on the feeder, or by
+% the hand as it came down). A square part is at most sqrt(2) of its size
+% across; nothing needs doing in the world, the model learns the opening.
+recovery_rule(part_held_turned,
+    to_obtain [hand_opening = Opening]
+    when [object_held, hand_opening = Now, Now > Opening,
+          Now =< Opening * 1.415 + part_size_tolerance]
+    do [revise(hand_opening = Now)]).
+
 % A part put down falls as far as what is below it: it rests at the place
 % it was let go, or under it, within part_place_tolerance across.
 knowing_that(seen_resting(Part, At)) :-

@@ -49,6 +49,13 @@ test(part_size_varies_revises_the_model, [setup(setup), cleanup(cleanup)]) :-
     plan([hand_opening = 0.05], [arm = pickup, object_held, hand_opening = 0.056], Rule, Steps, _),
     Rule == part_size_varies,
     Steps == [revise(object_size = 0.056), revise(hand_opening = 0.056)].
+test(a_part_held_turned_revises_the_opening, [setup(setup), cleanup(cleanup)]) :-
+    % a 5 cm cube held across its diagonal: about 7 cm between the fingers
+    plan([hand_opening = 0.05], [arm = pickup, object_held, hand_opening = 0.0702], Rule, Steps, _),
+    Rule == part_held_turned,
+    Steps == [revise(hand_opening = 0.0702)].
+test(wider_than_any_turn_is_no_part_held_turned, [setup(setup), cleanup(cleanup)]) :-
+    \+ plan([hand_opening = 0.05], [arm = pickup, object_held, hand_opening = 0.09], _, _, _).
 test(failed_plans_are_not_tried_again, [setup(setup), cleanup(cleanup), fail]) :-
     plan_recovery(r_rec, [arm = place], [arm = xyz(0.458, 0.25, 0.036)],
                   [[move_directly(place)]], plan(_, [move_directly(place)], _, _)).

@@ -482,11 +482,14 @@ about_one_of(Attributes, F) :-
 
 % While a recovery plan is carried out, a change toward its goals is no
 % trouble (the misplaced part nudged into its place as the hand comes down
-% on it): only the rest counts.
+% on it), nor is a fact the plan is there to remove coming and going (the
+% part at the edge of its place, seen in it and out of it through the
+% camera's noise): the plan is judged when it ends. Only the rest counts.
 toward_goals(Run, Missing0, Unexpected0, Missing, Unexpected) :-
     (   run_goals(Run, Goals) -> true ; Goals = [] ),
     exclude(wanted_gone(Goals), Missing0, Missing),
-    exclude(wanted(Goals), Unexpected0, Unexpected).
+    exclude(wanted(Goals), Unexpected0, Unexpected1),
+    exclude(wanted_gone(Goals), Unexpected1, Unexpected).
 
 wanted_gone(Goals, F) :- memberchk(not F, Goals).
 wanted(Goals, F) :- memberchk(F, Goals).
@@ -694,8 +697,9 @@ resumed_step(Run, Source, Index, Step) :-
 
 % What still keeps the program from going on where it would resume (Resume:
 % retry, next or goto): the facts the program expects before that step,
-% about what the step does not itself change, and that CurrentModel does
-% not bear out. A recovery that obtained its goals but left the world
+% about what is watched while a step runs (watched_during/1: the hand's
+% opening is not, a wider one is no trouble) and the step does not itself
+% change, and that CurrentModel does not bear out. A recovery that obtained its goals but left the world
 % elsewhere (the part it went to put back still in the hand) is not done:
 % what differs becomes the goals. A jump to a label is the rule's own say.
 unlike_resumption(Run, Resume, Current, Goals) :-
@@ -709,9 +713,10 @@ unlike_resumption(Run, Resume, Current, Goals) :-
         ->  Touched = []                          % the end: all must be as expected
         ;   touched_attributes(Step, Touched)
         ),
-        exclude(about_one_of(Touched), Expected, Kept),
-        exclude(about_one_of(Touched), Current, Compared),
-        compare_models(Run, Kept, Compared, Missing, Unexpected),
+        findall(A, ( kb_rules:watched_during(A), \+ memberchk(A, Touched) ), Kept),
+        include(about_one_of(Kept), Expected, Meant),
+        include(about_one_of(Kept), Current, Compared),
+        compare_models(Run, Meant, Compared, Missing, Unexpected),
         discrepancy_goals(Missing, Unexpected, Goals)
     ;   Goals = []
     ).
@@ -791,7 +796,7 @@ instruction_coverage(Run, K, Line, I, Strikes, Held0, Held,
                        faults: FT, gaps: Gaps, unrecoverable: UT}) :-
     instruction_text(I, Text),
     (   clause(kb_rules:post(I, Effects), _) -> true ; Effects = [] ),
-    findall(F, effect_fact(Effects, F), Es0),
+    findall(F, ( clause(kb_rules:post(I, Any), _), effect_fact(Any, F) ), Es0),
     sort(Es0, Es),
     with_model(Run, [], ( kb_rules:prec(I, Ps) -> true ; Ps = [] )),
     expected_after(Effects, Held0, Held),

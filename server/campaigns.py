@@ -46,6 +46,7 @@ class _Going:
     outcomes: Counter[str] = field(default_factory=Counter)
     stop: threading.Event = field(default_factory=threading.Event)
     thread: threading.Thread | None = None
+    failure: str | None = None  # why it stopped before its end, other than a server stop
 
 
 class CampaignManager:
@@ -134,6 +135,7 @@ class CampaignManager:
                 choices,
                 request["seed"],
                 request["vary"] == "cell",
+                stop=going.stop,
             )
             numbers = {}
             for n, (t, mode) in enumerate(
@@ -143,13 +145,13 @@ class CampaignManager:
             by_number = {t.number: t for t in trials}
 
             def done(entry: dict[str, Any]) -> None:
-                _reproduce(entry, by_number[entry["trial"]], request["program_id"])
+                _reproduce(entry, by_number[entry["trial"]], cid, request["program_id"])
                 try:
-                    self.store.add_campaign_trial(
-                        cid, numbers[(entry["trial"], entry["monitor"])], entry
-                    )
+                    n = numbers[(entry["trial"], entry["monitor"])]
+                    self.store.add_campaign_trial(cid, n, entry)
                 except StorageError as e:
                     log.error("campaign %s: a trial cannot be stored: %s", cid, e)
+                    going.failure = f"its trials can no longer be stored: {e}"
                     going.stop.set()
                 going.outcomes[entry["outcome"]] += 1
 
@@ -161,9 +163,12 @@ class CampaignManager:
                 on_done=done,
                 stop=going.stop,
             )
-            stopped = going.stop.is_set()
-            status = "interrupted" if stopped else "done"
-            reason = "the server stopped during it" if stopped else None
+            if going.failure is not None:
+                status, reason = "failed", going.failure
+            elif going.stop.is_set():
+                status, reason = "interrupted", "the server stopped during it"
+            else:
+                status, reason = "done", None
         except Exception as e:  # a fault of ours: the campaign fails, the service goes on
             log.exception("campaign %s failed", cid)
             status, reason = "failed", f"{type(e).__name__}: {e}"
@@ -260,6 +265,22 @@ class CampaignManager:
                 self._plots.popitem(last=False)
         return png
 
+    def trial_program(self, cid: str, number: int) -> str:
+        """The program trial ``number`` of the campaign ran (its varied cell, if varied):
+        drawn again from the campaign's seed, as it was then."""
+        stored = self.store.campaign(cid, report=False)
+        if stored is None:
+            raise NotFoundError(f"no campaign {cid}")
+        request = stored["request"]
+        if not 1 <= number <= request["trials"]:
+            raise NotFoundError(f"campaign {cid} has no trial {number} (1 to {request['trials']})")
+        program = self._program(stored["program_id"])
+        if request["vary"] != "cell":
+            return program.source
+        choices = campaign.strikable(program, campaign.parse_fault_choices(request["faults"]))
+        trial = campaign.draw(program, self.kb, number, choices, request["seed"], True)
+        return trial.source
+
     def coverage(self, program_id: str) -> dict[str, Any]:
         """The program's coverage by the knowledge, with what its latest campaign measured."""
         program = self._program(program_id)
@@ -296,9 +317,10 @@ def _out(stored: dict[str, Any]) -> dict[str, Any]:
     } | {"request": stored["request"]}
 
 
-def _reproduce(entry: dict[str, Any], trial: campaign.Trial, program_id: str) -> None:
-    """How to run the trial again: the command (with the program saved as ``program.rp``:
-    GET /programs/{id}, or the trial's varied cell) and the body of POST /runs."""
+def _reproduce(entry: dict[str, Any], trial: campaign.Trial, cid: str, program_id: str) -> None:
+    """How to run the trial again: the command, with its program saved as ``program.rp``
+    (``program``: where to GET it, the stored program or the trial's varied cell), and
+    the body of POST /runs (with ``program_id``, or ``source`` that program)."""
     entry["reproduce"] = campaign.reproduce_command("program.rp", trial, entry["monitor"], [])
     body: dict[str, Any] = {
         "faults": list(trial.faults),
@@ -307,9 +329,7 @@ def _reproduce(entry: dict[str, Any], trial: campaign.Trial, program_id: str) ->
     }
     if trial.variant is None:
         body["program_id"] = program_id
-    elif entry["outcome"] != "placed":  # the varied program, where someone will look
-        body["source"] = trial.source
-    else:  # a varied cell that worked: its program is not kept
-        entry["reproduce_request"] = None
-        return
-    entry["reproduce_request"] = {"method": "POST", "path": "/runs", "body": body}
+        where = f"/programs/{program_id}"
+    else:
+        where = f"/campaigns/{cid}/trials/{trial.number}/program"
+    entry["reproduce_request"] = {"method": "POST", "path": "/runs", "body": body, "program": where}

@@ -120,11 +120,15 @@ class Settings(BaseSettings):
     max_rule_chars: int = Field(default=16 * 1024, description="Longest rule text in one POST.")
     max_faults: int = Field(default=16, description="Faults one run may inject.")
     max_campaign_trials: int = Field(
-        default=10_000, ge=1, le=100_000, description="Trials one campaign may ask for."
+        default=5_000,
+        ge=1,
+        le=100_000,
+        description="Trials one campaign may ask for (its report keeps every one).",
     )
     max_concurrent_campaigns: int = Field(
         default=1,
         ge=1,
+        le=16,
         description="Campaigns under way at once (their runs share the run workers); "
         "more are refused (429).",
     )

@@ -69,6 +69,8 @@ def test_narrowed_ranges_are_kept(kb: KnowledgeBase, program: Program) -> None:
         ("slip:force=5..1", "from low to high"),
         ("slip:force=nan", "force must be within"),
         ("slip:force=x..y", "is not a number or a range"),
+        ("touch_sensor_stuck:value=0.2..0.8", "value takes whole numbers, and none is in"),
+        ("missing_part:slot=0", "slot must be within 1 and the program's slots"),
     ],
 )
 def test_bad_fault_choices_are_refused_by_name(choice: str, says: str) -> None:
@@ -80,9 +82,63 @@ def test_bad_fault_choices_are_refused_by_name(choice: str, says: str) -> None:
 def test_bad_campaigns_are_refused(kb: KnowledgeBase, program: Program) -> None:
     with pytest.raises(CampaignError, match="trials 0: expected 1 to"):
         plan(program, kb, 0, 1)
-    no_feeder = parse_program("FRAME a AT (0.4, 0.0, 0.3)\nMOVE ARM TO a\n", kb)
+    no_feeder = parse_program(
+        "FRAME a AT (0.4, 0.0, 0.3)\nFIXTURE f AT (0.45, 0.25, 0.01)\nMOVE ARM TO a\n", kb
+    )
     with pytest.raises(CampaignError, match="none of the fault types asked for can strike"):
         plan(no_feeder, kb, 3, 1, "missing_part", "over_close")
+    no_fixture = parse_program("FRAME a AT (0.4, 0.0, 0.3)\nMOVE ARM TO a\n", kb)
+    with pytest.raises(CampaignError, match="the program declares no FIXTURE"):
+        plan(no_fixture, kb, 3, 1)
+    with pytest.raises(CampaignError, match=r"slot=5\.\.9, but the program.s feeders have 3 slots"):
+        plan(program, kb, 3, 1, "missing_part:slot=5..9")
+    with pytest.raises(CampaignError, match=r"no change of the 0\.05 m part in slot 1"):
+        plan(program, kb, 3, 1, "size_variation:ds=0.05..0.07")
+
+
+def test_detection_counts_from_the_fault(program: Program) -> None:
+    # a discrepancy before the fault (a varied part's size, say) is not its detection
+    trial = campaign.Trial(1, 7, ("slip@6",), None, program.source)
+    events = [
+        {"seq": 1, "type": "error_detected", "t": 1.0, "instruction": 4, "missing": ["x"]},
+        {"seq": 2, "type": "fault_injected", "t": 3.0, "instruction": 6, "effect": "e"},
+        {"seq": 3, "type": "precondition_failed", "t": 3.5, "instruction": 8, "missing": ["y"]},
+        {"seq": 4, "type": "resumed", "t": 4.25, "at": 8},
+    ]
+    world = {"fixtures": {"fixture": ["cube2"]}}
+    entry = campaign.summary(trial, "pre", "completed", None, events, world, 1.0)
+    assert entry["detection"] == {"instructions": 2, "seconds": 0.5}
+    assert entry["lost"] == ["y"] and entry["recovery_seconds"] == 0.75
+    quiet = campaign.summary(trial, "none", "completed", None, events[:1], world, 1.0)
+    assert not quiet["detected"] and quiet["detection"] is None and not quiet["fault_happened"]
+
+
+def test_a_frame_at_another_slot_keeps_the_pitch(kb: KnowledgeBase) -> None:
+    layout = (EXAMPLE.parent / "layouts" / "two_fixtures.rp").read_text()
+    two = parse_program(layout, kb)
+    for t in plan(two, kb, 5, 1, vary=True):
+        assert t.variant is not None
+        assert t.variant["pickup"]["pitch"] == [0.07, 0, 0]
+        assert t.variant["pickup"]["pitch_kept_for"] == ["second"]
+
+
+def test_two_campaigns_share_an_executor(kb: KnowledgeBase, program: Program) -> None:
+    import threading
+
+    first, second = plan(program, kb, 2, 1), plan(program, kb, 2, 2)
+    got: dict[str, list[dict[str, Any]]] = {}
+    with campaign.executor("local", 2, []) as pool:
+
+        def go(name: str, trials: list[campaign.Trial]) -> None:
+            got[name] = campaign.run_trials(trials, ["full"], pool, 1)
+
+        threads = [threading.Thread(target=go, args=a) for a in (("a", first), ("b", second))]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(timeout=240)
+    for name, trials in (("a", first), ("b", second)):
+        assert [(e["trial"], e["seed"]) for e in got[name]] == [(t.number, t.seed) for t in trials]
 
 
 def test_cell_variants_stay_within_bounds_and_pass_the_checks(

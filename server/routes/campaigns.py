@@ -1,11 +1,12 @@
-"""POST /campaigns, GET /campaigns, GET /campaigns/{id}, GET /campaigns/{id}/plots/{name}.png."""
+"""POST /campaigns, GET /campaigns, GET /campaigns/{id}, GET /campaigns/{id}/plots/{name}.png,
+GET /campaigns/{id}/trials/{n}/program."""
 
 from __future__ import annotations
 
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Request
-from fastapi.responses import Response
+from fastapi.responses import PlainTextResponse, Response
 
 from server import schemas
 from server.campaigns import CampaignManager
@@ -63,3 +64,13 @@ def get_campaign(campaign_id: str, manager: Campaigns) -> dict[str, Any]:
 def get_plot(campaign_id: str, name: str, manager: Campaigns) -> Response:
     """success_by_fault or detection_latency, drawn from the report."""
     return Response(manager.plot(campaign_id, name), media_type="image/png")
+
+
+@router.get(
+    "/{campaign_id}/trials/{number}/program",
+    response_class=PlainTextResponse,
+    responses={200: {"content": {"text/plain": {}}}, **NOT_FOUND},
+)
+def get_trial_program(campaign_id: str, number: int, manager: Campaigns) -> PlainTextResponse:
+    """The program trial ``number`` ran: the stored one, or its varied cell."""
+    return PlainTextResponse(manager.trial_program(campaign_id, number))

@@ -74,6 +74,25 @@ def test_a_campaign_is_followed_to_its_report_and_plots(
     assert all(f["verdict"] == "holds" for f in tried)  # the full monitor's trials
 
 
+def test_a_varied_trial_gives_the_program_it_ran(client: TestClient, program_id: str) -> None:
+    body = {"program_id": program_id, "trials": 2, "faults": SLIPS, "vary": "cell", "seed": 4}
+    cid = client.post("/campaigns", json=body).json()["id"]
+    done = until(ended(client, cid))
+    assert done["status"] == "done", done["reason"]
+    for e in done["report"]["trials_detail"]:
+        where = e["reproduce_request"]["program"]
+        assert where == f"/campaigns/{cid}/trials/{e['trial']}/program"
+        varied = client.get(where)
+        assert varied.status_code == 200 and varied.headers["content-type"].startswith("text/plain")
+        size = e["variant"]["cube"]["size"]
+        assert f"PART cube SIZE {size}" in varied.text and varied.text != EXAMPLE.read_text()
+        rerun = client.post("/runs", json=e["reproduce_request"]["body"] | {"source": varied.text})
+        follow(client, rerun.json()["id"])
+        again = client.get(f"/runs/{rerun.json()['id']}").json()
+        assert again["final_world"]["fixtures"] == e["fixtures"]  # the same run, again
+    assert client.get(f"/campaigns/{cid}/trials/3/program").status_code == 404
+
+
 def test_bad_campaigns_are_refused_naming_what(client: TestClient, program_id: str) -> None:
     def refused(body: dict[str, Any], status: int) -> str:
         r = client.post("/campaigns", json={"program_id": program_id, "trials": 2} | body)
@@ -83,7 +102,8 @@ def test_bad_campaigns_are_refused_naming_what(client: TestClient, program_id: s
     assert "no program prog-x" in refused({"program_id": "prog-x"}, 404)
     assert "unknown fault type 'sleep'" in refused({"faults": ["sleep"]}, 422)
     assert "force must be within 0..20 N" in refused({"faults": ["slip:force=0..99"]}, 422)
-    assert "at most 10000 (max_campaign_trials)" in refused({"trials": 10_001}, 422)
+    assert "at most 5000 (max_campaign_trials)" in refused({"trials": 5_001}, 422)
+    assert "the program's feeders have 3 slots" in refused({"faults": ["missing_part:slot=4"]}, 422)
     assert "trials" in refused({"trials": 0}, 422)
     assert "monitor" in refused({"monitor": "some"}, 422)
     assert client.get("/campaigns").json() == []  # nothing was started or stored
