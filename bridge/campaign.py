@@ -43,8 +43,8 @@ from bridge.kb import KnowledgeBase
 from bridge.language import Declaration, Program, parse_program
 from bridge.monitor import MONITOR_MODES, layout_of
 from bridge.worker import RunJob
+from sim import faults as sim_faults
 from sim.faults import FAULT_TYPES, SLOT, SMALLEST_PART, Key, parse_fault
-from sim.faults import FaultSpecError as FaultSpecError_
 from sim.world import HAND_MAX_OPENING
 
 OUTCOMES = ("placed", "halted", "failed", "silent")
@@ -270,7 +270,7 @@ def _draw_fault(program: Program, choice: FaultChoice, rng: np.random.Generator)
     )
     try:
         parse_fault(spec, list(program.kinds), sizes)  # as the run will read it
-    except FaultSpecError_ as e:
+    except sim_faults.FaultSpecError as e:
         raise CampaignError(f"--faults {choice.text()}: drew {spec}, refused: {e}") from None
     return spec
 
@@ -697,6 +697,7 @@ def progress(total: int, enabled: bool) -> Iterator[Progress]:
     if not enabled:
         yield lambda entry: None
         return
+    from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
     counts = dict.fromkeys(OUTCOMES, 0)
@@ -705,6 +706,7 @@ def progress(total: int, enabled: bool) -> Iterator[Progress]:
         BarColumn(),
         MofNCompleteColumn(),
         TimeRemainingColumn(),
+        console=Console(stderr=True),  # stdout is the report's (--json)
         transient=False,
     ) as bar:
         task = bar.add_task("trials", total=total)

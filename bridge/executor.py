@@ -689,6 +689,8 @@ class Executor:
             elif isinstance(message, ModelsMsg):
                 self._told(run_id).models_changed(run_id, message.models)
             elif isinstance(message, Finished):
+                for event in message.events:  # a run that was not live tells them now
+                    self._told(run_id).event(run_id, event)
                 self._end_run(
                     slot,
                     run_id,

@@ -20,6 +20,7 @@ import numpy as np
 from bridge.campaign import OUTCOMES
 
 PLOTS = ("success_by_fault", "detection_latency")
+LISTED = 50  # silent failures report.md lists by mode (report.json has them all)
 REASON_NUMBER = re.compile(r"-?\d+(?:\.\d+)?(?:e-?\d+)?")
 
 
@@ -227,9 +228,11 @@ def markdown(report: dict[str, Any]) -> str:
     for mode, f in report["by_mode"].items():
         silent = f["silent_failures"]
         lines += ["", f"## Silent failures ({mode}): {len(silent)}", ""]
-        lines += [f"- trial {s['trial']}: `{s.get('reproduce', '')}`" for s in silent] or [
+        lines += [f"- trial {s['trial']}: `{s.get('reproduce', '')}`" for s in silent[:LISTED]] or [
             "None: every run that said completed had placed its parts."
         ]
+        if len(silent) > LISTED:
+            lines.append(f"- and {len(silent) - LISTED} more: report.json has every one")
     lines += ["", "## Safe stops, by reason", ""]
     stops = report["safe_stops"]
     lines += [
@@ -334,6 +337,7 @@ def plot(report: dict[str, Any], name: str) -> bytes:
         ax.set_xticklabels(faults, rotation=30, ha="right")
         ax.set_ylabel("trials with the part placed (%)")
         ax.set_ylim(0, 105)
+        ax.legend(title="monitor", loc="upper left", bbox_to_anchor=(1.0, 1.0))
         ax.set_title("Success by fault type and monitor mode")
     elif name == "detection_latency":
         data = [
@@ -344,7 +348,7 @@ def plot(report: dict[str, Any], name: str) -> bytes:
             ]
             for mode in modes
         ]
-        ax.boxplot([d or [0.0] for d in data])
+        ax.boxplot([d or [float("nan")] for d in data])  # none detected: no box
         ax.set_xticks(range(1, len(modes) + 1))
         ax.set_xticklabels([f"{m} ({len(d)} detected)" for m, d in zip(modes, data, strict=True)])
         ax.set_ylabel("simulated seconds from fault to detection")

@@ -74,7 +74,9 @@ class RunJob:
     faults: tuple[str, ...]
     seed: int
     mode: str
-    live: bool = True  # send the run's models as they change (a campaign needs only its end)
+    # live: send the run's models as they change and each event as it happens; not live
+    # (a campaign's trial, read when it ends): the events come with its end, in one message
+    live: bool = True
 
 
 @dataclass(frozen=True)
@@ -127,6 +129,7 @@ class Finished:
     reason: str | None
     final_models: dict[str, list[str]] | None
     final_world: dict[str, Any] | None
+    events: tuple[dict[str, Any], ...] = ()  # those of a run that was not live
 
 
 @dataclass(frozen=True)
@@ -303,11 +306,13 @@ def serve(channel: Channel) -> None:
             )
             continue
 
+        kept: list[dict[str, Any]] = []  # the events of a run that is not live
+
         def tell(event: dict[str, Any], rid: str = job.run_id) -> None:
             kb.send_models()  # the models as they were when it happened go first
             channel.send(EventMsg(rid, event))
 
-        monitor.on_event = tell
+        monitor.on_event = tell if job.live else kept.append
         with lock:
             current[job.run_id] = monitor
             reason = cancelled.pop(job.run_id, None)
@@ -318,11 +323,17 @@ def serve(channel: Channel) -> None:
         try:
             result = monitor.run()
             finished = Finished(
-                job.run_id, result.status, result.reason, result.final_models, result.final_world
+                job.run_id,
+                result.status,
+                result.reason,
+                result.final_models,
+                result.final_world,
+                tuple(kept),
             )
         except Exception as e:  # the run fails; the worker goes on
             traceback.print_exc()
-            finished = Finished(job.run_id, "failed", f"{type(e).__name__}: {e}", None, None)
+            why = f"{type(e).__name__}: {e}"
+            finished = Finished(job.run_id, "failed", why, None, None, tuple(kept))
         finally:
             kb.begin(None)
             with lock:

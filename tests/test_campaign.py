@@ -340,3 +340,38 @@ def test_a_stopped_campaign_keeps_the_trials_done(kb: KnowledgeBase, program: Pr
     assert 1 <= len(entries) < 6
     assert [e["trial"] for e in entries] == list(range(1, len(entries) + 1))
     assert all(e["reason"] is None or "stopped" not in e["reason"] for e in entries)
+
+
+def test_a_progress_bar_on_a_terminal_and_nothing_elsewhere(tmp_path: Path) -> None:
+    import os
+    import pty
+    import subprocess
+
+    from tests.test_cli import REPRISE
+
+    args = ["campaign", str(EXAMPLE), "--trials", "2", "--faults", "slip", "--json"]
+    quiet = reprise(*args, "--out", tmp_path / "quiet")
+    assert quiet.returncode == 0 and quiet.stderr == ""  # not a terminal: nothing said
+    terminal, other_end = pty.openpty()
+    p = subprocess.Popen(
+        [*REPRISE, *args, "--out", str(tmp_path / "tty")],
+        stdout=subprocess.PIPE,
+        stderr=other_end,
+        cwd=EXAMPLE.parent.parent,
+    )
+    os.close(other_end)
+    assert p.stdout is not None
+    out = p.stdout.read()
+    said = b""
+    while True:  # what the bar wrote, to the end (EIO once the process has gone)
+        try:
+            chunk = os.read(terminal, 65536)
+        except OSError:
+            break
+        if not chunk:
+            break
+        said += chunk
+    os.close(terminal)
+    assert p.wait(timeout=240) == 0
+    assert json.loads(out)["trials"] == 2  # the report alone on stdout
+    assert b"2/2" in said and b"trials (" in said
