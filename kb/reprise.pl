@@ -661,9 +661,9 @@ goal_about(A, G) :-
 %   would resume (Resume: retry the suspended step, go on at the next, or
 %   goto a label; see unlike_resumption/4); `goal_met` says whether the goal
 %   the plan was for holds; `remaining` lists the goals still to obtain (the
-%   goals of the next plan). When the goal was met, a plan that failed before may be
-%   tried again: the world is not as it was when it failed (the monitor
-%   bounds the attempts).
+%   goals of the next plan). When the goal was met, a plan that failed before
+%   may be tried again: the world is not as it was when it failed (the
+%   monitor bounds the attempts).
 verify(Run, Resume, _{succeeded: Succeeded, goal_met: GoalMet, remaining: Texts}) :-
     run_plan(Run, plan(Goal, _, _, _)),
     run_goals(Run, Goals),
@@ -699,9 +699,10 @@ resumed_step(Run, Source, Index, Step) :-
 % retry, next or goto): the facts the program expects before that step,
 % about what is watched while a step runs (watched_during/1: the hand's
 % opening is not, a wider one is no trouble) and the step does not itself
-% change, and that CurrentModel does not bear out. A recovery that obtained its goals but left the world
-% elsewhere (the part it went to put back still in the hand) is not done:
-% what differs becomes the goals. A jump to a label is the rule's own say.
+% change, and that CurrentModel does not bear out. A recovery that obtained
+% its goals but left the world elsewhere (the part it went to put back still
+% in the hand) is not done: what differs becomes the goals. A jump to a
+% label is the rule's own say.
 unlike_resumption(Run, Resume, Current, Goals) :-
     (   Resume \== goto,
         run_suspended(Run, Source, Index, Before, After)
