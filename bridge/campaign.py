@@ -168,7 +168,8 @@ def plan(
             "the program declares no FIXTURE: a campaign judges each trial by the parts on "
             "the fixtures, and there is nothing to judge"
         )
-    usable = strikable(program, choices)
+    parts = part_kinds(program, kb)
+    usable = strikable(program, choices, parts)
     if not usable:
         raise CampaignError(
             "none of the fault types asked for can strike this program: "
@@ -186,7 +187,7 @@ def plan(
     for number in range(1, trials + 1):
         if stop is not None and stop.is_set():
             break
-        result.append(draw(program, kb, number, usable, seed, vary, bounds))
+        result.append(draw(program, kb, number, usable, seed, vary, bounds, parts))
     return result
 
 
@@ -198,30 +199,48 @@ def draw(
     seed: int,
     vary: bool,
     bounds: CellBounds = CELL,
+    parts: Sequence[Sequence[str]] | None = None,
 ) -> Trial:
-    """Trial ``number`` of a campaign (the same whatever else the campaign holds)."""
+    """Trial ``number`` of a campaign (the same whatever else the campaign holds);
+    ``parts``: the program's part_kinds, if known already."""
     rng = np.random.default_rng([seed, number])
+    if parts is None:
+        parts = part_kinds(program, kb)
     run_program, variant = program, None
     if vary:
         run_program, variant = _vary(program, kb, rng, bounds, number)
     choice = choices[int(rng.integers(len(choices)))]
-    spec = _draw_fault(run_program, choice, rng)
+    spec = _draw_fault(run_program, choice, rng, parts)
     return Trial(number, int(rng.integers(2**31)), (spec,), variant, run_program.source)
 
 
-def strikable(program: Program, choices: Sequence[FaultChoice]) -> list[FaultChoice]:
+def part_kinds(program: Program, kb: KnowledgeBase) -> list[list[str]]:
+    """What the parts of each instruction defined by others do (KnowledgeBase.part_kinds)."""
+    return kb.part_kinds(program.kb_declarations(), program.kb_instructions())
+
+
+def strikable(
+    program: Program, choices: Sequence[FaultChoice], parts: Sequence[Sequence[str]]
+) -> list[FaultChoice]:
     """The fault types asked for that can strike the program somewhere."""
-    return [c for c in choices if _positions(program, c.type)]
+    return [c for c in choices if _positions(program, c.type, parts)]
 
 
-def _positions(program: Program, fault_type: str) -> list[int]:
-    """The instructions a fault of this type can strike (parts of instructions
-    defined by others are not drawn: their kinds are known only as they run)."""
+def _positions(program: Program, fault_type: str, parts: Sequence[Sequence[str]]) -> list[str]:
+    """Where a fault of this type can strike: ``K``, instruction K, or ``K.P``, part P
+    of instruction K when K is defined by others and its part P is of the kind the
+    fault needs (as far as the parts are known before a run: ``parts``)."""
     needs = FAULT_TYPES[fault_type].needs
     slots = len(_feeder_slots(program))
     if any(k is SLOT for k in FAULT_TYPES[fault_type].keys.values()) and slots == 0:
         return []
-    return [i for i, kind in enumerate(program.kinds, start=1) if needs is None or kind == needs]
+    where = []
+    for i, kind in enumerate(program.kinds, start=1):
+        if needs is None or kind == needs:
+            where.append(str(i))
+        elif kind == "compound":
+            where += [f"{i}.{p}" for p, pk in enumerate(parts[i - 1], start=1) if pk == needs]
+    return where
 
 
 def coverage(program: Program, kb: KnowledgeBase) -> list[dict[str, Any]]:
@@ -229,7 +248,11 @@ def coverage(program: Program, kb: KnowledgeBase) -> list[dict[str, Any]]:
     the fault types that can strike it, each with the goals it puts at risk, the
     recovery rules that could obtain each (``KnowledgeBase.coverage``) and ``static``:
     ``gap`` (a goal no rule obtains), ``covered`` or ``nothing at risk``."""
-    where = {name: set(_positions(program, name)) for name in FAULT_TYPES}
+    parts = part_kinds(program, kb)
+    where = {
+        name: {int(p.partition(".")[0]) for p in _positions(program, name, parts)}
+        for name in FAULT_TYPES
+    }
     strikes = [
         [
             {"fault": name, "threatens": [{"goal": g, "when": w} for g, w in t.threatens]}
@@ -256,9 +279,14 @@ def _feeder_slots(program: Program) -> list[float]:
     return [size for _, _, size, slot in layout_of(program).parts if slot is not None]
 
 
-def _draw_fault(program: Program, choice: FaultChoice, rng: np.random.Generator) -> str:
+def _draw_fault(
+    program: Program,
+    choice: FaultChoice,
+    rng: np.random.Generator,
+    parts: Sequence[Sequence[str]],
+) -> str:
     ftype = FAULT_TYPES[choice.type]
-    positions = _positions(program, choice.type)
+    positions = _positions(program, choice.type, parts)
     index = positions[int(rng.integers(len(positions)))]
     sizes = _feeder_slots(program)
     params: dict[str, float] = {}

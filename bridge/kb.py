@@ -248,6 +248,14 @@ class KnowledgeBase:
         )["R"]
         return report
 
+    def part_kinds(
+        self, decls: list[dict[str, Any]], instrs: list[dict[str, Any]]
+    ) -> list[list[str]]:
+        """For each instruction defined by others, what its parts do (move, hand), when
+        that is known before a run; [] for the others."""
+        kinds: list[list[str]] = self._call("part_kinds(D, I, R)", D=decls, I=instrs)["R"]
+        return kinds
+
     def places(self, decls: list[dict[str, Any]]) -> list[dict[str, Any]]:
         """Every frame, feeder slot and fixture the declarations name, and where it is."""
         places: list[dict[str, Any]] = self._call("places(D, R)", D=decls)["R"]

@@ -26,6 +26,7 @@
             models/2,               % +Run, -Models:dict
             models_since/3,         % +Run, +Generation, -Result
             coverage/4,             % +Decls, +Instrs, +Strikes, -Report:list(dict)
+            part_kinds/3,           % +Decls, +Instrs, -Kinds:list(list)
             places/2,               % +Decls, -Places:list(dict)
             setting/2,              % +Name, -Value
             query/4,                % +Run, +Text, +MaxAnswers, -Result:dict
@@ -854,6 +855,30 @@ expected_holds(sensed(_), _) :- !.         % the expected model anticipates what
 expected_holds(knowing_that(_), _) :- !.
 expected_holds(not C, H) :- !, \+ expected_holds(C, H).
 expected_holds(C, H) :- member(X, H), may_be(C, X), !.
+
+%!  part_kinds(+Decls, +Instrs, -Kinds:list(list)) is det.
+%
+%   For each instruction defined by others, what each of its parts does
+%   (`move`, `hand`), as far as they can be worked out before a run (in an
+%   empty model: a definition that reads the model, grab_object/2 say, is
+%   known only as it runs); `[]` for the others.
+part_kinds(DeclDicts, InstrDicts, Kinds) :-
+    program_terms(DeclDicts, InstrDicts, Decls0, Instrs),
+    pairs_values(Decls0, Decls),
+    thread_self(Me),
+    format(atom(Run), "parts-~w", [Me]),      % a world of its own: calls may run at once
+    setup_call_cleanup(
+        declare_world(Run, Decls),
+        findall(K, ( member(_-I, Instrs), static_part_kinds(Run, I, K) ), Kinds),
+        forget_world(Run)).
+
+static_part_kinds(Run, I, Kinds) :-
+    (   instruction_kind(I, compound),
+        catch(primitive_parts(Run, [], [I], Parts, 0), error(_, _), fail),
+        Parts \== []
+    ->  maplist(instruction_kind, Parts, Kinds)
+    ;   Kinds = []
+    ).
 
 %!  places(+Decls:list(dict), -Places:list(dict)) is det.
 %

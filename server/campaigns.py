@@ -277,8 +277,10 @@ class CampaignManager:
         program = self._program(stored["program_id"])
         if request["vary"] != "cell":
             return program.source
-        choices = campaign.strikable(program, campaign.parse_fault_choices(request["faults"]))
-        trial = campaign.draw(program, self.kb, number, choices, request["seed"], True)
+        parts = campaign.part_kinds(program, self.kb)
+        choices = campaign.parse_fault_choices(request["faults"])
+        usable = campaign.strikable(program, choices, parts)
+        trial = campaign.draw(program, self.kb, number, usable, request["seed"], True, parts=parts)
         return trial.source
 
     def coverage(self, program_id: str) -> dict[str, Any]:

@@ -375,3 +375,22 @@ def test_a_progress_bar_on_a_terminal_and_nothing_elsewhere(tmp_path: Path) -> N
     assert p.wait(timeout=240) == 0
     assert json.loads(out)["trials"] == 2  # the report alone on stdout
     assert b"2/2" in said and b"trials (" in said
+
+
+def test_a_fault_is_drawn_at_a_part_of_an_instruction_defined_by_others(tmp_path: Path) -> None:
+    from tests.test_cli import PICK_UP
+
+    words = tmp_path / "pick_up.pl"
+    words.write_text(PICK_UP)  # PICK UP AT F: open the hand, MOVE ... DIRECTLY, close it
+    program = tmp_path / "pick.rp"
+    program.write_text(EXAMPLE.read_text() + "PICK UP AT pickup\n")  # instruction 11
+    args = ["--trials", "30", "--faults", "slip", "--rules", str(words), "--seed", "3"]
+    p = reprise("campaign", program, "--out", tmp_path / "out", "--json", *args)
+    assert p.returncode in (0, 4), p.stderr
+    report = json.loads(p.stdout)
+    at_part = [e for e in report["trials_detail"] if e["faults"][0].startswith("slip@11.")]
+    assert at_part, "some slip is drawn during PICK UP"
+    assert {e["faults"][0].split(":")[0] for e in at_part} == {"slip@11.2"}  # its one MOVE
+    assert all(e["fault_happened"] and e["fault_missed"] is None for e in at_part)
+    rows = {r["index"]: {f["fault"] for f in r["faults"]} for r in report["coverage"]}
+    assert "slip" in rows[11] and "over_close" in rows[11]
