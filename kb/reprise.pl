@@ -47,7 +47,7 @@
                        touched_attributes/2, compare_models/5, update_fact/3, settle/4,
                        fact_text/2, fact_words/2]).
 :- use_module(rulebase, [load_rules_file/2, error_text/2, error_rule/2, add_rules_text/5,
-                         rule_record/5, rule_text/2, remove_origin/3, rule_set_version/1,
+                         recovery_rule_for/5, rule_record/5, rule_text/2, remove_origin/3, rule_set_version/1,
                          set_rule_set_version/1]).
 :- use_module(vocabulary, [vocabulary/4]).
 :- use_module(language, [syntax_table/1, program_terms/4, check_program/3,
@@ -823,9 +823,11 @@ threat_at_risk(Threat, During, Goal) :-
     term_string(When, Threat.when, [module(kb_ops)]),
     (   When == true -> true ; expected_holds(When, During) ).
 
+% The recovery rules (in the order they are tried) with a goal like F, found
+% through the index of what their goals are about.
 fact_rules(F, _{fact: Text, rules: Names}) :-
     fact_text(F, Text),
-    findall(Name, ( kb_rules:recovery_rule(Name, to_obtain Gs when _ do _, _),
+    findall(Name, ( recovery_rule_for([F], Name, to_obtain Gs when _ do _, _, _),
                     member(G, Gs), \+ G \= F ), Names0),
     list_to_set(Names0, Names).
 
@@ -925,6 +927,6 @@ effect_fact(Effects, F) :-
     ).
 
 unrecoverable(F) :-
-    \+ ( kb_rules:recovery_rule(_, to_obtain Gs when _ do _, _),
-         member(G, Gs), \+ G \= F ).
+    fact_rules(F, R),
+    R.rules == [].
 
