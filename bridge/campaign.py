@@ -79,7 +79,7 @@ class FaultChoice:
 
     def text(self) -> str:
         narrowed = [f"{k}={lo:g}..{hi:g}" for k, (lo, hi) in self.ranges.items()]
-        return self.type + (":" + ",".join(narrowed) if narrowed else "")
+        return self.type + (":" + ";".join(narrowed) if narrowed else "")
 
 
 @dataclass(frozen=True)
@@ -94,7 +94,8 @@ class Trial:
 
 
 def parse_fault_choices(texts: Sequence[str]) -> list[FaultChoice]:
-    """``TYPE[:key=LO..HI|key=V,...]`` for each fault type to draw (none: every type).
+    """``TYPE[:key=LO..HI|key=V;...]`` for each fault type to draw (none: every type);
+    ``;`` or ``,`` between keys.
 
     Raises:
         FaultSpecError: an unknown type or key, or a range outside the key's.
@@ -105,17 +106,22 @@ def parse_fault_choices(texts: Sequence[str]) -> list[FaultChoice]:
     for text in texts:
         name, _, rest = text.strip().partition(":")
         ftype = FAULT_TYPES.get(name)
+        if ftype is None and name.partition("@")[0] in FAULT_TYPES:
+            raise FaultSpecError(
+                f"faults {text!r}: a campaign draws where each fault strikes: give the type "
+                f"{name.partition('@')[0]!r} (and ranges of its keys), not an instruction"
+            )
         if ftype is None:
             known = ", ".join(sorted(FAULT_TYPES))
-            raise FaultSpecError(f"--faults {text!r}: unknown fault type {name!r} (known: {known})")
+            raise FaultSpecError(f"faults {text!r}: unknown fault type {name!r} (known: {known})")
         ranges: dict[str, tuple[float, float]] = {}
-        for item in filter(None, (i.strip() for i in rest.split(","))):
+        for item in filter(None, (i.strip() for i in re.split(r"[;,]", rest))):
             key, sep, value = item.partition("=")
             key = key.strip()
             if not sep or key not in ftype.keys:
                 keys = ", ".join(ftype.keys) or "none"
                 raise FaultSpecError(
-                    f"--faults {text!r}: expected key=LO..HI or key=VALUE with a key of "
+                    f"faults {text!r}: expected key=LO..HI or key=VALUE with a key of "
                     f"{name} ({keys}), found {item!r}"
                 )
             low, dots, high = value.partition("..")
@@ -123,20 +129,20 @@ def parse_fault_choices(texts: Sequence[str]) -> list[FaultChoice]:
                 lo, hi = float(low), float(high if dots else low)
             except ValueError:
                 raise FaultSpecError(
-                    f"--faults {text!r}: {item!r} is not a number or a range"
+                    f"faults {text!r}: {item!r} is not a number or a range"
                 ) from None
             k = ftype.keys[key]
             top = k.high if k is not SLOT else float("inf")  # the program's slots: checked later
             within = f"{k.low:g}..{k.high:g}" if k is not SLOT else "1 and the program's slots"
             if not (np.isfinite(lo) and np.isfinite(hi) and k.low <= lo <= hi <= top):
                 raise FaultSpecError(
-                    f"--faults {text!r}: {key} must be within {within}"
+                    f"faults {text!r}: {key} must be within {within}"
                     + (f" {k.unit}" if k.unit and k is not SLOT else "")
                     + ", from low to high"
                 )
             if k.whole and np.ceil(lo) > np.floor(hi):
                 raise FaultSpecError(
-                    f"--faults {text!r}: {key} takes whole numbers, and none is in {item!r}"
+                    f"faults {text!r}: {key} takes whole numbers, and none is in {item!r}"
                 )
             ranges[key] = (lo, hi)
         choices.append(FaultChoice(name, ranges))
@@ -207,10 +213,21 @@ def draw(
     if parts is None:
         parts = part_kinds(program, kb)
     run_program, variant = program, None
-    if vary:
-        run_program, variant = _vary(program, kb, rng, bounds, number)
-    choice = choices[int(rng.integers(len(choices)))]
-    spec = _draw_fault(run_program, choice, rng, parts)
+    for _ in range(VARIANT_DRAWS if vary else 1):
+        if vary:
+            run_program, variant = _vary(program, kb, rng, bounds, number)
+        choice = choices[int(rng.integers(len(choices)))]
+        try:
+            spec = _draw_fault(run_program, choice, rng, parts)
+            break
+        except CampaignError:  # the fault's range, in this variant, leaves nothing
+            if not vary:
+                raise
+    else:
+        raise CampaignError(
+            f"trial {number}: in {VARIANT_DRAWS} variants of the cell, the faults asked for "
+            "left nothing to draw"
+        )
     return Trial(number, int(rng.integers(2**31)), (spec,), variant, run_program.source)
 
 
@@ -299,7 +316,7 @@ def _draw_fault(
     try:
         parse_fault(spec, list(program.kinds), sizes)  # as the run will read it
     except sim_faults.FaultSpecError as e:
-        raise CampaignError(f"--faults {choice.text()}: drew {spec}, refused: {e}") from None
+        raise CampaignError(f"faults {choice.text()}: drew {spec}, refused: {e}") from None
     return spec
 
 
@@ -316,7 +333,7 @@ def key_range(
     k = FAULT_TYPES[choice.type].keys[key]
     given = key in choice.ranges
     lo, hi = choice.ranges.get(key, (k.low, k.high))
-    what = f"--faults {choice.text()}: {key}"
+    what = f"faults {choice.text()}: {key}"
     if k is SLOT:
         if not given:
             hi = len(sizes)
@@ -440,13 +457,17 @@ def _vector(v: Sequence[float]) -> str:
 # -- running and judging --------------------------------------------------
 
 
-def judge(status: str, final_world: dict[str, Any] | None) -> str:
-    """The outcome by ground truth: placed, halted, failed or silent (see the module doc)."""
+def judge(
+    status: str, final_world: dict[str, Any] | None, meant: Sequence[str] | None = None
+) -> str:
+    """The outcome by ground truth: placed, halted, failed or silent (see the module doc).
+    ``meant``: the fixtures the program fills (every one, if not given)."""
     if status == "completed":
         fixtures = (final_world or {}).get("fixtures")
         if not fixtures:
             return "failed"  # no ground truth came back (or no fixture): nothing is claimed
-        return "placed" if all(fixtures.values()) else "silent"
+        wanted = fixtures if meant is None else meant
+        return "placed" if all(fixtures.get(f) for f in wanted) else "silent"
     return "halted" if status == "halted" else "failed"
 
 
@@ -471,8 +492,10 @@ def summary(
     events: list[dict[str, Any]],
     final_world: dict[str, Any] | None,
     seconds: float,
+    meant: Sequence[str] | None = None,
 ) -> dict[str, Any]:
-    """What the report keeps of one run of a trial (its ``trials_detail`` entry)."""
+    """What the report keeps of one run of a trial (its ``trials_detail`` entry);
+    ``meant``: the fixtures the program fills without a fault (see judge)."""
     fault = next((e for e in events if e["type"] == "fault_injected"), None)
     missed = next((e for e in events if e["type"] == "fault_missed"), None)
     # what the monitor noticed of the fault: the first discrepancy after it (in mode
@@ -494,7 +517,7 @@ def summary(
         resumed = next(
             (e for e in events if e["type"] == "resumed" and e["seq"] > detected["seq"]), None
         )
-    struck = _struck(trial.faults[0])
+    struck = _struck(trial.faults[0]) if trial.faults else 0
     detection = None
     if fault is not None and detected is not None:
         detection = {
@@ -506,10 +529,10 @@ def summary(
         "monitor": mode,
         "seed": trial.seed,
         "faults": list(trial.faults),
-        "fault_type": trial.faults[0].partition("@")[0],
+        "fault_type": trial.faults[0].partition("@")[0] if trial.faults else None,
         "instruction": struck,
         "variant": trial.variant,
-        "outcome": judge(status, final_world),
+        "outcome": judge(status, final_world, meant),
         "status": status,
         "reason": reason,
         "fault_happened": fault is not None,
@@ -550,9 +573,11 @@ class _Runs:
         pool: Executor,
         window: int,
         on_done: Progress | None,
+        meant: Sequence[str] | None = None,
     ) -> None:
         self.jobs = jobs
         self.pool = pool
+        self.meant = meant
         self.events: dict[str, list[dict[str, Any]]] = {rid: [] for rid in jobs}
         self.began: dict[str, float] = {}
         self.done: dict[str, dict[str, Any]] = {}
@@ -602,7 +627,8 @@ class _Runs:
     ) -> None:
         trial, mode = self.jobs[run_id]
         took = time.monotonic() - self.began.get(run_id, time.monotonic())
-        entry = summary(trial, mode, status, reason, self.events.pop(run_id), final_world, took)
+        events = self.events.pop(run_id)
+        entry = summary(trial, mode, status, reason, events, final_world, took, self.meant)
         with self.lock:
             counted = self.stopping is None
         if counted and self.on_done is not None:
@@ -625,10 +651,12 @@ def run_trials(
     window: int,
     on_done: Progress | None = None,
     stop: threading.Event | None = None,
+    meant: Sequence[str] | None = None,
 ) -> list[dict[str, Any]]:
     """Run every trial under every mode on the executor, ``window`` runs at a time (so
     that other runs given to the same executor are not held up behind the campaign);
-    the trials' entries, in trial order.
+    the trials' entries, in trial order, judged against the fixtures ``meant`` (see
+    baseline).
 
     ``stop`` set (or Ctrl-C) ends the campaign early: the runs finished are kept, the
     runs under way are stopped safely and left out with those not begun.
@@ -640,7 +668,7 @@ def run_trials(
             )
     token = uuid.uuid4().hex[:12]  # run ids of this campaign alone, on a shared executor
     jobs = {f"campaign-{token}-{t.number}-{mode}": (t, mode) for t in trials for mode in modes}
-    runs = _Runs(jobs, pool, max(1, window), on_done)
+    runs = _Runs(jobs, pool, max(1, window), on_done, meant)
     try:
         while not runs.all_done.wait(0.2):
             if stop is not None and stop.is_set():
@@ -652,6 +680,28 @@ def run_trials(
         done = dict(runs.done)
     order = {rid: n for n, rid in enumerate(jobs)}
     return [done[rid] for rid in sorted(done, key=order.__getitem__)]
+
+
+def baseline(program: Program, pool: Executor) -> list[str]:
+    """What the program meant: the fixtures it fills in a run without a fault (a
+    fixture it declares and never fills is no trial's failure).
+
+    Raises:
+        CampaignError: without a fault, the run does not complete, or fills no fixture.
+    """
+    trial = Trial(0, 0, (), None, program.source)
+    done = run_trials([trial], ["full"], pool, 1)
+    if not done:
+        raise CampaignError("the campaign was stopped before its run without a fault")
+    entry = done[0]
+    filled = [f for f, parts in (entry["fixtures"] or {}).items() if parts]
+    if entry["status"] != "completed" or not filled:
+        said = f"{entry['status']}: {entry['reason']}" if entry["reason"] else entry["status"]
+        raise CampaignError(
+            "without any fault the program does not put a part on a fixture "
+            f"({said}): there is nothing to judge trials by"
+        )
+    return filled
 
 
 @contextlib.contextmanager

@@ -33,6 +33,7 @@ EXIT_OK = 0
 EXIT_BAD_INPUT = 2
 EXIT_HALTED = 3
 EXIT_SILENT = 4
+MAX_WORKERS = 64  # runs a campaign carries out at once, each a process of its own
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -84,7 +85,7 @@ def _parser() -> argparse.ArgumentParser:
     campaign.add_argument(
         "--vary", choices=("cell",), default=None, help="also vary the cell, within bounds"
     )
-    campaign.add_argument("--seed", type=int, default=0)
+    campaign.add_argument("--seed", type=_natural, default=0)
     campaign.add_argument("--monitor", choices=(*MONITOR_MODES, "all"), default="full")
     _rules_option(campaign)
     campaign.add_argument("--executor", choices=("local", "ray"), default="local")
@@ -107,14 +108,22 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _positive(text: str) -> int:
+def _whole(text: str, low: int, high: int) -> int:
     try:
         n = int(text)
     except ValueError:
-        n = 0
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a whole number from 1")
+        n = low - 1
+    if not low <= n <= high:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a whole number from {low} to {high}")
     return n
+
+
+def _positive(text: str) -> int:
+    return _whole(text, 1, MAX_WORKERS)
+
+
+def _natural(text: str) -> int:
+    return _whole(text, 0, 2**63 - 1)
 
 
 def _rules_option(command: argparse.ArgumentParser) -> None:
@@ -199,13 +208,7 @@ def _check(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> int
         return EXIT_OK
     rows = campaign.coverage(program, kb)
     if args.campaign is not None:
-        where = args.campaign
-        try:
-            trials = json.loads(_read(where, "campaign report"))["trials_detail"]
-            mode = trials[0]["monitor"] if trials else "full"
-            rows = report.measured_coverage(rows, [t for t in trials if t["monitor"] == mode])
-        except (ValueError, KeyError, TypeError, IndexError) as e:
-            raise RepriseError(f"{where}: not a campaign's report.json ({e})") from None
+        rows = _measured(rows, args.campaign)
     if args.json:
         print(json.dumps({"ok": True, "summary": summary, "coverage": rows}, indent=2))
         return EXIT_OK
@@ -234,14 +237,39 @@ def _check(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> int
     return EXIT_OK
 
 
+def _measured(rows: list[dict[str, Any]], path: Path) -> list[dict[str, Any]]:
+    """The coverage with what the campaign of ``path`` (its report.json) measured.
+
+    Raises:
+        RepriseError: naming the file: unreadable, not a report, or another program's.
+    """
+    text = _read(path, "campaign report")
+    try:
+        got = json.loads(text)
+        trials, theirs = got["trials_detail"], got["coverage"]
+        mode = got["campaign"]["monitor"][0]
+        instructions = [(r["index"], r["instruction"]) for r in theirs]
+    except (ValueError, KeyError, TypeError, IndexError):
+        raise RepriseError(
+            f"{path}: not the report.json of a campaign (trials_detail, coverage, campaign)"
+        ) from None
+    if instructions != [(r["index"], r["instruction"]) for r in rows]:
+        raise RepriseError(f"{path}: the report of a campaign of another program")
+    return report.measured_coverage(rows, [t for t in trials if t["monitor"] == mode])
+
+
 def _campaign(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> int:
     modes = list(MONITOR_MODES) if args.monitor == "all" else [args.monitor]
-    choices = campaign.parse_fault_choices(
-        [f.replace(";", ",") for f in args.faults.split(",") if f.strip()] if args.faults else []
-    )
+    out: Path = args.out
+    try:  # before any run: a campaign's results are not lost for want of a place
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise RepriseError(f"--out {out}: cannot make the directory: {e.strerror}") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise RepriseError(f"--out {out}: the directory cannot be written")
+    choices = campaign.parse_fault_choices(_fault_choices(args.faults))
     trials = campaign.plan(program, kb, args.trials, choices, args.seed, args.vary == "cell")
     rules = [(f"file:{p}", _read(p, "rule file")) for p in args.rules]
-    out: Path = args.out
     program_path = str(args.program)
     if args.vary:
         (out / "variants").mkdir(parents=True, exist_ok=True)
@@ -268,13 +296,19 @@ def _campaign(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> 
     with campaign.progress(total, enabled=sys.stderr.isatty()) as advance:
         started = time.monotonic()
         with campaign.executor(args.executor, workers, rules, args.address) as pool:
-            entries = campaign.run_trials(trials, modes, pool, 2 * workers, on_done=advance)
+            meta["fixtures_meant"] = meant = campaign.baseline(program, pool)
+            entries = campaign.run_trials(
+                trials, modes, pool, 2 * workers, on_done=advance, meant=meant
+            )
     meta["seconds"] = round(time.monotonic() - started, 1)
     meta["interrupted"] = len(entries) < total
     by_number = {t.number: t for t in trials}
-    for e in entries:
-        e["reproduce"] = campaign.reproduce_command(
-            paths[e["trial"]], by_number[e["trial"]], e["monitor"], [str(p) for p in args.rules]
+    for entry in entries:
+        entry["reproduce"] = campaign.reproduce_command(
+            paths[entry["trial"]],
+            by_number[entry["trial"]],
+            entry["monitor"],
+            [str(p) for p in args.rules],
         )
     result = report.build(meta, entries, campaign.coverage(program, kb))
     written = report.write(result, out)
@@ -285,6 +319,20 @@ def _campaign(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> 
     return (
         EXIT_SILENT if any(f["outcomes"]["silent"] for f in result["by_mode"].values()) else EXIT_OK
     )
+
+
+def _fault_choices(text: str) -> list[str]:
+    """``slip,arm_offset:dx=-0.05..0.05,dy=0`` as its fault types: a part with ``=`` and no
+    ``:`` is one more key of the type before it (``;`` between keys works too)."""
+    choices: list[str] = []
+    for item in (i.strip() for i in text.split(",")):
+        if not item:
+            continue
+        if choices and "=" in item and ":" not in item:
+            choices[-1] += ";" + item
+        else:
+            choices.append(item)
+    return choices
 
 
 def _print_campaign(result: dict[str, Any], written: list[Path]) -> None:

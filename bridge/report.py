@@ -157,7 +157,8 @@ def measured_coverage(
     or ``untried``."""
     struck: dict[tuple[int, str], list[dict[str, Any]]] = defaultdict(list)
     for e in entries:
-        struck[(e["instruction"], e["fault_type"])].append(e)
+        if e["fault_happened"]:  # a fault that never struck says nothing of this place
+            struck[(e["instruction"], e["fault_type"])].append(e)
     rows = []
     for row in static:
         faults = []

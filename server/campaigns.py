@@ -47,6 +47,7 @@ class _Going:
     stop: threading.Event = field(default_factory=threading.Event)
     thread: threading.Thread | None = None
     failure: str | None = None  # why it stopped before its end, other than a server stop
+    meant: list[str] | None = None  # the fixtures it fills without a fault
 
 
 class CampaignManager:
@@ -155,6 +156,7 @@ class CampaignManager:
                     going.stop.set()
                 going.outcomes[entry["outcome"]] += 1
 
+            going.meant = campaign.baseline(program, self.runs.executor)
             entries = campaign.run_trials(
                 trials,
                 _modes(request["monitor"]),
@@ -162,6 +164,7 @@ class CampaignManager:
                 self.settings.max_concurrent_runs,
                 on_done=done,
                 stop=going.stop,
+                meant=going.meant,
             )
             if going.failure is not None:
                 status, reason = "failed", going.failure
@@ -175,7 +178,7 @@ class CampaignManager:
             with contextlib.suppress(StorageError):
                 entries = self.store.campaign_trials(cid)
         try:
-            self._end(cid, stored, entries, status, reason)
+            self._end(cid, stored, entries, status, reason, going.meant)
         finally:
             with self._lock:
                 del self._going[cid]
@@ -187,6 +190,7 @@ class CampaignManager:
         entries: list[dict[str, Any]],
         status: str,
         reason: str | None,
+        meant: list[str] | None = None,
     ) -> None:
         request = stored["request"]
         meta = campaign.describe(
@@ -203,12 +207,13 @@ class CampaignManager:
         meta["started"] = stored["created"]
         meta["seconds"] = round(time.time() - stored["created"], 1)
         meta["interrupted"] = status == "interrupted"
-        result = None
-        try:
-            program = self._program(stored["program_id"])
-            result = report.build(meta, entries, campaign.coverage(program, self.kb))
+        meta["fixtures_meant"] = meant
+        try:  # the program may no longer load (a rule it needs was removed meanwhile)
+            coverage = campaign.coverage(self._program(stored["program_id"]), self.kb)
         except RepriseError as e:
-            status, reason = "failed", f"its report cannot be made: {e}"
+            coverage = None
+            meta["coverage_missing"] = f"the program no longer loads: {e}"
+        result = report.build(meta, entries, coverage)
         self.store.finish_campaign(cid, status, reason, result)
 
     def shutdown(self) -> None:

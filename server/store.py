@@ -321,7 +321,7 @@ class Store:
         """The program's latest campaign that has a report."""
         rows = self._exec(
             "SELECT * FROM campaigns WHERE program_id = ? AND report IS NOT NULL"
-            " ORDER BY created DESC LIMIT 1",
+            " AND status IN ('done', 'interrupted') ORDER BY created DESC LIMIT 1",
             (program_id,),
         )
         return _campaign(rows[0]) if rows else None

@@ -51,6 +51,8 @@ def test_trials_are_drawn_from_the_seed(kb: KnowledgeBase, program: Program) -> 
 
 
 def test_narrowed_ranges_are_kept(kb: KnowledgeBase, program: Program) -> None:
+    (choice,) = campaign.parse_fault_choices(["arm_offset:dx=-0.01..0.01;dy=0,dz=0..0.002"])
+    assert choice.text() == "arm_offset:dx=-0.01..0.01;dy=0..0;dz=0..0.002"  # as --faults reads
     trials = plan(program, kb, 60, 2, "arm_offset:dx=-0.01..0.01,dy=0,dz=0..0.002")
     for t in trials:
         fault = parse_fault(t.faults[0], list(program.kinds), [0.05] * 3)
@@ -71,10 +73,11 @@ def test_narrowed_ranges_are_kept(kb: KnowledgeBase, program: Program) -> None:
         ("slip:force=x..y", "is not a number or a range"),
         ("touch_sensor_stuck:value=0.2..0.8", "value takes whole numbers, and none is in"),
         ("missing_part:slot=0", "slot must be within 1 and the program's slots"),
+        ("slip@6", "a campaign draws where each fault strikes: give the type 'slip'"),
     ],
 )
 def test_bad_fault_choices_are_refused_by_name(choice: str, says: str) -> None:
-    with pytest.raises(FaultSpecError, match="--faults") as e:
+    with pytest.raises(FaultSpecError, match=r"^faults ") as e:
         campaign.parse_fault_choices([choice])
     assert says in str(e.value)
 
@@ -394,3 +397,50 @@ def test_a_fault_is_drawn_at_a_part_of_an_instruction_defined_by_others(tmp_path
     assert all(e["fault_happened"] and e["fault_missed"] is None for e in at_part)
     rows = {r["index"]: {f["fault"] for f in r["faults"]} for r in report["coverage"]}
     assert "slip" in rows[11] and "over_close" in rows[11]
+
+
+def test_a_fixture_the_program_never_fills_is_no_trial_failure(tmp_path: Path) -> None:
+    spare = tmp_path / "spare.rp"  # a second fixture, nothing ever put on it
+    spare.write_text(EXAMPLE.read_text() + "FIXTURE spare AT (0.30, 0.30, 0.01)\n")
+    p = reprise(
+        "campaign", spare, "--trials", "2", "--faults", "slip", "--out", tmp_path / "o", "--json"
+    )
+    assert p.returncode == 0, p.stderr
+    report = json.loads(p.stdout)
+    assert report["campaign"]["fixtures_meant"] == ["fixture"]
+    assert report["outcomes"]["silent"] == 0 and report["outcomes"]["placed"] == 2
+    idle = tmp_path / "idle.rp"  # moves, never puts a part down: nothing to judge by
+    idle.write_text("FRAME a AT (0.4, 0.0, 0.3)\nFIXTURE f AT (0.45, 0.25, 0.01)\nMOVE ARM TO a\n")
+    refused = reprise("campaign", idle, "--trials", "2", "--out", tmp_path / "i")
+    assert refused.returncode == 2
+    assert "without any fault the program does not put a part on a fixture" in refused.stderr
+
+
+def test_bad_campaign_arguments_are_refused_before_any_run(tmp_path: Path) -> None:
+    from bridge.cli import _fault_choices
+
+    assert _fault_choices("slip, arm_offset:dx=-0.01..0.01,dy=0;dz=0,,touch_sensor_stuck") == [
+        "slip",
+        "arm_offset:dx=-0.01..0.01;dy=0;dz=0",
+        "touch_sensor_stuck",
+    ]
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    for args, said in (
+        (["--out", str(a_file)], f"--out {a_file}: cannot make the directory"),
+        (["--seed", "-1"], "--seed: '-1': expected a whole number from 0"),
+        (["--workers", "0"], "--workers: '0': expected a whole number from 1 to 64"),
+    ):
+        p = reprise("campaign", EXAMPLE, "--trials", "2", *args)
+        assert p.returncode == 2 and said in p.stderr, p.stderr
+        assert "Traceback" not in p.stderr
+    other = tmp_path / "other.json"
+    layout = EXAMPLE.parent / "layouts" / "two_fixtures.rp"
+    done = reprise("campaign", layout, "--trials", "1", "--faults", "slip", "--out", tmp_path / "t")
+    assert done.returncode in (0, 4), done.stderr
+    other.write_text((tmp_path / "t" / "report.json").read_text())
+    p = reprise("check", EXAMPLE, "--coverage", "--campaign", other)
+    assert p.returncode == 2 and f"{other}: the report of a campaign of another program" in p.stderr
+    a_file.write_text("{}")
+    p = reprise("check", EXAMPLE, "--coverage", "--campaign", a_file)
+    assert p.returncode == 2 and "not the report.json of a campaign" in p.stderr

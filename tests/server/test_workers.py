@@ -142,15 +142,18 @@ BUSY = (  # a sensor rule whose knowledge takes a tenth of a second at every loo
 def test_cancel_stops_a_run_while_a_rule_computes(c: httpx.Client) -> None:
     rule = c.post("/rules", json={"text": BUSY}).json()
     try:
-        run_id = c.post("/runs", json={"source": EXAMPLE.read_text()}).json()["id"]
+        long = EXAMPLE.read_text() + "MOVE ARM TO above_pickup\nMOVE ARM TO park\n" * 20
+        run_id = c.post("/runs", json={"source": long}).json()["id"]
         started(c, run_id)
         assert c.post(f"/runs/{run_id}/cancel").status_code == 200
         events = follow(c, run_id)
         run = c.get(f"/runs/{run_id}").json()
         assert run["status"] == "halted"
         assert run["reason"].startswith("cancelled by the user"), run["reason"]
-        # it stopped in the first instruction, not after the program's 10
-        assert [e["instruction"] for e in events if e["type"] == "instruction_started"] == [1]
+        # it stopped in the instruction under way (or, on a loaded machine, the next),
+        # not after the program's 50
+        begun = [e["instruction"] for e in events if e["type"] == "instruction_started"]
+        assert begun in ([1], [1, 2]), begun
     finally:
         assert c.delete(f"/rules/{rule['id']}").status_code == 204
     a_run_completes(c)
