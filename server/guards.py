@@ -41,7 +41,8 @@ Send = Callable[[Message], Awaitable[None]]
 ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
 
 WRITES = ("POST", "PUT", "PATCH", "DELETE")
-OPEN_PATHS = ("/health", "/docs", "/docs/oauth2-redirect", "/redoc", "/openapi.json")
+OPEN_PATHS = ("/health", "/docs", "/openapi.json")
+OPEN_PREFIX = "/docs/assets/"  # the docs' own files
 
 
 class GuardedH11(H11Protocol):
@@ -167,7 +168,12 @@ class RequestGuard:
     def _needs_token(self, scope: Scope) -> bool:
         if scope["method"] in WRITES:
             return True
-        return self.settings.token_for_reads and scope["path"] not in OPEN_PATHS
+        path = scope["path"]
+        return (
+            self.settings.token_for_reads
+            and path not in OPEN_PATHS
+            and not path.startswith(OPEN_PREFIX)
+        )
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":

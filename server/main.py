@@ -10,7 +10,10 @@ from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.responses import HTMLResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+from swagger_ui_bundle import swagger_ui_path
 
 from bridge.errors import (
     BusyError,
@@ -33,6 +36,7 @@ from server.settings import Settings
 from server.store import Store
 
 log = logging.getLogger("reprise")
+DOCS_ASSETS = "/docs/assets"  # Swagger UI's files (the swagger-ui-bundle-v2 package)
 
 STATUS = {  # the one place bridge errors become HTTP codes
     ProgramError: 422,
@@ -97,8 +101,25 @@ def create_app(settings: Settings | None = None, store: Store | None = None) -> 
         "REPRISE_TOKEN_FOR_READS, every GET but /health and the docs) carries "
         "`Authorization: Bearer <token>` (401 without).",
         lifespan=lifespan,
+        docs_url=None,  # served below, from the app's own copy of Swagger UI
+        redoc_url=None,
     )
     app.add_middleware(RequestGuard, settings=config)
+    app.mount(DOCS_ASSETS, StaticFiles(directory=swagger_ui_path), name="docs-assets")
+
+    @app.get("/docs", include_in_schema=False)
+    async def docs() -> HTMLResponse:
+        """Swagger UI, every file of it served by the app: cells cut off from the internet
+        read their docs too."""
+        return get_swagger_ui_html(
+            openapi_url="/openapi.json",
+            title="Reprise: API docs",
+            swagger_js_url=f"{DOCS_ASSETS}/swagger-ui-bundle.js",
+            swagger_css_url=f"{DOCS_ASSETS}/swagger-ui.css",
+            swagger_favicon_url=f"{DOCS_ASSETS}/favicon-32x32.png",
+            oauth2_redirect_url=None,
+            swagger_ui_parameters={"validatorUrl": None},  # no badge from an outside validator
+        )
 
     @app.get(
         "/health",

@@ -1,0 +1,47 @@
+"""The API docs are served whole by the app: a cell cut off from the internet reads them too."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from fastapi.testclient import TestClient
+
+from server.main import create_app
+from tests.server.conftest import settings_for
+
+OUTSIDE = re.compile(
+    r"""(?:src|href)\s*=\s*["']?\s*(?:https?:)?//|url:\s*['"](?:https?:)?//""", re.I
+)
+
+
+def test_the_docs_page_and_its_files_come_from_the_app(client: TestClient) -> None:
+    page = client.get("/docs")
+    assert page.status_code == 200 and page.headers["content-type"].startswith("text/html")
+    assert not OUTSIDE.search(page.text), "the docs page refers to another host"
+    assert '"validatorUrl": null' in page.text  # no badge fetched from swagger.io
+    wanted = re.findall(r"""(?:src|href)="([^"]+)\"""", page.text)
+    assert {w.rsplit("/", 1)[1] for w in wanted} == {
+        "swagger-ui.css",
+        "favicon-32x32.png",
+        "swagger-ui-bundle.js",
+    }
+    kinds = {".css": "text/css", ".png": "image/png", ".js": "text/javascript"}
+    for path in wanted:  # every file it loads is there, and is what it says
+        got = client.get(path)
+        assert got.status_code == 200, path
+        assert got.headers["content-type"].startswith(kinds[Path(path).suffix]), path
+    assert client.get("/docs/assets/favicon-32x32.png").content.startswith(b"\x89PNG")
+    assert "SwaggerUIBundle" in client.get("/docs/assets/swagger-ui-bundle.js").text
+    spec = client.get("/openapi.json").json()
+    assert spec["openapi"].startswith("3.1") and "servers" not in spec
+    assert client.get("/redoc").status_code == 404  # it would load from a CDN
+    assert client.get("/docs/assets/nothing.js").status_code == 404
+
+
+def test_the_docs_need_no_token_where_reads_do(tmp_path: Path) -> None:
+    with TestClient(create_app(settings_for(tmp_path, token="s3cret", token_for_reads=True))) as c:
+        assert c.get("/runs").status_code == 401
+        assert c.get("/docs").status_code == 200
+        assert c.get("/docs/assets/swagger-ui.css").status_code == 200
+        assert c.get("/openapi.json").status_code == 200
