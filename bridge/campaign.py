@@ -78,7 +78,7 @@ class FaultChoice:
     ranges: dict[str, tuple[float, float]]
 
     def text(self) -> str:
-        narrowed = [f"{k}={lo:g}..{hi:g}" for k, (lo, hi) in self.ranges.items()]
+        narrowed = [f"{k}={_text(lo)}..{_text(hi)}" for k, (lo, hi) in self.ranges.items()]
         return self.type + (":" + ";".join(narrowed) if narrowed else "")
 
 

@@ -269,6 +269,7 @@ def _campaign(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> 
         raise RepriseError(f"--out {out}: the directory cannot be written")
     choices = campaign.parse_fault_choices(_fault_choices(args.faults))
     trials = campaign.plan(program, kb, args.trials, choices, args.seed, args.vary == "cell")
+    static = campaign.coverage(program, kb)  # before any run: nothing to fail after them
     rules = [(f"file:{p}", _read(p, "rule file")) for p in args.rules]
     program_path = str(args.program)
     if args.vary:
@@ -310,7 +311,7 @@ def _campaign(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> 
             entry["monitor"],
             [str(p) for p in args.rules],
         )
-    result = report.build(meta, entries, campaign.coverage(program, kb))
+    result = report.build(meta, entries, static)
     written = report.write(result, out)
     if args.json:
         print(json.dumps(result, indent=2))

@@ -42,7 +42,6 @@ PLOTS_KEPT = 16  # plots drawn are kept for the next reader (they take a tenth o
 class _Going:
     """A campaign under way."""
 
-    runs: int
     outcomes: Counter[str] = field(default_factory=Counter)
     stop: threading.Event = field(default_factory=threading.Event)
     thread: threading.Thread | None = None
@@ -106,7 +105,7 @@ class CampaignManager:
             self.store.add_campaign(
                 cid, request["program_id"], request, request["trials"] * len(modes)
             )
-            going = _Going(request["trials"] * len(modes))
+            going = _Going()
             self._going[cid] = going
         going.thread = threading.Thread(
             target=self._carry_out,
