@@ -42,7 +42,7 @@ from bridge.executor import Executor, Limits
 from bridge.kb import KnowledgeBase
 from bridge.language import Declaration, Program, parse_program
 from bridge.monitor import MONITOR_MODES, layout_of
-from bridge.worker import RunJob
+from bridge.worker import Picture, RunJob
 from sim import faults as sim_faults
 from sim.faults import FAULT_TYPES, SLOT, SMALLEST_PART, Key, parse_fault
 from sim.world import HAND_MAX_OPENING
@@ -617,6 +617,9 @@ class _Runs:
     def models_changed(self, run_id: str, models: dict[str, list[str]]) -> None:
         pass
 
+    def picture(self, run_id: str, picture: Picture) -> None:
+        pass  # a trial is not live: it takes no pictures
+
     def finished(
         self,
         run_id: str,
@@ -737,6 +740,9 @@ class _Nobody:
 
     def models_changed(self, run_id: str, models: dict[str, list[str]]) -> None:
         pass
+
+    def picture(self, run_id: str, picture: Picture) -> None:
+        pass  # a trial is not live: it takes no pictures
 
     def finished(self, *args: Any) -> None:
         pass

@@ -59,11 +59,14 @@ from bridge.worker import (
     EventMsg,
     Finished,
     ModelsMsg,
+    Picture,
+    PictureMsg,
     QueryJob,
     Ready,
     RuleChange,
     RunJob,
     Stop,
+    Watch,
     serve,
 )
 
@@ -86,6 +89,8 @@ class Listener(Protocol):
     def event(self, run_id: str, event: dict[str, Any]) -> None: ...
 
     def models_changed(self, run_id: str, models: dict[str, list[str]]) -> None: ...
+
+    def picture(self, run_id: str, picture: Picture) -> None: ...
 
     def finished(
         self,
@@ -438,6 +443,16 @@ class Executor:
                     with contextlib.suppress(WorkerGone):
                         slot.worker.send(Cancel(run_id, reason))
 
+    def watch(self, run_id: str, seconds: float) -> None:
+        """Someone watches the run: its worker sends live pictures for ``seconds``
+        (nothing happens if no worker has it)."""
+        with self._lock:
+            workers = [s.worker for s in self._slots if s.run_id == run_id]
+        for worker in workers:
+            if worker is not None:
+                with contextlib.suppress(WorkerGone):
+                    worker.send(Watch(run_id, seconds))
+
     def rule_changed(self, change: RuleChange) -> None:
         """Send a rule change to every worker (each applies it at its next decision)."""
         with self._rules_lock:
@@ -683,11 +698,13 @@ class Executor:
                     return True
                 continue
             heard = now
-            said = said or isinstance(message, EventMsg | ModelsMsg | Finished)
+            said = said or isinstance(message, EventMsg | ModelsMsg | PictureMsg | Finished)
             if isinstance(message, EventMsg):
                 self._told(run_id).event(run_id, message.event)
             elif isinstance(message, ModelsMsg):
                 self._told(run_id).models_changed(run_id, message.models)
+            elif isinstance(message, PictureMsg):
+                self._told(run_id).picture(run_id, message.picture)
             elif isinstance(message, Finished):
                 for event in message.events:  # a run that was not live tells them now
                     self._told(run_id).event(run_id, event)

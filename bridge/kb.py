@@ -234,6 +234,12 @@ class KnowledgeBase:
         models: dict[str, list[str]] = self._call("models(Run, R)", Run=run)["R"]
         return models
 
+    def differences(self, run: str) -> dict[str, list[str]]:
+        """How CurrentModel differs from ExpectedModel now: ``missing`` and
+        ``unexpected`` facts, as the monitor compares them (within tolerances)."""
+        found: dict[str, list[str]] = self._call("differences(Run, R)", Run=run)["R"]
+        return found
+
     def coverage(
         self,
         decls: list[dict[str, Any]],

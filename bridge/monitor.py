@@ -181,6 +181,8 @@ class Monitor:
         mode: ``full``, ``pre`` (preconditions only) or ``none``.
         run_id: The id the run's models are kept under.
         on_event: Called with each event as it happens.
+        on_period: Called with the world once a control period while the robot
+            carries out a step (the pace and the live pictures of a watched run).
         cancel: When set, the run stops safely at the next physics step,
             with ``cancel_reason`` as the reason.
         look_steps: Physics steps between looks at the sensors while a step
@@ -195,6 +197,7 @@ class Monitor:
     mode: str = "full"
     run_id: str = field(default_factory=lambda: f"run_{uuid.uuid4().hex[:12]}")
     on_event: EventSink | None = None
+    on_period: Callable[[World], None] | None = None
     cancel: threading.Event = field(default_factory=threading.Event)
     cancel_reason: str = "cancelled by the user"
     look_steps: int = 1
@@ -367,9 +370,12 @@ class Monitor:
                         f"the run has taken {MAX_SIMULATED_SECONDS:.0f} s of simulated time "
                         "(MAX_SIMULATED_SECONDS): stopped"
                     )
-                if at is not None and steps % CONTROL_STEPS == 0:  # faults act per period
-                    for fault in self._faults:
-                        self._fault_event(fault.during(world, fault_at, progress), fault, at)
+                if steps % CONTROL_STEPS == 0:
+                    if at is not None:  # faults act per period
+                        for fault in self._faults:
+                            self._fault_event(fault.during(world, fault_at, progress), fault, at)
+                    if self.on_period is not None:
+                        self.on_period(world)
                 if self.mode != "full" or steps % self.look_steps:
                     continue
                 seen = self._look(source, index, watch)

@@ -14,7 +14,8 @@ To a worker:
   the monitor's next look a call (KnowledgeBase.rule_changes), so a rule
   takes effect in a live run at its next physics step.
 - :class:`RunJob`: run a program (one at a time). :class:`Cancel`: stop it
-  safely at the next physics step.
+  safely at the next physics step. :class:`Watch`: someone watches it: send
+  live pictures of the scene for a while.
 - :class:`QueryJob`: answer a goal against models the worker is given.
 - :class:`Stop`: end the worker.
 
@@ -25,8 +26,9 @@ From a worker:
   that falls silent);
 - for a run: :class:`EventMsg` for each event as it happens,
   :class:`ModelsMsg` when the run's models changed (those that did; at
-  most every ``MODELS_EVERY_SECONDS`` and before every event), then one
-  :class:`Finished`;
+  most every ``MODELS_EVERY_SECONDS`` and before every event),
+  :class:`PictureMsg` for each key moment (before its event) and each live
+  picture, then one :class:`Finished`;
 - for a query: one :class:`Answer`.
 """
 
@@ -44,6 +46,8 @@ from typing import Any, Protocol
 
 from bridge.errors import RepriseError
 from bridge.kb import KnowledgeBase
+from sim import camera
+from sim.world import TIME_STEP
 
 BEAT_SECONDS = 1.0  # a busy worker says it is alive at least this often
 # A run's models change at nearly every look (sensor noise), and putting them in words
@@ -51,6 +55,19 @@ BEAT_SECONDS = 1.0  # a busy worker says it is alive at least this often
 # always before an event: GET /runs/{id}/models is this much behind at most, while the
 # run goes on (and the models at the end come with its end).
 MODELS_EVERY_SECONDS = 0.05
+# The scene's key moments: the start (a run's first event), and these events. A live run
+# (one the service shows) sends a picture of each, with its models and how they differ.
+KEY_MOMENTS = (
+    "fault_injected",
+    "precondition_failed",
+    "error_detected",
+    "recovery_succeeded",
+    "recovery_failed",
+    "completed",
+    "halted",
+)
+LIVE_PICTURE_SECONDS = 0.25  # while someone watches, a picture this often (wall time)
+MAX_WATCH_SECONDS = 10.0  # one Watch keeps live pictures coming this long at most
 
 
 # -- the messages ---------------------------------------------------------
@@ -74,15 +91,28 @@ class RunJob:
     faults: tuple[str, ...]
     seed: int
     mode: str
-    # live: send the run's models as they change and each event as it happens; not live
-    # (a campaign's trial, read when it ends): the events come with its end, in one message
+    # live: send the run's models as they change, each event as it happens and the
+    # pictures of its key moments; not live (a campaign's trial, read when it ends): the
+    # events come with its end, in one message, and no picture is taken
     live: bool = True
+    # simulated seconds per second of wall time (1.0: as fast as the robot would go), so
+    # that a person can watch it; None: as fast as the machine computes
+    pace: float | None = None
 
 
 @dataclass(frozen=True)
 class Cancel:
     run_id: str
     reason: str
+
+
+@dataclass(frozen=True)
+class Watch:
+    """Someone watches run ``run_id``: send a live picture every LIVE_PICTURE_SECONDS for
+    the next ``seconds`` (the service asks again while they watch)."""
+
+    run_id: str
+    seconds: float
 
 
 @dataclass(frozen=True)
@@ -123,6 +153,25 @@ class ModelsMsg:
 
 
 @dataclass(frozen=True)
+class Picture:
+    """The scene at simulated time ``t``: ``png`` from the cell's camera. A key moment
+    (``seq``: the event it goes with) has the run's models then and how CurrentModel
+    differed from ExpectedModel; a live picture (``seq`` None) has neither."""
+
+    seq: int | None
+    t: float
+    png: bytes
+    models: dict[str, list[str]] | None = None
+    differences: dict[str, list[str]] | None = None
+
+
+@dataclass(frozen=True)
+class PictureMsg:
+    run_id: str
+    picture: Picture
+
+
+@dataclass(frozen=True)
 class Finished:
     run_id: str
     status: str
@@ -142,8 +191,8 @@ class Answer:
     error: str | None = None
 
 
-ToWorker = RuleChange | RunJob | Cancel | QueryJob | Stop
-FromWorker = Ready | Alive | EventMsg | ModelsMsg | Finished | Answer
+ToWorker = RuleChange | RunJob | Cancel | Watch | QueryJob | Stop
+FromWorker = Ready | Alive | EventMsg | ModelsMsg | PictureMsg | Finished | Answer
 
 
 class Channel(Protocol):
@@ -239,6 +288,57 @@ class _SyncedKnowledgeBase(KnowledgeBase):
         self._generation = 0
 
 
+class _Scene:
+    """What a live run shows of itself: a picture of each key moment, with the models
+    then; live pictures while someone watches; and the pace of a run meant to be watched."""
+
+    def __init__(self, kb: KnowledgeBase, send: Any, job: RunJob, monitor: Any) -> None:
+        self.kb = kb
+        self.send = send
+        self.job = job
+        self.monitor = monitor
+        self.watch_until = 0.0
+        self._taken = 0.0  # when the last live picture was taken
+        self._began: tuple[float, int] | None = None  # (wall time, physics steps) at the first
+
+    def watch(self, seconds: float) -> None:
+        self.watch_until = time.monotonic() + min(seconds, MAX_WATCH_SECONDS)
+
+    def moment(self, event: dict[str, Any]) -> None:
+        """The picture of a key moment, sent before its event."""
+        world = self.monitor.world
+        if event["seq"] != 1 and event["type"] not in KEY_MOMENTS:
+            return
+        if world is None or world.client < 0:
+            return
+        run_id = self.job.run_id
+        picture = Picture(
+            event["seq"],
+            event["t"],
+            camera.picture(world),
+            self.kb.models(run_id),
+            self.kb.differences(run_id),
+        )
+        self.send(PictureMsg(run_id, picture))
+
+    def period(self, world: Any) -> None:
+        """Once a control period while the robot moves: keep the pace, and take a live
+        picture when one is due."""
+        now = time.monotonic()
+        if self.job.pace is not None:
+            if self._began is None:
+                self._began = (now, world.steps)
+            wall, steps = self._began
+            ahead = (world.steps - steps) * TIME_STEP / self.job.pace - (now - wall)
+            if ahead > 0:
+                self.monitor.cancel.wait(ahead)  # a cancel ends the wait
+                now = time.monotonic()
+        if now < self.watch_until and now - self._taken >= LIVE_PICTURE_SECONDS:
+            self._taken = now
+            t = round(world.steps * TIME_STEP, 3)
+            self.send(PictureMsg(self.job.run_id, Picture(None, t, camera.picture(world))))
+
+
 def serve(channel: Channel) -> None:
     """The worker's life: load the knowledge base, then carry out what comes, one job
     at a time, until Stop (or the channel closes)."""
@@ -253,6 +353,7 @@ def serve(channel: Channel) -> None:
     kb.setup()
     jobs: queue.SimpleQueue[RunJob | QueryJob | Stop] = queue.SimpleQueue()
     current: dict[str, Monitor] = {}
+    scenes: dict[str, _Scene] = {}
     cancelled: dict[str, str] = {}
     lock = threading.Lock()
 
@@ -277,6 +378,11 @@ def serve(channel: Channel) -> None:
                 if target is not None:
                     target.cancel_reason = message.reason
                     target.cancel.set()
+            elif isinstance(message, Watch):
+                with lock:
+                    scene = scenes.get(message.run_id)
+                if scene is not None:
+                    scene.watch(message.seconds)
             else:
                 jobs.put(message)
                 if isinstance(message, Stop):
@@ -307,14 +413,19 @@ def serve(channel: Channel) -> None:
             continue
 
         kept: list[dict[str, Any]] = []  # the events of a run that is not live
+        scene = _Scene(kb, channel.send, job, monitor)
 
-        def tell(event: dict[str, Any], rid: str = job.run_id) -> None:
+        def tell(event: dict[str, Any], rid: str = job.run_id, scene: _Scene = scene) -> None:
             kb.send_models()  # the models as they were when it happened go first
+            scene.moment(event)
             channel.send(EventMsg(rid, event))
 
         monitor.on_event = tell if job.live else kept.append
+        if job.live:
+            monitor.on_period = scene.period
         with lock:
             current[job.run_id] = monitor
+            scenes[job.run_id] = scene
             reason = cancelled.pop(job.run_id, None)
         if reason is not None:
             monitor.cancel_reason = reason
@@ -338,6 +449,7 @@ def serve(channel: Channel) -> None:
             kb.begin(None)
             with lock:
                 current.pop(job.run_id, None)
+                scenes.pop(job.run_id, None)
                 cancelled.pop(job.run_id, None)
         channel.send(finished)
 

@@ -25,6 +25,7 @@
             verify/3,               % +Run, +Resume, -Result:dict
             models/2,               % +Run, -Models:dict
             models_since/3,         % +Run, +Generation, -Result
+            differences/2,          % +Run, -Result:dict
             coverage/4,             % +Decls, +Instrs, +Strikes, -Report:list(dict)
             part_kinds/3,           % +Decls, +Instrs, -Kinds:list(list)
             places/2,               % +Decls, -Places:list(dict)
@@ -752,8 +753,24 @@ models_since(Run, G0, Result) :-
         Result = _{generation: G, models: Models}
     ).
 
+%!  differences(+Run, -Result:dict) is det.
+%
+%   How CurrentModel differs from ExpectedModel now, as the monitor
+%   compares them (sensed facts, within tolerances): `missing`, the facts
+%   of ExpectedModel that CurrentModel lacks, and `unexpected`, those of
+%   CurrentModel that ExpectedModel lacks, each a list of texts. The
+%   dashboard marks them at each moment of a run it shows.
+differences(Run, _{missing: M, unexpected: U}) :-
+    maplist(run_model(Run), [expected, current], [Expected, Current]),
+    compare_models(Run, Expected, Current, Missing, Unexpected),
+    maplist(fact_text, Missing, M),
+    maplist(fact_text, Unexpected, U).
+
+run_model(Run, Which, Facts) :-
+    (   model(Run, Which, Facts) -> true ; Facts = [] ).
+
 model_texts(Run, Which, Texts) :-
-    (   model(Run, Which, Facts) -> true ; Facts = [] ),
+    run_model(Run, Which, Facts),
     maplist(fact_text, Facts, Texts).
 
 %!  coverage(+Decls, +Instrs, +Strikes, -Report:list(dict)) is det.

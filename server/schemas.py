@@ -77,6 +77,14 @@ class RunIn(BaseModel):
     faults: list[Text] = Field(default_factory=list, description="Fault specs, e.g. slip@6.")
     seed: int = Field(default=0, ge=0, le=2**31 - 1)
     monitor: MonitorMode = "full"
+    pace: float | None = Field(
+        default=None,
+        ge=0.5,
+        le=100.0,
+        description="Simulated seconds per second of wall time, for a run someone watches "
+        "(1: the robot's own speed); none: as fast as the machine computes. The outcome is "
+        "the same either way.",
+    )
 
     @model_validator(mode="after")
     def one_program(self) -> RunIn:
@@ -119,6 +127,24 @@ class TraceOut(BaseModel):
     events: list[dict[str, Any]] = Field(
         description="Each with seq, type and t (simulated seconds)."
     )
+
+
+class Differences(BaseModel):
+    missing: list[str] = Field(description="Facts of ExpectedModel that CurrentModel lacks.")
+    unexpected: list[str] = Field(description="Facts of CurrentModel that ExpectedModel lacks.")
+
+
+class MomentOut(BaseModel):
+    seq: int = Field(description="The event of the trace this moment is.")
+    type: str | None = Field(description="That event's type.")
+    t: float = Field(description="Simulated seconds since the start.")
+    picture: str = Field(description="Where its picture is (PNG).")
+    models: ModelsOut
+    differences: Differences
+
+
+class MomentsOut(BaseModel):
+    moments: list[MomentOut]
 
 
 class RuleIn(BaseModel):

@@ -45,12 +45,13 @@ from bridge.executor import Executor, Limits
 from bridge.kb import KnowledgeBase
 from bridge.language import Program, parse_program
 from bridge.monitor import Event, parse_faults
-from bridge.worker import QueryJob, RuleChange, RunJob
+from bridge.worker import Picture, QueryJob, RuleChange, RunJob
 from server.settings import Settings
 from server.store import Store
 
 FINISHED = ("completed", "halted", "failed", "interrupted")
 REMEMBERED_MODELS = 256  # ended runs whose models are kept in memory, the latest read
+WATCH_SECONDS = 2.0  # a look at a live run's scene keeps live pictures coming this long
 
 log = logging.getLogger("reprise")
 
@@ -225,6 +226,9 @@ class _Active:
     models: dict[str, list[str]] | None = None  # the latest the worker sent
     models_json: bytes | None = None  # the same, as GET /runs/{id}/models answers it
     failure: str | None = None  # why the service ends the run failed (its store broke)
+    pictured: set[int] = field(default_factory=set)  # events with a picture of the scene
+    live_picture: bytes | None = None  # the latest while someone watches
+    watched_until: float = 0.0  # when the worker stops taking live pictures
     done: bool = False
     subscribers: int = 0  # touched only on the event loop
     waiters: set[asyncio.Future[None]] = field(default_factory=set)  # ditto
@@ -274,7 +278,13 @@ class RunManager:
     # -- starting and stopping ------------------------------------------
 
     def submit(
-        self, program: Program, program_id: str | None, faults: list[str], seed: int, mode: str
+        self,
+        program: Program,
+        program_id: str | None,
+        faults: list[str],
+        seed: int,
+        mode: str,
+        pace: float | None = None,
     ) -> dict[str, Any]:
         """Queue a run.
 
@@ -302,7 +312,7 @@ class RunManager:
                 }
             )
             self._active[rid] = _Active(program)
-        self.executor.submit(RunJob(rid, program.source, tuple(faults), seed, mode))
+        self.executor.submit(RunJob(rid, program.source, tuple(faults), seed, mode, pace=pace))
         return self.run(rid)
 
     def cancel(self, rid: str) -> dict[str, Any]:
@@ -336,6 +346,12 @@ class RunManager:
         active = self._active.get(run_id)
         if active is None or active.done or active.failure is not None:
             return
+        if event["seq"] in active.pictured:  # its picture came first
+            at = f"/runs/{run_id}"
+            event = event | {
+                "picture": f"{at}/pictures/{event['seq']}.png",
+                "moment": f"{at}/moments/{event['seq']}",
+            }
         try:
             self.store.add_event(run_id, event)  # persisted before anyone can see it
         except StorageError as e:
@@ -356,6 +372,20 @@ class RunManager:
             before = active.models or {"initial": [], "expected": [], "current": []}
             active.models = before | models  # a new dict: readers see one or the other
             active.models_json = None
+
+    def picture(self, run_id: str, picture: Picture) -> None:
+        active = self._active.get(run_id)
+        if active is None or active.done:
+            return
+        if picture.seq is None:
+            active.live_picture = picture.png
+            return
+        assert picture.models is not None and picture.differences is not None
+        with contextlib.suppress(StorageError):  # the event that follows says so
+            self.store.add_picture(
+                run_id, picture.seq, picture.t, picture.png, picture.models, picture.differences
+            )
+            active.pictured.add(picture.seq)
 
     def finished(
         self,
@@ -503,6 +533,28 @@ class RunManager:
     def _pending(active: _Active, seq: int) -> bool:
         with active.lock:
             return len(active.events) > seq or active.done
+
+    def scene(self, rid: str) -> bytes:
+        """The scene of a run: while it goes, the latest live picture (asking its worker
+        for more, for ``watch_seconds``: nothing is rendered for a run nobody watches),
+        or the latest key moment's until one comes; after it, the last key moment's.
+
+        Raises:
+            NotFoundError: no such run, or no picture of it yet.
+        """
+        self.run(rid)
+        active = self._active.get(rid)
+        if active is not None and not active.done:
+            now = time.monotonic()
+            if active.watched_until - now < WATCH_SECONDS / 2:  # ask again before it lapses
+                active.watched_until = now + WATCH_SECONDS
+                self.executor.watch(rid, WATCH_SECONDS)
+            if active.live_picture is not None:
+                return active.live_picture
+        found = self.store.last_picture(rid)
+        if found is None:
+            raise NotFoundError(f"run {rid} has no picture yet")
+        return found
 
     def models(self, rid: str) -> dict[str, list[str]]:
         """The three models: the latest a run's worker sent while it goes, the ones

@@ -1,7 +1,8 @@
 """Persistence on an embedded SQLite database under ``REPRISE_DATA_DIR``.
 
-Programs, runs, each run's events, the rules users added, campaigns and
-each campaign trial's outcome are written as they happen, each in its own
+Programs, runs, each run's events and the pictures of its key moments, the
+rules users added, campaigns and each campaign trial's outcome are written
+as they happen, each in its own
 transaction (WAL journal), so that after the server is killed everything
 it had acknowledged is still there. A run or a campaign the server was in
 the middle of when it stopped is marked ``interrupted`` when it starts
@@ -42,6 +43,9 @@ CREATE TABLE IF NOT EXISTS runs (
 CREATE TABLE IF NOT EXISTS events (
     run_id TEXT NOT NULL, seq INTEGER NOT NULL, body TEXT NOT NULL,
     PRIMARY KEY (run_id, seq));
+CREATE TABLE IF NOT EXISTS pictures (
+    run_id TEXT NOT NULL, seq INTEGER NOT NULL, t REAL NOT NULL, png BLOB NOT NULL,
+    models TEXT NOT NULL, differences TEXT NOT NULL, PRIMARY KEY (run_id, seq));
 CREATE TABLE IF NOT EXISTS rules (
     id TEXT PRIMARY KEY, text TEXT NOT NULL, kind TEXT NOT NULL, name TEXT NOT NULL,
     clauses TEXT NOT NULL, created REAL NOT NULL, deleted REAL);
@@ -276,6 +280,53 @@ class Store:
             "SELECT body FROM events WHERE run_id = ? AND seq > ? ORDER BY seq", (rid, after)
         )
         return [json.loads(r["body"]) for r in rows]
+
+    # -- the pictures of a run's key moments -----------------------------
+
+    def add_picture(
+        self,
+        rid: str,
+        seq: int,
+        t: float,
+        png: bytes,
+        models: dict[str, Any],
+        differences: dict[str, Any],
+    ) -> None:
+        """The scene at the event ``seq`` of run ``rid``, with the models then."""
+        self._exec(
+            "INSERT OR REPLACE INTO pictures VALUES (?, ?, ?, ?, ?, ?)",
+            (rid, seq, t, png, json.dumps(models), json.dumps(differences)),
+        )
+
+    def picture(self, rid: str, seq: int) -> bytes | None:
+        rows = self._exec("SELECT png FROM pictures WHERE run_id = ? AND seq = ?", (rid, seq))
+        return bytes(rows[0]["png"]) if rows else None
+
+    def last_picture(self, rid: str) -> bytes | None:
+        rows = self._exec(
+            "SELECT png FROM pictures WHERE run_id = ? ORDER BY seq DESC LIMIT 1", (rid,)
+        )
+        return bytes(rows[0]["png"]) if rows else None
+
+    def moments(self, rid: str) -> list[dict[str, Any]]:
+        """Each key moment of the run (oldest first): its event's ``seq``, ``type``
+        and ``t``, the ``models`` then and their ``differences``."""
+        rows = self._exec(
+            "SELECT p.seq, p.t, p.models, p.differences, e.body FROM pictures p"
+            " LEFT JOIN events e ON e.run_id = p.run_id AND e.seq = p.seq"
+            " WHERE p.run_id = ? ORDER BY p.seq",
+            (rid,),
+        )
+        return [
+            {
+                "seq": r["seq"],
+                "type": json.loads(r["body"])["type"] if r["body"] else None,
+                "t": r["t"],
+                "models": json.loads(r["models"]),
+                "differences": json.loads(r["differences"]),
+            }
+            for r in rows
+        ]
 
     # -- campaigns ------------------------------------------------------
 

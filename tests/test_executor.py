@@ -24,6 +24,7 @@ class Heard:
         self.events: dict[str, list[dict[str, Any]]] = {}
         self.ends: dict[str, tuple[Any, ...]] = {}
         self.models: dict[str, int] = {}
+        self.pictures: dict[str, list[int | None]] = {}
         self.done = threading.Condition()
 
     def started(self, run_id: str, worker: str) -> None:
@@ -34,6 +35,9 @@ class Heard:
 
     def models_changed(self, run_id: str, models: dict[str, list[str]]) -> None:
         self.models[run_id] = self.models.get(run_id, 0) + 1
+
+    def picture(self, run_id: str, picture: Any) -> None:
+        self.pictures.setdefault(run_id, []).append(picture.seq)
 
     def finished(self, run_id: str, *end: Any) -> None:
         with self.done:
@@ -70,8 +74,10 @@ def test_the_same_runs_give_the_same_events_on_local_workers_and_on_ray() -> Non
     assert [(e["rule"], e["rules_in_force"]) for e in planned] == [("reopen_user", 1)]
     assert all(e.get("rule") != "reopen_user" for e in local.events["without"])
     assert local.models["slip"] > 0
+    assert local.pictures["slip"][0] == 1  # the start, then the key moments (nobody watched)
     for run_id in ("slip", "squeeze", "without"):
         assert ray.events[run_id] == local.events[run_id], run_id
+        assert ray.pictures[run_id] == local.pictures[run_id], run_id
         assert ray.ends[run_id] == local.ends[run_id], run_id
 
 

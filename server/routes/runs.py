@@ -72,7 +72,7 @@ def post_run(body: schemas.RunIn, runs: Runs, config: Config) -> dict[str, Any]:
         source = body.source
         check_length(source, config.max_program_chars)
     program = parse_program(source, runs.kb)
-    return runs.submit(program, body.program_id, body.faults, body.seed, body.monitor)
+    return runs.submit(program, body.program_id, body.faults, body.seed, body.monitor, body.pace)
 
 
 @router.get("", response_model=list[schemas.RunOut])
@@ -157,6 +157,53 @@ def _last_seq(header: str | None) -> int:
             ]
         )
     return int(header)
+
+
+PNG: dict[int | str, dict[str, Any]] = {
+    200: {"content": {"image/png": {}}, "description": "A PNG picture of the cell"}
+}
+
+
+@router.get("/{run_id}/pictures/{seq}.png", response_class=Response, responses={**PNG, **NOT_FOUND})
+def get_picture(run_id: str, seq: int, runs: Runs) -> Response:
+    """The scene at a key moment of the run: the event ``seq`` of its trace (an event
+    with a picture names it: ``picture``)."""
+    runs.run(run_id)
+    png = runs.store.picture(run_id, seq)
+    if png is None:
+        raise NotFoundError(f"run {run_id} has no picture at event {seq}")
+    return Response(png, media_type="image/png", headers={"Cache-Control": "max-age=86400"})
+
+
+@router.get("/{run_id}/moments", response_model=schemas.MomentsOut, responses=NOT_FOUND)
+def get_moments(run_id: str, runs: Runs) -> dict[str, Any]:
+    """The run's key moments (start, fault, error, each recovery's end, the end): each
+    with its picture, the three models then, and how CurrentModel differed from
+    ExpectedModel (within tolerances)."""
+    runs.run(run_id)
+    return {"moments": [_moment(run_id, m) for m in runs.store.moments(run_id)]}
+
+
+@router.get("/{run_id}/moments/{seq}", response_model=schemas.MomentOut, responses=NOT_FOUND)
+def get_moment(run_id: str, seq: int, runs: Runs) -> dict[str, Any]:
+    runs.run(run_id)
+    found = next((m for m in runs.store.moments(run_id) if m["seq"] == seq), None)
+    if found is None:
+        raise NotFoundError(f"run {run_id} has no key moment at event {seq}")
+    return _moment(run_id, found)
+
+
+def _moment(run_id: str, moment: dict[str, Any]) -> dict[str, Any]:
+    return moment | {"picture": f"/runs/{run_id}/pictures/{moment['seq']}.png"}
+
+
+@router.get("/{run_id}/scene.png", response_class=Response, responses={**PNG, **NOT_FOUND})
+def get_scene(run_id: str, runs: Runs) -> Response:
+    """The scene now: while the run goes, a live picture (reading it keeps the worker
+    taking them, a few a second, for two seconds more); after it, its last key moment."""
+    return Response(
+        runs.scene(run_id), media_type="image/png", headers={"Cache-Control": "no-store"}
+    )
 
 
 @router.post(

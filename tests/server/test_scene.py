@@ -1,0 +1,126 @@
+"""The scene of a run: pictures of its key moments from the cell's camera, stored with
+the run and named by its trace; live pictures only while someone watches."""
+
+from __future__ import annotations
+
+import struct
+import time
+import zlib
+
+import numpy as np
+from fastapi.testclient import TestClient
+
+from tests.server.conftest import follow
+
+
+def decode_png(data: bytes) -> np.ndarray:
+    """An 8-bit RGB PNG (as sim.camera writes them) as an array, checking every chunk."""
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    pos, idat, size = 8, b"", None
+    while pos < len(data):
+        (length,) = struct.unpack(">I", data[pos : pos + 4])
+        kind, body = data[pos + 4 : pos + 8], data[pos + 8 : pos + 8 + length]
+        (crc,) = struct.unpack(">I", data[pos + 8 + length : pos + 12 + length])
+        assert zlib.crc32(kind + body) == crc, kind
+        if kind == b"IHDR":
+            width, height, depth, colour = struct.unpack(">IIBB", body[:10])
+            assert (depth, colour) == (8, 2)
+            size = (height, width)
+        elif kind == b"IDAT":
+            idat += body
+        pos += 12 + length
+    assert size is not None
+    height, width = size
+    rows = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(height, 1 + width * 3)
+    assert (rows[:, 0] == 0).all()  # no filter, as written
+    return rows[:, 1:].reshape(height, width, 3)
+
+
+def assert_real_picture(data: bytes) -> np.ndarray:
+    """A picture of the cell: decoded, not blank (table, robot and parts in it)."""
+    pixels = decode_png(data)
+    assert pixels.shape == (320, 480, 3)
+    colours = np.unique(pixels.reshape(-1, 3) // 16, axis=0)
+    assert len(colours) > 20, "a blank or nearly blank picture"
+    return pixels
+
+
+def test_key_moments_of_a_slip_are_pictured_with_their_models(
+    client: TestClient, program_id: str
+) -> None:
+    r = client.post("/runs", json={"program_id": program_id, "faults": ["slip@6"]})
+    run_id = r.json()["id"]
+    events = follow(client, run_id)
+    assert events[-1]["type"] == "completed"
+    pictured = {e["type"]: e for e in events if "picture" in e}
+    assert events[0]["picture"] == f"/runs/{run_id}/pictures/1.png"  # the start
+    for kind in ("fault_injected", "error_detected", "recovery_succeeded", "completed"):
+        assert kind in pictured, kind
+    assert "instruction_finished" not in pictured
+    # the trace read later names the same pictures
+    trace = client.get(f"/runs/{run_id}/trace").json()["events"]
+    assert [e.get("picture") for e in trace] == [e.get("picture") for e in events]
+
+    start = assert_real_picture(client.get(events[0]["picture"]).content)
+    error = pictured["error_detected"]
+    r = client.get(error["picture"])
+    assert r.headers["content-type"] == "image/png"
+    at_error = assert_real_picture(r.content)
+    assert np.abs(start.astype(int) - at_error.astype(int)).sum() > 0, "the arm has moved"
+
+    moment = client.get(error["moment"]).json()
+    assert moment["seq"] == error["seq"]
+    assert moment["type"] == "error_detected"
+    assert moment["picture"] == error["picture"]
+    # at the error, the hand holds nothing: CurrentModel lacks what ExpectedModel has
+    assert "object_held" in moment["models"]["expected"]
+    assert "object_held" not in moment["models"]["current"]
+    assert "object_held" in moment["differences"]["missing"]
+    assert "clear_hand" in moment["differences"]["unexpected"]
+    # at the end, nothing differs
+    end = client.get(pictured["completed"]["moment"]).json()
+    assert end["differences"] == {"missing": [], "unexpected": []}
+    listed = client.get(f"/runs/{run_id}/moments").json()["moments"]
+    assert [m["seq"] for m in listed] == sorted(e["seq"] for e in pictured.values())
+    # after the run, its scene is its last key moment
+    assert (
+        client.get(f"/runs/{run_id}/scene.png").content
+        == client.get(pictured["completed"]["picture"]).content
+    )
+
+
+def test_a_watched_run_sends_live_pictures_and_a_paced_run_keeps_time(
+    client: TestClient, program_id: str
+) -> None:
+    r = client.post("/runs", json={"program_id": program_id, "pace": 4.0})
+    assert r.status_code == 201, r.text
+    run_id = r.json()["id"]
+    began = time.monotonic()
+    seen: set[bytes] = set()
+    while client.get(f"/runs/{run_id}").json()["status"] in ("pending", "running"):
+        r = client.get(f"/runs/{run_id}/scene.png")
+        if r.status_code == 200:
+            assert_real_picture(r.content)
+            seen.add(r.content)
+        time.sleep(0.1)  # a viewer's poll, not a wait for something to happen
+    took = time.monotonic() - began
+    events = client.get(f"/runs/{run_id}/trace").json()["events"]
+    simulated = events[-1]["t"]
+    assert events[-1]["type"] == "completed"
+    # 9 s of simulated time at 4x the robot's speed: no less than 2.2 s of wall time
+    assert took >= simulated / 4.0 * 0.9, (took, simulated)
+    # live pictures differ from the key moments': more than the start and the end
+    keys = {client.get(e["picture"]).content for e in events if "picture" in e}
+    assert len(seen - keys) >= 2, "no live pictures while the run was watched"
+
+
+def test_pictures_of_unknown_runs_and_moments_are_404(client: TestClient, program_id: str) -> None:
+    assert client.get("/runs/run-nope/pictures/1.png").status_code == 404
+    assert client.get("/runs/run-nope/scene.png").status_code == 404
+    run_id = client.post("/runs", json={"program_id": program_id}).json()["id"]
+    follow(client, run_id)
+    r = client.get(f"/runs/{run_id}/pictures/2.png")  # instruction_finished: no picture
+    assert r.status_code == 404
+    assert "no picture at event 2" in r.json()["detail"]
+    assert client.get(f"/runs/{run_id}/moments/2").status_code == 404
+    assert client.post("/runs", json={"program_id": program_id, "pace": 0.01}).status_code == 422
