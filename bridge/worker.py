@@ -144,6 +144,7 @@ class Alive:
 class EventMsg:
     run_id: str
     event: dict[str, Any]
+    sent: float = 0.0  # the worker's clock (time.time()) as it sent it: bench/dashboard.py
 
 
 @dataclass(frozen=True)
@@ -418,7 +419,7 @@ def serve(channel: Channel) -> None:
         def tell(event: dict[str, Any], rid: str = job.run_id, scene: _Scene = scene) -> None:
             kb.send_models()  # the models as they were when it happened go first
             scene.moment(event)
-            channel.send(EventMsg(rid, event))
+            channel.send(EventMsg(rid, event, time.time()))
 
         monitor.on_event = tell if job.live else kept.append
         if job.live:

@@ -9,6 +9,8 @@
 #   2. .venv with the project and its dev tools (janus-swi built against
 #      that SWI-Prolog, never from pip's cache: a cached wheel may be linked
 #      to another libswipl).
+#   3. Debian's chromium, which the dashboard's tests drive headless
+#      (Playwright's own browser download does not work everywhere).
 #
 # Usage: scripts/setup.sh            (from anywhere)
 #        scripts/setup.sh --env      print the PATH line to source
@@ -97,10 +99,18 @@ ensure_venv() {
   printf '%s\n' "$want" >"$stamp"
 }
 
+ensure_chromium() {
+  [ -x /usr/bin/chromium ] && return 0
+  log "installing chromium from apt (the dashboard's tests drive it)"
+  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends chromium
+  [ -x /usr/bin/chromium ] || { log "chromium is still not at /usr/bin/chromium"; exit 1; }
+}
+
 if [ "${1:-}" = "--env" ]; then
   [ -x "$prefix/bin/swipl" ] && printf 'export PATH=%q:$PATH\n' "$prefix/bin"
   exit 0
 fi
 ensure_swipl
 ensure_venv
+ensure_chromium
 log "ready: $(swipl --version)"

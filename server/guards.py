@@ -41,8 +41,8 @@ Send = Callable[[Message], Awaitable[None]]
 ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
 
 WRITES = ("POST", "PUT", "PATCH", "DELETE")
-OPEN_PATHS = ("/health", "/docs", "/openapi.json")
-OPEN_PREFIX = "/docs/assets/"  # the docs' own files
+OPEN_PATHS = ("/health", "/docs", "/openapi.json", "/")  # "/": the dashboard's page
+OPEN_PREFIXES = ("/docs/assets/", "/ui/")  # the docs' and the dashboard's own files
 
 
 class GuardedH11(H11Protocol):
@@ -172,7 +172,7 @@ class RequestGuard:
         return (
             self.settings.token_for_reads
             and path not in OPEN_PATHS
-            and not path.startswith(OPEN_PREFIX)
+            and not path.startswith(OPEN_PREFIXES)
         )
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:

@@ -6,12 +6,13 @@ import asyncio
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from pathlib import Path
 from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.docs import get_swagger_ui_html
-from fastapi.responses import HTMLResponse, JSONResponse
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 from swagger_ui_bundle import swagger_ui_path
 
@@ -30,13 +31,21 @@ from bridge.kb import KnowledgeBase
 from server import schemas
 from server.campaigns import CampaignManager
 from server.guards import GuardedH11, RequestGuard
-from server.routes import campaigns, programs, rules, runs
+from server.routes import campaigns, faults, programs, rules, runs
 from server.services import RuleBook, RunManager
 from server.settings import Settings
 from server.store import Store
 
 log = logging.getLogger("reprise")
 DOCS_ASSETS = "/docs/assets"  # Swagger UI's files (the swagger-ui-bundle-v2 package)
+DASHBOARD = Path(__file__).resolve().parent / "dashboard"  # its HTML, CSS and JavaScript
+DASHBOARD_ASSETS = "/ui"
+# The dashboard loads nothing from elsewhere and runs no script but its own (what the
+# service sends is put in the page as text; the policy is a second wall).
+DASHBOARD_POLICY = (
+    "default-src 'self'; script-src 'self'; connect-src 'self'; img-src 'self' blob: data:; "
+    "style-src 'self' 'unsafe-inline'; frame-ancestors 'none'; base-uri 'none'; form-action 'none'"
+)
 
 STATUS = {  # the one place bridge errors become HTTP codes
     ProgramError: 422,
@@ -106,6 +115,15 @@ def create_app(settings: Settings | None = None, store: Store | None = None) -> 
     )
     app.add_middleware(RequestGuard, settings=config)
     app.mount(DOCS_ASSETS, StaticFiles(directory=swagger_ui_path), name="docs-assets")
+    app.mount(DASHBOARD_ASSETS, StaticFiles(directory=DASHBOARD), name="dashboard-assets")
+
+    @app.get("/", include_in_schema=False)
+    async def dashboard() -> FileResponse:
+        """The dashboard: runs, a run live, rules, campaigns (server/dashboard/)."""
+        return FileResponse(
+            DASHBOARD / "index.html",
+            headers={"Cache-Control": "no-cache", "Content-Security-Policy": DASHBOARD_POLICY},
+        )
 
     @app.get("/docs", include_in_schema=False)
     async def docs() -> HTMLResponse:
@@ -147,6 +165,7 @@ def create_app(settings: Settings | None = None, store: Store | None = None) -> 
     app.include_router(programs.router)
     app.include_router(rules.router)
     app.include_router(campaigns.router)
+    app.include_router(faults.router)
 
     @app.exception_handler(RepriseError)
     async def reprise_error(request: Request, exc: RepriseError) -> JSONResponse:

@@ -107,10 +107,16 @@ class RunOut(BaseModel):
     worker: str | None = Field(
         default=None, description="The worker carrying it out, while it runs."
     )
+    errors: int = Field(default=0, description="Errors found so far (failed preconditions too).")
+    recoveries: int = Field(default=0, description="Recoveries that put things right so far.")
     final_world: dict[str, Any] | None = Field(
         default=None,
         description="Ground truth at the end: parts, what is on the fixture, what is held.",
     )
+
+
+class RunDetailOut(RunOut):
+    source: str = Field(description="The program the run carries out, as it was posted.")
 
 
 class ModelsOut(BaseModel):
@@ -145,6 +151,21 @@ class MomentOut(BaseModel):
 
 class MomentsOut(BaseModel):
     moments: list[MomentOut]
+
+
+class FaultKeyOut(BaseModel):
+    default: float
+    low: float
+    high: float
+    unit: str
+    whole: bool = Field(description="Takes whole numbers only.")
+
+
+class FaultTypeOut(BaseModel):
+    type: str
+    needs: str | None = Field(description="The kind of instruction INDEX must name, if any.")
+    default_index: int | None = Field(description="INDEX when the spec leaves it out.")
+    keys: dict[str, FaultKeyOut]
 
 
 class RuleIn(BaseModel):

@@ -61,6 +61,13 @@ CREATE TABLE IF NOT EXISTS campaign_trials (
     PRIMARY KEY (campaign_id, n));
 """
 ACTIVE = ("pending", "running", "recovering")
+# How many errors a run found, and how many recoveries put things right: from its events.
+COUNTS = (
+    "(SELECT COUNT(*) FROM events e WHERE e.run_id = runs.id AND json_extract(e.body, '$.type')"
+    " IN ('error_detected', 'precondition_failed')) AS errors,"
+    " (SELECT COUNT(*) FROM events e WHERE e.run_id = runs.id"
+    " AND json_extract(e.body, '$.type') = 'recovery_succeeded') AS recoveries"
+)
 RULE_OPS = ("add", "delete", "unload")  # unload: a stored rule that no longer loads
 
 
@@ -239,14 +246,15 @@ class Store:
         )
 
     def run(self, rid: str) -> dict[str, Any] | None:
-        rows = self._exec("SELECT * FROM runs WHERE id = ?", (rid,))
+        rows = self._exec(f"SELECT *, {COUNTS} FROM runs WHERE id = ?", (rid,))
         return _run(rows[0]) if rows else None
 
     def runs(self) -> list[dict[str, Any]]:
         """Every run, without its final models (a listing need not read them)."""
         rows = self._exec(
             "SELECT id, program_id, source, faults, seed, monitor, status, reason, created,"
-            " started, finished, NULL AS final_models, final_world FROM runs ORDER BY created"
+            f" started, finished, NULL AS final_models, final_world, {COUNTS} FROM runs"
+            " ORDER BY created"
         )
         return [_run(r) for r in rows]
 

@@ -80,7 +80,7 @@ def list_runs(runs: Runs) -> list[dict[str, Any]]:
     return runs.runs()
 
 
-@router.get("/{run_id}", response_model=schemas.RunOut, responses=NOT_FOUND)
+@router.get("/{run_id}", response_model=schemas.RunDetailOut, responses=NOT_FOUND)
 def get_run(run_id: str, runs: Runs) -> dict[str, Any]:
     return runs.run(run_id)
 

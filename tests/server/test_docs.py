@@ -1,4 +1,5 @@
-"""The API docs are served whole by the app: a cell cut off from the internet reads them too."""
+"""The API docs and the dashboard are served whole by the app: a cell cut off from the
+internet reads them too."""
 
 from __future__ import annotations
 
@@ -45,3 +46,28 @@ def test_the_docs_need_no_token_where_reads_do(tmp_path: Path) -> None:
         assert c.get("/docs").status_code == 200
         assert c.get("/docs/assets/swagger-ui.css").status_code == 200
         assert c.get("/openapi.json").status_code == 200
+
+
+def test_the_dashboard_and_its_files_come_from_the_app(client: TestClient) -> None:
+    page = client.get("/")
+    assert page.status_code == 200 and page.headers["content-type"].startswith("text/html")
+    policy = page.headers["content-security-policy"]
+    assert "default-src 'self'" in policy and "script-src 'self';" in policy
+    wanted = re.findall(r'(?:src|href)="(/[^"]+)"', page.text)
+    assert set(wanted) == {"/docs", "/ui/app.css", "/ui/app.js"}
+    for text in (page.text, client.get("/ui/app.css").text, client.get("/ui/app.js").text):
+        assert not OUTSIDE.search(text), "the dashboard refers to another host"
+        assert not re.search(r"https?://", text), "the dashboard names another host"
+    assert client.get("/ui/app.js").headers["content-type"].startswith("text/javascript")
+    assert client.get("/ui/app.css").headers["content-type"].startswith("text/css")
+    assert client.get("/ui/nothing.js").status_code == 404
+    assert client.get("/ui/../server/main.py").status_code == 404
+
+
+def test_the_dashboard_needs_no_token_where_reads_do(tmp_path: Path) -> None:
+    with TestClient(create_app(settings_for(tmp_path, token="s3cret", token_for_reads=True))) as c:
+        assert c.get("/runs").status_code == 401
+        assert c.get("/faults").status_code == 401
+        assert c.get("/").status_code == 200
+        assert c.get("/ui/app.js").status_code == 200
+        assert c.get("/ui/app.css").status_code == 200

@@ -1,0 +1,334 @@
+"""The dashboard in a real headless Chromium (Debian's, installed by scripts/setup.sh),
+driven by Playwright, against a real ``reprise serve`` on 127.0.0.1.
+
+A screenshot of each page is written to tests/output/dashboard/ for a person to look at
+(not committed).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+from playwright.sync_api import Browser, Page, expect, sync_playwright
+
+from tests.conftest import EXAMPLE, ROOT
+from tests.server.conftest import Server
+
+CHROMIUM = "/usr/bin/chromium"
+# As the machine's notes say: without the background-networking flags Chromium tries hosts
+# this closed network refuses; as root it needs --no-sandbox.
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+SHOTS = ROOT / "tests" / "output" / "dashboard"
+TOKEN = "dashboard-test-token"
+SECONDS = 1000  # Playwright counts in milliseconds
+REGRASP_WITH_A_TYPO = """recovery_rule(regrasp_mine,
+    to_obtain [object_held] when [clear_hand
+    do [compute(next_pickup(P)), compute(object_size(S)), grab_object(P, S)])."""
+# The regrasp rule again under another name: added rules are tried first, so a slip uses it.
+REGRASP_MINE = REGRASP_WITH_A_TYPO.replace("[clear_hand\n", "[clear_hand]\n")
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Browser]:
+    with sync_playwright() as pw:
+        chromium = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield chromium
+        chromium.close()
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    """A service that wants its token for every request, reads too: the page must send it."""
+    env = {"REPRISE_TOKEN": TOKEN, "REPRISE_TOKEN_FOR_READS": "true"}
+    server = Server(tmp_path_factory.mktemp("dashboard") / "data", env)
+    server.start()
+    r = httpx.post(
+        f"{server.url}/programs",
+        json={"name": "feeder", "source": EXAMPLE.read_text()},
+        headers={"Authorization": f"Bearer {TOKEN}"},
+    )
+    assert r.status_code == 201, r.text
+    yield server
+    server.stop()
+
+
+@pytest.fixture
+def page(browser: Browser, site: Server) -> Iterator[Page]:
+    context = browser.new_context(viewport={"width": 1500, "height": 1000})
+    tab = context.new_page()
+    errors: list[str] = []
+    tab.on("pageerror", lambda e: errors.append(str(e)))
+    tab.goto(f"{site.url}/")
+    tab.fill("#token", TOKEN)
+    tab.press("#token", "Enter")
+    tab.locator("#token").dispatch_event("change")
+    yield tab
+    context.close()
+    assert errors == [], errors  # no script error on any page
+
+
+def shot(page: Page, name: str) -> None:
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(SHOTS / f"{name}.png"), full_page=True)
+
+
+def picture_in(page: Page, selector: str) -> dict[str, Any]:
+    """What the browser decoded of the picture an <img> shows: its size, how many colours
+    it has (a blank picture has one or two) and a digest of its pixels."""
+    return dict(
+        page.locator(selector).evaluate(
+            """async (img) => {
+                await img.decode();
+                const canvas = document.createElement("canvas");
+                canvas.width = img.naturalWidth;
+                canvas.height = img.naturalHeight;
+                const ctx = canvas.getContext("2d");
+                ctx.drawImage(img, 0, 0);
+                const data = ctx.getImageData(0, 0, canvas.width, canvas.height).data;
+                const colours = new Set();
+                let digest = 0;
+                for (let i = 0; i < data.length; i += 4) {
+                    colours.add(((data[i] >> 4) << 8) | ((data[i + 1] >> 4) << 4) | (data[i + 2] >> 4));
+                    digest = (digest * 31 + data[i] + 7 * data[i + 1] + 13 * data[i + 2]) % 2147483647;
+                }
+                return {width: canvas.width, height: canvas.height, colours: colours.size, digest};
+            }"""
+        )
+    )
+
+
+def assert_real_image(page: Page, selector: str, size: tuple[int, int] = (480, 320)) -> int:
+    """The <img> shows a real picture of the cell, decoded by the browser; its digest."""
+    seen = picture_in(page, selector)
+    assert (seen["width"], seen["height"]) == size, seen
+    assert seen["colours"] > 20, f"a blank or nearly blank picture: {seen}"
+    return int(seen["digest"])
+
+
+def start_slip_run(page: Page) -> str:
+    """Start the feeder program with a slip during instruction 6, from the runs page."""
+    page.goto(page.url.split("#")[0] + "#/runs")
+    page.click("#add-fault")
+    page.select_option(".fault-type", "slip")
+    page.select_option(".fault-at", "6")
+    page.click("#start")
+    page.wait_for_url(re.compile(r"#/runs/run-"))
+    return page.url.rsplit("/", 1)[1]
+
+
+def test_a_slip_started_from_the_page_is_followed_live_to_completed(
+    page: Page, site: Server
+) -> None:
+    run_id = start_slip_run(page)
+    # the run keeps the robot's pace (the form's default): the page sees it going...
+    expect(page.locator("#run-status .status")).to_have_text(
+        re.compile("running|recovering"), timeout=30 * SECONDS
+    )
+    expect(page.locator("#program .current")).to_have_count(1)  # the instruction under way
+    expect(page.locator("#scene")).to_have_attribute("data-source", "live", timeout=10 * SECONDS)
+    live = assert_real_image(page, "#scene")
+    # ...and its timeline reaches completed, live, through the error and the recovery
+    timeline = page.locator("#timeline")
+    expect(timeline.locator("li[data-type=error_detected]")).to_have_count(1, timeout=60 * SECONDS)
+    expect(timeline.locator("li[data-type=completed]")).to_have_count(1, timeout=60 * SECONDS)
+    expect(page.locator("#run-status .status")).to_have_text("completed")
+    kinds = timeline.locator("li").evaluate_all("(lis) => lis.map((li) => li.dataset.type)")
+    assert kinds.index("fault_injected") < kinds.index("error_detected")
+    assert kinds.index("error_detected") < kinds.index("recovery_planned")
+    assert kinds.index("recovery_succeeded") < kinds.index("resumed") < kinds.index("completed")
+    expect(timeline.locator("li[data-type=error_detected]")).to_contain_text("missing object_held")
+    # what happened, in words, ending with the simulator's ground truth
+    story = page.locator("#story")
+    expect(story).to_contain_text("the fault slip@6 struck during instruction 6")
+    expect(story).to_contain_text("the monitor found an error during instruction 6")
+    expect(story).to_contain_text("the recovery rule regrasp_next applies")
+    expect(story).to_contain_text("the program resumed at instruction 6")
+    expect(story.locator("li.truth")).to_contain_text("on the fixtures fixture: cube2")
+    shot(page, "run-completed")
+
+    # the regrasp rule's proof: the rule, its text and version, bindings, conditions, actions
+    planned = timeline.locator("li[data-type=recovery_planned]")
+    planned.locator("summary", has_text="proof").click()
+    proof = planned.locator(".proof").first
+    expect(proof).to_contain_text("regrasp_next")
+    expect(proof).to_contain_text("rule set v0")
+    expect(proof.locator(".rule-text")).to_contain_text("to_obtain")  # the rule's own text
+    expect(proof).to_contain_text("clear_hand")  # the condition that held
+    expect(proof).to_contain_text("pickup + xyz(0.1, 0.0, 0.0)")  # P: the next part
+    expect(proof.locator("ol li")).to_have_count(5)  # the five actions of grab_object
+    rules = planned.locator(".rules-in-force")
+    rules.locator("summary").click()
+    expect(rules).to_contain_text("0 added rules in force")
+    shot(page, "run-proof")
+
+    # the pictures are real: each key moment's, decoded and not blank, and unlike the others
+    strip = page.locator("#moments button")
+    expect(strip).to_have_count(5)  # start, fault, error, recovery done, end
+    pictures = [assert_real_image(page, f"#moments button:nth-child({k}) img") for k in range(1, 6)]
+    assert len(set(pictures)) == 5, "two key moments look the same"
+    assert live not in pictures
+
+    # at the moment of the error, the model difference is marked
+    page.click("#moments button[data-seq] >> text=error detected")
+    models = page.locator("#models")
+    expect(models).to_have_attribute(
+        "data-seq", timeline.locator("li[data-type=error_detected]").get_attribute("data-seq") or ""
+    )
+    expect(models.locator("[data-model=expected] li.missing")).to_contain_text(["object_held"])
+    expect(models.locator("[data-model=current] li.unexpected")).to_contain_text(["clear_hand"])
+    expect(models.locator("[data-model=current] li", has_text="object_held")).to_have_count(0)
+    expect(page.locator("#scene-caption")).to_contain_text("error detected")
+    assert assert_real_image(page, "#scene") == pictures[2]
+    shot(page, "run-error-moment")
+    # at the end, nothing differs
+    page.click("#moments button[data-seq] >> text=completed")
+    expect(models.locator("li.missing, li.unexpected")).to_have_count(0)
+
+    # the runs page lists it with what happened
+    page.click("header nav a[data-page=runs]")
+    row = page.locator(f"#runs tr[data-run={run_id}]")
+    expect(row).to_contain_text("completed")
+    expect(row).to_contain_text("slip@6")
+    expect(row.locator("td").nth(4)).to_have_text("1")  # errors
+    expect(row.locator("td").nth(5)).to_have_text("1")  # recoveries
+    shot(page, "runs")
+
+
+def test_a_rule_with_a_syntax_error_is_shown_at_its_line_and_a_good_one_is_used(
+    page: Page, site: Server
+) -> None:
+    page.goto(f"{site.url}/#/rules")
+    expect(page.locator("#rules .rule[data-origin=builtin]").first).to_be_visible()
+    page.fill("#rule-text", REGRASP_WITH_A_TYPO)
+    page.click("#add-rule button[type=submit]")
+    result = page.locator("#rule-result")
+    expect(result.locator(".error")).to_contain_text("line 3, column")
+    expect(result.locator(".source div.bad")).to_have_attribute("data-line", "3")
+    expect(page.locator("#rules .rule[data-name=regrasp_mine]")).to_have_count(0)
+    shot(page, "rules-error")
+
+    page.fill("#rule-text", REGRASP_MINE)
+    page.click("#add-rule button[type=submit]")
+    expect(result).to_contain_text("Added recovery_rule regrasp_mine")
+    added = page.locator("#rules .rule[data-name=regrasp_mine]")
+    expect(added).to_have_attribute("data-origin", "user")
+    expect(added.locator(".rule-text")).to_contain_text("to_obtain [object_held]")
+    shot(page, "rules")
+
+    # a slip now recovers with it, as the proof says, and rules_in_force lists its text
+    start_slip_run(page)
+    planned = page.locator("#timeline li[data-type=recovery_planned]")
+    expect(planned).to_contain_text("rule regrasp_mine", timeout=60 * SECONDS)
+    expect(page.locator("#timeline li[data-type=completed]")).to_have_count(1, timeout=60 * SECONDS)
+    planned.locator("summary", has_text="proof").click()
+    expect(planned.locator(".proof .rule-text").first).to_contain_text("regrasp_mine")
+    planned.locator(".rules-in-force summary").click()
+    expect(planned.locator(".rules-in-force")).to_contain_text("1 added rule in force")
+    expect(planned.locator(".rules-in-force .rule-text")).to_contain_text("regrasp_mine")
+
+    # deleted from the page, it is gone
+    page.goto(f"{site.url}/#/rules")
+    page.locator("#rules .rule[data-name=regrasp_mine] button", has_text="delete").click()
+    expect(page.locator("#rules .rule[data-name=regrasp_mine]")).to_have_count(0)
+
+
+def test_a_program_with_errors_is_shown_at_its_line_and_column(page: Page, site: Server) -> None:
+    page.goto(f"{site.url}/#/runs")
+    source = EXAMPLE.read_text().replace("MOVE ARM TO place DIRECTLY", "MOVE ARM TO place DIRECTY")
+    page.fill("#program-name", "typo")
+    page.fill("#program-source", source)
+    page.click("#post-program button[type=submit]")
+    result = page.locator("#program-result")
+    line = next(n for n, text in enumerate(source.splitlines(), 1) if "DIRECTY" in text)
+    expect(result.locator(".source div.bad")).to_have_attribute("data-line", str(line))
+    expect(result.locator(".problem")).to_contain_text(f"line {line}, column")
+    expect(result.locator(".problem")).to_contain_text("DIRECTY")
+    shot(page, "program-error")
+    page.fill("#program-name", "fine")
+    page.fill("#program-source", EXAMPLE.read_text())
+    page.click("#post-program button[type=submit]")
+    expect(result).to_contain_text("10 instructions")
+    expect(page.locator("#run-program option", has_text="fine")).to_have_count(1)
+
+
+def test_a_fault_out_of_range_is_refused_as_the_api_would(page: Page, site: Server) -> None:
+    page.goto(f"{site.url}/#/runs")
+    page.click("#add-fault")
+    page.select_option(".fault-type", "arm_offset")
+    page.select_option(".fault-at", "3")
+    page.fill(".fault-keys input[name=dx]", "5")
+    page.click("#start")
+    expect(page.locator("#run-result .error")).to_contain_text("dx must be from -0.2 to 0.2 m")
+    page.fill(".fault-keys input[name=dx]", "")
+    page.select_option(".fault-type", "missing_part")
+    page.fill(".fault-keys input[name=slot]", "7")  # the program has 3 slots: the API says so
+    page.click("#start")
+    expect(page.locator("#run-result .error")).to_contain_text("slot")
+    expect(page).to_have_url(re.compile(r"#/runs$"))
+
+
+def test_a_campaign_started_from_the_page_shows_its_report_and_plots(
+    page: Page, site: Server
+) -> None:
+    page.goto(f"{site.url}/#/campaigns")
+    page.fill("#campaign-trials", "3")
+    page.fill("#campaign-faults", "slip, missing_part")
+    page.click("#start-campaign button[type=submit]")
+    page.wait_for_url(re.compile(r"#/campaigns/camp"))
+    report = page.locator("#report")
+    expect(report).to_contain_text("3 trials", timeout=120 * SECONDS)
+    expect(report).to_contain_text("No silent failure.")
+    expect(report.locator("table").first).to_contain_text(re.compile("slip|missing_part"))
+    for name in ("success_by_fault", "detection_latency"):
+        expect(report.locator(f"img[alt={name}]")).to_be_visible()
+        assert picture_in(page, f"#report img[alt={name}]")["colours"] > 5
+    shot(page, "campaign")
+    page.click("header nav a[data-page=campaigns]")
+    expect(page.locator("#campaigns .status").first).to_have_text("done")
+    shot(page, "campaigns")
+
+
+def test_the_page_works_without_a_token_and_loads_nothing_from_elsewhere(
+    browser: Browser, tmp_path: Path
+) -> None:
+    server = Server(tmp_path / "data")  # the default: no token, loopback only
+    server.start()
+    try:
+        context = browser.new_context()
+        tab = context.new_page()
+        asked: list[str] = []
+        tab.on("request", lambda r: asked.append(r.url))
+        tab.goto(f"{server.url}/")
+        expect(tab.locator("#runs")).to_contain_text("No runs yet")
+        expect(tab.locator("#health")).to_contain_text("ok")
+        for page_name in ("rules", "campaigns"):
+            tab.goto(f"{server.url}/#/{page_name}")
+            expect(tab.locator("main h1")).to_have_text(page_name.capitalize())
+        assert asked and all(url.startswith(server.url) for url in asked), asked
+        context.close()
+    finally:
+        server.stop()
+
+
+def weight(site: Server) -> dict[str, Any]:
+    """What a first load of the page costs: each file the page itself needs."""
+    files = ["/", "/ui/app.css", "/ui/app.js"]
+    return {f: len(httpx.get(site.url + f).content) for f in files}
+
+
+def test_the_page_and_its_files_need_no_token_but_what_they_show_does(site: Server) -> None:
+    assert all(size > 0 for size in weight(site).values())
+    assert httpx.get(f"{site.url}/runs").status_code == 401
