@@ -46,6 +46,10 @@ def benches(quick: bool, ray: bool) -> list[tuple[str, list[str]]]:
         ("the slip scenario against no fault", ["slip_scenario.py", "3" if quick else "7"]),
         ("limits no goal escapes", ["limits.py", "2" if quick else "5"]),
         (
+            "the dashboard: first load, event to page (issue 11)",
+            ["dashboard.py", "--runs", "1" if quick else "3", "--json"],
+        ),
+        (
             "the HTTP service against a bare app",
             [
                 "api.py",

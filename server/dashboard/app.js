@@ -440,6 +440,7 @@ async function runPage(main, scope, runId) {
 
   function follow(e) {
     state.events.push(e);
+    if (state.events.length === 1 && ACTIVE.includes(state.run.status)) drawStatus("running");
     if (e.type === "instruction_started") {
       if (e.part) state.part = e.part;
       else { state.current = e.instruction; state.part = null; state.parts = e.parts || []; }

@@ -6,7 +6,7 @@ import json
 from collections.abc import AsyncIterator
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Header, Request
+from fastapi import APIRouter, Header, Path, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response, StreamingResponse
 
@@ -159,13 +159,14 @@ def _last_seq(header: str | None) -> int:
     return int(header)
 
 
+Seq = Annotated[int, Path(ge=1, le=10**MAX_SEQ_DIGITS - 1, description="An event's seq.")]
 PNG: dict[int | str, dict[str, Any]] = {
     200: {"content": {"image/png": {}}, "description": "A PNG picture of the cell"}
 }
 
 
 @router.get("/{run_id}/pictures/{seq}.png", response_class=Response, responses={**PNG, **NOT_FOUND})
-def get_picture(run_id: str, seq: int, runs: Runs) -> Response:
+def get_picture(run_id: str, seq: Seq, runs: Runs) -> Response:
     """The scene at a key moment of the run: the event ``seq`` of its trace (an event
     with a picture names it: ``picture``)."""
     runs.run(run_id)
@@ -185,7 +186,7 @@ def get_moments(run_id: str, runs: Runs) -> dict[str, Any]:
 
 
 @router.get("/{run_id}/moments/{seq}", response_model=schemas.MomentOut, responses=NOT_FOUND)
-def get_moment(run_id: str, seq: int, runs: Runs) -> dict[str, Any]:
+def get_moment(run_id: str, seq: Seq, runs: Runs) -> dict[str, Any]:
     runs.run(run_id)
     found = next((m for m in runs.store.moments(run_id) if m["seq"] == seq), None)
     if found is None:

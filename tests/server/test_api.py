@@ -8,6 +8,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from server.main import create_app
+from sim.faults import FAULT_TYPES
 from tests.conftest import EXAMPLE
 from tests.server.conftest import follow, settings_for
 
@@ -103,7 +104,30 @@ def test_run_with_a_slip_recovers_and_keeps_its_trace(client: TestClient, progra
     assert set(models) == {"initial", "expected", "current"}
     assert "arm = park" in client.get(f"/runs/{run_id}/models/current").json()["facts"]
     assert client.get(f"/runs/{run_id}/models/nowhere").status_code == 422
-    assert run_id in [x["id"] for x in client.get("/runs").json()]
+    listed = next(x for x in client.get("/runs").json() if x["id"] == run_id)
+    assert (listed["errors"], listed["recoveries"]) == (1, 1)  # counted from its events
+    assert (run["errors"], run["recoveries"]) == (1, 1)
+    assert run["source"] == EXAMPLE.read_text()  # the one run's answer only, not the list
+    assert "source" not in listed
+
+
+def test_the_fault_types_say_their_keys_as_fault_specs_take_them(client: TestClient) -> None:
+    types = {t["type"]: t for t in client.get("/faults").json()}
+    assert set(types) == set(FAULT_TYPES)
+    assert types["slip"]["needs"] == "move" and types["slip"]["default_index"] is None
+    assert types["missing_part"]["default_index"] == 1
+    force = types["slip"]["keys"]["force"]
+    assert (force["low"], force["high"], force["unit"]) == (0.0, 20.0, "N")
+    assert types["missing_part"]["keys"]["slot"]["whole"] is True
+    # a key at the top of its range is taken, one beyond is refused: the ranges are the API's
+    top = f"arm_offset@3:dx={types['arm_offset']['keys']['dx']['high']}"
+    assert (
+        client.post("/runs", json={"source": EXAMPLE.read_text(), "faults": [top]}).status_code
+        == 201
+    )
+    over = top.replace("dx=0.2", "dx=0.21")
+    r = client.post("/runs", json={"source": EXAMPLE.read_text(), "faults": [over]})
+    assert r.status_code == 422 and "dx" in r.json()["detail"]
 
 
 def test_run_from_source_without_monitor(client: TestClient) -> None:

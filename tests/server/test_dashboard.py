@@ -139,13 +139,20 @@ def test_a_slip_started_from_the_page_is_followed_live_to_completed(
     )
     expect(page.locator("#program .current")).to_have_count(1)  # the instruction under way
     expect(page.locator("#scene")).to_have_attribute("data-source", "live", timeout=10 * SECONDS)
-    live = assert_real_image(page, "#scene")
-    # ...and its timeline reaches completed, live, through the error and the recovery
+    # the live view, a few pictures a second, until the error: the arm moves in them
     timeline = page.locator("#timeline")
+    live: list[int] = []
+    while timeline.locator("li[data-type=error_detected]").count() == 0 and len(live) < 200:
+        live.append(assert_real_image(page, "#scene"))
+        page.wait_for_timeout(200)  # a look now and then, as a person watching
+    assert len(set(live)) >= 3, "the live picture does not change while the arm moves"
+    # ...and its timeline reaches completed, live, through the error and the recovery
     expect(timeline.locator("li[data-type=error_detected]")).to_have_count(1, timeout=60 * SECONDS)
     expect(timeline.locator("li[data-type=completed]")).to_have_count(1, timeout=60 * SECONDS)
     expect(page.locator("#run-status .status")).to_have_text("completed")
-    kinds = timeline.locator("li").evaluate_all("(lis) => lis.map((li) => li.dataset.type)")
+    kinds = timeline.locator(":scope > li").evaluate_all(
+        "(lis) => lis.map((li) => li.dataset.type)"
+    )
     assert kinds.index("fault_injected") < kinds.index("error_detected")
     assert kinds.index("error_detected") < kinds.index("recovery_planned")
     assert kinds.index("recovery_succeeded") < kinds.index("resumed") < kinds.index("completed")
@@ -179,7 +186,7 @@ def test_a_slip_started_from_the_page_is_followed_live_to_completed(
     expect(strip).to_have_count(5)  # start, fault, error, recovery done, end
     pictures = [assert_real_image(page, f"#moments button:nth-child({k}) img") for k in range(1, 6)]
     assert len(set(pictures)) == 5, "two key moments look the same"
-    assert live not in pictures
+    assert set(live) - set(pictures), "no picture but the key moments' while it ran"
 
     # at the moment of the error, the model difference is marked
     page.click("#moments button[data-seq] >> text=error detected")
