@@ -232,11 +232,12 @@ class _SyncedKnowledgeBase(KnowledgeBase):
                 except queue.Empty:
                     return
                 self._apply(change)
-                self._alive()  # many rules take a while: the sender is not left guessing
+                self.beat()  # many rules take a while: the sender is not left guessing
         finally:
             self._inside = inside
 
-    def _alive(self) -> None:
+    def beat(self) -> None:
+        """Say the worker is alive, if it has not for BEAT_SECONDS."""
         now = time.monotonic()
         if now - self._beat > BEAT_SECONDS:
             self._beat = now
@@ -267,7 +268,7 @@ class _SyncedKnowledgeBase(KnowledgeBase):
             answer = super()._call(goal, **inputs)
             if time.monotonic() - self._models_sent >= MODELS_EVERY_SECONDS:
                 self.send_models()
-            self._alive()
+            self.beat()
             return answer
         finally:
             self._inside = False
@@ -293,7 +294,7 @@ class _Scene:
     """What a live run shows of itself: a picture of each key moment, with the models
     then; live pictures while someone watches; and the pace of a run meant to be watched."""
 
-    def __init__(self, kb: KnowledgeBase, send: Any, job: RunJob, monitor: Any) -> None:
+    def __init__(self, kb: _SyncedKnowledgeBase, send: Any, job: RunJob, monitor: Any) -> None:
         self.kb = kb
         self.send = send
         self.job = job
@@ -323,8 +324,12 @@ class _Scene:
         self.send(PictureMsg(run_id, picture))
 
     def period(self, world: Any) -> None:
-        """Once a control period while the robot moves: keep the pace, and take a live
-        picture when one is due."""
+        """Once a control period while the robot moves: say the worker is alive (a move
+        that stalls asks the knowledge base nothing while its readings stay the same, and
+        at a slow pace that lasts), keep the pace, and take a live picture when one is due."""
+        self.kb.beat()
+        if not self.job.live:
+            return
         now = time.monotonic()
         if self.job.pace is not None:
             if self._began is None:
@@ -422,8 +427,7 @@ def serve(channel: Channel) -> None:
             channel.send(EventMsg(rid, event, time.time()))
 
         monitor.on_event = tell if job.live else kept.append
-        if job.live:
-            monitor.on_period = scene.period
+        monitor.on_period = scene.period
         with lock:
             current[job.run_id] = monitor
             scenes[job.run_id] = scene

@@ -171,6 +171,10 @@ class CampaignManager:
                 status, reason = "interrupted", "the server stopped during it"
             else:
                 status, reason = "done", None
+        except RepriseError as e:  # the program cannot be tried (it fills no fixture, say)
+            status, reason = "failed", str(e)
+            with contextlib.suppress(StorageError):
+                entries = self.store.campaign_trials(cid)
         except Exception as e:  # a fault of ours: the campaign fails, the service goes on
             log.exception("campaign %s failed", cid)
             status, reason = "failed", f"{type(e).__name__}: {e}"

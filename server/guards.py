@@ -14,6 +14,9 @@
   (and with ``REPRISE_TOKEN_FOR_READS`` a read, but for ``/health`` and the
   docs) without ``Authorization: Bearer $REPRISE_TOKEN`` (401); a body over
   ``max_request_bytes`` (413) or slower than ``body_timeout_seconds`` (408).
+  Every answer says that no page may frame it (``X-Frame-Options: DENY``,
+  ``frame-ancestors 'none'``): the dashboard and the docs have buttons that
+  write, and a page of another site must not lay its own over them.
   One place for these checks, in plain ASGI: a FastAPI dependency costs
   more per request than the whole of a cheap route.
 
@@ -179,6 +182,7 @@ class RequestGuard:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
+        send = _never_framed(send)
         headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope["headers"]}
         host = headers.get("host", "")
         if _host_name(host) not in self.hosts:
@@ -241,6 +245,26 @@ class RequestGuard:
                 f"the request body did not arrive within {self.settings.body_timeout_seconds} s "
                 "(body_timeout_seconds)",
             )
+
+
+NOT_FRAMED = [(b"x-frame-options", b"DENY")]
+POLICY = b"content-security-policy"
+FRAME_POLICY = (POLICY, b"frame-ancestors 'none'")
+
+
+def _never_framed(send: Send) -> Send:
+    """``send`` with the headers that keep every answer out of other sites' frames (a
+    policy of the route's own, the dashboard's, says frame-ancestors itself)."""
+
+    async def framed(message: Message) -> None:
+        if message["type"] == "http.response.start":
+            headers = [*message.get("headers", ()), *NOT_FRAMED]
+            if not any(name.lower() == POLICY for name, _ in headers):
+                headers.append(FRAME_POLICY)
+            message = {**message, "headers": headers}
+        await send(message)
+
+    return framed
 
 
 def _host_name(host: str) -> str:

@@ -115,7 +115,8 @@ def create_app(settings: Settings | None = None, store: Store | None = None) -> 
     )
     app.add_middleware(RequestGuard, settings=config)
     app.mount(DOCS_ASSETS, StaticFiles(directory=swagger_ui_path), name="docs-assets")
-    app.mount(DASHBOARD_ASSETS, StaticFiles(directory=DASHBOARD), name="dashboard-assets")
+    # its script and style only: the page itself is served at / alone, with its policy
+    app.mount(DASHBOARD_ASSETS, StaticFiles(directory=DASHBOARD / "ui"), name="dashboard-assets")
 
     @app.get("/", include_in_schema=False)
     async def dashboard() -> FileResponse:

@@ -468,8 +468,8 @@ class RunManager:
         worker = {"worker": active.worker} if active is not None and active.worker else {}
         return run | worker | self._unsaved.get(rid, {})
 
-    def runs(self) -> list[dict[str, Any]]:
-        return [r | self._unsaved.get(r["id"], {}) for r in self.store.runs()]
+    def runs(self, limit: int | None = None) -> list[dict[str, Any]]:
+        return [r | self._unsaved.get(r["id"], {}) for r in self.store.runs(limit)]
 
     def active_count(self) -> int:
         return len(self._active)

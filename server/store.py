@@ -249,12 +249,14 @@ class Store:
         rows = self._exec(f"SELECT *, {COUNTS} FROM runs WHERE id = ?", (rid,))
         return _run(rows[0]) if rows else None
 
-    def runs(self) -> list[dict[str, Any]]:
-        """Every run, without its final models (a listing need not read them)."""
+    def runs(self, limit: int | None = None) -> list[dict[str, Any]]:
+        """Every run (or the latest ``limit``), oldest first, without its final models (a
+        listing need not read them)."""
         rows = self._exec(
-            "SELECT id, program_id, source, faults, seed, monitor, status, reason, created,"
-            f" started, finished, NULL AS final_models, final_world, {COUNTS} FROM runs"
-            " ORDER BY created"
+            "SELECT * FROM (SELECT id, program_id, source, faults, seed, monitor, status,"
+            f" reason, created, started, finished, NULL AS final_models, final_world, {COUNTS}"
+            " FROM runs ORDER BY created DESC, rowid DESC LIMIT ?) ORDER BY created, id",
+            (-1 if limit is None else limit,),
         )
         return [_run(r) for r in rows]
 

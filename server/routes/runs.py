@@ -6,7 +6,7 @@ import json
 from collections.abc import AsyncIterator
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Header, Path, Request
+from fastapi import APIRouter, Header, Path, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response, StreamingResponse
 
@@ -76,8 +76,14 @@ def post_run(body: schemas.RunIn, runs: Runs, config: Config) -> dict[str, Any]:
 
 
 @router.get("", response_model=list[schemas.RunOut])
-def list_runs(runs: Runs) -> list[dict[str, Any]]:
-    return runs.runs()
+def list_runs(
+    runs: Runs,
+    limit: Annotated[
+        int | None, Query(ge=1, le=100_000, description="Only the latest this many.")
+    ] = None,
+) -> list[dict[str, Any]]:
+    """The runs, oldest first (with ``limit``, the latest that many)."""
+    return runs.runs(limit)
 
 
 @router.get("/{run_id}", response_model=schemas.RunDetailOut, responses=NOT_FOUND)

@@ -411,3 +411,13 @@ def test_program_and_rule_as_plain_text(client: TestClient) -> None:
     assert client.delete(f"/rules/{r.json()['id']}").status_code == 204
     r = client.post("/programs", content=b"\xff\xfe", headers={"content-type": "text/plain"})
     assert r.status_code == 422 and "not UTF-8" in r.json()["detail"]
+
+
+def test_the_runs_listing_can_give_only_the_latest(client: TestClient) -> None:
+    body = {"source": EXAMPLE.read_text(), "monitor": "none"}
+    ids = [client.post("/runs", json=body).json()["id"] for _ in range(3)]
+    assert [r["id"] for r in client.get("/runs").json()] == ids  # oldest first
+    assert [r["id"] for r in client.get("/runs", params={"limit": 2}).json()] == ids[1:]
+    assert client.get("/runs", params={"limit": 0}).status_code == 422
+    for run_id in ids:
+        follow(client, run_id)

@@ -109,6 +109,17 @@ def test_bad_campaigns_are_refused_naming_what(client: TestClient, program_id: s
     assert client.get("/campaigns").json() == []  # nothing was started or stored
 
 
+def test_a_campaign_of_a_program_that_fills_no_fixture_fails_saying_so(
+    client: TestClient,
+) -> None:
+    source = EXAMPLE.read_text().replace("OPEN HAND TO 0.08                    # 8", "#")
+    pid = client.post("/programs", json={"name": "keeps it", "source": source}).json()["id"]
+    cid = client.post("/campaigns", json={"program_id": pid, "trials": 2}).json()["id"]
+    c = until(ended(client, cid))
+    assert c["status"] == "failed"
+    assert c["reason"].startswith("without any fault the program does not put a part on a fixture")
+
+
 def test_a_run_posted_during_a_campaign_waits_for_one_trial_not_for_the_campaign(
     tmp_path: Path,
 ) -> None:

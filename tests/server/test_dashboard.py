@@ -197,6 +197,10 @@ def test_a_slip_started_from_the_page_is_followed_live_to_completed(
     expect(models.locator("[data-model=expected] li.missing")).to_contain_text(["object_held"])
     expect(models.locator("[data-model=current] li.unexpected")).to_contain_text(["clear_hand"])
     expect(models.locator("[data-model=current] li", has_text="object_held")).to_have_count(0)
+    # what differs only because the move is under way is told apart from the error
+    expect(
+        models.locator("[data-model=expected] li.differs", has_text="arm = above_place")
+    ).to_have_count(1)
     expect(page.locator("#scene-caption")).to_contain_text("error detected")
     assert assert_real_image(page, "#scene") == pictures[2]
     shot(page, "run-error-moment")
@@ -248,6 +252,7 @@ def test_a_rule_with_a_syntax_error_is_shown_at_its_line_and_a_good_one_is_used(
 
     # deleted from the page, it is gone
     page.goto(f"{site.url}/#/rules")
+    page.once("dialog", lambda dialog: dialog.accept())  # "Delete rule ...?"
     page.locator("#rules .rule[data-name=regrasp_mine] button", has_text="delete").click()
     expect(page.locator("#rules .rule[data-name=regrasp_mine]")).to_have_count(0)
 
@@ -306,6 +311,56 @@ def test_a_campaign_started_from_the_page_shows_its_report_and_plots(
     page.click("header nav a[data-page=campaigns]")
     expect(page.locator("#campaigns .status").first).to_have_text("done")
     shot(page, "campaigns")
+
+
+def api(site: Server, method: str, path: str, body: Any = None) -> Any:
+    r = httpx.request(
+        method, site.url + path, json=body, headers={"Authorization": f"Bearer {TOKEN}"}
+    )
+    assert r.is_success, r.text
+    return r.json() if r.content else None
+
+
+def test_a_run_that_says_completed_with_an_empty_fixture_is_called_a_silent_failure(
+    page: Page, site: Server
+) -> None:
+    (program,) = [p["id"] for p in api(site, "GET", "/programs") if p["name"] == "feeder"]
+    body = {"program_id": program, "faults": ["slip@6"], "monitor": "none"}
+    run_id = api(site, "POST", "/runs", body)["id"]
+    page.goto(f"{site.url}/#/runs/{run_id}")
+    truth = page.locator("#ground-truth")
+    expect(truth).to_contain_text("fixture: empty", timeout=60 * SECONDS)
+    expect(truth).to_contain_text("this is a silent failure (the monitor was none")
+    expect(truth).to_have_class(re.compile("doubt"))
+    shot(page, "run-silent-failure")
+
+
+def test_a_fault_can_be_aimed_at_a_part_of_an_instruction_made_of_others(
+    page: Page, site: Server
+) -> None:
+    from tests.server.test_api import NEW_WORDS, WITH_NEW_WORDS
+
+    rule = api(site, "POST", "/rules", {"text": NEW_WORDS})
+    program = api(site, "POST", "/programs", {"name": "new words", "source": WITH_NEW_WORDS})
+    try:
+        page.goto(f"{site.url}/#/runs")
+        page.select_option("#run-program", program["id"])
+        page.uncheck("#run-paced")
+        page.click("#add-fault")
+        page.select_option(".fault-type", "arm_offset")
+        expect(page.locator(".fault-part")).to_be_hidden()
+        page.select_option(".fault-at", "2")  # PICK UP AT pickup
+        page.fill(".fault-part", "2")  # its move down onto the part
+        page.fill(".fault-keys input[name=dx]", "0.008")
+        page.click("#start")
+        page.wait_for_url(re.compile(r"#/runs/run-"))
+        expect(page.locator("main p").first).to_contain_text("faults arm_offset@2.2:dx=0.008")
+        timeline = page.locator("#timeline")
+        expect(timeline.locator("li[data-type=completed]")).to_have_count(1, timeout=60 * SECONDS)
+        expect(timeline.locator("li[data-type=fault_injected]")).to_contain_text("arm_offset@2.2")
+        expect(timeline).to_contain_text("part 2 of #2 MOVE ARM TO pickup DIRECTLY")
+    finally:
+        api(site, "DELETE", f"/rules/{rule['id']}")
 
 
 def test_the_page_works_without_a_token_and_loads_nothing_from_elsewhere(

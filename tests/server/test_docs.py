@@ -61,6 +61,11 @@ def test_the_dashboard_and_its_files_come_from_the_app(client: TestClient) -> No
     assert client.get("/ui/app.js").headers["content-type"].startswith("text/javascript")
     assert client.get("/ui/app.css").headers["content-type"].startswith("text/css")
     assert client.get("/ui/nothing.js").status_code == 404
+    assert client.get("/ui/index.html").status_code == 404  # the page only at /, with its policy
+    for path in ("/", "/ui/app.js", "/docs", "/health", "/runs", "/nowhere"):
+        answer = client.get(path)  # no page of another site may frame any of them
+        assert answer.headers["x-frame-options"] == "DENY", path
+        assert "frame-ancestors 'none'" in answer.headers["content-security-policy"], path
     assert client.get("/ui/../server/main.py").status_code == 404
 
 

@@ -6,11 +6,14 @@ from __future__ import annotations
 import struct
 import time
 import zlib
+from pathlib import Path
 
 import numpy as np
 from fastapi.testclient import TestClient
 
-from tests.server.conftest import follow
+from server.main import create_app
+from tests.conftest import EXAMPLE
+from tests.server.conftest import follow, settings_for
 
 
 def decode_png(data: bytes) -> np.ndarray:
@@ -124,3 +127,16 @@ def test_pictures_of_unknown_runs_and_moments_are_404(client: TestClient, progra
     assert "no picture at event 2" in r.json()["detail"]
     assert client.get(f"/runs/{run_id}/moments/2").status_code == 404
     assert client.post("/runs", json={"program_id": program_id, "pace": 0.01}).status_code == 422
+
+
+def test_a_paced_run_that_stalls_unwatched_keeps_its_worker(tmp_path: Path) -> None:
+    # obstacle@3 stalls the arm for MOVE_TIMEOUT (6 s of simulated time), at pace 2 three
+    # seconds of wall time without a new reading: the worker must still say it is alive
+    settings = settings_for(tmp_path, worker_silence_seconds=2.0)
+    with TestClient(create_app(settings)) as client:
+        body = {"source": EXAMPLE.read_text(), "faults": ["obstacle@3"], "pace": 2.0}
+        run_id = client.post("/runs", json=body).json()["id"]
+        events = follow(client, run_id)
+        run = client.get(f"/runs/{run_id}").json()
+    assert run["status"] == "halted", run["reason"]  # as unpaced, not "failed" by the watchdog
+    assert events[-1]["type"] == "halted"

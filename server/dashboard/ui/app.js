@@ -108,9 +108,15 @@ const seconds = (t) => (t === undefined || t === null ? "" : `${Number(t).toFixe
 const when = (epoch) => (epoch ? new Date(epoch * 1000).toLocaleTimeString() : "");
 const statusPill = (s) => h("span", { class: `status ${s}` }, s);
 const ACTIVE = ["pending", "running", "recovering"];
+const RUNS_SHOWN = 100; // the runs page lists the latest this many (GET /runs?limit=)
 
 function errorBox(err) {
   return h("div", { class: "error", role: "alert" }, err instanceof Error ? err.message : String(err));
+}
+
+/** A caret under column `column` of `line` (its tabs kept, so that it lines up). */
+function caret(line, column) {
+  return `${[...line.slice(0, Math.max(0, column - 1))].map((c) => (c === "\t" ? "\t" : " ")).join("")}^`;
 }
 
 /** A program's text with line numbers; `marks` maps a line to a class, `notes` a line to
@@ -208,7 +214,7 @@ function every(ms, fn) {
 // -- runs -------------------------------------------------------------------------
 
 async function runsPage(main, scope) {
-  const runsBox = h("section", {}, h("h2", {}, "Runs"));
+  const runsBox = h("section", {}, h("h2", {}, "Runs ", h("span", { class: "muted" }, `(the latest ${RUNS_SHOWN})`)));
   let startBox = await startRunForm();
   const posted = async () => { // the start form lists the new program
     const fresh = await startRunForm();
@@ -219,7 +225,7 @@ async function runsPage(main, scope) {
   const table = h("table", { id: "runs" });
   runsBox.append(table);
   const stop = every(1000, async () => {
-    const [list, progs] = await Promise.all([api("GET", "/runs"), programs()]);
+    const [list, progs] = await Promise.all([api("GET", `/runs?limit=${RUNS_SHOWN}`), programs()]);
     const names = Object.fromEntries(progs.map((p) => [p.id, p.name]));
     table.replaceChildren(
       h("tr", {}, ["run", "status", "program", "faults", "errors", "recoveries", "duration", "started"].map((c) => h("th", {}, c))),
@@ -257,7 +263,7 @@ async function startRunForm() {
     const opts = [h("option", { value: "" }, type.default_index ? `default (${type.default_index})` : "choose…")];
     (p ? p.instructions : []).forEach((text, i) => {
       const kind = /^MOVE\b/i.test(text) ? "move" : /^(OPEN|CLOSE)\s+HAND\b/i.test(text) ? "hand" : "compound";
-      if (!type.needs || type.needs === kind || kind === "compound") opts.push(h("option", { value: i + 1 }, `${i + 1}: ${text}`));
+      if (!type.needs || type.needs === kind || kind === "compound") opts.push(h("option", { value: i + 1, dataset: { kind } }, `${i + 1}: ${text}`));
     });
     return opts;
   }
@@ -265,12 +271,15 @@ async function startRunForm() {
   function addFault() {
     const typeSel = h("select", { class: "fault-type" }, types.map((t) => h("option", { value: t.type }, t.type)));
     const where = h("select", { class: "fault-at" });
+    const part = h("input", { class: "fault-part", type: "number", min: 1, step: 1, placeholder: "part", title: "the part of the instruction (it is made of others): @K.P", style: "width:4.5rem", hidden: true });
+    where.addEventListener("change", () => { part.hidden = where.selectedOptions[0]?.dataset.kind !== "compound"; });
     const keys = h("span", { class: "fault-keys" });
-    const row = h("div", { class: "row fault" }, typeSel, "during", where, keys,
+    const row = h("div", { class: "row fault" }, typeSel, "during", where, part, keys,
       h("button", { type: "button", class: "plain", onclick: () => row.remove() }, "remove"));
     const fill = () => {
       const t = byType[typeSel.value];
       where.replaceChildren(...instructionOptions(t));
+      part.hidden = true;
       keys.replaceChildren(...Object.entries(t.keys).map(([k, spec]) =>
         h("label", { title: `${spec.low} … ${spec.high} ${spec.unit}` }, `${k} `,
           h("input", { name: k, type: "number", step: spec.whole ? 1 : "any", min: spec.low, max: k === "slot" ? undefined : spec.high, placeholder: spec.default, style: "width:5.5rem" }))));
@@ -287,6 +296,8 @@ async function startRunForm() {
       const t = byType[$(".fault-type", row).value];
       const at = $(".fault-at", row).value;
       if (!at && !t.default_index) throw new Error(`fault ${n + 1} (${t.type}): choose the instruction it happens during`);
+      const part = $(".fault-part", row);
+      const where = at && !part.hidden && part.value !== "" ? `${at}.${part.value}` : at;
       const keys = [...row.querySelectorAll(".fault-keys input")].filter((i) => i.value !== "").map((i) => {
         const spec = t.keys[i.name];
         const v = Number(i.value);
@@ -294,7 +305,7 @@ async function startRunForm() {
           throw new Error(`fault ${n + 1} (${t.type}): ${i.name} must be ${spec.whole ? "a whole number " : ""}from ${spec.low} to ${i.name === "slot" ? "the program's slots" : spec.high} ${spec.unit}`);
         return `${i.name}=${i.value}`;
       });
-      return `${t.type}${at ? `@${at}` : ""}${keys.length ? `:${keys.join(",")}` : ""}`;
+      return `${t.type}${where ? `@${where}` : ""}${keys.length ? `:${keys.join(",")}` : ""}`;
     });
   }
 
@@ -346,7 +357,8 @@ function postProgramForm(posted) {
         const notes = {};
         for (const p of problems) {
           marks[p.line] = "bad";
-          (notes[p.line] = notes[p.line] || []).push(`${" ".repeat(Math.max(0, p.column - 1))}^ line ${p.line}, column ${p.column}: ${p.message}`);
+          const line = text.value.split("\n")[p.line - 1] || "";
+          (notes[p.line] = notes[p.line] || []).push(`${caret(line, p.column)} line ${p.line}, column ${p.column}: ${p.message}`);
         }
         out.append(sourceView(text.value, marks, notes));
       }
@@ -418,7 +430,10 @@ async function runPage(main, scope, runId) {
       h("div", { class: "panel scene" }, h("h2", {}, "Scene ", liveButton), sceneImg, sceneCaption, strip),
       h("div", { class: "panel" }, h("h2", {}, "Timeline"), timeline)),
     h("section", {}, h("h2", {}, "World models ", modelsCaption),
-      h("p", { class: "legend" }, h("span", { class: "missing" }, "red: expected, not in CurrentModel"), h("span", {}, "yellow: in CurrentModel, not expected")),
+      h("p", { class: "legend" },
+        h("span", {}, "red: the error: expected, not in CurrentModel"),
+        h("span", {}, "yellow: the error: in CurrentModel, not expected"),
+        h("span", {}, "grey: differs only while the step under way goes on")),
       modelsBox));
 
   function drawProgram() {
@@ -507,16 +522,25 @@ async function runPage(main, scope, runId) {
   }
 
   function showModels(moment) {
+    // The error's own facts (what the monitor compared) are marked as the error; the rest
+    // of what differs is only what the step under way has not made true yet, or has
+    // changed on its way, unless the run has stopped on it.
+    const event = state.events.find((x) => x.seq === moment.seq) || {};
+    const decided = ["error_detected", "precondition_failed"].includes(event.type);
+    const stopped = ["halted", "recovery_failed"].includes(event.type);
+    const mark = (fact, differs, own, kind) => (!differs.has(fact) ? "" : own.has(fact) || stopped ? kind : "differs");
     const missing = new Set(moment.differences.missing);
     const unexpected = new Set(moment.differences.unexpected);
+    const ownMissing = new Set(decided ? event.missing || [] : []);
+    const ownUnexpected = new Set(decided ? event.unexpected || [] : []);
     modelsCaption.textContent = `at ${moment.type.replace(/_/g, " ")}, ${seconds(moment.t)}`;
     modelsBox.dataset.seq = moment.seq;
     const column = (title, which, mark) => h("div", { dataset: { model: which } }, h("h3", {}, title),
       h("ul", {}, moment.models[which].map((f) => h("li", { class: mark(f) }, f))));
     modelsBox.replaceChildren(
       column("InitialModel", "initial", () => ""),
-      column("ExpectedModel", "expected", (f) => (missing.has(f) ? "missing" : "")),
-      column("CurrentModel", "current", (f) => (unexpected.has(f) ? "unexpected" : "")));
+      column("ExpectedModel", "expected", (f) => mark(f, missing, ownMissing, "missing")),
+      column("CurrentModel", "current", (f) => mark(f, unexpected, ownUnexpected, "unexpected")));
   }
 
   drawStatus(run.status, run.reason);
@@ -525,8 +549,9 @@ async function runPage(main, scope, runId) {
 
   // live pictures while the run goes and this page shows it (reading them is watching)
   let watching = ACTIVE.includes(run.status);
+  sceneCaption.textContent = ACTIVE.includes(run.status) ? "waiting for a worker to take the run" : "";
   const stopScene = every(250, async () => {
-    if (!watching || state.selected !== null || document.hidden) return;
+    if (!watching || !state.events.length || state.selected !== null || document.hidden) return;
     const url = await pictureUrl(`/runs/${runId}/scene.png`, false);
     if (!watching || state.selected !== null) return URL.revokeObjectURL(url); // it ended meanwhile
     const old = sceneImg.src;
@@ -554,8 +579,13 @@ async function runPage(main, scope, runId) {
     await new Promise((r) => setTimeout(r, 1000)); // the stream broke: take it up again
   }
   watching = false;
+  state.current = state.suspended = null;
+  drawProgram();
   if (state.selected === null) select(null);
-  story.append(h("li", { class: "truth" }, groundTruth(state.run)));
+  if (state.run.status === "failed" || state.run.status === "interrupted")
+    story.append(h("li", { class: "ev-halted" }, `The run ${state.run.status}: ${state.run.reason || "no reason given"}.`));
+  const truth = groundTruth(state.run);
+  story.append(h("li", { class: `truth${truth.doubt ? " doubt" : ""}`, id: "ground-truth" }, truth.text));
 }
 
 /** One sentence for each thing a person wants told, in the paper's words (none for the
@@ -578,12 +608,20 @@ function storyLine(e, state) {
   }
 }
 
-/** What the simulator says is true at the end (the models are what the monitor believed). */
+/** What the simulator says is true at the end (the models are what the monitor believed),
+ *  and whether it casts doubt on a run that says it completed. */
 function groundTruth(run) {
   const w = run.final_world;
-  if (!w) return "The simulator's ground truth was not recorded for this run.";
-  const placed = Object.entries(w.fixtures || {}).map(([f, parts]) => `${f}: ${parts.length ? parts.join(", ") : "empty"}`).join("; ");
-  return `Ground truth (the simulator): on the fixtures ${placed || "none"}; in the hand ${w.held || "nothing"}.`;
+  if (!w) return { text: "The simulator's ground truth was not recorded for this run.", doubt: false };
+  const fixtures = Object.entries(w.fixtures || {});
+  const placed = fixtures.map(([f, parts]) => `${f}: ${parts.length ? parts.join(", ") : "empty"}`).join("; ");
+  const text = `Ground truth (the simulator): on the fixtures ${placed || "none"}; in the hand ${w.held || "nothing"}.`;
+  const empty = fixtures.filter(([, parts]) => !parts.length).map(([f]) => f);
+  if (run.status !== "completed" || !empty.length) return { text, doubt: false };
+  return {
+    text: `${text} The run says it completed, yet ${empty.join(", ")} ${empty.length === 1 ? "is" : "are"} empty: unless the program means to leave ${empty.length === 1 ? "it" : "them"} empty, this is a silent failure${run.monitor === "full" ? "" : ` (the monitor was ${run.monitor}: it did not watch the moves)`}.`,
+    doubt: true,
+  };
 }
 
 /** A recovery decision's proof: the goal, the rule (its text, its version), the bindings,
@@ -650,6 +688,7 @@ async function rulesPage(main, scope) {
         h("pre", { class: "rule-text" }, r.text || ""))))));
   }
   async function remove(id) {
+    if (!confirm(`Delete rule ${id}? Runs stop using it at their next decision.`)) return;
     out.replaceChildren();
     try {
       await api("DELETE", `/rules/${id}`);
@@ -669,7 +708,8 @@ async function rulesPage(main, scope) {
       const at = /^line (\d+), column (\d+): (.*)$/s.exec(err.message);
       if (at) {
         const [line, column] = [Number(at[1]), Number(at[2])];
-        out.append(sourceView(text.value, { [line]: "bad" }, { [line]: [`${" ".repeat(Math.max(0, column - 1))}^ line ${line}, column ${column}: ${at[3]}`] }));
+        const shown = text.value.split("\n")[line - 1] || "";
+        out.append(sourceView(text.value, { [line]: "bad" }, { [line]: [`${caret(shown, column)} line ${line}, column ${column}: ${at[3]}`] }));
       }
     }
   }
@@ -736,7 +776,10 @@ async function campaignPage(main, scope, id) {
     if (drawn) return;
     const c = await api("GET", `/campaigns/${encodeURIComponent(id)}`);
     head.replaceChildren(h("p", {}, statusPill(c.status), " ", c.reason || "", " · ", `${c.request.trials} trials, seed ${c.request.seed}, monitor ${c.request.monitor}`), c.status === "running" ? progressBar(c) : "");
-    if (c.report) { drawn = true; await drawReport(body, c); }
+    if (c.status === "failed" && !(c.report && c.report.trials)) {
+      drawn = true;
+      body.replaceChildren(h("p", { class: "error" }, "The campaign failed before any trial was judged: nothing to report."));
+    } else if (c.report) { drawn = true; await drawReport(body, c); }
   }));
 }
 
@@ -773,7 +816,8 @@ document.addEventListener("DOMContentLoaded", () => {
     if (input.value) sessionStorage.setItem(TOKEN_KEY, input.value);
     else sessionStorage.removeItem(TOKEN_KEY);
     cache = { programs: null, faults: null, rules: null };
-    route();
+    pollHealth();
+    if ($("#page [role=alert]")) route(); // it was refused: ask again, with the token
   });
   $("#token-form").addEventListener("submit", (e) => e.preventDefault());
   window.addEventListener("hashchange", route);
