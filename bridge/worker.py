@@ -42,12 +42,15 @@ import threading
 import time
 import traceback
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from bridge.errors import RepriseError
 from bridge.kb import KnowledgeBase
 from sim import camera
-from sim.world import TIME_STEP
+from sim.world import TIME_STEP, World
+
+if TYPE_CHECKING:
+    from bridge.monitor import Monitor
 
 BEAT_SECONDS = 1.0  # a busy worker says it is alive at least this often
 # A run's models change at nearly every look (sensor noise), and putting them in words
@@ -294,7 +297,7 @@ class _Scene:
     """What a live run shows of itself: a picture of each key moment, with the models
     then; live pictures while someone watches; and the pace of a run meant to be watched."""
 
-    def __init__(self, kb: _SyncedKnowledgeBase, send: Any, job: RunJob, monitor: Any) -> None:
+    def __init__(self, kb: _SyncedKnowledgeBase, send: Any, job: RunJob, monitor: Monitor) -> None:
         self.kb = kb
         self.send = send
         self.job = job
@@ -323,7 +326,7 @@ class _Scene:
         )
         self.send(PictureMsg(run_id, picture))
 
-    def period(self, world: Any) -> None:
+    def period(self, world: World) -> None:
         """Once a control period while the robot moves: say the worker is alive (a move
         that stalls asks the knowledge base nothing while its readings stay the same, and
         at a slow pace that lasts), keep the pace, and take a live picture when one is due."""

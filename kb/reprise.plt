@@ -35,6 +35,17 @@ test(grasp_goes_as_expected, [setup(start(r_api)), cleanup(end_run(r_api))]) :-
     O.missing == [], O.unexpected == [],
     models(r_api, M),
     memberchk("object_picked_up_at = pickup", M.current).
+test(differences_within_tolerance, [setup(start(r_api)), cleanup(end_run(r_api))]) :-
+    differences(r_api, D0),
+    D0.missing == [], D0.unexpected == [],
+    expect(r_api, program, 2, _),     % ExpectedModel: the world after the grasp
+    differences(r_api, D1),
+    memberchk("object_held", D1.missing),
+    memberchk("clear_hand", D1.unexpected),
+    readings([left, right], 0.0509, 0.04, [0.4503, -0.2002, 0.025], R),  % sensor noise
+    observe(r_api, program, 2, after, R, _),
+    differences(r_api, D2),
+    D2.missing == [], D2.unexpected == [].
 test(lost_while_moving_is_recovered, [setup(start(r_api)), cleanup(end_run(r_api))]) :-
     expect(r_api, program, 2, _),
     readings([left, right], 0.0509, 0.04, [0.45, -0.2, 0.025], R1),

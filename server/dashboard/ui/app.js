@@ -597,7 +597,11 @@ function storyLine(e, state) {
     case "fault_missed": return `The fault ${e.fault} did not happen: ${e.reason}.`;
     case "error_detected": return `${seconds(e.t)}: the monitor found an error ${e.phase} ${at(e.instruction)}: CurrentModel differs from ExpectedModel (${facts(e)}). The program is suspended.`;
     case "precondition_failed": return `${seconds(e.t)}: before instruction ${e.instruction}, its preconditions do not hold (${facts(e)}). The program is suspended.`;
-    case "recovery_planned": return `${seconds(e.t)}: to obtain ${e.goal}, the recovery rule ${e.rule} applies${Object.keys(e.bindings || {}).length ? ` with ${Object.entries(e.bindings).map(([k, v]) => `${k} = ${v}`).join(", ")}` : ""}: ${(e.steps || []).length} actions.`;
+    case "recovery_planned": {
+      const known = (e.proof && e.proof.computed) || [];
+      const bound = Object.entries(e.bindings || {}).map(([k, v]) => `${k} = ${v}`).join(", ");
+      return `${seconds(e.t)}: to obtain ${e.goal}, the recovery rule ${e.rule} applies${bound ? ` with ${bound}` : ""}${known.length ? `, knowing that ${known.join(" and ")}` : ""}: ${(e.steps || []).length} actions (${(e.steps || []).join("; ")}).`;
+    }
     case "recovery_succeeded": return `${seconds(e.t)}: the recovery worked: the world is as the program expects again.`;
     case "recovery_failed": return `${seconds(e.t)}: the recovery did not work: ${e.reason}.`;
     case "resumed": return `${seconds(e.t)}: the program resumed at instruction ${e.at} (${e.text}).`;
