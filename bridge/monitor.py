@@ -133,17 +133,24 @@ def _resume_kind(plan: dict[str, Any], phase: str) -> str:
     return "next"
 
 
-def parse_faults(specs: list[str], program: Program) -> list[sim_faults.Fault]:
-    """Parse fault specs against ``program`` (its instructions and feeder slots).
+def parse_faults(
+    specs: list[str], program: Program, kb: KnowledgeBase | None = None
+) -> list[sim_faults.Fault]:
+    """Parse fault specs against ``program`` (its instructions and feeder slots; with
+    ``kb``, the parts of its instructions made of others, where they are known before
+    the run).
 
     Raises:
         FaultSpecError: naming the spec, the key and what is wrong.
     """
     sizes = [size for _, _, size, slot in layout_of(program).parts if slot is not None]
+    parts = None
+    if kb is not None and "compound" in program.kinds:
+        parts = kb.part_kinds(program.kb_declarations(), program.kb_instructions())
     result = []
     for spec in specs:
         try:
-            result.append(sim_faults.parse_fault(spec, list(program.kinds), sizes))
+            result.append(sim_faults.parse_fault(spec, list(program.kinds), sizes, parts))
         except sim_faults.FaultSpecError as e:
             raise FaultSpecError(str(e)) from None
     return result
@@ -211,7 +218,7 @@ class Monitor:
             )
         if self.look_steps < 1:
             raise RepriseError(f"look_steps {self.look_steps}: expected 1 or more")
-        self._faults = parse_faults(self.faults, self.program)
+        self._faults = parse_faults(self.faults, self.program, self.kb)
         self._noise = Noise(np.random.default_rng(self.seed))  # the same for the same seed
         self._sensors: Sensors | None = None
         self._recoveries = 0

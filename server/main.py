@@ -30,7 +30,7 @@ from bridge.errors import (
 from bridge.kb import KnowledgeBase
 from server import schemas
 from server.campaigns import CampaignManager
-from server.guards import GuardedH11, RequestGuard
+from server.guards import FRAME_POLICY, NOT_FRAMED, GuardedH11, RequestGuard
 from server.routes import campaigns, faults, programs, rules, runs
 from server.services import RuleBook, RunManager
 from server.settings import Settings
@@ -187,9 +187,10 @@ def create_app(settings: Settings | None = None, store: Store | None = None) -> 
     @app.exception_handler(Exception)
     async def unexpected(request: Request, exc: Exception) -> JSONResponse:
         log.exception("unexpected error in %s %s", request.method, request.url.path)
-        return JSONResponse(
+        return JSONResponse(  # answered outside the guards: it says what they would
             {"detail": f"internal error ({type(exc).__name__}); the service stays up"},
             status_code=500,
+            headers={k.decode(): v.decode() for k, v in (*NOT_FRAMED, FRAME_POLICY)},
         )
 
     return app

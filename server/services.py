@@ -292,7 +292,7 @@ class RunManager:
             FaultSpecError for bad faults, BusyError when the queue is full,
             StorageError when it cannot be stored (then nothing is queued).
         """
-        parse_faults(faults, program)  # bad specs are refused before anything is stored
+        parse_faults(faults, program, self.kb)  # bad specs: refused before anything is stored
         with self._lock:
             waiting = max(0, len(self._active) - self.settings.max_concurrent_runs)
             if waiting >= self.settings.max_pending_runs:
@@ -546,7 +546,10 @@ class RunManager:
         active = self._active.get(rid)
         if active is not None and not active.done:
             now = time.monotonic()
-            if active.watched_until - now < WATCH_SECONDS / 2:  # ask again before it lapses
+            started = active.worker is not None  # before that, there is nobody to ask
+            if (
+                started and active.watched_until - now < WATCH_SECONDS / 2
+            ):  # again, before it lapses
                 active.watched_until = now + WATCH_SECONDS
                 self.executor.watch(rid, WATCH_SECONDS)
             if active.live_picture is not None:

@@ -285,7 +285,12 @@ class Fault:
         return effect
 
 
-def parse_fault(spec: str, kinds: list[str], slot_sizes: Sequence[float] = ()) -> Fault:
+def parse_fault(
+    spec: str,
+    kinds: list[str],
+    slot_sizes: Sequence[float] = (),
+    part_kinds: Sequence[Sequence[str]] | None = None,
+) -> Fault:
     """Parse one fault spec against a program.
 
     Args:
@@ -294,6 +299,9 @@ def parse_fault(spec: str, kinds: list[str], slot_sizes: Sequence[float] = ()) -
         kinds: For each instruction of the program, in order, its kind
             (``move``, ``hand`` or ``compound``).
         slot_sizes: The size of the part in each feeder slot, slot 1 first.
+        part_kinds: For each instruction, the kinds of its parts when they are
+            known before a run ([] when not, or when it has none): a part
+            beyond them, or of the wrong kind, is refused too.
 
     Raises:
         FaultSpecError: naming the spec, the key and what is wrong with it.
@@ -306,7 +314,7 @@ def parse_fault(spec: str, kinds: list[str], slot_sizes: Sequence[float] = ()) -
     if ftype is None:
         known = ", ".join(sorted(FAULT_TYPES))
         raise FaultSpecError(f"fault {spec!r}: unknown type {name!r} (known: {known})")
-    index, part = _position(spec, ftype, m["index"], kinds)
+    index, part = _position(spec, ftype, m["index"], kinds, part_kinds)
     params = {key: k.default for key, k in ftype.keys.items()}
     for item in (m["params"] or "").split(","):
         if not item.strip():
@@ -327,7 +335,11 @@ def parse_fault(spec: str, kinds: list[str], slot_sizes: Sequence[float] = ()) -
 
 
 def _position(
-    spec: str, ftype: FaultType, text: str | None, kinds: list[str]
+    spec: str,
+    ftype: FaultType,
+    text: str | None,
+    kinds: list[str],
+    part_kinds: Sequence[Sequence[str]] | None,
 ) -> tuple[int, int | None]:
     """The instruction (and part) INDEX names."""
     if text is None:
@@ -354,6 +366,18 @@ def _position(
             f"fault {spec!r}: instruction {index} is not defined by other instructions: "
             f"it has no part {part}"
         )
+    parts = part_kinds[index - 1] if part_kinds is not None and part is not None else ()
+    if part is not None and parts:
+        if part > len(parts):
+            raise FaultSpecError(
+                f"fault {spec!r}: instruction {index} is made of {len(parts)} instructions, "
+                f"there is no part {part}"
+            )
+        if ftype.needs is not None and parts[part - 1] != ftype.needs:
+            raise FaultSpecError(
+                f"fault {spec!r}: {ftype.name} happens during {KIND_NAMES[ftype.needs]} "
+                f"instruction; part {part} of instruction {index} is not one"
+            )
     if ftype.needs is not None and part is None:
         if kind == "compound":
             raise FaultSpecError(

@@ -74,7 +74,8 @@ def test_the_same_runs_give_the_same_events_on_local_workers_and_on_ray() -> Non
     assert [(e["rule"], e["rules_in_force"]) for e in planned] == [("reopen_user", 1)]
     assert all(e.get("rule") != "reopen_user" for e in local.events["without"])
     assert local.models["slip"] > 0
-    assert local.pictures["slip"][0] == 1  # the start, then the key moments (nobody watched)
+    assert local.pictures["slip"][0] == 1  # the start, then the key moments
+    assert None not in local.pictures["slip"]  # and no live picture: nobody watched
     for run_id in ("slip", "squeeze", "without"):
         assert ray.events[run_id] == local.events[run_id], run_id
         assert ray.pictures[run_id] == local.pictures[run_id], run_id

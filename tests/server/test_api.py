@@ -305,14 +305,14 @@ def test_a_fault_aimed_at_a_part_strikes_there(client: TestClient) -> None:
     assert (error["instruction"], error["part"]) == (2, 2)
     assert [e["rule"] for e in events if e["type"] == "recovery_planned"] == ["arm_small_error"]
     assert client.get(f"/runs/{run['id']}").json()["final_world"]["on_fixture"] == ["cube1"]
-    # a part that is not a MOVE: the slip cannot happen there, and the trace says so
-    missed = client.post("/runs", json={"source": WITH_NEW_WORDS, "faults": ["slip@2.1"]}).json()
-    events = follow(client, missed["id"])
-    (why,) = [e for e in events if e["type"] == "fault_missed"]
-    assert why["reason"] == "part 1 of instruction 2 is not a MOVE: slip cannot happen there"
-    assert not [e for e in events if e["type"] == "fault_injected"]
-    r = client.post("/runs", json={"source": WITH_NEW_WORDS, "faults": ["slip@2"]})
-    assert r.status_code == 422 and "name the part during which slip happens, @2.P" in r.text
+    # a part that is not a MOVE, or none at all: refused before the run, as for instructions
+    for spec, why in [
+        ("slip@2.1", "slip happens during a MOVE instruction; part 1 of instruction 2 is not one"),
+        ("arm_offset@2.4", "instruction 2 is made of 3 instructions, there is no part 4"),
+        ("slip@2", "name the part during which slip happens, @2.P"),
+    ]:
+        r = client.post("/runs", json={"source": WITH_NEW_WORDS, "faults": [spec]})
+        assert r.status_code == 422 and why in r.json()["detail"], (spec, r.text)
 
 
 def test_built_in_rules_cannot_be_deleted(client: TestClient) -> None:

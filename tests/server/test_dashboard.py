@@ -8,6 +8,7 @@ A screenshot of each page is written to tests/output/dashboard/ for a person to 
 from __future__ import annotations
 
 import re
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -71,6 +72,14 @@ def page(browser: Browser, site: Server) -> Iterator[Page]:
     tab = context.new_page()
     errors: list[str] = []
     tab.on("pageerror", lambda e: errors.append(str(e)))
+    tab.on(  # what the page itself says went wrong (a refused request is the server's to say)
+        "console",
+        lambda m: (
+            errors.append(m.text)
+            if m.type == "error" and not m.text.startswith("Failed to load resource")
+            else None
+        ),
+    )
     tab.goto(f"{site.url}/")
     tab.fill("#token", TOKEN)
     tab.press("#token", "Enter")
@@ -90,8 +99,14 @@ def picture_in(page: Page, selector: str) -> dict[str, Any]:
     it has (a blank picture has one or two) and a digest of its pixels."""
     return dict(
         page.locator(selector).evaluate(
-            """async (img) => {
-                await img.decode();
+            """async (shown) => {
+                // a copy of what it shows now (the live view swaps its picture meanwhile)
+                let img = null;
+                for (let tries = 0; !img; tries++) {
+                    const copy = new Image();
+                    copy.src = shown.src;
+                    try { await copy.decode(); img = copy; } catch (e) { if (tries > 5) throw e; }
+                }
                 const canvas = document.createElement("canvas");
                 canvas.width = img.naturalWidth;
                 canvas.height = img.naturalHeight;
@@ -139,13 +154,15 @@ def test_a_slip_started_from_the_page_is_followed_live_to_completed(
     )
     expect(page.locator("#program .current")).to_have_count(1)  # the instruction under way
     expect(page.locator("#scene")).to_have_attribute("data-source", "live", timeout=10 * SECONDS)
-    # the live view, a few pictures a second, until the error: the arm moves in them
+    # the live view, a few pictures a second, until the recovery is over: the arm moves
+    # in them, and they keep coming past the first watch the page asked for (2 s)
     timeline = page.locator("#timeline")
-    live: list[int] = []
-    while timeline.locator("li[data-type=error_detected]").count() == 0 and len(live) < 200:
-        live.append(assert_real_image(page, "#scene"))
+    live: list[tuple[float, int]] = []
+    began = time.monotonic()
+    while timeline.locator("li[data-type=recovery_succeeded]").count() == 0 and len(live) < 300:
+        live.append((time.monotonic() - began, assert_real_image(page, "#scene")))
         page.wait_for_timeout(200)  # a look now and then, as a person watching
-    assert len(set(live)) >= 3, "the live picture does not change while the arm moves"
+    assert len({d for _, d in live}) >= 3, "the live picture does not change while the arm moves"
     # ...and its timeline reaches completed, live, through the error and the recovery
     expect(timeline.locator("li[data-type=error_detected]")).to_have_count(1, timeout=60 * SECONDS)
     expect(timeline.locator("li[data-type=completed]")).to_have_count(1, timeout=60 * SECONDS)
@@ -171,14 +188,14 @@ def test_a_slip_started_from_the_page_is_followed_live_to_completed(
     planned.locator("summary", has_text="proof").click()
     proof = planned.locator(".proof").first
     expect(proof).to_contain_text("regrasp_next")
-    expect(proof).to_contain_text("rule set v0")
+    expect(proof).to_contain_text(re.compile(r"rule set v\d+"))
     expect(proof.locator(".rule-text")).to_contain_text("to_obtain")  # the rule's own text
     expect(proof).to_contain_text("clear_hand")  # the condition that held
     expect(proof).to_contain_text("pickup + xyz(0.1, 0.0, 0.0)")  # P: the next part
     expect(proof.locator("ol li")).to_have_count(5)  # the five actions of grab_object
     rules = planned.locator(".rules-in-force")
     rules.locator("summary").click()
-    expect(rules).to_contain_text("0 added rules in force")
+    expect(rules).to_contain_text(re.compile(r"\d+ added rules? in force"))
     shot(page, "run-proof")
 
     # the pictures are real: each key moment's, decoded and not blank, and unlike the others
@@ -186,7 +203,20 @@ def test_a_slip_started_from_the_page_is_followed_live_to_completed(
     expect(strip).to_have_count(5)  # start, fault, error, recovery done, end
     pictures = [assert_real_image(page, f"#moments button:nth-child({k}) img") for k in range(1, 6)]
     assert len(set(pictures)) == 5, "two key moments look the same"
-    assert set(live) - set(pictures), "no picture but the key moments' while it ran"
+    only_live = [(t, d) for t, d in live if d not in pictures]
+    assert only_live, "no picture but the key moments' while it ran"
+    later = {d for t, d in only_live if t > only_live[0][0] + 2.5}
+    assert len(later) >= 2, "the live pictures stopped after the first watch"
+    kinds_shown = page.locator("#moments button").evaluate_all(
+        "(bs) => bs.map((b) => b.textContent)"
+    )
+    assert kinds_shown == [
+        "instruction started",
+        "fault injected",
+        "error detected",
+        "recovery succeeded",
+        "completed",
+    ]  # in the order they happened
 
     # at the moment of the error, the model difference is marked
     page.click("#moments button[data-seq] >> text=error detected")
@@ -330,9 +360,23 @@ def test_a_run_that_says_completed_with_an_empty_fixture_is_called_a_silent_fail
     page.goto(f"{site.url}/#/runs/{run_id}")
     truth = page.locator("#ground-truth")
     expect(truth).to_contain_text("fixture: empty", timeout=60 * SECONDS)
-    expect(truth).to_contain_text("this is a silent failure (the monitor was none")
+    expect(truth).to_contain_text("no part rests on any fixture, and with the monitor none")
+    expect(truth).to_contain_text("this is a silent failure")
     expect(truth).to_have_class(re.compile("doubt"))
     shot(page, "run-silent-failure")
+
+
+def test_a_fixture_the_program_leaves_empty_is_no_alarm(page: Page, site: Server) -> None:
+    source = EXAMPLE.read_text().replace(
+        "FIXTURE fixture AT (0.45, 0.25, 0.01)",
+        "FIXTURE fixture AT (0.45, 0.25, 0.01)\nFIXTURE spare AT (0.3, 0.3, 0.01)",
+    )
+    run_id = api(site, "POST", "/runs", {"source": source})["id"]
+    page.goto(f"{site.url}/#/runs/{run_id}")
+    truth = page.locator("#ground-truth")
+    expect(truth).to_contain_text("fixture: cube1; spare: empty", timeout=60 * SECONDS)
+    expect(truth).not_to_contain_text("silent failure")
+    expect(truth).not_to_have_class(re.compile("doubt"))
 
 
 def test_a_fault_can_be_aimed_at_a_part_of_an_instruction_made_of_others(

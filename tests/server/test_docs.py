@@ -76,3 +76,18 @@ def test_the_dashboard_needs_no_token_where_reads_do(tmp_path: Path) -> None:
         assert c.get("/").status_code == 200
         assert c.get("/ui/app.js").status_code == 200
         assert c.get("/ui/app.css").status_code == 200
+
+
+def test_an_internal_error_is_not_framed_either(tmp_path: Path) -> None:
+    app = create_app(settings_for(tmp_path))
+
+    @app.get("/boom")
+    def boom() -> None:
+        raise RuntimeError("a fault of ours")
+
+    with TestClient(app, raise_server_exceptions=False) as c:
+        answer = c.get("/boom")
+    assert answer.status_code == 500
+    assert "internal error (RuntimeError)" in answer.json()["detail"]
+    assert answer.headers["x-frame-options"] == "DENY"
+    assert answer.headers["content-security-policy"] == "frame-ancestors 'none'"

@@ -9,6 +9,7 @@ import zlib
 from pathlib import Path
 
 import numpy as np
+import pytest
 from fastapi.testclient import TestClient
 
 from server.main import create_app
@@ -92,29 +93,75 @@ def test_key_moments_of_a_slip_are_pictured_with_their_models(
     )
 
 
-def test_a_watched_run_sends_live_pictures_and_a_paced_run_keeps_time(
+def test_a_watched_run_sends_live_pictures_as_long_as_it_is_watched(
     client: TestClient, program_id: str
 ) -> None:
-    r = client.post("/runs", json={"program_id": program_id, "pace": 4.0})
+    r = client.post("/runs", json={"program_id": program_id, "pace": 1.5})
     assert r.status_code == 201, r.text
     run_id = r.json()["id"]
     began = time.monotonic()
-    seen: set[bytes] = set()
+    seen: list[tuple[float, bytes]] = []
     while client.get(f"/runs/{run_id}").json()["status"] in ("pending", "running"):
         r = client.get(f"/runs/{run_id}/scene.png")
         if r.status_code == 200:
             assert_real_picture(r.content)
-            seen.add(r.content)
+            seen.append((time.monotonic() - began, r.content))
         time.sleep(0.1)  # a viewer's poll, not a wait for something to happen
-    took = time.monotonic() - began
     events = client.get(f"/runs/{run_id}/trace").json()["events"]
-    simulated = events[-1]["t"]
     assert events[-1]["type"] == "completed"
-    # 9 s of simulated time at 4x the robot's speed: no less than 2.2 s of wall time
-    assert took >= simulated / 4.0 * 0.9, (took, simulated)
-    # live pictures differ from the key moments': more than the start and the end
+    # live pictures differ from the key moments', and keep coming past the first watch
+    # (2 s): 9 s of simulated time at pace 1.5 take 6.1 s at least
     keys = {client.get(e["picture"]).content for e in events if "picture" in e}
-    assert len(seen - keys) >= 2, "no live pictures while the run was watched"
+    live = [(t, png) for t, png in seen if png not in keys]
+    assert len({png for _, png in live}) >= 2, "no live pictures while it was watched"
+    first = live[0][0]
+    later = {png for t, png in live if t > first + 2.2}
+    assert len(later) >= 2, "they stopped after the first watch"
+
+
+class _Clock:
+    """A wall clock for _Scene that moves only when told (or waited on)."""
+
+    def __init__(self) -> None:
+        self.now = 100.0
+        self.waits: list[float] = []
+
+    def monotonic(self) -> float:
+        return self.now
+
+    def wait(self, seconds: float) -> bool:
+        self.waits.append(seconds)
+        self.now += seconds
+        return False
+
+
+def test_a_paced_run_keeps_to_its_pace_and_an_unpaced_one_never_waits(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from types import SimpleNamespace
+
+    from bridge import worker
+    from bridge.worker import RunJob
+    from sim.world import CONTROL_STEPS, TIME_STEP
+
+    for pace in (None, 0.5, 2.0):
+        clock = _Clock()
+        monkeypatch.setattr(worker.time, "monotonic", clock.monotonic)
+        monitor = SimpleNamespace(cancel=SimpleNamespace(wait=clock.wait), world=None)
+        kb = SimpleNamespace(beat=lambda: None)
+        job = RunJob("r", "", (), 0, "full", pace=pace)
+        scene = worker._Scene(kb, lambda message: None, job, monitor)  # type: ignore[arg-type]
+        world = SimpleNamespace(steps=0)
+        start = clock.now
+        for _ in range(300):  # 10 s of simulated time; each period costs 2 ms to compute
+            world.steps += CONTROL_STEPS
+            clock.now += 0.002
+            scene.period(world)  # type: ignore[arg-type]
+        simulated = (world.steps - CONTROL_STEPS) * TIME_STEP
+        if pace is None:
+            assert clock.waits == []
+        else:  # the wall clock has kept to simulated time / pace, within a period
+            assert abs((clock.now - start) - simulated / pace) < CONTROL_STEPS * TIME_STEP / pace
 
 
 def test_pictures_of_unknown_runs_and_moments_are_404(client: TestClient, program_id: str) -> None:

@@ -104,6 +104,7 @@ async function readStream(path, after, onEvent, signal) {
   }
 }
 
+const plural = (n, word) => `${n} ${word}${n === 1 ? "" : "s"}`;
 const seconds = (t) => (t === undefined || t === null ? "" : `${Number(t).toFixed(2)} s`);
 const when = (epoch) => (epoch ? new Date(epoch * 1000).toLocaleTimeString() : "");
 const statusPill = (s) => h("span", { class: `status ${s}` }, s);
@@ -420,6 +421,7 @@ async function runPage(main, scope, runId) {
   const modelsCaption = h("span", { class: "muted", id: "models-caption" });
 
   const story = h("ol", { class: "story", id: "story" });
+  let after = 0; // the seq of the last event shown
   main.append(
     h("h1", {}, "Run ", h("span", { class: "mono" }, run.id), " ", statusBox, " ", cancel),
     h("p", {}, `Program ${prog ? prog.name : "(source)"} · faults ${run.faults.join(" ") || "none"} · seed ${run.seed} · monitor ${run.monitor}`),
@@ -438,8 +440,8 @@ async function runPage(main, scope, runId) {
 
   function drawProgram() {
     const marks = {};
-    if (state.suspended) marks[lines[state.suspended - 1]] = "suspended";
     if (state.current) marks[lines[state.current - 1]] = "current";
+    if (state.suspended) marks[lines[state.suspended - 1]] = "suspended"; // while a recovery runs
     program.replaceChildren(sourceView(run.source, marks));
     partsBox.replaceChildren(...state.parts.map((p, i) => h("li", { class: i + 1 === state.part ? "current" : "" }, p)));
     const line = program.querySelector(".current");
@@ -454,6 +456,8 @@ async function runPage(main, scope, runId) {
   }
 
   function follow(e) {
+    if (e.seq <= after) return; // seen already (the stream was taken up again)
+    after = e.seq;
     state.events.push(e);
     if (state.events.length === 1 && ACTIVE.includes(state.run.status)) drawStatus("running");
     if (e.type === "instruction_started") {
@@ -491,14 +495,24 @@ async function runPage(main, scope, runId) {
     return li;
   }
 
+  function latestMoment() {
+    const seqs = [...state.moments.keys()];
+    return seqs.length ? state.moments.get(Math.max(...seqs)) : undefined;
+  }
+
   async function addMoment(e) {
     const moment = await api("GET", e.moment);
     state.moments.set(e.seq, moment);
     const img = h("img", { alt: e.type });
-    strip.append(h("button", { dataset: { seq: e.seq }, title: `${e.type} at ${seconds(e.t)}`, onclick: () => select(e.seq) }, img, `${e.type.replace(/_/g, " ")}`));
+    const thumb = h("button", { dataset: { seq: e.seq }, title: `${e.type} at ${seconds(e.t)}`, onclick: () => select(e.seq) }, img, `${e.type.replace(/_/g, " ")}`);
+    const later = [...strip.children].find((b) => Number(b.dataset.seq) > e.seq);
+    strip.insertBefore(thumb, later || null); // in the order of the events
     img.src = await pictureUrl(e.picture);
-    if (state.selected === null) showModels(moment);
-    if (!ACTIVE.includes(state.run.status) || state.selected === e.seq) showPicture(moment);
+    const latest = latestMoment();
+    if (state.selected === null && latest === moment) {
+      showModels(moment);
+      if (!ACTIVE.includes(state.run.status)) showPicture(moment);
+    } else if (state.selected === e.seq) showPicture(moment);
   }
 
   async function select(seq) {
@@ -506,7 +520,7 @@ async function runPage(main, scope, runId) {
     for (const b of strip.querySelectorAll("button")) b.classList.toggle("selected", Number(b.dataset.seq) === seq);
     for (const li of timeline.querySelectorAll("li")) li.classList.toggle("selected", Number(li.dataset.seq) === seq);
     if (seq === null) {
-      const last = [...state.moments.values()].pop();
+      const last = latestMoment();
       if (last) { showModels(last); showPicture(last); }
       return;
     }
@@ -527,8 +541,8 @@ async function runPage(main, scope, runId) {
     // changed on its way, unless the run has stopped on it.
     const event = state.events.find((x) => x.seq === moment.seq) || {};
     const decided = ["error_detected", "precondition_failed"].includes(event.type);
-    const stopped = ["halted", "recovery_failed"].includes(event.type);
-    const mark = (fact, differs, own, kind) => (!differs.has(fact) ? "" : own.has(fact) || stopped ? kind : "differs");
+    const underWay = ["instruction_started", "fault_injected"].includes(event.type) || (event.type === "error_detected" && event.phase === "during");
+    const mark = (fact, differs, own, kind) => (!differs.has(fact) ? "" : own.has(fact) || !underWay ? kind : "differs");
     const missing = new Set(moment.differences.missing);
     const unexpected = new Set(moment.differences.unexpected);
     const ownMissing = new Set(decided ? event.missing || [] : []);
@@ -550,6 +564,7 @@ async function runPage(main, scope, runId) {
   // live pictures while the run goes and this page shows it (reading them is watching)
   let watching = ACTIVE.includes(run.status);
   sceneCaption.textContent = ACTIVE.includes(run.status) ? "waiting for a worker to take the run" : "";
+  let replaced = null; // the live picture before the one shown
   const stopScene = every(250, async () => {
     if (!watching || !state.events.length || state.selected !== null || document.hidden) return;
     const url = await pictureUrl(`/runs/${runId}/scene.png`, false);
@@ -558,17 +573,18 @@ async function runPage(main, scope, runId) {
     sceneImg.src = url;
     sceneImg.dataset.source = "live";
     sceneCaption.textContent = "live";
-    if (old.startsWith("blob:") && ![...pictures.values()].includes(old)) URL.revokeObjectURL(old);
+    if (replaced) URL.revokeObjectURL(replaced);
+    replaced = old.startsWith("blob:") && ![...pictures.values()].includes(old) ? old : null;
   });
   scope.onLeave(() => { controller.abort(); stopScene(); });
 
   // the events: all of them from the start, then live until the run ends
-  let after = 0;
   for (;;) {
     try {
-      after = await readStream(`/runs/${encodeURIComponent(runId)}/events`, after, follow, controller.signal);
+      await readStream(`/runs/${encodeURIComponent(runId)}/events`, after, follow, controller.signal);
     } catch (e) {
       if (controller.signal.aborted) return;
+      console.error("the event stream broke", e);
       reason.replaceChildren(errorBox(e));
     }
     if (controller.signal.aborted) return;
@@ -584,7 +600,9 @@ async function runPage(main, scope, runId) {
   if (state.selected === null) select(null);
   if (state.run.status === "failed" || state.run.status === "interrupted")
     story.append(h("li", { class: "ev-halted" }, `The run ${state.run.status}: ${state.run.reason || "no reason given"}.`));
-  const truth = groundTruth(state.run);
+  pollHealth();
+  const models = await api("GET", `/runs/${runId}/models`).catch(() => null);
+  const truth = groundTruth(state.run, models);
   story.append(h("li", { class: `truth${truth.doubt ? " doubt" : ""}`, id: "ground-truth" }, truth.text));
 }
 
@@ -600,7 +618,7 @@ function storyLine(e, state) {
     case "recovery_planned": {
       const known = (e.proof && e.proof.computed) || [];
       const bound = Object.entries(e.bindings || {}).map(([k, v]) => `${k} = ${v}`).join(", ");
-      return `${seconds(e.t)}: to obtain ${e.goal}, the recovery rule ${e.rule} applies${bound ? ` with ${bound}` : ""}${known.length ? `, knowing that ${known.join(" and ")}` : ""}: ${(e.steps || []).length} actions (${(e.steps || []).join("; ")}).`;
+      return `${seconds(e.t)}: to obtain ${e.goal}, the recovery rule ${e.rule} applies${bound ? ` with ${bound}` : ""}${known.length ? `, knowing that ${known.join(" and ")}` : ""}: ${plural((e.steps || []).length, "action")} (${(e.steps || []).join("; ")}).`;
     }
     case "recovery_succeeded": return `${seconds(e.t)}: the recovery worked: the world is as the program expects again.`;
     case "recovery_failed": return `${seconds(e.t)}: the recovery did not work: ${e.reason}.`;
@@ -613,17 +631,32 @@ function storyLine(e, state) {
 }
 
 /** What the simulator says is true at the end (the models are what the monitor believed),
- *  and whether it casts doubt on a run that says it completed. */
-function groundTruth(run) {
+ *  and whether it belies a run that says it completed: ExpectedModel says which parts the
+ *  program put down on their places (part_placed), the simulator how many rest on a
+ *  fixture. */
+function groundTruth(run, models) {
   const w = run.final_world;
   if (!w) return { text: "The simulator's ground truth was not recorded for this run.", doubt: false };
   const fixtures = Object.entries(w.fixtures || {});
   const placed = fixtures.map(([f, parts]) => `${f}: ${parts.length ? parts.join(", ") : "empty"}`).join("; ");
-  const text = `Ground truth (the simulator): on the fixtures ${placed || "none"}; in the hand ${w.held || "nothing"}.`;
-  const empty = fixtures.filter(([, parts]) => !parts.length).map(([f]) => f);
-  if (run.status !== "completed" || !empty.length) return { text, doubt: false };
+  const elsewhere = Object.entries(w.parts || {}).filter(([, p]) => !p.on_fixture)
+    .map(([name, p]) => `${name} at (${p.position.map((v) => v.toFixed(2)).join(", ")})`);
+  const text = `Ground truth (the simulator): on the fixtures ${placed || "none"}; in the hand ${w.held || "nothing"}` +
+    `${elsewhere.length ? `; elsewhere ${elsewhere.join(", ")}` : ""}.`;
+  if (run.status !== "completed") return { text, doubt: false };
+  const resting = fixtures.reduce((n, [, parts]) => n + parts.length, 0);
+  if (run.monitor !== "full") { // nothing sensed the hand: ExpectedModel cannot say what was put down
+    if (!fixtures.length || resting) return { text, doubt: false };
+    return {
+      text: `${text} The run says it completed, yet no part rests on any fixture, and with the monitor ${run.monitor} nothing checked that the moves did what they should: unless the program means to put nothing down, this is a silent failure.`,
+      doubt: true,
+    };
+  }
+  const meant = ((models && models.expected) || []).filter((f) => f.startsWith("part_placed("));
+  if (resting >= meant.length) return { text, doubt: false };
   return {
-    text: `${text} The run says it completed, yet ${empty.join(", ")} ${empty.length === 1 ? "is" : "are"} empty: unless the program means to leave ${empty.length === 1 ? "it" : "them"} empty, this is a silent failure${run.monitor === "full" ? "" : ` (the monitor was ${run.monitor}: it did not watch the moves)`}.`,
+    text: `${text} The run says it completed, and ExpectedModel says the program put ${plural(meant.length, "part")} in place (${meant.join(", ")}), ` +
+      `yet ${resting ? `only ${resting} rest${resting === 1 ? "s" : ""}` : "none rests"} on a fixture: a silent failure.`,
     doubt: true,
   };
 }
