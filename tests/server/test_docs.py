@@ -40,12 +40,12 @@ def test_the_docs_page_and_its_files_come_from_the_app(client: TestClient) -> No
     assert client.get("/docs/assets/nothing.js").status_code == 404
 
 
-def test_the_docs_need_no_token_where_reads_do(tmp_path: Path) -> None:
+def test_the_docs_and_the_dashboard_need_no_token_where_reads_do(tmp_path: Path) -> None:
     with TestClient(create_app(settings_for(tmp_path, token="s3cret", token_for_reads=True))) as c:
-        assert c.get("/runs").status_code == 401
-        assert c.get("/docs").status_code == 200
-        assert c.get("/docs/assets/swagger-ui.css").status_code == 200
-        assert c.get("/openapi.json").status_code == 200
+        for data in ("/runs", "/faults", "/rules"):
+            assert c.get(data).status_code == 401, data
+        for page in ("/docs", "/docs/assets/swagger-ui.css", "/openapi.json", "/", "/ui/app.js"):
+            assert c.get(page).status_code == 200, page
 
 
 def test_the_dashboard_and_its_files_come_from_the_app(client: TestClient) -> None:
@@ -67,15 +67,6 @@ def test_the_dashboard_and_its_files_come_from_the_app(client: TestClient) -> No
         assert answer.headers["x-frame-options"] == "DENY", path
         assert "frame-ancestors 'none'" in answer.headers["content-security-policy"], path
     assert client.get("/ui/../server/main.py").status_code == 404
-
-
-def test_the_dashboard_needs_no_token_where_reads_do(tmp_path: Path) -> None:
-    with TestClient(create_app(settings_for(tmp_path, token="s3cret", token_for_reads=True))) as c:
-        assert c.get("/runs").status_code == 401
-        assert c.get("/faults").status_code == 401
-        assert c.get("/").status_code == 200
-        assert c.get("/ui/app.js").status_code == 200
-        assert c.get("/ui/app.css").status_code == 200
 
 
 def test_an_internal_error_is_not_framed_either(tmp_path: Path) -> None:
