@@ -444,8 +444,14 @@ async function runPage(main, scope, runId) {
     if (state.suspended) marks[lines[state.suspended - 1]] = "suspended"; // while a recovery runs
     program.replaceChildren(sourceView(run.source, marks));
     partsBox.replaceChildren(...state.parts.map((p, i) => h("li", { class: i + 1 === state.part ? "current" : "" }, p)));
-    const line = program.querySelector(".current");
-    if (line) line.scrollIntoView({ block: "nearest" });
+    // the line under way in sight, within the program's own box (the page stays put)
+    const box = program.querySelector(".source");
+    const line = program.querySelector(".current, .suspended");
+    if (box && line) {
+      const top = line.offsetTop - box.offsetTop;
+      if (top < box.scrollTop || top > box.scrollTop + box.clientHeight - line.offsetHeight)
+        box.scrollTop = top - box.clientHeight / 2;
+    }
   }
 
   function drawStatus(status, why) {
