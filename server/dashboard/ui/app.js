@@ -115,6 +115,14 @@ function errorBox(err) {
   return h("div", { class: "error", role: "alert" }, err instanceof Error ? err.message : String(err));
 }
 
+/** A text's lines, cut where the parser cuts them (Python's str.splitlines), so that line
+ *  numbers here are the ones its errors give. */
+const LINE_BREAK = /\r\n|[\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029]/;
+const linesOf = (text) => {
+  const lines = text.split(LINE_BREAK);
+  return lines.length > 1 && lines[lines.length - 1] === "" ? lines.slice(0, -1) : lines;
+};
+
 /** A caret under column `column` of `line` (its tabs kept, so that it lines up). */
 function caret(line, column) {
   return `${[...line.slice(0, Math.max(0, column - 1))].map((c) => (c === "\t" ? "\t" : " ")).join("")}^`;
@@ -124,7 +132,7 @@ function caret(line, column) {
  *  messages shown under it (the parser's errors, at their column). */
 function sourceView(text, marks = {}, notes = {}) {
   const box = h("div", { class: "source" });
-  text.split("\n").forEach((line, i) => {
+  linesOf(text).forEach((line, i) => {
     const n = i + 1;
     box.append(h("div", { class: marks[n] || "", dataset: { line: n } }, h("span", { class: "n" }, n), h("span", { class: "t" }, line || " ")));
     for (const note of notes[n] || []) box.append(h("div", { class: "problem" }, note));
@@ -137,10 +145,10 @@ function sourceView(text, marks = {}, notes = {}) {
 const DECLARATIONS = new Set(["FRAME", "PART", "FEEDER", "FIXTURE", "LABEL"]);
 function instructionLines(source) {
   const lines = [];
-  source.split("\n").forEach((raw, i) => {
+  linesOf(source).forEach((raw, i) => {
     const text = raw.split("#")[0].trim();
     if (!text) return;
-    const first = text.split(/\s+/)[0].toUpperCase();
+    const first = text.split(/\s+/)[0]; // declarations are upper case, as the parser reads them
     if (!DECLARATIONS.has(first)) lines.push(i + 1);
   });
   return lines;
@@ -358,7 +366,7 @@ function postProgramForm(posted) {
         const notes = {};
         for (const p of problems) {
           marks[p.line] = "bad";
-          const line = text.value.split("\n")[p.line - 1] || "";
+          const line = linesOf(text.value)[p.line - 1] || "";
           (notes[p.line] = notes[p.line] || []).push(`${caret(line, p.column)} line ${p.line}, column ${p.column}: ${p.message}`);
         }
         out.append(sourceView(text.value, marks, notes));
@@ -751,7 +759,7 @@ async function rulesPage(main, scope) {
       const at = /^line (\d+), column (\d+): (.*)$/s.exec(err.message);
       if (at) {
         const [line, column] = [Number(at[1]), Number(at[2])];
-        const shown = text.value.split("\n")[line - 1] || "";
+        const shown = linesOf(text.value)[line - 1] || "";
         out.append(sourceView(text.value, { [line]: "bad" }, { [line]: [`${caret(shown, column)} line ${line}, column ${column}: ${at[3]}`] }));
       }
     }
