@@ -11,7 +11,7 @@ RUN apt-get update \
 
 WORKDIR /opt/reprise
 COPY . .
-RUN scripts/setup.sh
+RUN scripts/setup.sh --no-browser
 
 ENV REPRISE_DATA_DIR=/data
 VOLUME /data

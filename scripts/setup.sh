@@ -12,8 +12,9 @@
 #   3. Debian's chromium, which the dashboard's tests drive headless
 #      (Playwright's own browser download does not work everywhere).
 #
-# Usage: scripts/setup.sh            (from anywhere)
-#        scripts/setup.sh --env      print the PATH line to source
+# Usage: scripts/setup.sh               (from anywhere)
+#        scripts/setup.sh --no-browser  all but chromium (an image that only serves)
+#        scripts/setup.sh --env         print the PATH line to source
 set -euo pipefail
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -112,5 +113,5 @@ if [ "${1:-}" = "--env" ]; then
 fi
 ensure_swipl
 ensure_venv
-ensure_chromium
+[ "${1:-}" = "--no-browser" ] || ensure_chromium
 log "ready: $(swipl --version)"
