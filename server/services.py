@@ -536,7 +536,7 @@ class RunManager:
 
     def scene(self, rid: str) -> bytes:
         """The scene of a run: while it goes, the latest live picture (asking its worker
-        for more, for ``watch_seconds``: nothing is rendered for a run nobody watches),
+        for more, for WATCH_SECONDS: nothing is rendered for a run nobody watches),
         or the latest key moment's until one comes; after it, the last key moment's.
 
         Raises:
@@ -547,9 +547,8 @@ class RunManager:
         if active is not None and not active.done:
             now = time.monotonic()
             started = active.worker is not None  # before that, there is nobody to ask
-            if (
-                started and active.watched_until - now < WATCH_SECONDS / 2
-            ):  # again, before it lapses
+            lapsing = active.watched_until - now < WATCH_SECONDS / 2  # ask again before then
+            if started and lapsing:
                 active.watched_until = now + WATCH_SECONDS
                 self.executor.watch(rid, WATCH_SECONDS)
             if active.live_picture is not None:
