@@ -471,6 +471,33 @@ def judge(
     return "halted" if status == "halted" else "failed"
 
 
+def belied(status: str, monitor: str, meant: int, resting: int | None, fixtures: int) -> str | None:
+    """Why the simulator's ground truth belies a run that says it completed, or None.
+
+    A single run has no fault-free run beside it to say which fixtures the program
+    fills (as a campaign has): with the full monitor its final ExpectedModel says
+    how many parts the program put in place (``meant``, its ``part_placed`` facts),
+    and fewer resting on a fixture (``resting``) is a silent failure; with ``pre``
+    or ``none`` nothing sensed the hand, and only a run that leaves every one of the
+    program's ``fixtures`` empty is called one.
+    """
+    if status != "completed" or resting is None:
+        return None
+    if monitor == "full":
+        if resting >= meant:
+            return None
+        return (
+            f"ExpectedModel says the program put {meant} part{'s' * (meant != 1)} in place, "
+            f"the simulator finds {resting} on a fixture"
+        )
+    if fixtures and not resting:
+        return (
+            f"no part rests on any fixture, and with the monitor {monitor} nothing checked "
+            "that the moves did what they should"
+        )
+    return None
+
+
 def reproduce_command(program_path: str, trial: Trial, mode: str, rules: Sequence[str]) -> str:
     """The ``reprise run`` command that runs the trial again, as it ran."""
     words = ["reprise", "run", program_path]

@@ -109,6 +109,12 @@ class RunOut(BaseModel):
     )
     errors: int = Field(default=0, description="Errors found so far (failed preconditions too).")
     recoveries: int = Field(default=0, description="Recoveries that put things right so far.")
+    silent_failure: str | None = Field(
+        default=None,
+        description="Set when the run says completed and the simulator's ground truth belies "
+        "it: why (with the full monitor, fewer parts on fixtures than its final ExpectedModel "
+        "put in place; with pre or none, every fixture empty).",
+    )
     final_world: dict[str, Any] | None = Field(
         default=None,
         description="Ground truth at the end: parts, what is on the fixture, what is held.",

@@ -29,6 +29,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from bridge.campaign import belied
 from bridge.errors import StorageError
 
 SCHEMA = """
@@ -61,12 +62,18 @@ CREATE TABLE IF NOT EXISTS campaign_trials (
     PRIMARY KEY (campaign_id, n));
 """
 ACTIVE = ("pending", "running", "recovering")
-# How many errors a run found, and how many recoveries put things right: from its events.
+# How many errors a run found, and how many recoveries put things right: from its events;
+# what campaign.belied judges it by: the parts its final ExpectedModel put in place, those
+# resting on a fixture, the fixtures (without reading the models into Python).
 COUNTS = (
     "(SELECT COUNT(*) FROM events e WHERE e.run_id = runs.id AND json_extract(e.body, '$.type')"
     " IN ('error_detected', 'precondition_failed')) AS errors,"
     " (SELECT COUNT(*) FROM events e WHERE e.run_id = runs.id"
-    " AND json_extract(e.body, '$.type') = 'recovery_succeeded') AS recoveries"
+    " AND json_extract(e.body, '$.type') = 'recovery_succeeded') AS recoveries,"
+    " (SELECT COUNT(*) FROM json_each(runs.final_models, '$.expected')"
+    " WHERE value LIKE 'part_placed(%') AS placed_meant,"
+    " json_array_length(runs.final_world, '$.on_fixture') AS placed_resting,"
+    " (SELECT COUNT(*) FROM json_each(runs.final_world, '$.fixtures')) AS fixtures"
 )
 RULE_OPS = ("add", "delete", "unload")  # unload: a stored rule that no longer loads
 
@@ -468,6 +475,9 @@ def _program(row: sqlite3.Row) -> dict[str, Any]:
 
 def _run(row: sqlite3.Row) -> dict[str, Any]:
     d = dict(row)
+    d["silent_failure"] = belied(
+        d["status"], d["monitor"], d.pop("placed_meant"), d.pop("placed_resting"), d.pop("fixtures")
+    )
     d["faults"] = json.loads(d["faults"])
     for key in ("final_models", "final_world"):
         d[key] = json.loads(d[key]) if d[key] else None

@@ -444,3 +444,18 @@ def test_bad_campaign_arguments_are_refused_before_any_run(tmp_path: Path) -> No
     a_file.write_text("{}")
     p = reprise("check", EXAMPLE, "--coverage", "--campaign", a_file)
     assert p.returncode == 2 and "not the report.json of a campaign" in p.stderr
+
+
+def test_a_single_run_is_belied_by_fewer_parts_in_place_than_it_expected() -> None:
+    from bridge.campaign import belied
+
+    assert belied("completed", "full", 1, 1, 1) is None
+    assert belied("completed", "full", 2, 1, 2) == (
+        "ExpectedModel says the program put 2 parts in place, the simulator finds 1 on a fixture"
+    )
+    assert belied("completed", "full", 0, 0, 2) is None  # it meant to put nothing down
+    assert belied("halted", "full", 1, 0, 1) is None  # it says it stopped
+    assert belied("completed", "full", 1, None, 1) is None  # no ground truth came back
+    assert belied("completed", "pre", 0, 1, 2) is None  # something was put down
+    assert "with the monitor none" in str(belied("completed", "none", 0, 0, 1))
+    assert belied("completed", "none", 0, 0, 0) is None  # no fixture: nothing to judge by

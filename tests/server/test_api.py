@@ -421,3 +421,30 @@ def test_the_runs_listing_can_give_only_the_latest(client: TestClient) -> None:
     assert client.get("/runs", params={"limit": 0}).status_code == 422
     for run_id in ids:
         follow(client, run_id)
+
+
+def test_a_completed_run_the_simulator_belies_is_called_a_silent_failure(
+    client: TestClient,
+) -> None:
+    spare = EXAMPLE.read_text().replace(
+        "FIXTURE fixture AT (0.45, 0.25, 0.01)",
+        "FIXTURE fixture AT (0.45, 0.25, 0.01)\nFIXTURE spare AT (0.3, 0.3, 0.01)",
+    )
+    cases = {  # (faults, monitor, source): what the run is called
+        ("slip@6", "full", "example"): None,  # recovered: cube2 is in place
+        ("slip@6", "none", "example"): "no part rests on any fixture",
+        ("", "full", "spare"): None,  # a fixture the program never fills is no failure
+        ("gripper_jam@4", "full", "example"): None,  # halted: it says so itself
+    }
+    for (fault, monitor, which), called in cases.items():
+        source = spare if which == "spare" else EXAMPLE.read_text()
+        body = {"source": source, "faults": [fault] if fault else [], "monitor": monitor}
+        run_id = client.post("/runs", json=body).json()["id"]
+        follow(client, run_id)
+        run = client.get(f"/runs/{run_id}").json()
+        listed = next(r for r in client.get("/runs").json() if r["id"] == run_id)
+        assert run["silent_failure"] == listed["silent_failure"]
+        if called is None:
+            assert run["silent_failure"] is None, (fault, monitor, which, run["silent_failure"])
+        else:
+            assert called in run["silent_failure"], (fault, monitor, which)

@@ -360,10 +360,12 @@ def test_a_run_that_says_completed_with_an_empty_fixture_is_called_a_silent_fail
     page.goto(f"{site.url}/#/runs/{run_id}")
     truth = page.locator("#ground-truth")
     expect(truth).to_contain_text("fixture: empty", timeout=60 * SECONDS)
-    expect(truth).to_contain_text("no part rests on any fixture, and with the monitor none")
-    expect(truth).to_contain_text("this is a silent failure")
+    expect(truth).to_contain_text("yet no part rests on any fixture, and with the monitor none")
+    expect(truth).to_contain_text("a silent failure")
     expect(truth).to_have_class(re.compile("doubt"))
     shot(page, "run-silent-failure")
+    page.click("header nav a[data-page=runs]")  # the runs list says so too
+    expect(page.locator(f"#runs tr[data-run={run_id}]")).to_contain_text("silent failure")
 
 
 def test_a_fixture_the_program_leaves_empty_is_no_alarm(page: Page, site: Server) -> None:
@@ -377,6 +379,9 @@ def test_a_fixture_the_program_leaves_empty_is_no_alarm(page: Page, site: Server
     expect(truth).to_contain_text("fixture: cube1; spare: empty", timeout=60 * SECONDS)
     expect(truth).not_to_contain_text("silent failure")
     expect(truth).not_to_have_class(re.compile("doubt"))
+    page.click("header nav a[data-page=runs]")
+    expect(page.locator(f"#runs tr[data-run={run_id}]")).to_contain_text("completed")
+    expect(page.locator(f"#runs tr[data-run={run_id}]")).not_to_contain_text("silent failure")
 
 
 def test_a_fault_can_be_aimed_at_a_part_of_an_instruction_made_of_others(

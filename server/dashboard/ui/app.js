@@ -241,7 +241,7 @@ async function runsPage(main, scope) {
       ...list.slice().reverse().map((r) =>
         h("tr", { class: "link", dataset: { run: r.id }, onclick: () => (location.hash = `#/runs/${r.id}`) },
           h("td", { class: "mono" }, r.id),
-          h("td", {}, statusPill(r.status)),
+          h("td", {}, statusPill(r.status), r.silent_failure ? h("span", { class: "status failed", title: r.silent_failure }, "silent failure") : null),
           h("td", {}, r.program_id ? names[r.program_id] || r.program_id : "(source)"),
           h("td", { class: "mono" }, r.faults.join(" ") || "none"),
           h("td", {}, r.errors),
@@ -615,9 +615,9 @@ async function runPage(main, scope, runId) {
   if (state.run.status === "failed" || state.run.status === "interrupted")
     story.append(h("li", { class: "ev-halted" }, `The run ${state.run.status}: ${state.run.reason || "no reason given"}.`));
   pollHealth();
-  const models = await api("GET", `/runs/${runId}/models`).catch(() => null);
-  const truth = groundTruth(state.run, models);
-  story.append(h("li", { class: `truth${truth.doubt ? " doubt" : ""}`, id: "ground-truth" }, truth.text));
+  const doubt = state.run.silent_failure;
+  story.append(h("li", { class: `truth${doubt ? " doubt" : ""}`, id: "ground-truth" },
+    groundTruth(state.run), doubt ? ` The run says it completed, yet ${doubt}: a silent failure.` : ""));
 }
 
 /** One sentence for each thing a person wants told, in the paper's words (none for the
@@ -644,35 +644,16 @@ function storyLine(e, state) {
   }
 }
 
-/** What the simulator says is true at the end (the models are what the monitor believed),
- *  and whether it belies a run that says it completed: ExpectedModel says which parts the
- *  program put down on their places (part_placed), the simulator how many rest on a
- *  fixture. */
-function groundTruth(run, models) {
+/** What the simulator says is true at the end (the models are what the monitor believed;
+ *  the service says when the one belies the other: silent_failure). */
+function groundTruth(run) {
   const w = run.final_world;
-  if (!w) return { text: "The simulator's ground truth was not recorded for this run.", doubt: false };
-  const fixtures = Object.entries(w.fixtures || {});
-  const placed = fixtures.map(([f, parts]) => `${f}: ${parts.length ? parts.join(", ") : "empty"}`).join("; ");
+  if (!w) return "The simulator's ground truth was not recorded for this run.";
+  const placed = Object.entries(w.fixtures || {}).map(([f, parts]) => `${f}: ${parts.length ? parts.join(", ") : "empty"}`).join("; ");
   const elsewhere = Object.entries(w.parts || {}).filter(([, p]) => !p.on_fixture)
     .map(([name, p]) => `${name} at (${p.position.map((v) => v.toFixed(2)).join(", ")})`);
-  const text = `Ground truth (the simulator): on the fixtures ${placed || "none"}; in the hand ${w.held || "nothing"}` +
+  return `Ground truth (the simulator): on the fixtures ${placed || "none"}; in the hand ${w.held || "nothing"}` +
     `${elsewhere.length ? `; elsewhere ${elsewhere.join(", ")}` : ""}.`;
-  if (run.status !== "completed") return { text, doubt: false };
-  const resting = fixtures.reduce((n, [, parts]) => n + parts.length, 0);
-  if (run.monitor !== "full") { // nothing sensed the hand: ExpectedModel cannot say what was put down
-    if (!fixtures.length || resting) return { text, doubt: false };
-    return {
-      text: `${text} The run says it completed, yet no part rests on any fixture, and with the monitor ${run.monitor} nothing checked that the moves did what they should: unless the program means to put nothing down, this is a silent failure.`,
-      doubt: true,
-    };
-  }
-  const meant = ((models && models.expected) || []).filter((f) => f.startsWith("part_placed("));
-  if (resting >= meant.length) return { text, doubt: false };
-  return {
-    text: `${text} The run says it completed, and ExpectedModel says the program put ${plural(meant.length, "part")} in place (${meant.join(", ")}), ` +
-      `yet ${resting ? `only ${resting} rest${resting === 1 ? "s" : ""}` : "none rests"} on a fixture: a silent failure.`,
-    doubt: true,
-  };
 }
 
 /** A recovery decision's proof: the goal, the rule (its text, its version), the bindings,
