@@ -471,18 +471,26 @@ def judge(
     return "halted" if status == "halted" else "failed"
 
 
-def belied(status: str, monitor: str, meant: int, resting: int | None, fixtures: int) -> str | None:
+def belied(
+    status: str,
+    monitor: str,
+    final_models: dict[str, list[str]] | None,
+    final_world: dict[str, Any] | None,
+) -> str | None:
     """Why the simulator's ground truth belies a run that says it completed, or None.
 
     A single run has no fault-free run beside it to say which fixtures the program
     fills (as a campaign has): with the full monitor its final ExpectedModel says
-    how many parts the program put in place (``meant``, its ``part_placed`` facts),
-    and fewer resting on a fixture (``resting``) is a silent failure; with ``pre``
-    or ``none`` nothing sensed the hand, and only a run that leaves every one of the
-    program's ``fixtures`` empty is called one.
+    how many parts the program put in place (its ``part_placed`` facts), and fewer
+    resting on a fixture is a silent failure; with ``pre`` or ``none`` nothing
+    sensed the hand, and only a run that leaves every fixture empty is called one.
     """
-    if status != "completed" or resting is None:
+    if status != "completed" or not final_world:
         return None
+    expected = (final_models or {}).get("expected", [])
+    meant = sum(fact.startswith("part_placed(") for fact in expected)
+    resting = len(final_world.get("on_fixture", []))
+    fixtures = len(final_world.get("fixtures", {}))
     if monitor == "full":
         if resting >= meant:
             return None

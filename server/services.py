@@ -34,6 +34,7 @@ from collections.abc import AsyncGenerator, Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
+from bridge.campaign import belied
 from bridge.errors import (
     BusyError,
     ConflictError,
@@ -219,6 +220,7 @@ class _Active:
     """A run that has not ended: what the service knows of it while a worker runs it."""
 
     program: Program
+    mode: str  # the monitor's
     events: list[Event] = field(default_factory=list)
     lock: threading.Lock = field(default_factory=threading.Lock)
     status: str = "pending"
@@ -311,7 +313,7 @@ class RunManager:
                     "monitor": mode,
                 }
             )
-            self._active[rid] = _Active(program)
+            self._active[rid] = _Active(program, mode)
         self.executor.submit(RunJob(rid, program.source, tuple(faults), seed, mode, pace=pace))
         return self.run(rid)
 
@@ -429,8 +431,9 @@ class RunManager:
                 return
             active.done = True
             active.status = status
+        silent = belied(status, active.mode, models, world)  # judged once, as it ends
         try:
-            self.store.finish_run(rid, status, reason, models, world)
+            self.store.finish_run(rid, status, reason, models, world, silent)
         except StorageError as e:
             log.error("run %s ended %s but the store cannot record it: %s", rid, status, e)
             self._unsaved[rid] = {
@@ -438,6 +441,7 @@ class RunManager:
                 "reason": f"{reason} (not stored: {e})" if reason else f"not stored: {e}",
                 "final_models": models,
                 "final_world": world,
+                "silent_failure": silent,
                 "finished": time.time(),
             }
         self._wake(active)

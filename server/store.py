@@ -29,7 +29,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-from bridge.campaign import belied
 from bridge.errors import StorageError
 
 SCHEMA = """
@@ -40,7 +39,7 @@ CREATE TABLE IF NOT EXISTS runs (
     id TEXT PRIMARY KEY, program_id TEXT, source TEXT NOT NULL, faults TEXT NOT NULL,
     seed INTEGER NOT NULL, monitor TEXT NOT NULL, status TEXT NOT NULL, reason TEXT,
     created REAL NOT NULL, started REAL, finished REAL,
-    final_models TEXT, final_world TEXT);
+    final_models TEXT, final_world TEXT, silent_failure TEXT);
 CREATE TABLE IF NOT EXISTS events (
     run_id TEXT NOT NULL, seq INTEGER NOT NULL, body TEXT NOT NULL,
     PRIMARY KEY (run_id, seq));
@@ -62,19 +61,15 @@ CREATE TABLE IF NOT EXISTS campaign_trials (
     PRIMARY KEY (campaign_id, n));
 """
 ACTIVE = ("pending", "running", "recovering")
-# How many errors a run found, and how many recoveries put things right: from its events;
-# what campaign.belied judges it by: the parts its final ExpectedModel put in place, those
-# resting on a fixture, the fixtures (without reading the models into Python).
+# How many errors a run found, and how many recoveries put things right: from its events.
 COUNTS = (
     "(SELECT COUNT(*) FROM events e WHERE e.run_id = runs.id AND json_extract(e.body, '$.type')"
     " IN ('error_detected', 'precondition_failed')) AS errors,"
     " (SELECT COUNT(*) FROM events e WHERE e.run_id = runs.id"
-    " AND json_extract(e.body, '$.type') = 'recovery_succeeded') AS recoveries,"
-    " (SELECT COUNT(*) FROM json_each(runs.final_models, '$.expected')"
-    " WHERE value LIKE 'part_placed(%') AS placed_meant,"
-    " json_array_length(runs.final_world, '$.on_fixture') AS placed_resting,"
-    " (SELECT COUNT(*) FROM json_each(runs.final_world, '$.fixtures')) AS fixtures"
+    " AND json_extract(e.body, '$.type') = 'recovery_succeeded') AS recoveries"
 )
+# Columns later versions added to tables an older database already has.
+ADDED_COLUMNS = (("runs", "silent_failure", "TEXT"),)
 RULE_OPS = ("add", "delete", "unload")  # unload: a stored rule that no longer loads
 
 
@@ -113,6 +108,10 @@ class Store:
             db.execute("PRAGMA journal_mode=WAL")
             db.execute("PRAGMA synchronous=NORMAL")  # durable against a killed process
             db.executescript(SCHEMA)
+            for table, column, kind in ADDED_COLUMNS:
+                have = {r["name"] for r in db.execute(f"PRAGMA table_info({table})")}
+                if column not in have:
+                    db.execute(f"ALTER TABLE {table} ADD COLUMN {column} {kind}")
         except sqlite3.Error as e:
             self._release_lock()
             raise StorageError(f"cannot open the database {self.path}: {e}") from None
@@ -245,11 +244,20 @@ class Store:
         reason: str | None,
         models: dict[str, Any] | None,
         world: dict[str, Any] | None,
+        silent_failure: str | None = None,
     ) -> None:
         self._exec(
             "UPDATE runs SET status = ?, reason = ?, finished = ?, final_models = ?,"
-            " final_world = ? WHERE id = ?",
-            (status, reason, time.time(), json.dumps(models), json.dumps(world), rid),
+            " final_world = ?, silent_failure = ? WHERE id = ?",
+            (
+                status,
+                reason,
+                time.time(),
+                json.dumps(models),
+                json.dumps(world),
+                silent_failure,
+                rid,
+            ),
         )
 
     def run(self, rid: str) -> dict[str, Any] | None:
@@ -261,7 +269,8 @@ class Store:
         listing need not read them)."""
         rows = self._exec(
             "SELECT * FROM (SELECT id, program_id, source, faults, seed, monitor, status,"
-            f" reason, created, started, finished, NULL AS final_models, final_world, {COUNTS}"
+            " reason, created, started, finished, NULL AS final_models, final_world,"
+            f" silent_failure, {COUNTS}"
             " FROM runs ORDER BY created DESC, rowid DESC LIMIT ?) ORDER BY created, id",
             (-1 if limit is None else limit,),
         )
@@ -475,9 +484,6 @@ def _program(row: sqlite3.Row) -> dict[str, Any]:
 
 def _run(row: sqlite3.Row) -> dict[str, Any]:
     d = dict(row)
-    d["silent_failure"] = belied(
-        d["status"], d["monitor"], d.pop("placed_meant"), d.pop("placed_resting"), d.pop("fixtures")
-    )
     d["faults"] = json.loads(d["faults"])
     for key in ("final_models", "final_world"):
         d[key] = json.loads(d[key]) if d[key] else None

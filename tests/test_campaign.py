@@ -449,13 +449,20 @@ def test_bad_campaign_arguments_are_refused_before_any_run(tmp_path: Path) -> No
 def test_a_single_run_is_belied_by_fewer_parts_in_place_than_it_expected() -> None:
     from bridge.campaign import belied
 
-    assert belied("completed", "full", 1, 1, 1) is None
-    assert belied("completed", "full", 2, 1, 2) == (
+    def world(*resting: str, fixtures: int = 1) -> dict[str, Any]:
+        names = [f"fixture{k}" for k in range(fixtures)]
+        placed = {name: list(resting) if k == 0 else [] for k, name in enumerate(names)}
+        return {"on_fixture": list(resting), "fixtures": placed}
+
+    one = {"expected": ["part_placed(cube2, place)", "clear_hand"]}
+    two = {"expected": ["part_placed(cube1, place)", "part_placed(cube2, there)"]}
+    assert belied("completed", "full", one, world("cube2")) is None
+    assert belied("completed", "full", two, world("cube1", fixtures=2)) == (
         "ExpectedModel says the program put 2 parts in place, the simulator finds 1 on a fixture"
     )
-    assert belied("completed", "full", 0, 0, 2) is None  # it meant to put nothing down
-    assert belied("halted", "full", 1, 0, 1) is None  # it says it stopped
-    assert belied("completed", "full", 1, None, 1) is None  # no ground truth came back
-    assert belied("completed", "pre", 0, 1, 2) is None  # something was put down
-    assert "with the monitor none" in str(belied("completed", "none", 0, 0, 1))
-    assert belied("completed", "none", 0, 0, 0) is None  # no fixture: nothing to judge by
+    assert belied("completed", "full", {"expected": []}, world(fixtures=2)) is None  # meant none
+    assert belied("halted", "full", one, world()) is None  # it says it stopped
+    assert belied("completed", "full", one, None) is None  # no ground truth came back
+    assert belied("completed", "pre", {"expected": []}, world("cube1", fixtures=2)) is None
+    assert "with the monitor none" in str(belied("completed", "none", None, world()))
+    assert belied("completed", "none", None, world(fixtures=0)) is None  # nothing to judge by

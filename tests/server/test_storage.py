@@ -194,3 +194,41 @@ def test_runs_a_stopped_server_left_are_interrupted_saying_how_far_they_got(
         "run-waiting": "the server stopped before it started",
         "run-going": "the server stopped during the run",
     }
+
+
+def test_a_database_from_before_the_silent_failure_column_opens_with_its_runs(
+    tmp_path: Path,
+) -> None:
+    db = sqlite3.connect(tmp_path / "reprise.sqlite3")
+    db.execute(
+        "CREATE TABLE runs (id TEXT PRIMARY KEY, program_id TEXT, source TEXT NOT NULL,"
+        " faults TEXT NOT NULL, seed INTEGER NOT NULL, monitor TEXT NOT NULL,"
+        " status TEXT NOT NULL, reason TEXT, created REAL NOT NULL, started REAL,"
+        " finished REAL, final_models TEXT, final_world TEXT)"
+    )
+    db.execute(
+        "INSERT INTO runs VALUES ('run-old', NULL, 'MOVE ARM TO park', '[]', 0, 'full',"
+        " 'completed', NULL, 1.0, 1.0, 2.0, 'null', 'null')"
+    )
+    db.commit()
+    db.close()
+    store = Store(tmp_path)
+    store.open()
+    try:
+        old = store.run("run-old")
+        assert old is not None and old["status"] == "completed"
+        assert old["silent_failure"] is None  # never judged: not called one
+        store.add_run(
+            {
+                "id": "run-new",
+                "program_id": None,
+                "source": "X",
+                "faults": [],
+                "seed": 0,
+                "monitor": "none",
+            }
+        )
+        store.finish_run("run-new", "completed", None, None, None, "every fixture is empty")
+        assert [r["silent_failure"] for r in store.runs()] == [None, "every fixture is empty"]
+    finally:
+        store.close()
