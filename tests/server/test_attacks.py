@@ -26,7 +26,11 @@ from tests.server.conftest import Server, follow
 
 MAX_SECONDS = 2.0  # kb/settings.pl max_seconds_per_call
 CUT_OFF_MARGIN = 0.5  # s: the README's stated margin over the limit
-HEALTH_BUDGET = 0.1  # s
+# s: /health is asked while an attack runs in a worker. A service whose event loop waited on
+# the attack would answer only after it (MAX_SECONDS for those cut off); a free one answers
+# in a few ms (2-10 ms here), with scheduling noise on a loaded 2-core CI machine (119 ms
+# seen once). A quarter of the call limit tells the two apart without hanging on that noise.
+HEALTH_BUDGET = MAX_SECONDS / 4
 HEADER_TIMEOUT = 1.0  # s, the test server's REPRISE_HEADER_TIMEOUT_SECONDS
 MAX_CONNECTIONS = 64  # the test server's REPRISE_MAX_CONNECTIONS
 BODY_TIMEOUT = 2.0  # s, the test server's REPRISE_BODY_TIMEOUT_SECONDS
