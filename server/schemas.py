@@ -81,6 +81,7 @@ class RunIn(BaseModel):
         default=None,
         ge=0.5,
         le=100.0,
+        allow_inf_nan=False,
         description="Simulated seconds per second of wall time, for a run someone watches "
         "(1: the robot's own speed); none: as fast as the machine computes. The outcome is "
         "the same either way.",

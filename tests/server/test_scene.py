@@ -174,6 +174,10 @@ def test_pictures_of_unknown_runs_and_moments_are_404(client: TestClient, progra
     assert "no picture at event 2" in r.json()["detail"]
     assert client.get(f"/runs/{run_id}/moments/2").status_code == 404
     assert client.post("/runs", json={"program_id": program_id, "pace": 0.01}).status_code == 422
+    for pace in ("NaN", "Infinity"):  # Python's JSON reads both; a pace must be a number
+        body = f'{{"program_id": "{program_id}", "pace": {pace}}}'
+        r = client.post("/runs", content=body, headers={"content-type": "application/json"})
+        assert r.status_code == 422 and "finite" in r.text, r.text
 
 
 def test_a_paced_run_that_stalls_unwatched_keeps_its_worker(tmp_path: Path) -> None:
