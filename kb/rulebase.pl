@@ -716,6 +716,13 @@ message(error(domain_error(Domain, What), _), Text) :-
 message(error(resource_error(R), Context), Text) :-
     nonvar(Context), Context = cut_off(Limit, Rules), !,
     cut_off_text(R, Limit, Rules, Text).
+message(error(Formal, Context), Text) :-
+    nonvar(Context), Context = in_rules(Rules, Inner), !,
+    message(error(Formal, Inner), Said),
+    (   culprit_text(Rules, Rule)
+    ->  format(string(Text), "~w (in ~w)", [Said, Rule])
+    ;   Text = Said
+    ).
 message(error(resource_error(Setting), Context), Text) :-
     nonvar(Context), Context = bounded(Limit), !,
     format(string(Text), "refused: more than ~D in one step (~w)", [Limit, Setting]).
@@ -762,15 +769,21 @@ cut_off_text(R, Limit, Rules, Text) :-
         format(string(Cut), "cut off at ~D MB of Prolog stacks (max_stack_bytes_per_call)", [MB])
     ;   format(string(Cut), "cut off after ~D inferences (max_inferences_per_call and max_inferences_per_rule)", [Limit])
     ),
-    (   culprit(Rules, Id)
-    ->  rule_record(Id, Kind, Name, Origin, _),
-        rule_public_id(Id, Public),
-        rule_label(Kind, Name, Label),
-        (   Origin == builtin
-        ->  format(string(Text), "~w in built-in ~w", [Cut, Label])
-        ;   format(string(Text), "~w in rule ~w (~w)", [Cut, Public, Label])
-        )
+    (   culprit_text(Rules, Rule)
+    ->  format(string(Text), "~w in ~w", [Cut, Rule])
     ;   format(string(Text), "~w: a goal that loops or grows without end?", [Cut])
+    ).
+
+% The rule to blame among Rules, as users know it: `rule Id (Label)`, or
+% `built-in Label`.
+culprit_text(Rules, Text) :-
+    culprit(Rules, Id),
+    rule_record(Id, Kind, Name, Origin, _),
+    rule_label(Kind, Name, Label),
+    (   Origin == builtin
+    ->  format(string(Text), "built-in ~w", [Label])
+    ;   rule_public_id(Id, Public),
+        format(string(Text), "rule ~w (~w)", [Public, Label])
     ).
 
 % Sensor and recovery rules have names of their own; other clauses are

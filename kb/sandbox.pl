@@ -121,20 +121,25 @@ no_quasi_quotations(QQ) :-
 %   resource_error(stack) in context cut_off(Limit, RuleIds) when Goal goes
 %   past a limit (RuleIds the rules that were running, innermost first,
 %   then the rule entered last; [] when none ran).
+%   @error any other error(Formal, Context) that a rule raised, as
+%   error(Formal, in_rules(RuleIds, Context)): the rules running where it
+%   was thrown, innermost first.
 limited(Goal) :-
     inference_limit(Inferences),
     kb_setting(max_seconds_per_call, Seconds),
     thread_limits,
     b_setval(reprise_limited, true),
     forget_rules,
-    catch(setup_call_cleanup(
-              alarm(Seconds, time_up, Alarm, [remove(false)]),
-              catch(call_with_inference_limit(once(Goal), Inferences, Result),
-                    error(resource_error(What), Context),
-                    stack_cut_off(What, Context)),
-              remove_alarm(Alarm)),
-          cut_off(Kind, Rules),
-          cut_off(Kind, Rules, Seconds, Inferences)),
+    catch(catch(setup_call_cleanup(
+                    alarm(Seconds, time_up, Alarm, [remove(false)]),
+                    catch(call_with_inference_limit(once(Goal), Inferences, Result),
+                          error(resource_error(What), Context),
+                          stack_cut_off(What, Context)),
+                    remove_alarm(Alarm)),
+                cut_off(Kind, Rules),
+                cut_off(Kind, Rules, Seconds, Inferences)),
+          error(Formal, Context),
+          in_rules(Formal, Context)),
     (   Result == inference_limit_exceeded
     ->  cut_off(inferences, [], Seconds, Inferences)
     ;   true
@@ -161,6 +166,14 @@ stack_cut_off(Stack, _) :-
 stack_cut_off(Other, Context) :-
     throw(error(resource_error(Other), Context)).
 
+% An error a rule raised names the rules (a limit names them already).
+in_rules(Formal, Context) :-
+    (   Formal \= resource_error(_),
+        kb_vocabulary:error_rules(Formal, Rules)
+    ->  throw(error(Formal, in_rules(Rules, Context)))
+    ;   throw(error(Formal, Context))
+    ).
+
 cut_off(time, Rules, Seconds, _) :-
     throw(error(resource_error(time), cut_off(Seconds, Rules))).
 cut_off(inferences, Rules, _, Inferences) :-
@@ -176,6 +189,13 @@ time_up :-
 :- dynamic prolog:prolog_exception_hook/5.
 % The inference limit is an exception raised where the goal is; before it
 % unwinds the stack, note which user rules were running.
+% Any other error: note the rules running where it is thrown (the hook
+% only looks; it fails, so the error goes on as it was).
+prolog:prolog_exception_hook(error(Formal, _), _, _, _, _) :-
+    nb_current(reprise_limited, true),
+    Formal \= resource_error(_),
+    kb_vocabulary:note_error_rules(Formal),
+    fail.
 prolog:prolog_exception_hook(inference_limit_exceeded, cut_off(inferences, Rules), _, _, _) :-
     nb_current(reprise_limited, true),
     kb_vocabulary:rule_stack(Rules).

@@ -95,6 +95,21 @@ test(a_stack_overflow_names_the_rule_running_not_one_that_returned,
                    test, 0, [A], none),
     catch(limited(kb_rules:knowing_that(test_boom(_))), error(resource_error(stack), cut_off(_, Rules)), true),
     Rules = [A|_].
+test(an_error_a_rule_raises_names_the_rule, [cleanup(maplist(remove_rules, Ids))]) :-
+    add_rules_text("knowing_that(test_outer_err) :- knowing_that(test_bad_sum(_)).
+                    knowing_that(test_bad_sum(X)) :- X is foo + 1.", test, 0, Ids, none),
+    Ids = [_, Bad],
+    catch(limited(kb_rules:knowing_that(test_outer_err)), E, true),
+    E = error(type_error(evaluable, foo/0), in_rules([Bad|_], _)),
+    error_text(E, Text),
+    once(sub_string(Text, _, _, _, "foo/0")),
+    once(sub_string(Text, _, _, _, "(in rule test (knowing_that test_bad_sum/1))")).
+test(an_error_after_the_rule_returned_names_no_rule, [cleanup(remove_rules(Id))]) :-
+    % the rule ran and ended; the error is the caller's own
+    add_rules_text("knowing_that(test_fine(1)) :- true.", test, 0, [Id], none),
+    catch(limited((kb_rules:knowing_that(test_fine(_)), atom_length(_, _))), E, true),
+    E = error(instantiation_error, Context),
+    Context \= in_rules(_, _).
 test(big_integers_are_refused, [throws(error(resource_error(_), _))]) :-
     limited(_ is 7 ** 100000).
 test(building_a_long_list_in_one_step_is_refused, [throws(error(resource_error(_), _))]) :-

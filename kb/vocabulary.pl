@@ -7,6 +7,8 @@
             leave_rule/1,           % +Outer
             rule_stack/1,           % -RuleIds:list
             rules_seen_running/1,   % -RuleIds:list
+            note_error_rules/1,     % +Formal
+            error_rules/2,          % +Formal, -RuleIds:list
             forget_rules/0
           ]).
 :- use_module(library(error), [permission_error/3, instantiation_error/1, must_be/2]).
@@ -53,7 +55,8 @@ limits are checked.
 
 While a clause added by a user runs, its rule id is on a stack
 (enter_rule/2, leave_rule/1, both backtrackable), so that a limit that
-cuts a call off can name the rule that was running (rule_stack/1).
+cuts a call off can name the rule that was running (rule_stack/1), and
+an error one raises can name it too (note_error_rules/1, error_rules/2).
 */
 
 %!  word(?Head, -Implementation, ?Category, ?Summary) is nondet.
@@ -360,6 +363,43 @@ rules_seen_running(Ids) :-
     (   nb_current(reprise_rules_seen, Seen), is_list(Seen) -> true ; Seen = [] ),
     (   nb_current(reprise_last_rule, Last), atom(Last) -> append(Seen, [Last], Ids) ; Ids = Seen ).
 
+%!  note_error_rules(+Formal) is det.
+%
+%   An error(Formal, _) is being thrown: when rules are running, note which
+%   (innermost first) and a small key of Formal, so that the error can name
+%   them once the stack has unwound (error_rules/2). An error thrown with no
+%   rule running notes nothing: it may be one rethrown on its way out.
+note_error_rules(Formal) :-
+    (   nb_current(reprise_rule_stack, Stack), Stack = [_|_]
+    ->  innermost(Stack, 8, Top),
+        error_key(Formal, Key),
+        nb_setval(reprise_error_rules, thrown(Key, Top))
+    ;   true
+    ).
+
+%!  error_rules(+Formal, -RuleIds:list) is semidet.
+%
+%   The rules running when error(Formal, _) was thrown, innermost first.
+error_rules(Formal, Rules) :-
+    nb_current(reprise_error_rules, thrown(Key, Rules)),
+    error_key(Formal, Key).
+
+% Formal's name and, for each argument, its name and arity (or the atomic
+% value itself): enough to tell errors apart, small to copy.
+error_key(Formal, Key) :-
+    (   compound(Formal)
+    ->  compound_name_arguments(Formal, Name, Args),
+        maplist(argument_key, Args, Keys),
+        compound_name_arguments(Key, Name, Keys)
+    ;   Key = Formal
+    ).
+
+argument_key(A, K) :-
+    (   var(A) -> K = '_'
+    ;   atomic(A) -> K = A
+    ;   functor(A, N, Ar), K = N/Ar
+    ).
+
 %!  forget_rules is det.
 %
 %   A call starts: no rule has run, no text was made.
@@ -367,6 +407,7 @@ forget_rules :-
     b_setval(reprise_rule_stack, []),
     nb_setval(reprise_last_rule, none),
     nb_setval(reprise_rules_seen, []),
+    nb_setval(reprise_error_rules, none),
     nb_setval(reprise_text_made, 0).
 
 % ---------------------------------------------------------------------

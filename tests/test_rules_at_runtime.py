@@ -112,6 +112,21 @@ def test_built_in_rules_cannot_be_removed(kb: KnowledgeBase) -> None:
     assert any(r["id"] == "r1" for r in kb.rules())
 
 
+def test_an_action_that_errs_fails_the_run_naming_the_rule(kb: KnowledgeBase, added: Added) -> None:
+    # an atom where grab_object wants a width: accepted (it could name a setting), the
+    # error comes when the rule is planned, and says which rule it was in
+    origin = added(
+        "recovery_rule(test_regrasp_badly, to_obtain [object_held] when [clear_hand]\n"
+        "    do [compute(next_pickup(P)), grab_object(P, object_size)])."
+    )
+    program = parse_program(EXAMPLE.read_text(), kb)
+    r = Monitor(kb, program, faults=["slip@6"]).run()
+    assert r.status == "failed"
+    assert r.reason is not None and "object_size" in r.reason
+    assert f"(in rule {origin} (recovery_rule test_regrasp_badly))" in r.reason
+    assert r.events[-1]["type"] == "halted"
+
+
 def test_a_looping_rule_fails_the_run_safely_naming_the_rule(
     kb: KnowledgeBase, added: Added
 ) -> None:
