@@ -471,39 +471,30 @@ def judge(
     return "halted" if status == "halted" else "failed"
 
 
-def belied(
-    status: str,
-    monitor: str,
-    final_models: dict[str, list[str]] | None,
-    final_world: dict[str, Any] | None,
-) -> str | None:
+def belied(status: str, final_world: dict[str, Any] | None) -> str | None:
     """Why the simulator's ground truth belies a run that says it completed, or None.
 
-    A single run has no fault-free run beside it to say which fixtures the program
-    fills (as a campaign has): with the full monitor its final ExpectedModel says
-    how many parts the program put in place (its ``part_placed`` facts), and fewer
-    resting on a fixture is a silent failure; with ``pre`` or ``none`` nothing
-    sensed the hand, and only a run that leaves every fixture empty is called one.
+    A single run has no fault-free run beside it (as a campaign has) to say what the
+    program leaves behind: its ``final_world`` says (``meant``, anticipated by the
+    knowledge base from InitialModel as the run starts) which fixtures lie under the
+    places where the program lets a part go, and whether the hand ends holding a part.
+    Any of those fixtures with no part resting on it, or an empty hand meant to hold
+    one, is a silent failure, whatever the monitor did or did not see.
     """
-    if status != "completed" or not final_world:
+    meant = (final_world or {}).get("meant")
+    if status != "completed" or not final_world or meant is None:
         return None
-    expected = (final_models or {}).get("expected", [])
-    meant = sum(fact.startswith("part_placed(") for fact in expected)
-    resting = len(final_world.get("on_fixture", []))
-    fixtures = len(final_world.get("fixtures", {}))
-    if monitor == "full":
-        if resting >= meant:
-            return None
-        return (
-            f"ExpectedModel says the program put {meant} part{'s' * (meant != 1)} in place, "
-            f"the simulator finds {resting} on a fixture"
+    empty = [f for f in meant["fixtures"] if not final_world["fixtures"].get(f)]
+    why = []
+    if len(empty) == 1:
+        why.append(f"no part rests on the fixture {empty[0]}, where the program puts one")
+    elif empty:
+        why.append(
+            f"no part rests on the fixtures {', '.join(empty)}, where the program puts parts"
         )
-    if fixtures and not resting:
-        return (
-            f"no part rests on any fixture, and with the monitor {monitor} nothing checked "
-            "that the moves did what they should"
-        )
-    return None
+    if meant["held"] and not final_world.get("held"):
+        why.append("the hand holds nothing, where the program ends holding a part")
+    return "; ".join(why) or None
 
 
 def reproduce_command(program_path: str, trial: Trial, mode: str, rules: Sequence[str]) -> str:

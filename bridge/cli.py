@@ -355,8 +355,9 @@ def _run(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> int:
         kb, program, faults=args.fault, seed=args.seed, mode=args.monitor, on_event=printer
     )
     result = monitor.run()
+    silent = campaign.belied(result.status, result.final_world)
     if args.json:
-        print(json.dumps(result.as_json(), indent=2))
+        print(json.dumps(result.as_json() | {"silent_failure": silent}, indent=2))
     else:
         world = result.final_world
         print(f"{result.status}" + (f": {result.reason}" if result.reason else ""))
@@ -364,7 +365,11 @@ def _run(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> int:
             f"on the fixture: {', '.join(world['on_fixture']) or 'nothing'}; "
             f"held: {world['held'] or 'nothing'}"
         )
-    return EXIT_OK if result.status == "completed" else EXIT_HALTED
+        if silent:
+            print(f"silent failure: it says completed, yet {silent}")
+    if result.status != "completed":
+        return EXIT_HALTED
+    return EXIT_SILENT if silent else EXIT_OK
 
 
 def _print_event(event: dict[str, Any]) -> None:

@@ -240,6 +240,14 @@ class KnowledgeBase:
         found: dict[str, list[str]] = self._call("differences(Run, R)", Run=run)["R"]
         return found
 
+    def intended(self, run: str) -> dict[str, Any]:
+        """What the program means to leave behind when every instruction does what it
+        should, followed from InitialModel (call it as the run starts): ``places``, where
+        it puts parts down (``frame``, ``at`` x, y, z), and ``held``, whether the hand
+        ends holding a part."""
+        intended: dict[str, Any] = self._call("intended(Run, R)", Run=run)["R"]
+        return intended
+
     def coverage(
         self,
         decls: list[dict[str, Any]],

@@ -29,6 +29,8 @@ keyed by its run id, so many can run in one process.
 
 from __future__ import annotations
 
+import itertools
+import math
 import threading
 import uuid
 from collections.abc import Callable, Iterable, Iterator
@@ -46,6 +48,7 @@ from sim.sensors import SENSORS, Noise, Sensors
 from sim.world import CONTROL_STEPS, TIME_STEP, Layout, World
 
 MONITOR_MODES = ("full", "pre", "none")
+END_REST = 1.0  # s the world is watched at rest after the program's last step, before it is judged
 PLACE_TOLERANCE = 0.02  # m: a part is on the fixture when its centre is this close to the fixture's
 # A run stops after this much simulated time: the paper's program takes 10 s, a long one of a
 # few hundred instructions a few minutes; longer is a program (or a fault) that never ends.
@@ -223,6 +226,7 @@ class Monitor:
         self._sensors: Sensors | None = None
         self._recoveries = 0
         self._parts = 0  # parts of the compound instruction under way
+        self._intended: dict[str, Any] | None = None  # what the program means to leave
         self._told_missed: set[int] = set()  # the faults said to have missed (their ids)
 
     # -- the run --------------------------------------------------------
@@ -246,6 +250,7 @@ class Monitor:
                     self.program.kb_instructions(),
                     self._readings(),
                 )
+                self._intended = self._meant(world)  # None: not judged
                 self._run_program()
                 self._report_missed_faults()
                 self._emit("completed")
@@ -326,7 +331,8 @@ class Monitor:
                     rules_in_force=check.rules_version,
                 )
                 return self._recover(instruction, "before", part)
-        trouble = self._execute(source, index, at)
+        last = instruction == len(self.program.instructions) and part in (None, self._parts)
+        trouble = self._execute(source, index, at, rest=END_REST if last else 0.0)
         if trouble is None or trouble.phase == "after":  # not cut short
             self._emit("instruction_finished", **at)
         if trouble is None:
@@ -347,10 +353,12 @@ class Monitor:
     # -- one instruction ------------------------------------------------
 
     def _execute(
-        self, source: str, index: int, at: dict[str, int] | None = None
+        self, source: str, index: int, at: dict[str, int] | None = None, rest: float = 0.0
     ) -> _Discrepancy | None:
         """Carry out one step, watching it: a program instruction or a part of one
-        (``at`` says which, for the events and the faults), or a plan step."""
+        (``at`` says which, for the events and the faults), or a plan step. The last
+        step of the program is watched ``rest`` seconds more, the robot still: nothing
+        comes after it to notice what it set going (a part slipping out of the hand)."""
         assert self.world is not None
         world = self.world
         step = self.kb.expect(self.run_id, source, index)
@@ -367,6 +375,8 @@ class Monitor:
             motion = world.set_hand(float(command["width"]), bool(command["grip"]))
         else:
             raise RepriseError(f"{step['text']}: the robot cannot do {command['op']!r}")
+        if rest:
+            motion = itertools.chain(motion, world.rest(rest))
         watch = _Watch(step["watch"])
         try:
             for steps, progress in enumerate(motion, start=1):
@@ -597,6 +607,27 @@ class Monitor:
         if self.on_event is not None:
             self.on_event(event)
 
+    def _meant(self, world: World) -> dict[str, Any] | None:
+        """What the program means to leave behind, as the knowledge base anticipates it
+        from InitialModel: ``fixtures``, those (in the layout's order) under a place where
+        it lets a part go (a part let go elsewhere is not judged: no fixture to find it
+        on), and ``held``, whether the hand ends holding a part. None when the knowledge
+        base cannot follow the program (a rule errs on the way: the run finds out for
+        itself whether that matters)."""
+        try:
+            intended = self.kb.intended(self.run_id)
+        except KnowledgeError:
+            return None
+        fixtures = [
+            name
+            for name, (fx, fy, _) in world.layout.fixtures
+            if any(
+                math.hypot(p["at"][0] - fx, p["at"][1] - fy) <= PLACE_TOLERANCE
+                for p in intended["places"]
+            )
+        ]
+        return {"fixtures": fixtures, "held": intended["held"] is True}
+
     def _final_world(self) -> dict[str, Any]:
         assert self.world is not None
         world = self.world
@@ -619,4 +650,4 @@ class Monitor:
             "arm": [round(v, 4) for v in world.grasp_position()],
             "gripper_width": round(world.gripper_width(), 4),
             "fixture_tolerance": PLACE_TOLERANCE,
-        }
+        } | ({} if self._intended is None else {"meant": self._intended})

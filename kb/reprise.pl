@@ -26,6 +26,7 @@
             models/2,               % +Run, -Models:dict
             models_since/3,         % +Run, +Generation, -Result
             differences/2,          % +Run, -Result:dict
+            intended/2,             % +Run, -Intended:dict
             coverage/4,             % +Decls, +Instrs, +Strikes, -Report:list(dict)
             part_kinds/3,           % +Decls, +Instrs, -Kinds:list(list)
             places/2,               % +Decls, -Places:list(dict)
@@ -213,6 +214,37 @@ start_run(Run, DeclDicts, InstrDicts, Readings, Models) :-
     interpret(Run, Rs, [], Sensed),
     forall(member(W, [initial, expected, current]), set_model(Run, W, Sensed)),
     models(Run, Models).
+
+%!  intended(+Run, -Intended:dict) is det.
+%
+%   What the program means to leave behind, when every instruction does
+%   what it should, followed from InitialModel as ExpectedModel follows a
+%   run (each instruction's postconditions anticipated in turn; one made of
+%   others by its parts, worked out in the model it starts in): `places`,
+%   where it puts parts down (the part_placed facts at the end, each
+%   `_{frame: Text, at: [X, Y, Z]}`), and `held`, whether the hand ends
+%   holding a part (object_held). Called as a run starts, it is what the
+%   simulator's ground truth is held against at its end, whatever the
+%   monitor saw on the way.
+intended(Run, _{places: Places, held: Held}) :-
+    model(Run, initial, M0),
+    findall(I, run_instruction(Run, _, I), Is),
+    foldl(anticipate_instruction(Run), Is, M0, M),
+    findall(At, member(part_placed(_, At), M), Ats0),
+    sort(Ats0, Ats),
+    findall(_{frame: Text, at: [X, Y, Z]},
+            ( member(At, Ats),
+              with_model(Run, M, position(At, xyz(X, Y, Z))),
+              term_string(At, Text) ),
+            Places),
+    (   memberchk(object_held, M) -> Held = @(true) ; Held = @(false) ).
+
+anticipate_instruction(Run, I, M0, M) :-
+    (   primitive_parts(Run, M0, [I], Parts, 0) -> true ; Parts = [] ),
+    foldl(anticipate_part(Run), Parts, M0, M).
+
+anticipate_part(Run, I, M0, M) :-
+    (   apply_postcondition(Run, I, M0, anticipate, M1) -> M = M1 ; M = M0 ).
 
 %!  end_run(+Run) is det.
 %

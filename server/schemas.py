@@ -113,12 +113,15 @@ class RunOut(BaseModel):
     silent_failure: str | None = Field(
         default=None,
         description="Set when the run says completed and the simulator's ground truth belies "
-        "it: why (with the full monitor, fewer parts on fixtures than its final ExpectedModel "
-        "put in place; with pre or none, every fixture empty).",
+        "it: why (a fixture in final_world's `meant` with no part resting on it, or an "
+        "empty hand where the program ends holding a part), whatever the monitor mode.",
     )
     final_world: dict[str, Any] | None = Field(
         default=None,
-        description="Ground truth at the end: parts, what is on the fixture, what is held.",
+        description="Ground truth at the end: parts, what is on the fixtures, what is held; "
+        "and `meant`: `fixtures`, those the program puts parts on when every instruction "
+        "does what it should, and `held`, whether its hand ends holding a part (anticipated "
+        "from InitialModel as the run starts).",
     )
 
 

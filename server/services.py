@@ -220,7 +220,6 @@ class _Active:
     """A run that has not ended: what the service knows of it while a worker runs it."""
 
     program: Program
-    mode: str  # the monitor's
     events: list[Event] = field(default_factory=list)
     lock: threading.Lock = field(default_factory=threading.Lock)
     status: str = "pending"
@@ -313,7 +312,7 @@ class RunManager:
                     "monitor": mode,
                 }
             )
-            self._active[rid] = _Active(program, mode)
+            self._active[rid] = _Active(program)
         self.executor.submit(RunJob(rid, program.source, tuple(faults), seed, mode, pace=pace))
         return self.run(rid)
 
@@ -431,7 +430,7 @@ class RunManager:
                 return
             active.done = True
             active.status = status
-        silent = belied(status, active.mode, models, world)  # judged once, as it ends
+        silent = belied(status, world)  # judged once, as it ends
         try:
             self.store.finish_run(rid, status, reason, models, world, silent)
         except StorageError as e:

@@ -228,6 +228,13 @@ class World:
             # Refine: inverse kinematics from where the arm really is.
             self._drive_arm(self._ik(goal))
 
+    def rest(self, seconds: float) -> Iterator[float]:
+        """Keep still for ``seconds`` of simulated time, the arm and hand driven where they
+        are: what the last motion set going (a part sliding out of the hand) goes on.
+        Yields 1.0 (all done) after each physics step."""
+        for _ in range(max(1, math.ceil(seconds / (TIME_STEP * CONTROL_STEPS)))):
+            yield from self._period(1.0, 1.0)
+
     def set_hand(self, width: float, grip: bool) -> Iterator[float]:
         """Open or close the hand to ``width``.
 

@@ -13,6 +13,7 @@ from bridge.monitor import Monitor, RunResult
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "examples" / "feeder_pick_place.rp"
+TWO_FIXTURES = ROOT / "examples" / "layouts" / "two_fixtures.rp"
 
 
 @pytest.fixture(scope="session")

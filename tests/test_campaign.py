@@ -260,9 +260,10 @@ def test_a_silent_failure_is_caught_with_a_command_that_reproduces_it(tmp_path: 
     command = shlex.split(silent[0]["reproduce"])
     assert command[:2] == ["reprise", "run"] and ["--rules", str(blind)] == command[3:5]
     again = reprise(*command[1:], "--json")
-    assert again.returncode == 0, again.stderr
+    assert again.returncode == 4, again.stderr  # the single run is called one too
     run = json.loads(again.stdout)
     assert run["status"] == "completed" and run["final_world"]["on_fixture"] == []
+    assert "no part rests on the fixture fixture" in run["silent_failure"]
     assert "shrug" in [e.get("rule") for e in run["events"]]
     # the knowledge believes a slip is covered; the campaign shows it fails in physics
     struck = {
@@ -446,23 +447,34 @@ def test_bad_campaign_arguments_are_refused_before_any_run(tmp_path: Path) -> No
     assert p.returncode == 2 and "not the report.json of a campaign" in p.stderr
 
 
-def test_a_single_run_is_belied_by_fewer_parts_in_place_than_it_expected() -> None:
+def test_a_single_run_is_belied_by_what_it_means_to_leave_and_did_not() -> None:
     from bridge.campaign import belied
 
-    def world(*resting: str, fixtures: int = 1) -> dict[str, Any]:
-        names = [f"fixture{k}" for k in range(fixtures)]
-        placed = {name: list(resting) if k == 0 else [] for k, name in enumerate(names)}
-        return {"on_fixture": list(resting), "fixtures": placed}
+    def world(
+        meant: list[str] | None,
+        held: str | None = None,
+        ends_holding: bool = False,
+        **fixtures: list[str],
+    ) -> dict[str, Any]:
+        means = {} if meant is None else {"meant": {"fixtures": meant, "held": ends_holding}}
+        return {"fixtures": fixtures, "held": held} | means
 
-    one = {"expected": ["part_placed(cube2, place)", "clear_hand"]}
-    two = {"expected": ["part_placed(cube1, place)", "part_placed(cube2, there)"]}
-    assert belied("completed", "full", one, world("cube2")) is None
-    assert belied("completed", "full", two, world("cube1", fixtures=2)) == (
-        "ExpectedModel says the program put 2 parts in place, the simulator finds 1 on a fixture"
+    assert belied("completed", world(["left"], left=["cube1"])) is None
+    assert belied("completed", world(["left"], left=["cube1"], spare=[])) is None  # never meant
+    assert belied("completed", world(["left", "right"], left=["cube1"], right=[])) == (
+        "no part rests on the fixture right, where the program puts one"
     )
-    assert belied("completed", "full", {"expected": []}, world(fixtures=2)) is None  # meant none
-    assert belied("halted", "full", one, world()) is None  # it says it stopped
-    assert belied("completed", "full", one, None) is None  # no ground truth came back
-    assert belied("completed", "pre", {"expected": []}, world("cube1", fixtures=2)) is None
-    assert "with the monitor none" in str(belied("completed", "none", None, world()))
-    assert belied("completed", "none", None, world(fixtures=0)) is None  # nothing to judge by
+    assert belied("completed", world(["left", "right"], left=[], right=[])) == (
+        "no part rests on the fixtures left, right, where the program puts parts"
+    )
+    assert belied("completed", world([], left=[])) is None  # it puts nothing down
+    assert belied("completed", world([], "cube1", ends_holding=True)) is None
+    assert belied("completed", world([], None, ends_holding=True)) == (
+        "the hand holds nothing, where the program ends holding a part"
+    )
+    assert "; the hand holds nothing" in str(
+        belied("completed", world(["left"], None, ends_holding=True, left=[]))
+    )
+    assert belied("halted", world(["left"], left=[])) is None  # it says it stopped
+    assert belied("completed", None) is None  # no ground truth came back
+    assert belied("completed", world(None, left=[])) is None  # from before `meant`: unjudged

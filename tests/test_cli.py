@@ -29,15 +29,20 @@ def test_slip_json_names_the_rule_and_the_placed_part() -> None:
     assert "regrasp_next" in [e.get("rule") for e in out["events"]]
     assert out["final_world"]["on_fixture"] == ["cube2"]
     assert set(out["final_models"]) == {"initial", "expected", "current"}
+    assert out["final_world"]["meant"] == {"fixtures": ["fixture"], "held": False}
+    assert out["silent_failure"] is None
     assert [e["seq"] for e in out["events"]] == list(range(1, len(out["events"]) + 1))
 
 
-def test_slip_without_monitor_completes_but_places_nothing() -> None:
+def test_slip_without_monitor_completes_places_nothing_and_is_called_a_silent_failure() -> None:
     p = reprise("run", EXAMPLE, "--fault", "slip@6", "--monitor", "none", "--json")
-    assert p.returncode == 0
+    assert p.returncode == 4  # completed, and the simulator belies it
     out = json.loads(p.stdout)
     assert out["status"] == "completed"
     assert out["final_world"]["on_fixture"] == []
+    assert "no part rests on the fixture fixture" in out["silent_failure"]
+    p = reprise("run", EXAMPLE, "--fault", "slip@6", "--monitor", "none")
+    assert p.returncode == 4 and "silent failure: it says completed, yet no part" in p.stdout
 
 
 def test_halted_run_exits_3_with_the_reason() -> None:

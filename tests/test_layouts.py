@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from bridge.campaign import belied
 from bridge.kb import KnowledgeBase
 from bridge.language import Program, parse_program
 from bridge.monitor import Monitor, RunResult
@@ -49,6 +50,24 @@ def test_every_layout_runs_as_meant_without_faults(
         r = Monitor(kb, program).run()
         assert r.status == "completed", (path.name, r.reason)
         assert placed_as_meant(r), (path.name, r.final_world["fixtures"])
+        # each layout fills every fixture it has: the knowledge base anticipates so
+        meant = {"fixtures": list(r.final_world["fixtures"]), "held": False}
+        assert r.final_world["meant"] == meant, path.name
+
+
+def test_what_a_program_means_to_fill_is_where_it_lets_parts_go(kb: KnowledgeBase) -> None:
+    source = EXAMPLE.read_text()
+    # the part put down on the bare table beside the fixture: nothing is meant to be on it
+    aside = source.replace(
+        "FRAME place AT fixture + (0, 0, 0.026)", "FRAME place AT (0.3, 0.3, 0.036)"
+    )
+    # the hand opened over the fixture only after the part was put back in the feeder
+    back = source.replace("MOVE ARM TO place DIRECTLY", "MOVE ARM TO pickup DIRECTLY")
+    for text, meant in ((source, ["fixture"]), (aside, []), (back, [])):
+        r = Monitor(kb, parse_program(text, kb)).run()
+        assert r.status == "completed", r.reason
+        assert r.final_world["meant"] == {"fixtures": meant, "held": False}, r.final_world
+        assert belied(r.status, r.final_world) is None
 
 
 @pytest.mark.parametrize("fault", sorted(FAULT_TYPES))

@@ -284,3 +284,39 @@ def test_a_run_that_goes_on_too_long_stops_safely(
     r = Monitor(kb, program).run()
     assert r.status == "halted"
     assert r.reason == "the run has taken 2 s of simulated time (MAX_SIMULATED_SECONDS): stopped"
+
+
+HOLDING = """
+FRAME park AT (0.35, 0.0, 0.40)
+PART cube SIZE 0.05
+FEEDER pickup OF cube AT (0.45, -0.20, 0.025) PITCH (0.10, 0, 0) COUNT 3
+FRAME above_pickup AT pickup + (0, 0, 0.15)
+MOVE ARM TO above_pickup
+OPEN HAND TO 0.08
+MOVE ARM TO pickup DIRECTLY
+CLOSE HAND TO 0.05
+MOVE ARM TO above_pickup DIRECTLY
+MOVE ARM TO park
+"""
+
+
+def test_a_slip_as_the_last_move_ends_is_seen_while_the_robot_rests(kb: KnowledgeBase) -> None:
+    # the grip goes as the arm arrives at park: no instruction comes after to notice the
+    # part sliding out; the monitor watches the last step at rest (END_REST) and sees it
+    from bridge.campaign import belied
+    from bridge.language import parse_program
+
+    program = parse_program(HOLDING, kb)
+    clean = Monitor(kb, program).run()
+    assert clean.final_world["meant"] == {"fixtures": [], "held": True}
+    assert clean.final_world["held"] == "cube1" and belied(clean.status, clean.final_world) is None
+    r = Monitor(kb, program, faults=["slip@6:at=1"]).run()
+    (error,) = of_type(r, "error_detected")
+    assert error["instruction"] == 6 and "object_held" in error["missing"]
+    assert r.status == "completed" and r.final_world["held"] == "cube2"  # the next part
+    assert belied(r.status, r.final_world) is None
+    blind = Monitor(kb, program, faults=["slip@6:at=1"], mode="none").run()
+    assert blind.status == "completed" and blind.final_world["held"] is None
+    assert belied(blind.status, blind.final_world) == (
+        "the hand holds nothing, where the program ends holding a part"
+    )

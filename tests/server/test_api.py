@@ -9,7 +9,7 @@ from fastapi.testclient import TestClient
 
 from server.main import create_app
 from sim.faults import FAULT_TYPES
-from tests.conftest import EXAMPLE
+from tests.conftest import EXAMPLE, TWO_FIXTURES
 from tests.server.conftest import follow, settings_for
 
 
@@ -430,14 +430,19 @@ def test_a_completed_run_the_simulator_belies_is_called_a_silent_failure(
         "FIXTURE fixture AT (0.45, 0.25, 0.01)",
         "FIXTURE fixture AT (0.45, 0.25, 0.01)\nFIXTURE spare AT (0.3, 0.3, 0.01)",
     )
+    sources = {"example": EXAMPLE.read_text(), "spare": spare, "two": TWO_FIXTURES.read_text()}
     cases = {  # (faults, monitor, source): what the run is called
         ("slip@6", "full", "example"): None,  # recovered: cube2 is in place
-        ("slip@6", "none", "example"): "no part rests on any fixture",
+        ("slip@6", "none", "example"): "no part rests on the fixture fixture, where",
         ("", "full", "spare"): None,  # a fixture the program never fills is no failure
         ("gripper_jam@4", "full", "example"): None,  # halted: it says so itself
+        # the second part slips on its way: one fixture filled, the other not
+        ("slip@14", "none", "two"): "no part rests on the fixture right, where",
+        ("slip@14", "pre", "two"): "no part rests on the fixture right, where",
+        ("slip@14", "full", "two"): None,  # recovered: the next part is put there
     }
     for (fault, monitor, which), called in cases.items():
-        source = spare if which == "spare" else EXAMPLE.read_text()
+        source = sources[which]
         body = {"source": source, "faults": [fault] if fault else [], "monitor": monitor}
         run_id = client.post("/runs", json=body).json()["id"]
         follow(client, run_id)

@@ -360,7 +360,9 @@ def test_a_run_that_says_completed_with_an_empty_fixture_is_called_a_silent_fail
     page.goto(f"{site.url}/#/runs/{run_id}")
     truth = page.locator("#ground-truth")
     expect(truth).to_contain_text("fixture: empty", timeout=60 * SECONDS)
-    expect(truth).to_contain_text("yet no part rests on any fixture, and with the monitor none")
+    expect(truth).to_contain_text(
+        "yet no part rests on the fixture fixture, where the program puts one"
+    )
     expect(truth).to_contain_text("a silent failure")
     expect(truth).to_have_class(re.compile("doubt"))
     shot(page, "run-silent-failure")
