@@ -112,10 +112,12 @@ action(compute(K), search(Run, _, _), M, M, L, L, [], R, R, [K], []) :- !,
     with_model(Run, M, condition(K)), !.
 action(revise(F), search(Run, _, _), M0, M, L0, L, [revise(F)], R, R, [], []) :- !,
     with_model(Run, M0, ground(F)),
+    \+ ( sensors_decide(F), \+ goal_holds(Run, M0, F) ),   % a correction they bear out only
     step_taken(L0, L),
     update_fact(F, M0, M).
 action(forget(F), search(Run, _, _), M0, M, L0, L, [forget(F)], R, R, [], []) :- !,
     with_model(Run, M0, ground(F)),
+    \+ sensors_decide(F),                   % what the program remembers, not what is seen
     step_taken(L0, L),
     exclude(==(F), M0, M).
 action(resume(Where), _, M, M, L, L, [], _, Where, [], []) :- !,
@@ -136,6 +138,13 @@ action(I0, Search, M0, M, L0, L, Steps, R, R, [], Proofs) :-
     step_taken(L1, L),
     apply_postcondition(Run, I, M1, anticipate, M),
     append(Before, [I], Steps).
+
+% F (or not F) is about an attribute the sensors decide: a recovery may
+% correct the model to what they read, never against them (a rule that
+% revised object_held while the hand is empty would have the program carry
+% on with nothing in it).
+sensors_decide(not F) :- !, sensed_fact(F).
+sensors_decide(F) :- sensed_fact(F).
 
 step_taken(L0, L) :-
     L0 > 0,
@@ -214,6 +223,14 @@ said_not(C, Why) :-
 action_why_not(compute(K), Why) :- !,
     fact_words(K, Words),
     format(string(Why), "it needs to know that ~w, and nothing says so", [Words]).
+action_why_not(revise(F), Why) :-
+    sensors_decide(F), !,
+    fact_words(F, Words),
+    format(string(Why), "it would have the model say that ~w, which the sensors decide and do not bear out", [Words]).
+action_why_not(forget(F), Why) :-
+    sensors_decide(F), !,
+    fact_text(F, T),
+    format(string(Why), "it would forget ~w, which the sensors decide, not the model", [T]).
 action_why_not(A, Why) :-
     fact_text(A, T),
     format(string(Why), "its action ~w cannot be carried out from here (its precondition cannot be obtained)", [T]).

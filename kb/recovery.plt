@@ -69,14 +69,24 @@ chain_rules(Ids) :-
 remove(Ids) :- forall(member(Id, Ids), remove_rules(Id)).
 
 test(precondition_becomes_a_goal, [setup((setup, chain_rules(Ids))), cleanup((cleanup, remove(Ids)))]) :-
-    % t_open comes first, but opening an empty hand does not make it clear by
-    % its postcondition (nothing was held): only t_free establishes clear_hand
-    plan([object_held], [arm = pickup, stuck_hand, hand_opening = 0.03], Rule, Steps, Proof),
+    % close_hand needs clear_hand: opening the hand on the part it holds gives it
+    plan([object_held], [arm = pickup, stuck_hand, object_held, hand_opening = 0.03],
+         Rule, Steps, Proof),
     Rule == t_close,
-    Steps == [revise(clear_hand), close_hand(0.05)],
+    Steps == [open_hand(0.08), close_hand(0.05)],
     Proof.subgoals = [Sub],
-    Sub.rule == t_free,
+    Sub.rule == t_open,
     Sub.goal == "clear_hand".
+test(a_revision_against_the_sensors_establishes_nothing,
+     [setup((setup, chain_rules(Ids))), cleanup((cleanup, remove(Ids))), fail]) :-
+    % opening an empty hand does not make it clear by its postcondition (nothing
+    % was held), and t_free would only say so, against what the sensors read
+    plan([object_held], [arm = pickup, stuck_hand, hand_opening = 0.03], _, _, _).
+test(why_a_revision_against_the_sensors_is_not_planned,
+     [setup((setup, chain_rules(Ids))), cleanup((cleanup, remove(Ids)))]) :-
+    why_not(r_rec, [clear_hand], [arm = pickup, stuck_hand], [], Reasons),
+    member(R, Reasons), R.rule == t_free,
+    sub_string(R.reason, _, _, _, "which the sensors decide and do not bear out"), !.
 test(a_subgoal_needs_actions_that_establish_it,
      [setup((setup, add_rules_text("recovery_rule(t_grip, to_obtain [object_held] when [] do [close_hand(0.05)]).
                                     recovery_rule(t_nothing, to_obtain [clear_hand] when [] do []).", test, 0, Ids, none))),

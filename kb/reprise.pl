@@ -660,7 +660,8 @@ among(Goals, G) :-
 %   Carries out plan step Index, `revise(Fact)`: Fact replaces what
 %   ExpectedModel and CurrentModel had about its attribute; or
 %   `forget(Fact)`: both models drop Fact. What the program expected where
-%   it resumes (run_suspended/5) is corrected the same way.
+%   it resumes (run_suspended/5) is corrected the same way. Whether that
+%   settles a goal, verify/3 says, once the sensors have been read again.
 revise(Run, K) :-
     step(Run, plan, K, Step),
     (   Step = revise(F)
@@ -675,12 +676,6 @@ revise(Run, K) :-
     (   retract(run_suspended(Run, Source, Index, Before0, After0))
     ->  call(Correct, Before0, Before), call(Correct, After0, After),
         assertz(run_suspended(Run, Source, Index, Before, After))
-    ;   true
-    ),
-    (   retract(run_goals(Run, Goals0))
-    ->  fact_attribute(F, A),
-        exclude(goal_about(A), Goals0, Goals),
-        assertz(run_goals(Run, Goals))
     ;   true
     ).
 
@@ -702,9 +697,9 @@ verify(Run, Resume, _{succeeded: Succeeded, goal_met: GoalMet, remaining: Texts}
     run_plan(Run, plan(Goal, _, _, _)),
     run_goals(Run, Goals),
     model(Run, current, Current),
-    (   ( goal_holds(Run, Current, Goal) ; revised_goal(Run, Goal) )
+    (   settled(Run, Current, Goal)
     ->  GoalMet = @(true),
-        exclude(goal_holds(Run, Current), Goals, Remaining0),
+        exclude(settled(Run, Current), Goals, Remaining0),
         (   Remaining0 == []
         ->  unlike_resumption(Run, Resume, Current, Remaining)
         ;   Remaining = Remaining0
@@ -756,12 +751,19 @@ unlike_resumption(Run, Resume, Current, Goals) :-
     ;   Goals = []
     ).
 
-% A goal the plan settled by revising the model.
-revised_goal(Run, Goal) :-
+% A goal holds in CurrentModel, or the plan settled it by revising the
+% model, as CurrentModel bears out once the sensors are read again: a
+% revision the sensors contradict (the hand holds a part, when they find it
+% empty) settles nothing, and the goal stays for the next rule.
+settled(Run, Current, Goal) :-
+    (   goal_holds(Run, Current, Goal) -> true ; revised_goal(Run, Current, Goal) ).
+
+revised_goal(Run, Current, Goal) :-
     run_plan(Run, plan(_, Steps, _, _)),
     member(revise(F), Steps),
     fact_attribute(F, A),
-    goal_about(A, Goal), !.
+    goal_about(A, Goal),
+    goal_holds(Run, Current, F), !.
 
 %!  models(+Run, -Models:dict) is det.
 %

@@ -127,6 +127,19 @@ def test_an_action_that_errs_fails_the_run_naming_the_rule(kb: KnowledgeBase, ad
     assert r.events[-1]["type"] == "halted"
 
 
+@pytest.mark.parametrize("action", ["revise(object_held)", "forget(clear_hand)"])
+def test_a_rule_that_would_say_against_the_sensors_is_passed_over(
+    kb: KnowledgeBase, added: Added, action: str
+) -> None:
+    # first in line for the slip, it would have the program carry on with an empty hand
+    # (or stop, having lost what the hand should be): the built-in regrasp is taken instead
+    added(f"recovery_rule(test_say_so, to_obtain [object_held] when [clear_hand] do [{action}]).")
+    program = parse_program(EXAMPLE.read_text(), kb)
+    r = Monitor(kb, program, faults=["slip@6"]).run()
+    assert [e["rule"] for e in of_type(r, "recovery_planned")] == ["regrasp_next"]
+    assert r.status == "completed" and r.final_world["fixtures"] == {"fixture": ["cube2"]}
+
+
 def test_a_looping_rule_fails_the_run_safely_naming_the_rule(
     kb: KnowledgeBase, added: Added
 ) -> None:
