@@ -246,6 +246,7 @@ def parse_program(source: str, kb: KnowledgeBase, check_cell: bool = True) -> Pr
                 instrs.append(_instruction(line, syntax, raw.strip()))
         except ProgramError as e:
             problems.extend(e.problems)
+    problems += _name_problems(decls, lines)
     if not problems and not instrs:
         problems.append(Problem(max(1, len(lines)), 1, "the program has no instructions"))
     for name, index in labels.items():
@@ -288,6 +289,29 @@ def parse_program(source: str, kb: KnowledgeBase, check_cell: bool = True) -> Pr
         labels,
         source,
     )
+
+
+def _name_problems(decls: list[Declaration], lines: list[str]) -> list[Problem]:
+    """Names that would stand for two things: the parts of a PART are named after it and
+    numbered (PART cube: cube1, cube2, ...), so no other name may be a part's name with a
+    number after it (PART c with PART c1 would both make a c11)."""
+    parts = [d.name for d in decls if d.kind == "part"]
+    problems = []
+    for d in decls:
+        clash = next(
+            (p for p in parts if p != d.name and re.fullmatch(re.escape(p) + r"\d+", d.name)), None
+        )
+        if clash is not None:
+            column = lines[d.line - 1].find(d.name) + 1
+            problems.append(
+                Problem(
+                    d.line,
+                    max(column, 1),
+                    f"{d.kind} {d.name} is named as the parts of PART {clash} are "
+                    f"({clash}1, {clash}2, ...): choose another name",
+                )
+            )
+    return problems
 
 
 def _check_characters(lines: list[str]) -> None:

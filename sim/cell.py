@@ -12,7 +12,7 @@ is): every frame, feeder slot and fixture
   (the grasp point within :data:`REACH_TOLERANCE` of it, hand down);
 
 every feeder's parts resting on the table and apart (a pitch at least the
-part's size); no fixture standing on a feeder slot.
+part's size); no fixture standing on a feeder slot or on another fixture.
 
 Reachability is solved in a physics client of its own holding only the
 arm, opened on first use and kept for the process (one at a time).
@@ -91,12 +91,14 @@ def _feeder_problems(slots: Sequence[Place]) -> list[tuple[int, str]]:
         row = sorted((p for p in slots if p.name == name), key=lambda p: p.slot or 0)
         first = row[0]
         size = first.size or 0.0
-        if abs(first.at[2] - size / 2) > REST_TOLERANCE:
+        floating = next((p for p in row if abs(p.at[2] - size / 2) > REST_TOLERANCE), None)
+        if floating is not None:
             problems.append(
                 (
                     first.line,
-                    f"feeder {name}: its parts would not rest on the table: their centre is at "
-                    f"z = {first.at[2]:g} m, half their size is {size / 2:g} m",
+                    f"feeder {name}: its parts would not rest on the table: the centre of slot "
+                    f"{floating.slot} is at z = {floating.at[2]:g} m, half their size is "
+                    f"{size / 2:g} m",
                 )
             )
         if len(row) > 1:
@@ -129,7 +131,19 @@ def _overlaps(slots: Sequence[Place]) -> list[tuple[int, str]]:
 def _fixture_problems(places: Sequence[Place]) -> list[tuple[int, str]]:
     problems = []
     half = FIXTURE_SIZE[0] / 2
-    for fixture in (p for p in places if p.kind == "fixture"):
+    fixtures = [p for p in places if p.kind == "fixture"]
+    for k, fixture in enumerate(fixtures):
+        other = next(
+            (
+                f
+                for f in fixtures[:k]
+                if abs(f.at[0] - fixture.at[0]) < FIXTURE_SIZE[0]
+                and abs(f.at[1] - fixture.at[1]) < FIXTURE_SIZE[1]
+            ),
+            None,
+        )
+        if other is not None:  # a part put on one would be on both
+            problems.append((fixture.line, f"fixture {fixture.name} overlaps fixture {other.name}"))
         if fixture.at[2] < FIXTURE_SIZE[2] - REST_TOLERANCE:
             problems.append(
                 (

@@ -86,6 +86,36 @@ CANNOT_RUN = [
         21,
         "its top at z = -0.05 m is in the table",
     ),
+    (  # only the first slot rests on the table: the others climb into the air
+        FEEDER,
+        FEEDER.replace("(0.10, 0, 0)", "(0.10, 0, 0.03)"),
+        16,
+        "the centre of slot 2 is at z = 0.055 m",
+    ),
+    (  # stacked: every slot in the same place, each one higher
+        FEEDER,
+        FEEDER.replace("(0.10, 0, 0)", "(0, 0, 0.06)"),
+        16,
+        "its parts would not rest on the table",
+    ),
+    (  # a part put on the one would be on the other too
+        FIXTURE,
+        FIXTURE + "\nFIXTURE other AT (0.45, 0.26, 0.01)",
+        22,
+        "fixture other overlaps fixture fixture",
+    ),
+    (  # PART c with PART c1: both would make a c11
+        "PART cube SIZE 0.05",
+        "PART cube SIZE 0.05\nPART cube1 SIZE 0.04",
+        16,
+        "part cube1 is named as the parts of PART cube are (cube1, cube2, ...)",
+    ),
+    (
+        PARK,
+        "FRAME cube2 AT (0.35, 0.0, 0.40)",
+        10,
+        "frame cube2 is named as the parts of PART cube are",
+    ),
 ]
 
 
