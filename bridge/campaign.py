@@ -44,7 +44,7 @@ from bridge.language import Declaration, Program, parse_program
 from bridge.monitor import MONITOR_MODES, layout_of
 from bridge.worker import Picture, RunJob
 from sim import faults as sim_faults
-from sim.faults import FAULT_TYPES, SLOT, SMALLEST_PART, Key, parse_fault
+from sim.faults import FAULT_TYPES, SLOT, SMALLEST_PART, Key, parse_fault, plain_number
 from sim.world import HAND_MAX_OPENING
 
 OUTCOMES = ("placed", "halted", "failed", "silent")
@@ -124,13 +124,12 @@ def parse_fault_choices(texts: Sequence[str]) -> list[FaultChoice]:
                     f"faults {text!r}: expected key=LO..HI or key=VALUE with a key of "
                     f"{name} ({keys}), found {item!r}"
                 )
+            if key in ranges:
+                raise FaultSpecError(f"faults {text!r}: {key} is given twice")
             low, dots, high = value.partition("..")
-            try:
-                lo, hi = float(low), float(high if dots else low)
-            except ValueError:
-                raise FaultSpecError(
-                    f"faults {text!r}: {item!r} is not a number or a range"
-                ) from None
+            lo, hi = plain_number(low), plain_number(high if dots else low)
+            if lo is None or hi is None:
+                raise FaultSpecError(f"faults {text!r}: {item!r} is not a number or a range")
             k = ftype.keys[key]
             top = k.high if k is not SLOT else float("inf")  # the program's slots: checked later
             within = f"{k.low:g}..{k.high:g}" if k is not SLOT else "1 and the program's slots"

@@ -75,13 +75,14 @@ class RunIn(BaseModel):
     program_id: str | None = Field(default=None, description="A program posted before ...")
     source: Text | None = Field(default=None, description="... or the program text itself.")
     faults: list[Text] = Field(default_factory=list, description="Fault specs, e.g. slip@6.")
-    seed: int = Field(default=0, ge=0, le=2**31 - 1)
+    seed: int = Field(default=0, ge=0, le=2**31 - 1, strict=True)  # not "7", not true
     monitor: MonitorMode = "full"
     pace: float | None = Field(
         default=None,
         ge=0.5,
         le=100.0,
         allow_inf_nan=False,
+        strict=True,
         description="Simulated seconds per second of wall time, for a run someone watches "
         "(1: the robot's own speed); none: as fast as the machine computes. The outcome is "
         "the same either way.",
@@ -280,7 +281,9 @@ class CampaignIn(BaseModel):
         }
     )
     program_id: str = Field(description="A program posted before.")
-    trials: int = Field(ge=1, le=100_000, description="Trials to draw (max_campaign_trials).")
+    trials: int = Field(
+        ge=1, le=100_000, strict=True, description="Trials to draw (max_campaign_trials)."
+    )
     faults: list[Text] = Field(
         default_factory=list,
         max_length=64,
@@ -289,7 +292,7 @@ class CampaignIn(BaseModel):
     vary: Literal["cell"] | None = Field(
         default=None, description="cell: also vary feeders, fixtures, part size and pitch."
     )
-    seed: int = Field(default=0, ge=0, le=2**31 - 1)
+    seed: int = Field(default=0, ge=0, le=2**31 - 1, strict=True)
     monitor: Literal["full", "pre", "none", "all"] = "full"
 
 

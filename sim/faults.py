@@ -152,8 +152,9 @@ FAULT_TYPES: dict[str, FaultType] = {
 }
 KIND_NAMES = {"move": "a MOVE", "hand": "an OPEN or CLOSE HAND"}
 
-_SPEC = re.compile(r"^(?P<type>[a-z_]+)(?:@(?P<index>[^:]*))?(?::(?P<params>.*))?$")
-_INDEX = re.compile(r"^(?P<instruction>\d+)(?:\.(?P<part>\d+))?$")
+_SPEC = re.compile(r"(?P<type>[a-z_]+)(?:@(?P<index>[^:]*))?(?::(?P<params>.*))?")
+_INDEX = re.compile(r"(?P<instruction>[0-9]+)(?:\.(?P<part>[0-9]+))?")
+_NUMBER = re.compile(r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?")  # ASCII, no _
 
 
 @dataclass
@@ -306,7 +307,7 @@ def parse_fault(
     Raises:
         FaultSpecError: naming the spec, the key and what is wrong with it.
     """
-    m = _SPEC.match(spec.strip())
+    m = _SPEC.fullmatch(spec)
     if not m:
         raise FaultSpecError(f"fault {spec!r}: expected TYPE[@INDEX][:key=value,...]")
     name = m["type"]
@@ -316,17 +317,18 @@ def parse_fault(
         raise FaultSpecError(f"fault {spec!r}: unknown type {name!r} (known: {known})")
     index, part = _position(spec, ftype, m["index"], kinds, part_kinds)
     params = {key: k.default for key, k in ftype.keys.items()}
-    for item in (m["params"] or "").split(","):
-        if not item.strip():
-            continue
+    given: set[str] = set()
+    for item in [] if m["params"] is None else m["params"].split(","):
         key, sep, value = item.partition("=")
-        key = key.strip()
         if not sep:
-            raise FaultSpecError(f"fault {spec!r}: expected key=value, found {item.strip()!r}")
+            raise FaultSpecError(f"fault {spec!r}: expected key=value, found {item!r}")
         if key not in ftype.keys:
             keys = ", ".join(ftype.keys) or "none"
             raise FaultSpecError(f"fault {spec!r}: {name} takes no {key!r} (its keys: {keys})")
-        params[key] = _value(spec, key, value.strip(), ftype.keys[key])
+        if key in given:
+            raise FaultSpecError(f"fault {spec!r}: {key} is given twice")
+        given.add(key)
+        params[key] = _value(spec, key, value, ftype.keys[key])
     for key, k in ftype.keys.items():  # given or by default
         _in_range(spec, key, params[key], k, len(slot_sizes))
     if "ds" in params:
@@ -349,7 +351,7 @@ def _position(
                 "the instruction during which it happens"
             )
         return ftype.default_index, None
-    m = _INDEX.match(text)
+    m = _INDEX.fullmatch(text)
     if m is None or int(m["instruction"]) < 1 or (m["part"] is not None and int(m["part"]) < 1):
         raise FaultSpecError(
             f"fault {spec!r}: INDEX must be K or K.P, whole numbers from 1, not {text!r}"
@@ -392,11 +394,18 @@ def _position(
     return index, part
 
 
+def plain_number(text: str) -> float | None:
+    """``text`` as a number written plainly (``-0.01``, ``.5``, ``1e-3``: ASCII digits), or
+    None: float() would take ``' 1'``, ``'1_0'``, ``'nan'`` and digits of other scripts."""
+    return float(text) if _NUMBER.fullmatch(text) else None
+
+
 def _value(spec: str, key: str, text: str, k: Key) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise FaultSpecError(f"fault {spec!r}: {key}={text!r} is not a number") from None
+    value = plain_number(text)
+    if value is None:
+        finite = text.lower().lstrip("+-") in ("nan", "inf", "infinity")
+        said = "is not a finite number" if finite else "is not a number"
+        raise FaultSpecError(f"fault {spec!r}: {key}={text!r} {said}")
     if not math.isfinite(value):
         raise FaultSpecError(f"fault {spec!r}: {key}={text!r} is not a finite number")
     if k.whole and value != int(value):

@@ -17,6 +17,12 @@ def test_spec_with_index_and_keys() -> None:
     assert fault.params == {"dx": 0.004, "dy": 0.0, "dz": -0.001}
 
 
+def test_numbers_as_python_writes_them() -> None:
+    fault = parse_fault("slip@6:force=.5,friction=1e-1", KINDS, SLOTS)
+    assert (fault.params["force"], fault.params["friction"]) == (0.5, 0.1)
+    assert parse_fault("slip@6:force=2.", KINDS, SLOTS).params["force"] == 2.0
+
+
 def test_default_index() -> None:
     assert parse_fault("missing_part", KINDS, SLOTS).index == 1
 
@@ -91,6 +97,19 @@ BAD_SPECS = [
         "over_close@2:dw=-0.05",
         "fault 'over_close@2:dw=-0.05': dw=-0.05 is out of range: from 0 to 0.08 m",
     ),
+    # written as the grammar says, and nothing else
+    ("slip@6:force=1,force=2", "fault 'slip@6:force=1,force=2': force is given twice"),
+    ("slip@6:", "fault 'slip@6:': expected key=value, found ''"),
+    ("slip@6:force=1,", "fault 'slip@6:force=1,': expected key=value, found ''"),
+    (" slip@6", "fault ' slip@6': expected TYPE[@INDEX][:key=value,...]"),
+    ("slip@6 ", "fault 'slip@6 ': INDEX must be K or K.P, whole numbers from 1, not '6 '"),
+    (
+        "slip@\uff16",
+        "fault 'slip@\uff16': INDEX must be K or K.P, whole numbers from 1, not '\uff16'",
+    ),
+    ("slip@6:force=1_0", "fault 'slip@6:force=1_0': force='1_0' is not a number"),
+    ("slip@6:force= 1", "fault 'slip@6:force= 1': force=' 1' is not a number"),
+    ("slip@6:force=\u0661", "fault 'slip@6:force=\u0661': force='\u0661' is not a number"),
     (
         "touch_sensor_stuck:value=2",
         "fault 'touch_sensor_stuck:value=2': value=2 is out of range: from 0 to 1 (0: nothing, 1: contact)",

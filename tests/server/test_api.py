@@ -159,6 +159,12 @@ def test_uncovered_fault_ends_halted_with_the_reason(client: TestClient, program
         ({"faults": ["slip@6"] * 17}, 422, "at most 16 faults per run"),
         ({"monitor": "sometimes"}, 422, "monitor: Input should be 'full', 'pre' or 'none'"),
         ({"seed": -1}, 422, "seed: Input should be greater than or equal to 0"),
+        ({"seed": "7"}, 422, "seed: Input should be a valid integer"),  # no text taken for it
+        ({"seed": True}, 422, "seed: Input should be a valid integer"),
+        ({"seed": 7.5}, 422, "seed: Input should be a valid integer"),
+        ({"pace": True}, 422, "pace: Input should be a valid number"),
+        ({"faults": [" slip@6"]}, 422, "expected TYPE[@INDEX][:key=value,...]"),
+        ({"faults": ["slip@6:force=1,force=2"]}, 422, "force is given twice"),
         ({"source": "MOVE ARM TO nowhere"}, 422, "give exactly one of program_id and source"),
     ],
 )
