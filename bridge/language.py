@@ -292,24 +292,31 @@ def parse_program(source: str, kb: KnowledgeBase, check_cell: bool = True) -> Pr
 
 
 def _name_problems(decls: list[Declaration], lines: list[str]) -> list[Problem]:
-    """Names that would stand for two things: the parts of a PART are named after it and
-    numbered (PART cube: cube1, cube2, ...), so no other name may be a part's name with a
-    number after it (PART c with PART c1 would both make a c11)."""
+    """Names that would stand for two things. The parts in the feeders are named after
+    their PART and numbered across the feeders (PART cube: cube1, cube2, ...): a place
+    may not take one of those names, and a PART may not be named as another's parts are
+    (PART c with PART c1: a c11 of each)."""
     parts = [d.name for d in decls if d.kind == "part"]
+    counts: dict[str, int] = {}
+    for feeder in (d for d in decls if d.kind == "feeder"):
+        part = str(feeder.fields["part"])
+        counts[part] = counts.get(part, 0) + int(feeder.fields["count"])
+    taken = {f"{part}{k}": part for part, n in counts.items() for k in range(1, n + 1)}
     problems = []
     for d in decls:
-        clash = next(
-            (p for p in parts if p != d.name and re.fullmatch(re.escape(p) + r"\d+", d.name)), None
-        )
+        if d.kind == "part":
+            clash = next(
+                (p for p in parts if p != d.name and re.fullmatch(re.escape(p) + "[0-9]+", d.name)),
+                None,
+            )
+            said = f"the parts of PART {clash} are named so ({clash}1, {clash}2, ...)"
+        else:
+            clash = taken.get(d.name)
+            said = f"a part in the feeders is {d.name} (PART {clash}: {clash}1, {clash}2, ...)"
         if clash is not None:
             column = lines[d.line - 1].find(d.name) + 1
             problems.append(
-                Problem(
-                    d.line,
-                    max(column, 1),
-                    f"{d.kind} {d.name} is named as the parts of PART {clash} are "
-                    f"({clash}1, {clash}2, ...): choose another name",
-                )
+                Problem(d.line, max(column, 1), f"{d.kind} {d.name}: {said}; choose another name")
             )
     return problems
 

@@ -108,15 +108,25 @@ CANNOT_RUN = [
         "PART cube SIZE 0.05",
         "PART cube SIZE 0.05\nPART cube1 SIZE 0.04",
         16,
-        "part cube1 is named as the parts of PART cube are (cube1, cube2, ...)",
+        "part cube1: the parts of PART cube are named so (cube1, cube2, ...)",
     ),
     (
         PARK,
         "FRAME cube2 AT (0.35, 0.0, 0.40)",
         10,
-        "frame cube2 is named as the parts of PART cube are",
+        "frame cube2: a part in the feeders is cube2 (PART cube: cube1, cube2, ...)",
     ),
 ]
+
+
+def test_a_place_may_have_a_name_no_part_has(kb: KnowledgeBase) -> None:
+    # the feeder holds cube1..cube3: a frame cube4 names nothing else
+    parse_program(
+        EXAMPLE.read_text().replace(
+            "FRAME park AT", "FRAME cube4 AT (0.3, 0.1, 0.3)\nFRAME park AT"
+        ),
+        kb,
+    )
 
 
 @pytest.mark.parametrize(
