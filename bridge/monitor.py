@@ -226,7 +226,7 @@ class Monitor:
         self._sensors: Sensors | None = None
         self._recoveries = 0
         self._parts = 0  # parts of the compound instruction under way
-        self._intended: dict[str, Any] | None = None  # what the program means to leave
+        self._meant: dict[str, Any] | None = None  # what the program means to leave
         self._told_missed: set[int] = set()  # the faults said to have missed (their ids)
 
     # -- the run --------------------------------------------------------
@@ -250,7 +250,7 @@ class Monitor:
                     self.program.kb_instructions(),
                     self._readings(),
                 )
-                self._intended = self._meant(world)  # None: not judged
+                self._meant = self._work_out_meant(world)  # None: not judged
                 self._run_program()
                 self._report_missed_faults()
                 self._emit("completed")
@@ -607,7 +607,7 @@ class Monitor:
         if self.on_event is not None:
             self.on_event(event)
 
-    def _meant(self, world: World) -> dict[str, Any] | None:
+    def _work_out_meant(self, world: World) -> dict[str, Any] | None:
         """What the program means to leave behind, as the knowledge base anticipates it
         from InitialModel: ``fixtures``, those (in the layout's order) under a place where
         it lets a part go (a part let go elsewhere is not judged: no fixture to find it
@@ -650,4 +650,4 @@ class Monitor:
             "arm": [round(v, 4) for v in world.grasp_position()],
             "gripper_width": round(world.gripper_width(), 4),
             "fixture_tolerance": PLACE_TOLERANCE,
-        } | ({} if self._intended is None else {"meant": self._intended})
+        } | ({} if self._meant is None else {"meant": self._meant})
