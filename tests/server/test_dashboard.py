@@ -379,6 +379,7 @@ def test_a_fixture_the_program_leaves_empty_is_no_alarm(page: Page, site: Server
     page.goto(f"{site.url}/#/runs/{run_id}")
     truth = page.locator("#ground-truth")
     expect(truth).to_contain_text("fixture: cube1; spare: empty", timeout=60 * SECONDS)
+    expect(truth).to_contain_text("The program means to put parts on fixture and to end")
     expect(truth).not_to_contain_text("silent failure")
     expect(truth).not_to_have_class(re.compile("doubt"))
     page.click("header nav a[data-page=runs]")
