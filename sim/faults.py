@@ -251,8 +251,9 @@ class Fault:
         if progress < self.params["at"]:
             return None
         held = world.holding()
-        if held is None:
-            return self._done("nothing was held: the slip had no effect")
+        if held is None:  # no grip to loosen: it did not happen (campaigns count it so)
+            self.missed = "nothing was held as the slip came: there was no grip to loosen"
+            return None
         world.loosen_grip(self.params["force"])
         pybullet.changeDynamics(
             world.parts[held].body,

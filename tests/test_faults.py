@@ -57,7 +57,7 @@ def test_slip_drops_the_part_during_the_move(world: World) -> None:
 def test_slip_without_a_held_part_does_nothing(world: World) -> None:
     slip = parse_fault("slip@1", KINDS, [CUBE, CUBE])
     finish(world.move((0.45, 0.0, 0.3), directly=False), slip, world, 1)
-    assert "nothing was held" in slip.effect
+    assert not slip.happened and "nothing was held" in str(slip.missed)
 
 
 def test_missing_part_is_gone_from_the_world(world: World) -> None:
