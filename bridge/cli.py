@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -51,7 +52,7 @@ def _parser() -> argparse.ArgumentParser:
         help="inject a fault: TYPE[@INDEX][:key=value,...], e.g. slip@6",
     )
     _rules_option(run)
-    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--seed", type=_natural, default=0)
     run.add_argument("--monitor", choices=MONITOR_MODES, default="full")
     run.add_argument("--json", action="store_true", help="print one JSON object")
     check = sub.add_parser("check", help="parse and check a program, without running it")
@@ -74,7 +75,7 @@ def _parser() -> argparse.ArgumentParser:
         "campaign", help="run many randomized trials of a program, judged by ground truth"
     )
     campaign.add_argument("program", type=Path)
-    campaign.add_argument("--trials", type=int, required=True)
+    campaign.add_argument("--trials", type=_count, required=True)
     campaign.add_argument(
         "--faults",
         default="",
@@ -109,10 +110,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _whole(text: str, low: int, high: int) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        n = low - 1
+    # ASCII digits only: int() would take '1_0', ' 7' and other scripts' digits
+    n = int(text) if re.fullmatch("[0-9]+", text) else low - 1
     if not low <= n <= high:
         raise argparse.ArgumentTypeError(f"{text!r}: expected a whole number from {low} to {high}")
     return n
@@ -124,6 +123,10 @@ def _positive(text: str) -> int:
 
 def _natural(text: str) -> int:
     return _whole(text, 0, 2**63 - 1)
+
+
+def _count(text: str) -> int:
+    return _whole(text, 1, 2**63 - 1)  # the campaign says how many it takes at most
 
 
 def _rules_option(command: argparse.ArgumentParser) -> None:

@@ -103,7 +103,7 @@ def _feeder_problems(slots: Sequence[Place]) -> list[tuple[int, str]]:
             )
         if len(row) > 1:
             pitch = math.dist(row[0].at, row[1].at)
-            if pitch < size:
+            if pitch < size - 1e-9:  # as written: 0.05 apart is 0.049999.. in floats
                 problems.append(
                     (
                         first.line,
@@ -121,7 +121,7 @@ def _overlaps(slots: Sequence[Place]) -> list[tuple[int, str]]:
         for b in slots[k + 1 :]:
             if a.name == b.name:
                 continue  # within a feeder: the pitch (below)
-            apart = ((a.size or 0.0) + (b.size or 0.0)) / 2
+            apart = ((a.size or 0.0) + (b.size or 0.0)) / 2 - 1e-9  # touching is apart
             if abs(a.at[0] - b.at[0]) < apart and abs(a.at[1] - b.at[1]) < apart:
                 problems.append((b.line, f"{b.describe()} overlaps {a.describe()}"))
                 break
@@ -137,8 +137,8 @@ def _fixture_problems(places: Sequence[Place]) -> list[tuple[int, str]]:
             (
                 f
                 for f in fixtures[:k]
-                if abs(f.at[0] - fixture.at[0]) < FIXTURE_SIZE[0]
-                and abs(f.at[1] - fixture.at[1]) < FIXTURE_SIZE[1]
+                if abs(f.at[0] - fixture.at[0]) < FIXTURE_SIZE[0] - 1e-9
+                and abs(f.at[1] - fixture.at[1]) < FIXTURE_SIZE[1] - 1e-9
             ),
             None,
         )

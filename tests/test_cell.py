@@ -119,6 +119,15 @@ CANNOT_RUN = [
 ]
 
 
+def test_parts_and_fixtures_that_only_touch_are_apart(kb: KnowledgeBase) -> None:
+    # 0.05 apart is 0.04999.. in floating point at some places: still no overlap
+    source = EXAMPLE.read_text()
+    touching = source.replace("PITCH (0.10, 0, 0)", "PITCH (0.05, 0, 0)").replace(
+        FIXTURE, FIXTURE + "\nFIXTURE next AT (0.57, 0.25, 0.01)"
+    )
+    parse_program(touching, kb)
+
+
 def test_a_place_may_have_a_name_no_part_has(kb: KnowledgeBase) -> None:
     # the feeder holds cube1..cube3: a frame cube4 names nothing else
     parse_program(

@@ -53,6 +53,12 @@ def test_halted_run_exits_3_with_the_reason() -> None:
     )
 
 
+def test_a_seed_is_written_in_digits() -> None:
+    for seed in ("1_0", " 7", "\u0667", "-1"):  # int() takes the first three
+        p = reprise("run", EXAMPLE, "--seed", seed)
+        assert p.returncode == 2 and "expected a whole number from 0" in p.stderr, seed
+
+
 def test_bad_fault_spec_exits_2() -> None:
     p = reprise("run", EXAMPLE, "--fault", "slip@4")
     assert p.returncode == 2
