@@ -477,8 +477,9 @@ def belied(status: str, final_world: dict[str, Any] | None) -> str | None:
     program leaves behind: its ``final_world`` says (``meant``, anticipated by the
     knowledge base from InitialModel as the run starts) which fixtures lie under the
     places where the program lets a part go, and whether the hand ends holding a part.
-    Any of those fixtures with no part resting on it, or an empty hand meant to hold
-    one, is a silent failure, whatever the monitor did or did not see.
+    Any of those fixtures with no part resting on it, an empty hand meant to hold one,
+    or a part in a hand meant to be empty, is a silent failure, whatever the monitor did
+    or did not see.
     """
     meant = (final_world or {}).get("meant")
     if status != "completed" or not final_world or meant is None:
@@ -493,6 +494,8 @@ def belied(status: str, final_world: dict[str, Any] | None) -> str | None:
         )
     if meant["held"] and not final_world.get("held"):
         why.append("the hand holds nothing, where the program ends holding a part")
+    if not meant["held"] and final_world.get("held"):
+        why.append(f"the hand still holds {final_world['held']}, where the program lets go")
     return "; ".join(why) or None
 
 

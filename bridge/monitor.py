@@ -611,18 +611,20 @@ class Monitor:
         """What the program means to leave behind, as the knowledge base anticipates it
         from InitialModel: ``fixtures``, those (in the layout's order) under a place where
         it lets a part go (a part let go elsewhere is not judged: no fixture to find it
-        on), and ``held``, whether the hand ends holding a part. None when the knowledge
+        on; nor one let go 1 to 2 cm off a fixture's centre), and ``held``, whether the
+        hand ends holding a part. None when the knowledge
         base cannot follow the program (a rule errs on the way: the run finds out for
         itself whether that matters)."""
         try:
             intended = self.kb.intended(self.run_id)
         except KnowledgeError:
             return None
-        fixtures = [
+        fixtures = [  # half the ground truth's tolerance: a part let go 1-2 cm off the
+            # centre may come to rest either side of it, and is not judged
             name
             for name, (fx, fy, _) in world.layout.fixtures
             if any(
-                math.hypot(p["at"][0] - fx, p["at"][1] - fy) <= PLACE_TOLERANCE
+                math.hypot(p["at"][0] - fx, p["at"][1] - fy) <= PLACE_TOLERANCE / 2
                 for p in intended["places"]
             )
         ]

@@ -68,13 +68,16 @@ post(close_hand(D),
     holds(arm = Arm).
 
 % How the expected model resolves a condition that only the sensors can
-% settle: the hand is expected to find a part where the feeder holds one.
+% settle: the hand is expected to find a part where the feeder holds one,
+% where the part sensor sees one, or where the program put one down.
 anticipated(sensed(object_held)) :-
     holds(clear_hand),
     holds(arm = Arm),
     (   part_expected_at(Arm)
     ->  true
     ;   part_seen_at(Arm)         % the part sensor sees one there
+    ->  true
+    ;   knowing_that(part_put_at(Arm, _))
     ).
 
 % The facts that sensors decide, and that the monitor therefore compares
@@ -249,7 +252,17 @@ knowing_that(seen_resting(Part, At)) :-
 
 % The part the hand closes on: the one the camera saw nearest the hand.
 knowing_that(part_at_hand(Arm, Part)) :-
-    findall(D-Part, ( holds(part_seen(Part, P)), dist(Arm, P, D) ), Near),
+    (   findall(D-P, ( holds(part_seen(P, At)), dist(Arm, At, D) ), Near),
+        msort(Near, [D0-Seen|_]),
+        value(part_search_radius, R),
+        D0 =< R
+    ->  Part = Seen
+    ;   knowing_that(part_put_at(Arm, Part)), Part \== a_part
+    ).
+
+% A part the program put down near Arm (part_placed/2), nearest first.
+knowing_that(part_put_at(Arm, Part)) :-
+    findall(D-P, ( holds(part_placed(P, At)), dist(Arm, At, D) ), Near),
     msort(Near, [D0-Part|_]),
     value(part_search_radius, R),
     D0 =< R.

@@ -243,8 +243,18 @@ anticipate_instruction(Run, I, M0, M) :-
     (   primitive_parts(Run, M0, [I], Parts, 0) -> true ; Parts = [] ),
     foldl(anticipate_part(Run), Parts, M0, M).
 
+% (The camera is not read on the way: a part the hand takes is no longer
+% seen where it stood.)
 anticipate_part(Run, I, M0, M) :-
-    (   apply_postcondition(Run, I, M0, anticipate, M1) -> M = M1 ; M = M0 ).
+    (   apply_postcondition(Run, I, M0, anticipate, M1)
+    ->  (   memberchk(held_part = P, M1), \+ memberchk(held_part = P, M0)
+        ->  exclude(seen_part(P), M1, M)
+        ;   M = M1
+        )
+    ;   M = M0
+    ).
+
+seen_part(P, part_seen(P, _)).
 
 %!  end_run(+Run) is det.
 %

@@ -335,7 +335,8 @@ class World:
         return (float(x), float(y), float(z)), tilt
 
     def holding(self) -> str | None:
-        """Ground truth: the part both fingers touch and that is off the table, if any."""
+        """Ground truth: the part both fingers touch, if any (lifted or not: a hand closed
+        on a part standing on the table holds it)."""
         for part in self.parts.values():
             left = pybullet.getContactPoints(
                 self.robot, part.body, linkIndexA=FINGER_JOINTS[0], physicsClientId=self.client
@@ -343,8 +344,7 @@ class World:
             right = pybullet.getContactPoints(
                 self.robot, part.body, linkIndexA=FINGER_JOINTS[1], physicsClientId=self.client
             )
-            (_, _, z), _ = self.part_pose(part.name)
-            if left and right and z > part.size / 2 + 0.005:
+            if left and right:
                 return part.name
         return None
 

@@ -397,7 +397,8 @@ def test_a_fault_is_drawn_at_a_part_of_an_instruction_defined_by_others(tmp_path
     at_part = [e for e in report["trials_detail"] if e["faults"][0].startswith("slip@11.")]
     assert at_part, "some slip is drawn during PICK UP"
     assert {e["faults"][0].split(":")[0] for e in at_part} == {"slip@11.2"}  # its one MOVE
-    assert all(e["fault_happened"] and e["fault_missed"] is None for e in at_part)
+    # it strikes there: the hand comes down empty, so there is no grip to loosen (missed)
+    assert all(not e["fault_happened"] and "nothing was held" in e["fault_missed"] for e in at_part)
     rows = {r["index"]: {f["fault"] for f in r["faults"]} for r in report["coverage"]}
     assert "slip" in rows[11] and "over_close" in rows[11]
 
@@ -476,6 +477,9 @@ def test_a_single_run_is_belied_by_what_it_means_to_leave_and_did_not() -> None:
     )
     assert "; the hand holds nothing" in str(
         belied("completed", world(["left"], None, ends_holding=True, left=[]))
+    )
+    assert belied("completed", world([], "cube1")) == (
+        "the hand still holds cube1, where the program lets go"
     )
     assert belied("halted", world(["left"], left=[])) is None  # it says it stopped
     assert belied("completed", None) is None  # no ground truth came back

@@ -63,7 +63,11 @@ def test_what_a_program_means_to_fill_is_where_it_lets_parts_go(kb: KnowledgeBas
     )
     # the hand opened over the fixture only after the part was put back in the feeder
     back = source.replace("MOVE ARM TO place DIRECTLY", "MOVE ARM TO pickup DIRECTLY")
-    for text, meant in ((source, ["fixture"]), (aside, []), (back, [])):
+    # let go 1.5 cm off the fixture's centre: it may rest either side of the tolerance
+    off = source.replace(
+        "FRAME place AT fixture + (0, 0, 0.026)", "FRAME place AT fixture + (0, 0.015, 0.026)"
+    )
+    for text, meant in ((source, ["fixture"]), (aside, []), (back, []), (off, [])):
         r = Monitor(kb, parse_program(text, kb)).run()
         assert r.status == "completed", r.reason
         assert r.final_world["meant"] == {"fixtures": meant, "held": False}, r.final_world
@@ -167,3 +171,49 @@ def test_faults_together_or_small_never_pass_silently(
             assert placed_as_meant(r), (faults, seed, r.final_world["parts"])
         else:
             assert "it should be that" in (r.reason or ""), r.reason
+
+
+RELOCATE = """
+FRAME park AT (0.35, 0.0, 0.40)
+PART cube SIZE 0.05
+FEEDER pickup OF cube AT (0.45, -0.20, 0.025) PITCH (0.10, 0, 0) COUNT 3
+FRAME above_pickup AT pickup + (0, 0, 0.15)
+FIXTURE fa AT (0.45, 0.20, 0.01)
+FRAME place_a AT fa + (0, 0, 0.026)
+FRAME above_a AT place_a + (0, 0, 0.15)
+FIXTURE fb AT (0.60, 0.10, 0.01)
+FRAME place_b AT fb + (0, 0, 0.026)
+FRAME above_b AT place_b + (0, 0, 0.15)
+MOVE ARM TO above_pickup
+OPEN HAND TO 0.08
+MOVE ARM TO pickup DIRECTLY
+CLOSE HAND TO 0.05
+MOVE ARM TO above_pickup DIRECTLY
+MOVE ARM TO above_a
+MOVE ARM TO place_a DIRECTLY
+OPEN HAND TO 0.08
+MOVE ARM TO above_a DIRECTLY
+MOVE ARM TO place_a DIRECTLY
+CLOSE HAND TO 0.05
+MOVE ARM TO above_a DIRECTLY
+MOVE ARM TO above_b
+MOVE ARM TO place_b DIRECTLY
+OPEN HAND TO 0.08
+MOVE ARM TO above_b DIRECTLY
+MOVE ARM TO park
+"""
+
+
+def test_a_part_the_program_moves_again_is_meant_where_it_ends(kb: KnowledgeBase) -> None:
+    # put on fa, taken up again where it was put (the camera is not read on the way: the
+    # part is known to be there because the program put it there), put on fb
+    program = parse_program(RELOCATE, kb)
+    r = Monitor(kb, program).run()
+    assert r.final_world["fixtures"] == {"fa": [], "fb": ["cube1"]}
+    assert r.final_world["meant"] == {"fixtures": ["fb"], "held": False}
+    assert belied(r.status, r.final_world) is None
+    # the part lost on its way to fb: the fixture meant is empty
+    blind = Monitor(kb, program, faults=["slip@13"], mode="none").run()
+    assert belied(blind.status, blind.final_world) == (
+        "no part rests on the fixture fb, where the program puts one"
+    )

@@ -320,3 +320,16 @@ def test_a_slip_as_the_last_move_ends_is_seen_while_the_robot_rests(kb: Knowledg
     assert belied(blind.status, blind.final_world) == (
         "the hand holds nothing, where the program ends holding a part"
     )
+
+
+def test_a_hand_that_ends_closed_on_a_standing_part_holds_it(kb: KnowledgeBase) -> None:
+    # the program grips the part in the feeder and stops there: the hand holds it, lifted
+    # or not, as the program means
+    from bridge.campaign import belied
+    from bridge.language import parse_program
+
+    clamp = HOLDING.replace("MOVE ARM TO above_pickup DIRECTLY\nMOVE ARM TO park\n", "")
+    r = Monitor(kb, parse_program(clamp, kb)).run()
+    assert r.status == "completed" and r.final_world["held"] == "cube1"
+    assert r.final_world["meant"] == {"fixtures": [], "held": True}
+    assert belied(r.status, r.final_world) is None
