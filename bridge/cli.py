@@ -370,6 +370,8 @@ def _run(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> int:
         )
         if silent:
             print(f"silent failure: it says completed, yet {silent}")
+        if "unjudged" in world:
+            print(f"not judged against what the program means: {world['unjudged']}")
     if result.status != "completed":
         return EXIT_HALTED
     return EXIT_SILENT if silent else EXIT_OK

@@ -227,6 +227,7 @@ class Monitor:
         self._recoveries = 0
         self._parts = 0  # parts of the compound instruction under way
         self._meant: dict[str, Any] | None = None  # what the program means to leave
+        self._unjudged: str | None = None  # why that is not known, when it is not
         self._told_missed: set[int] = set()  # the faults said to have missed (their ids)
 
     # -- the run --------------------------------------------------------
@@ -617,7 +618,8 @@ class Monitor:
         itself whether that matters)."""
         try:
             intended = self.kb.intended(self.run_id)
-        except KnowledgeError:
+        except KnowledgeError as e:
+            self._unjudged = f"the knowledge base could not follow the program to its end: {e}"
             return None
         fixtures = [  # half the ground truth's tolerance: a part let go 1-2 cm off the
             # centre may come to rest either side of it, and is not judged
@@ -652,4 +654,4 @@ class Monitor:
             "arm": [round(v, 4) for v in world.grasp_position()],
             "gripper_width": round(world.gripper_width(), 4),
             "fixture_tolerance": PLACE_TOLERANCE,
-        } | ({} if self._meant is None else {"meant": self._meant})
+        } | ({"meant": self._meant} if self._unjudged is None else {"unjudged": self._unjudged})

@@ -723,6 +723,10 @@ message(error(Formal, Context), Text) :-
     ->  format(string(Text), "~w (in ~w)", [Said, Rule])
     ;   Text = Said
     ).
+message(error(existence_error(setting, kb_settings:Name), _), Text) :- !,
+    % value/2 takes an atom for a setting's name: a frame or a part where a
+    % number was wanted lands here
+    format(string(Text), "~q is neither a number nor the name of a setting (kb/settings.pl), where a value was wanted", [Name]).
 message(error(resource_error(Setting), Context), Text) :-
     nonvar(Context), Context = bounded(Limit), !,
     format(string(Text), "refused: more than ~D in one step (~w)", [Limit, Setting]).

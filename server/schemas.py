@@ -122,7 +122,8 @@ class RunOut(BaseModel):
         description="Ground truth at the end: parts, what is on the fixtures, what is held; "
         "and `meant`: `fixtures`, those the program puts parts on when every instruction "
         "does what it should, and `held`, whether its hand ends holding a part (anticipated "
-        "from InitialModel as the run starts).",
+        "from InitialModel as the run starts); or, in its place, `unjudged`: why that could "
+        "not be worked out (a rule erred on the way), and the run is not judged.",
     )
 
 

@@ -122,7 +122,8 @@ def test_an_action_that_errs_fails_the_run_naming_the_rule(kb: KnowledgeBase, ad
     program = parse_program(EXAMPLE.read_text(), kb)
     r = Monitor(kb, program, faults=["slip@6"]).run()
     assert r.status == "failed"
-    assert r.reason is not None and "object_size" in r.reason
+    assert r.reason is not None
+    assert "object_size is neither a number nor the name of a setting" in r.reason
     assert f"(in rule {origin} (recovery_rule test_regrasp_badly))" in r.reason
     assert r.events[-1]["type"] == "halted"
 

@@ -333,3 +333,25 @@ def test_a_hand_that_ends_closed_on_a_standing_part_holds_it(kb: KnowledgeBase) 
     assert r.status == "completed" and r.final_world["held"] == "cube1"
     assert r.final_world["meant"] == {"fixtures": [], "held": True}
     assert belied(r.status, r.final_world) is None
+
+
+def test_a_run_whose_meaning_cannot_be_worked_out_says_it_is_not_judged(
+    kb: KnowledgeBase, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # a rule that errs only while the knowledge base follows the program ahead (a hostile
+    # one can be written so): the run goes on, and says it was not judged, and why
+    from bridge.campaign import belied
+    from bridge.errors import KnowledgeError
+    from bridge.language import parse_program
+
+    def cannot(run: str) -> dict[str, object]:
+        raise KnowledgeError("type error (in rule r-1 (compound_action finish))")
+
+    monkeypatch.setattr(kb, "intended", cannot)
+    r = Monitor(kb, parse_program(HOLDING, kb), faults=["slip@6"], mode="none").run()
+    assert r.status == "completed" and "meant" not in r.final_world
+    assert r.final_world["unjudged"] == (
+        "the knowledge base could not follow the program to its end: "
+        "type error (in rule r-1 (compound_action finish))"
+    )
+    assert belied(r.status, r.final_world) is None

@@ -653,7 +653,8 @@ function groundTruth(run) {
   const elsewhere = Object.entries(w.parts || {}).filter(([, p]) => !p.on_fixture)
     .map(([name, p]) => `${name} at (${p.position.map((v) => v.toFixed(2)).join(", ")})`);
   const m = w.meant;
-  const meant = !m ? "" : ` The program means to put parts on ${m.fixtures.length ? m.fixtures.join(", ") : "no fixture"}` +
+  const meant = w.unjudged ? ` Not judged against what the program means: ${w.unjudged}.` : !m ? "" :
+    ` The program means to put parts on ${m.fixtures.length ? m.fixtures.join(", ") : "no fixture"}` +
     ` and to end with the hand ${m.held ? "holding one" : "empty"}.`;
   return `Ground truth (the simulator): on the fixtures ${placed || "none"}; in the hand ${w.held || "nothing"}` +
     `${elsewhere.length ? `; elsewhere ${elsewhere.join(", ")}` : ""}.${meant}`;
