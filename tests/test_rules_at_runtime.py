@@ -141,6 +141,29 @@ def test_a_rule_that_would_say_against_the_sensors_is_passed_over(
     assert r.status == "completed" and r.final_world["fixtures"] == {"fixture": ["cube2"]}
 
 
+def test_a_recovery_after_the_last_part_resumes_once_the_instruction_has_finished(
+    kb: KnowledgeBase, added: Added
+) -> None:
+    from tests.test_cli import PICK_UP
+
+    added(PICK_UP)
+    lines = EXAMPLE.read_text().splitlines()
+    first = next(k for k, line in enumerate(lines) if line.startswith("OPEN HAND TO 0.08"))
+    assert lines[first + 2].startswith("CLOSE HAND TO 0.05")  # instructions 2 to 4
+    lines[first : first + 3] = ["PICK UP AT pickup"]  # open, come down, close: one instruction
+    program = parse_program("\n".join(lines), kb)
+    assert program.kinds[1] == "compound"  # PICK UP AT pickup is instruction 2
+    r = Monitor(kb, program, faults=["missing_part@2.3"]).run()
+    order = [
+        (e["type"], e.get("instruction", e.get("at")), e.get("part"))
+        for e in r.events
+        if e["type"] in ("instruction_finished", "resumed")
+    ]
+    finished = order.index(("instruction_finished", 2, None))
+    assert order[finished + 1] == ("resumed", 3, None), order
+    assert r.status == "completed" and r.final_world["fixtures"] == {"fixture": ["cube2"]}
+
+
 def test_a_looping_rule_fails_the_run_safely_naming_the_rule(
     kb: KnowledgeBase, added: Added
 ) -> None:
