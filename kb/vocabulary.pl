@@ -396,6 +396,7 @@ error_key(Formal, Key) :-
 
 argument_key(A, K) :-
     (   var(A) -> K = '_'
+    ;   ( atom(A) ; string(A) ), atom_length(A, L), L > 64 -> K = text(L)   % not copied
     ;   atomic(A) -> K = A
     ;   functor(A, N, Ar), K = N/Ar
     ).
