@@ -260,11 +260,14 @@ knowing_that(part_at_hand(Arm, Part)) :-
     ;   knowing_that(part_put_at(Arm, Part)), Part \== a_part
     ).
 
-% A part the program put down near Arm (part_placed/2), nearest first.
+% A part the program put down where Arm is (part_placed/2: the hand let it
+% go there), as near as a feeder's slot must be to be grasped
+% (feeder_slot_tolerance): a hand closed above it, or beside it, finds
+% nothing.
 knowing_that(part_put_at(Arm, Part)) :-
     findall(D-P, ( holds(part_placed(P, At)), dist(Arm, At, D) ), Near),
     msort(Near, [D0-Part|_]),
-    value(part_search_radius, R),
+    value(feeder_slot_tolerance, R),
     D0 =< R.
 
 % A part put down that the camera did not tell apart (a_part) rests where

@@ -17,7 +17,7 @@ from bridge.kb import KnowledgeBase
 from bridge.language import Program, parse_program
 from bridge.monitor import Monitor, RunResult
 from sim.faults import FAULT_TYPES
-from tests.conftest import EXAMPLE, ROOT
+from tests.conftest import EXAMPLE, ROOT, of_type
 
 LAYOUTS = [EXAMPLE, *sorted((ROOT / "examples" / "layouts").glob("*.rp"))]
 
@@ -217,3 +217,23 @@ def test_a_part_the_program_moves_again_is_meant_where_it_ends(kb: KnowledgeBase
     assert belied(blind.status, blind.final_world) == (
         "no part rests on the fixture fb, where the program puts one"
     )
+
+
+def test_a_hand_closed_above_a_part_it_put_down_is_not_expected_to_take_it(
+    kb: KnowledgeBase,
+) -> None:
+    # let go on the fixture, rise 5 cm, close the empty hand, park: the part stays put, and
+    # nothing expects the hand to have taken it (a stranger found it taken off the fixture)
+    source = EXAMPLE.read_text().replace(
+        "FRAME above_place AT", "FRAME clear_place AT place + (0, 0, 0.05)\nFRAME above_place AT"
+    )
+    lines = source.splitlines()
+    last_open = max(k for k, line in enumerate(lines) if line.startswith("OPEN HAND TO 0.08"))
+    lines[last_open + 1 : last_open + 2] = ["MOVE ARM TO clear_place DIRECTLY", "CLOSE HAND TO 0.0"]
+    program = parse_program("\n".join(lines), kb)
+    for mode in ("full", "none"):
+        r = Monitor(kb, program, mode=mode).run()
+        assert not of_type(r, "error_detected"), mode
+        assert r.final_world["fixtures"] == {"fixture": ["cube1"]}, mode
+        assert r.final_world["meant"] == {"fixtures": ["fixture"], "held": False}, mode
+        assert belied(r.status, r.final_world) is None, mode
