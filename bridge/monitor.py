@@ -226,7 +226,7 @@ class Monitor:
         self._sensors: Sensors | None = None
         self._recoveries = 0
         self._parts = 0  # parts of the compound instruction under way
-        self._resumes_after: int | None = None  # a compound one whose recovery ends it
+        self._resume_when_finished = False  # a recovery went past a compound's last part
         self._meant: dict[str, Any] | None = None  # what the program means to leave
         self._unjudged: str | None = None  # why that is not known, when it is not
         self._told_missed: set[int] = set()  # the faults said to have missed (their ids)
@@ -310,9 +310,9 @@ class Monitor:
                 return where
             k += how == "next"
         self._emit("instruction_finished", instruction=i)
-        if self._resumes_after is not None:  # a recovery after its last part: said now
+        if self._resume_when_finished:  # a recovery after its last part: said now
             self._emit("resumed", at=i + 1, text=self._text(i + 1))
-            self._resumes_after = None
+            self._resume_when_finished = False
         return i + 1
 
     def _monitored(
@@ -563,7 +563,7 @@ class Monitor:
                 text=self._text(index),
             )
         else:  # after the last part: said once the instruction is said to have finished
-            self._resumes_after = index
+            self._resume_when_finished = True
 
     # -- helpers --------------------------------------------------------
 
