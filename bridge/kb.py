@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from bridge.errors import ConflictError, KnowledgeError, RuleError
+from bridge.text import unrepresentable
 
 KB_DIR = Path(__file__).resolve().parent.parent / "kb"
 
@@ -100,6 +101,10 @@ class KnowledgeBase:
             ConflictError: a clash with rules already there (a name, an
                 instruction's semantics).
         """
+        found = unrepresentable(text)
+        if found is not None:  # janus cannot take it
+            line, column, said = found
+            raise RuleError("syntax", f"line {line}, column {column}: {said}")
         result = self._call("add_rules(T, O, V, R)", T=text, O=origin, V=version)["R"]
         _rules_changed()
         if result["error"] != "none":
@@ -280,6 +285,10 @@ class KnowledgeBase:
 
     def query(self, run: str, text: str, max_answers: int) -> dict[str, Any]:
         """A read-only, sandboxed query of a run's models: ``answers``, ``truncated``."""
+        found = unrepresentable(text)
+        if found is not None:  # janus cannot take it
+            line, column, said = found
+            raise KnowledgeError(f"the query: line {line}, column {column}: {said}")
         result: dict[str, Any] = self._call(
             "query(Run, T, Max, R)", Run=run, T=text, Max=max_answers
         )["R"]

@@ -41,6 +41,7 @@ from typing import Any
 
 from bridge.errors import Problem, ProgramError
 from bridge.kb import KnowledgeBase
+from bridge.text import unrepresentable
 from sim.cell import Place, cell_problems
 
 _TOKEN = re.compile(
@@ -210,8 +211,8 @@ def parse_program(source: str, kb: KnowledgeBase, check_cell: bool = True) -> Pr
     keywords = _DECLARATION_KEYWORDS | {
         w for row in syntax for w in row["words"] if isinstance(w, str)
     }
+    _check_characters(source)
     lines = source.splitlines()
-    _check_characters(lines)
     if len(lines) > MAX_PROGRAM_LINES:
         raise ProgramError(
             [
@@ -321,20 +322,11 @@ def _name_problems(decls: list[Declaration], lines: list[str]) -> list[Problem]:
     return problems
 
 
-def _check_characters(lines: list[str]) -> None:
-    """Refuse text that is not Unicode: a lone surrogate (JSON can carry one)."""
-    for number, text in enumerate(lines, start=1):
-        for column, ch in enumerate(text, start=1):
-            if 0xD800 <= ord(ch) <= 0xDFFF:
-                raise ProgramError(
-                    [
-                        Problem(
-                            number,
-                            column,
-                            f"character U+{ord(ch):04X} is not text (a lone surrogate)",
-                        )
-                    ]
-                )
+def _check_characters(source: str) -> None:
+    """Refuse text that cannot be written: a lone surrogate or NUL (JSON can carry either)."""
+    found = unrepresentable(source)
+    if found is not None:
+        raise ProgramError([Problem(*found)])
 
 
 def _declaration(line: _Line) -> Declaration:

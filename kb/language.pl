@@ -4,7 +4,9 @@
             check_program/3,        % +Decls, +Instrs:list(Line-Instr), -Errors:list(dict)
             normal_instruction/3,   % +Run, +Instruction, -Normal
             instruction_text/2,     % +Instruction, -Text:string
-            primitive/1             % +Instruction
+            primitive/1,            % +Instruction
+            declaration_word/1,     % ?Word
+            slot_type/1             % ?Type
           ]).
 :- use_module(library(lists), [member/2, nth1/3, append/3, sum_list/2, last/2]).
 :- use_module(library(apply), [maplist/3, foldl/4]).
@@ -30,6 +32,23 @@ hand can open to.
        check_program([], Is, Errors).
     Is = [3-open_hand(0.08)], Errors = [].
 */
+
+%!  declaration_word(?Word) is nondet.
+%
+%   Word starts a declaration of a program (bridge/language.py reads them
+%   so): no instruction starts with it.
+declaration_word('FRAME').
+declaration_word('PART').
+declaration_word('FEEDER').
+declaration_word('FIXTURE').
+declaration_word('LABEL').
+
+%!  slot_type(?Type) is nondet.
+%
+%   The slots an instruction's words may have: frame(F), a frame's name,
+%   and width(D), a hand opening in metres.
+slot_type(frame).
+slot_type(width).
 
 %!  syntax_table(-Rows:list(dict)) is det.
 %

@@ -12,7 +12,7 @@
 :- use_module(world, [with_model/3]).
 :- use_module(models, [conditions/1, condition/1, apply_postcondition/5,
                        update_fact/3, compare_models/5, fact_text/2, fact_words/2,
-                       sensed_fact/1]).
+                       sensed_fact/1, shrunk/3]).
 :- use_module(language, [normal_instruction/3, primitive/1, instruction_text/2]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(rulebase, [recovery_rule_for/5, rule_public_id/2, rule_set_version/1]).
@@ -260,7 +260,9 @@ step_text(revise(F), T) :- !,
 step_text(forget(F), T) :- !,
     fact_text(F, FT),
     format(string(T), "forget ~w", [FT]).
-step_text(stop(R), T) :- !,
-    format(string(T), "~w", [R]).
+step_text(stop(R), T) :- !,                % a reason a rule may have built: said short
+    kb_setting(max_fact_chars, Chars),
+    shrunk(R, Chars, Small),
+    format(string(T), "~W", [Small, [max_depth(32)]]).
 step_text(I, T) :-
     instruction_text(I, T).

@@ -50,6 +50,7 @@
                        fact_text/2, fact_words/2]).
 :- use_module(rulebase, [load_rules_file/2, error_text/2, error_rule/2, add_rules_text/5,
                          recovery_rule_for/5, rule_record/5, rule_text/2, remove_origin/3, rule_set_version/1,
+                         instruction_rule/2,
                          set_rule_set_version/1]).
 :- use_module(vocabulary, [vocabulary/4]).
 :- use_module(language, [syntax_table/1, program_terms/4, check_program/3,
@@ -57,6 +58,7 @@
 :- use_module(sensing, [readings_terms/2, interpret/4, interpret/5, sensor_watch/4,
                         sensor_strata/1 as strata]).
 :- use_module(watch, [guards/6]).
+:- use_module(shapes, [command_shape/2, steps_shape/2]).
 :- use_module(recovery, [plan_recovery/5, goal_holds/3, why_not/5]).
 :- use_module(rules, []).
 :- use_module(sandbox, [limited/1, run_query/4]).
@@ -312,7 +314,8 @@ primitive_parts(_, _, [], [], _).
 primitive_parts(Run, M, [A|As], Parts, Depth) :-
     Depth < 8,
     (   with_model(Run, M, kb_rules:compound_action(A, Sub))
-    ->  D1 is Depth + 1,
+    ->  in_rule_of(A, steps_shape(A, Sub)),
+        D1 is Depth + 1,
         primitive_parts(Run, M, Sub, P1, D1)
     ;   normal_instruction(Run, A, N),
         P1 = [N]
@@ -358,7 +361,21 @@ step_command(Run, I, Text, Command) :-
     ;   existence_error(postcondition, I)
     ),
     instruction_text(I, Text),
-    with_model(Run, Current, kb_rules:robot_command(I, Command)), !.
+    (   with_model(Run, Current, kb_rules:robot_command(I, Command0)) -> true
+    ;   existence_error(robot_command, I)
+    ),
+    in_rule_of(I, command_shape(I, Command0)),
+    Command = Command0.
+
+% An error Goal raises about what the knowledge of instruction I gave
+% names the text that defines I.
+in_rule_of(I, Goal) :-
+    catch(Goal, error(Formal, Context),
+          (   instruction_rule(I, Id)
+          ->  throw(error(Formal, in_rules([Id], Context)))
+          ;   throw(error(Formal, Context))
+          )).
+
 
 %!  sense(+Run, +Readings:dict) is det.
 %

@@ -14,7 +14,8 @@
             error_rule/2,           % +Error, -Rule:dict
             recovery_rule_in_order/4,% -Name, -Rule, -VarNames, -Id
             recovery_rule_for/5,    % +Goals, -Name, -Rule, -VarNames, -Id
-            rule_count/1            % -N
+            rule_count/1,           % -N
+            instruction_rule/2      % +Instruction, -Id
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(apply), [maplist/2, maplist/3, exclude/3, include/3]).
@@ -28,7 +29,7 @@
 :- use_module(settings, [kb_setting/2]).
 :- use_module(sandbox, [checked_body/2, read_user_term/4]).
 :- use_module(models, [shrunk/3, fact_attribute/2]).
-:- use_module(vocabulary, [vocabulary_goal/2]).
+:- use_module(shapes, [clause_shape/2]).
 :- use_module(sensing, [reading/1, set_sensor_rules/1, add_sensor_rules/1,
                         remove_sensor_rules/1, sensor_produces/2]).
 
@@ -267,86 +268,12 @@ error_kind(_, invalid).
 
 check_clause(clause(T, _, _)) :-
     (   rule_kind(T, Kind)
-    ->  check_shape(Kind, T)
+    ->  clause_shape(Kind, T)
     ;   domain_error(rule, T)
     ),
     (   sub_term(S, T), compound(S), compound_name_arity(S, '$v', _)
     ->  domain_error(rule_without_reserved_terms,
                      "'$v'/N stands for a sensor's number inside the monitor (kb/watch.pl): no rule may write it")
-    ;   true
-    ).
-
-check_shape(Kind, (Head :- _)) :-
-    kind_of(Kind, false), !,
-    functor(Head, Name, Arity),
-    format(atom(What), "~w/~w is a fact: it has no body (its conditions go in its lists)",
-           [Name, Arity]),
-    domain_error(rule_without_body, What).
-check_shape(recovery_rule, T) :- !,
-    (   T = recovery_rule(Name, to_obtain G when S do R),
-        atom(Name), is_list(G), is_list(S), is_list(R)
-    ->  true
-    ;   domain_error(recovery_rule_shape, T)
-    ).
-check_shape(sensor_rule, T) :- !,
-    (   T = sensor_rule(Name, if D then C), atom(Name), is_list(D), callable(C)
-    ->  true
-    ;   domain_error(sensor_rule_shape, T)
-    ).
-check_shape(knowing_that, T) :- !,
-    (   T = (Head :- _) -> true ; Head = T ),
-    arg(1, Head, K),
-    knowledge_head(K).
-check_shape(postcondition, T) :- !,
-    (   T = (Head :- _) -> true ; Head = T ),
-    arg(2, Head, Effects),
-    (   effects_written(Effects) -> true ; domain_error(postcondition_effects, Effects) ).
-check_shape(precondition, T) :- !,
-    (   T = (Head :- _) -> true ; Head = T ),
-    arg(2, Head, Conditions),
-    (   is_list(Conditions) -> true ; domain_error(precondition_list, Conditions) ).
-check_shape(wording, wording(_, Words)) :- !,
-    (   is_list(Words), length(Words, N), N =< 12, forall(member(W, Words), ( string(W) ; var(W) ))
-    ->  true
-    ;   domain_error(wording_words, Words)
-    ).
-check_shape(tolerance, tolerance(A, Setting)) :- !,
-    (   atom(A), atom(Setting), catch(kb_setting(Setting, V), _, fail), number(V)
-    ->  true
-    ;   domain_error(tolerance_setting, tolerance(A, Setting))
-    ).
-check_shape(_, _).
-
-% The effects of a postcondition are written out in its head (what it may
-% change is known before it runs); its body only computes values.
-effects_written(Effects) :-
-    is_list(Effects),
-    maplist(effect_written, Effects).
-
-effect_written(E) :- var(E), !, fail.
-effect_written(add(F)) :- !, nonvar(F).
-effect_written(del(F)) :- !, nonvar(F).
-effect_written(upd(A = _)) :- !, atom(A).
-effect_written(if _ then T else E) :- !, effects_written(T), effects_written(E).
-effect_written(if _ then T) :- effects_written(T).
-
-kind_of(Kind, MayHaveBody) :-
-    kind(_, _, Kind, MayHaveBody), !.
-
-% What knowledge may be about: not a variable (knowing_that(_) would make
-% anything hold), not a model fact written as `Attribute = Value`, not a
-% word of the vocabulary or a condition of the rule language.
-knowledge_head(K) :-
-    (   var(K)
-    ->  domain_error(knowing_that_head, "a variable: knowledge must say what it is about")
-    ;   \+ callable(K)
-    ->  domain_error(knowing_that_head, K)
-    ;   K = (_ = _)
-    ->  domain_error(knowing_that_head, "Attribute = Value is a model fact: the sensors and the semantics decide it, not knowledge")
-    ;   ( K = (not _) ; K = (_ is _) ; vocabulary_goal(K, _) )
-    ->  functor(K, N, A),
-        format(atom(M), "~w/~w is a word of the rule vocabulary or a condition", [N, A]),
-        domain_error(knowing_that_head, M)
     ;   true
     ).
 
@@ -402,6 +329,15 @@ remove_rules(Id) :-
     retractall(rule_key(_, _, Id)),
     retractall(rule_text(Id, _)),
     forall(retract(rule_clause(Id, Ref)), erase(Ref)).
+
+%!  instruction_rule(+Instruction, -Id) is semidet.
+%
+%   Id is a clause of the text that defines Instruction (its syntax and
+%   semantics; one text defines them all).
+instruction_rule(I, Id) :-
+    callable(I),
+    functor(I, F, A),
+    rule_key(instruction(F/A), _, Id), !.
 
 %!  rule_public_id(+Id, -PublicId) is det.
 %
@@ -676,6 +612,13 @@ error_text(Error, Text) :-
     shrunk(Error, 400, Small),
     message(Small, Text).
 
+message(error(Formal, Context), Text) :-
+    nonvar(Context), Context = in_rules(Rules, Inner), !,
+    message(error(Formal, Inner), Said),
+    (   culprit_text(Rules, Rule)
+    ->  format(string(Text), "~w (in ~w)", [Said, Rule])
+    ;   Text = Said
+    ).
 message(error(syntax_error(What), stream(_, Line, LinePos, _)), Text) :- !,
     Column is LinePos + 1,
     syntax_message(What, Message),
@@ -702,7 +645,10 @@ message(error(instantiation_error, Context), Text) :-
            [Goal, [quoted(true), max_depth(6)]]).
 message(error(permission_error(add, rule, Message), _), Text) :- !,
     format(string(Text), "~w", [Message]).
-message(error(domain_error(rule_in_place, Message), _), Text) :- !,
+message(error(domain_error(Domain, Message), _), Text) :-
+    memberchk(Domain, [rule_in_place, rule_shape, robot_command, compound_action,
+                       representable_code]),
+    string(Message), !,
     format(string(Text), "~w", [Message]).
 message(error(domain_error(Domain, What), _), Text) :-
     memberchk(Domain, [knowing_that_head, rule_without_body, tolerance_setting,
@@ -716,13 +662,6 @@ message(error(domain_error(Domain, What), _), Text) :-
 message(error(resource_error(R), Context), Text) :-
     nonvar(Context), Context = cut_off(Limit, Rules), !,
     cut_off_text(R, Limit, Rules, Text).
-message(error(Formal, Context), Text) :-
-    nonvar(Context), Context = in_rules(Rules, Inner), !,
-    message(error(Formal, Inner), Said),
-    (   culprit_text(Rules, Rule)
-    ->  format(string(Text), "~w (in ~w)", [Said, Rule])
-    ;   Text = Said
-    ).
 message(error(existence_error(setting, kb_settings:Name), _), Text) :- !,
     % value/2 takes an atom for a setting's name: a frame or a part where a
     % number was wanted lands here

@@ -8,6 +8,7 @@
 :- use_module(library(time), [alarm/4, remove_alarm/1]).
 :- use_module(library(solution_sequences), [limit/2]).
 :- use_module(library(lists), [reverse/2]).
+:- use_module(library(occurs), [sub_term/2]).
 :- use_module(library(apply), [maplist/3, exclude/3, foldl/4]).
 :- use_module(library(yall), [(>>)/3, (>>)/4, (>>)/5]).
 :- use_module(library(error), [domain_error/2, existence_error/2]).
@@ -97,7 +98,9 @@ read_user_term(In, Term, VNs, Span) :-
     no_quasi_quotations(QQ),
     (   Term == end_of_file
     ->  Span = end
-    ;   stream_position_data(char_count, At, Start),
+    ;   stream_position_data(line_count, At, Line),
+        no_nul(Term, Line),
+        stream_position_data(char_count, At, Start),
         stream_property(In, position(After)),
         stream_position_data(char_count, After, End),
         Span = Start-End
@@ -108,7 +111,18 @@ read_query(Text, Goal, VNs) :-
     term_string(Goal, Text, [variable_names(VNs), syntax_errors(error), module(kb_ops),
                              quasi_quotations(QQ)]),
     no_quasi_quotations(QQ),
+    no_nul(Goal, 1),
     (   var(Goal) -> throw(error(instantiation_error, vocabulary(Goal))) ; true ).
+
+% A quoted text may write NUL as an escape ('a\\x0\\b'): no text outside
+% Prolog can hold it, so it is refused as the character itself is.
+no_nul(Term, Line) :-
+    (   sub_term(S, Term), ( atom(S) ; string(S) ),
+        atom_codes(S, Codes), memberchk(0, Codes)
+    ->  format(string(M), "line ~d: a text holds code 0 (NUL), which no text outside Prolog can hold", [Line]),
+        domain_error(representable_code, M)
+    ;   true
+    ).
 
 no_quasi_quotations(QQ) :-
     (   QQ == [] -> true ; domain_error(text_without_quasi_quotations, QQ) ).

@@ -37,6 +37,12 @@ Lengths are in metres.
 :- setting(max_feeder_count, nonneg, 20,
            'Parts one feeder holds at most: a row of 20 at a pitch of 5 cm is a metre long, the width of the table.').
 
+% The language.
+:- setting(max_instruction_words, nonneg, 12,
+           'Words (keywords and slots) an instruction is written in at most: MOVE ARM TO frame DIRECTLY is five.').
+:- setting(max_instruction_arity, nonneg, 8,
+           'Arguments an instruction has at most (each filled by a slot of its words).').
+
 % The robot.
 :- setting(max_hand_opening, float, 0.08,
            'The widest the gripper opens (Franka Panda hand: 80 mm).').

@@ -12,7 +12,7 @@
             forget_rules/0
           ]).
 :- use_module(library(error), [permission_error/3, instantiation_error/1, must_be/2]).
-:- use_module(library(lists), [list_to_set/2, numlist/3, append/3]).
+:- use_module(library(lists), [list_to_set/2, numlist/3, append/3, member/2]).
 :- use_module(library(apply), [foldl/4]).
 :- use_module(library(yall), [(>>)/5]).
 :- use_module(settings, [kb_setting/2]).
@@ -174,7 +174,7 @@ word(atom_codes(A, L), kb_vocabulary:bounded_text(atom_codes, [A, L]), text,
 word(atom_string(A, S), kb_vocabulary:bounded_text(atom_string, [A, S]), text,
      "S is A as a string.").
 word(atom_number(A, N), kb_vocabulary:bounded_text(atom_number, [A, N]), text, "A is the text of number N.").
-word(char_code(C, N), system:char_code(C, N), text, "N is the code of character C.").
+word(char_code(C, N), kb_vocabulary:text_char_code(C, N), text, "N is the code of character C.").
 word(upcase_atom(A, U), kb_vocabulary:bounded_text(upcase_atom, [A, U]), text, "U is A in capitals.").
 word(downcase_atom(A, L), kb_vocabulary:bounded_text(downcase_atom, [A, L]), text, "L is A in small letters.").
 word(atomic_list_concat(L, A), kb_vocabulary:bounded_text(atomic_list_concat, [L, A]), text,
@@ -564,10 +564,31 @@ bounded_text(Pred, Args) :-
     texts_length(Pred, Args, Total),
     max_text_length(Max),
     (   Total > Max -> too_long(max_text_length, Max) ; true ),
+    codes_representable(Pred, Args),
     Goal =.. [Pred|Args],
     call(Goal),
     texts_length(Pred, Args, Made),
     text_made(Made).
+
+% Text is made of codes only here (and by char_code/2): none may be one that
+% no text outside Prolog can hold, NUL or half of a UTF-16 pair (U+D800 to
+% U+DFFF), which JSON, the database and every reader would refuse or mangle.
+codes_representable(Pred, [_, Codes]) :-
+    memberchk(Pred, [atom_codes, string_codes]),
+    is_list(Codes), !,
+    forall(member(C, Codes), representable_code(C)).
+codes_representable(_, _).
+
+text_char_code(C, N) :-
+    (   var(C), integer(N) -> representable_code(N) ; true ),
+    char_code(C, N).
+
+representable_code(C) :-
+    (   integer(C), ( C =:= 0 ; C >= 0xD800, C =< 0xDFFF )
+    ->  format(string(M), "code ~d (U+~|~`0t~16r~4+) cannot be written as text (NUL, or half of a UTF-16 pair): no text may hold it", [C, C]),
+        domain_error(representable_code, M)
+    ;   true
+    ).
 
 text_made(N) :-
     (   nb_current(reprise_text_made, N0) -> true ; N0 = 0 ),
@@ -588,5 +609,6 @@ sandbox:safe_primitive(kb_vocabulary:bounded_sort(_, _)).
 sandbox:safe_primitive(kb_vocabulary:bounded_sort(_, _, _, _)).
 sandbox:safe_primitive(kb_vocabulary:bounded_list_to_set(_, _)).
 sandbox:safe_primitive(kb_vocabulary:bounded_text(_, _)).
+sandbox:safe_primitive(kb_vocabulary:text_char_code(_, _)).
 sandbox:safe_primitive(kb_vocabulary:stepwise_memberchk(_, _)).
 sandbox:safe_primitive(kb_vocabulary:stepwise_subtract(_, _, _)).

@@ -7,6 +7,7 @@ from typing import Annotated, Any, Literal
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
 from bridge.monitor import MONITOR_MODES
+from bridge.text import representable
 
 MonitorMode = Literal["full", "pre", "none"]
 assert set(MONITOR_MODES) == {"full", "pre", "none"}
@@ -23,12 +24,9 @@ EXAMPLE_SOURCE = (
 
 
 def unicode_text(value: str) -> str:
-    """Text that is Unicode through and through: a lone surrogate (which JSON can
-    carry, as \\ud800) cannot be stored or handed to the knowledge base."""
-    for k, ch in enumerate(value):
-        if 0xD800 <= ord(ch) <= 0xDFFF:
-            raise ValueError(f"character {k + 1} is U+{ord(ch):04X}, a lone surrogate, not text")
-    return value
+    """Text that can be written everywhere: no lone surrogate (which JSON can carry, as
+    \\ud800), no NUL (bridge.text)."""
+    return representable(value, "not text")
 
 
 Text = Annotated[str, AfterValidator(unicode_text)]
@@ -72,7 +70,7 @@ class RunIn(BaseModel):
             ]
         }
     )
-    program_id: str | None = Field(default=None, description="A program posted before ...")
+    program_id: Text | None = Field(default=None, description="A program posted before ...")
     source: Text | None = Field(default=None, description="... or the program text itself.")
     faults: list[Text] = Field(default_factory=list, description="Fault specs, e.g. slip@6.")
     seed: int = Field(default=0, ge=0, le=2**31 - 1, strict=True)  # not "7", not true
@@ -281,7 +279,7 @@ class CampaignIn(BaseModel):
             ]
         }
     )
-    program_id: str = Field(description="A program posted before.")
+    program_id: Text = Field(description="A program posted before.")
     trials: int = Field(
         ge=1, le=100_000, strict=True, description="Trials to draw (max_campaign_trials)."
     )

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+import re
 import uuid
 from collections.abc import Iterator
 
 import pytest
 
-from bridge.errors import KnowledgeError
+from bridge.errors import KnowledgeError, ProgramError, RuleError
 from bridge.kb import KnowledgeBase
-from bridge.language import parse_program
+from bridge.language import DECLARATION_WORDS, parse_program
 from bridge.monitor import Monitor
 from tests.conftest import EXAMPLE, of_type
 
@@ -179,3 +180,115 @@ def test_a_looping_rule_fails_the_run_safely_naming_the_rule(
     (cut,) = of_type(r, "rule_cut_off")
     assert cut["id"] == origin and cut["kind"] == "knowing_that"
     assert r.events[-1]["type"] == "halted"
+
+
+# -- what every consumer of a kind of knowledge relies on, refused when it is added ----------
+
+MEANINGLESS = [
+    ("instruction(h2e, syntax([])).", "its syntax has no words"),
+    ("instruction(h2s(F), syntax([frame(F)])).", "a line of a program starts with a keyword"),
+    ("instruction(h2f, syntax(['FIXTURE'])).", "FIXTURE starts a declaration"),
+    ("instruction(h2l(F), syntax(['GO', frame(F), width(F)])).", "exactly one slot"),
+    ("instruction(h2k, syntax(['go'])).", "written in capitals"),
+    ("robot_command(h2r, go).", "the command is a dict written in the head"),
+    ("recovery_rule(h2w, to_obtain [x] when [] do [resume(later)]).", "retry, next or at(Label)"),
+    ("sensor_rule(h2c, if [] then (not x)).", "not a fact"),
+    ("sensed_attribute(f(x)).", "an attribute is an atom"),
+]
+
+
+@pytest.mark.parametrize(("text", "said"), MEANINGLESS)
+def test_knowledge_no_consumer_can_use_is_refused_and_changes_nothing(
+    kb: KnowledgeBase, text: str, said: str
+) -> None:
+    syntax, rules = kb.syntax(), kb.rules()
+    with pytest.raises(RuleError, match=re.escape(said)):
+        kb.add_rules(text, "test-shape", kb.rule_set_version())
+    assert kb.syntax() == syntax and kb.rules() == rules
+    with pytest.raises(ProgramError, match="unknown instruction 'FOO'"):  # a 422, as before
+        parse_program(EXAMPLE.read_text() + "\nFOO BAR\n", kb)
+
+
+def test_the_parser_and_the_knowledge_base_agree_on_the_declaration_words(
+    kb: KnowledgeBase,
+) -> None:
+    import janus_swi as janus
+
+    found = janus.query_once("findall(_W, kb_language:declaration_word(_W), Ws)")["Ws"]
+    assert sorted(found) == sorted(DECLARATION_WORDS)
+
+
+JUMP = (
+    "instruction(test_jump(F), syntax(['JUMP', 'TO', frame(F)])).\n"
+    "prec(test_jump(_), []).\n"
+    "post(test_jump(F), [upd(arm = F)]).\n"
+)
+
+
+def test_a_robot_command_the_robot_cannot_do_fails_the_run_naming_its_rule(
+    kb: KnowledgeBase, added: Added
+) -> None:
+    origin = added(
+        JUMP
+        + "robot_command(test_jump(F), _{op: move, target: [X, Y, Z], directly: @(false)}) :-\n"
+        "    position(F, xyz(X, Y, _)), Z = high."
+    )
+    program = parse_program(EXAMPLE.read_text().replace("MOVE ARM TO park", "JUMP TO park"), kb)
+    r = Monitor(kb, program).run()
+    assert r.status == "failed" and r.reason is not None
+    assert "robot_command of test_jump(park) gave" in r.reason
+    assert f"(in rule {origin} (instruction test_jump/1))" in r.reason
+    assert r.events[-1]["type"] == "halted"
+
+
+def test_steps_a_compound_action_computes_are_checked_naming_its_rule(
+    kb: KnowledgeBase, added: Added
+) -> None:
+    origin = added(
+        "instruction(test_hop(F), syntax(['HOP', 'TO', frame(F)])).\n"
+        "prec(test_hop(_), []).\n"
+        "post(test_hop(F), [upd(arm = F)]).\n"
+        "compound_action(test_hop(F), Steps) :- Steps = [move(F), fly(F)]."
+    )
+    program = parse_program(EXAMPLE.read_text().replace("MOVE ARM TO park", "HOP TO park"), kb)
+    r = Monitor(kb, program).run()
+    assert r.status == "failed" and r.reason is not None
+    assert "each step is an instruction or a compound action" in r.reason
+    assert f"(in rule {origin} (instruction test_hop/1))" in r.reason
+
+
+@pytest.mark.parametrize(
+    "make",
+    ["atom_codes(A, [0'x, 0xD800, 0'y])", "char_code(A, 0)", "string_codes(A, [0'x, 0])"],
+)
+def test_a_text_that_cannot_be_written_is_refused_where_a_rule_makes_it(
+    kb: KnowledgeBase, added: Added, make: str
+) -> None:
+    origin = added(
+        "recovery_rule(test_odd_stop, to_obtain [object_held] when [] do [compute(test_odd(A)), stop(A)]).\n"
+        f"knowing_that(test_odd(A)) :- {make}."
+    )
+    program = parse_program(EXAMPLE.read_text(), kb)
+    r = Monitor(kb, program, faults=["slip@6"]).run()
+    assert r.status == "failed" and r.reason is not None
+    assert "cannot be written as text" in r.reason
+    assert f"(in rule {origin} (knowing_that test_odd/1))" in r.reason
+
+
+@pytest.mark.parametrize(
+    ("text", "said"),
+    [
+        ("knowing_that(a('\ud800')).", "line 1, column 17: character U+D800 is not text"),
+        (
+            "knowing_that(a).\nknowing_that(b('x\x00')).",
+            "line 2, column 18: character U+0000 (NUL)",
+        ),
+        ("knowing_that(c('x\\x0\\y')).", "line 1: a text holds code 0 (NUL)"),
+    ],
+)
+def test_rule_text_that_cannot_be_written_is_refused_saying_where(
+    kb: KnowledgeBase, text: str, said: str
+) -> None:
+    with pytest.raises(RuleError, match=re.escape(said)):
+        kb.add_rules(text, "test-text", kb.rule_set_version())
+    assert kb.syntax()  # the engine still answers (janus is left in no bad state)

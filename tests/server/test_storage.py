@@ -99,13 +99,23 @@ def test_a_deleted_database_is_noticed(app_client: TestClient) -> None:
     assert app_client.get("/health").json()["active_runs"] == 0
 
 
-def test_a_stored_rule_that_no_longer_loads_is_taken_out_saying_why(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("text", "why"),
+    [
+        ("knowing_that(nap) :- sleep(3600).", "sleep/1 is not in the rule vocabulary"),
+        # accepted once, it broke every program's intake, and came back at every start
+        ("instruction(h2e, syntax([])).", "instruction h2e: its syntax has no words"),
+    ],
+)
+def test_a_stored_rule_that_no_longer_loads_is_taken_out_saying_why(
+    tmp_path: Path, text: str, why: str
+) -> None:
     store = Store(tmp_path)
     store.open()
     store.add_rule(
         {
             "id": "rule-napping",
-            "text": "knowing_that(nap) :- sleep(3600).",
+            "text": text,
             "kind": "knowing_that",
             "name": "knowing_that nap/0",
             "clauses": [],
@@ -119,9 +129,11 @@ def test_a_stored_rule_that_no_longer_loads_is_taken_out_saying_why(tmp_path: Pa
         assert c.get("/health").json()["rules_version"] == 2
         assert c.get("/rules/versions/1").json()["rules"][0]["id"] == "rule-napping"
         assert c.get("/rules/versions/2").json()["rules"] == []
+        posted = c.post("/programs", json={"name": "feeder", "source": EXAMPLE.read_text()})
+        assert posted.status_code == 201, posted.text
     with sqlite3.connect(tmp_path / "reprise.sqlite3") as db:
         op, reason = db.execute("SELECT op, reason FROM rule_versions WHERE version = 2").fetchone()
-    assert op == "unload" and "sleep/1 is not in the rule vocabulary" in reason
+    assert op == "unload" and why in reason
 
 
 @pytest.mark.parametrize("where", ["file", "under a file"])
