@@ -45,8 +45,8 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from bridge.errors import KnowledgeError
 from bridge.kb import KnowledgeBase
-from bridge.language import Program, parse_program
-from bridge.monitor import Monitor, RunResult, layout_of
+from bridge.language import Program, layout_of, parse_program
+from bridge.monitor import Monitor, RunResult
 from sim.world import CONTROL_STEPS, World
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "feeder_pick_place.rp"

@@ -40,8 +40,8 @@ import numpy as np
 from bridge.errors import CampaignError, FaultSpecError, ProgramError
 from bridge.executor import Executor, Limits
 from bridge.kb import KnowledgeBase
-from bridge.language import Declaration, Program, parse_program
-from bridge.monitor import MONITOR_MODES, layout_of
+from bridge.language import Declaration, Program, layout_of, parse_program
+from bridge.monitor import MONITOR_MODES
 from bridge.worker import Picture, RunJob
 from sim import faults as sim_faults
 from sim.faults import FAULT_TYPES, SLOT, SMALLEST_PART, Key, parse_fault, plain_number

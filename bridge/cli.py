@@ -367,6 +367,7 @@ def _run(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> int:
         print(
             f"on the fixture: {', '.join(world['on_fixture']) or 'nothing'}; "
             f"held: {world['held'] or 'nothing'}"
+            + (f"; on the floor: {', '.join(world['on_floor'])}" if world["on_floor"] else "")
         )
         if silent:
             print(f"silent failure: it says completed, yet {silent}")

@@ -253,6 +253,20 @@ class KnowledgeBase:
         intended: dict[str, Any] = self._call("intended(Run, R)", Run=run)["R"]
         return intended
 
+    def walk(
+        self,
+        decls: list[dict[str, Any]],
+        instrs: list[dict[str, Any]],
+        readings: dict[str, Any],
+    ) -> list[dict[str, Any]]:
+        """What the program does to the parts, step by step, when every instruction does
+        what it should, from the InitialModel ``readings`` give (the cell at rest as
+        declared): see walk/4 in kb/reprise.pl."""
+        steps: list[dict[str, Any]] = self._call("walk(D, I, S, R)", D=decls, I=instrs, S=readings)[
+            "R"
+        ]
+        return steps
+
     def coverage(
         self,
         decls: list[dict[str, Any]],

@@ -39,10 +39,12 @@ import re
 from dataclasses import dataclass, field
 from typing import Any
 
-from bridge.errors import Problem, ProgramError
+from bridge.errors import KnowledgeError, Problem, ProgramError
 from bridge.kb import KnowledgeBase
 from bridge.text import unrepresentable
-from sim.cell import Place, cell_problems
+from sim.cell import Feeder, Place, cell_problems, park_position, step_problems
+from sim.sensors import readings_at_rest
+from sim.world import HAND_MAX_OPENING, Layout
 
 _TOKEN = re.compile(
     r"\s*(?:(?P<number>[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
@@ -279,10 +281,7 @@ def parse_program(source: str, kb: KnowledgeBase, check_cell: bool = True) -> Pr
         Place(p["kind"], p["name"], p["line"], tuple(p["at"]), p.get("slot"), p.get("size"))
         for p in kb.places([d.as_kb() for d in decls])
     ]
-    misfits = cell_problems(places) if check_cell else []
-    if misfits:
-        raise ProgramError([Problem(line, 1, message) for line, message in misfits])
-    return Program(
+    program = Program(
         tuple(decls),
         tuple(instrs),
         tuple(result["instructions"]),
@@ -290,6 +289,51 @@ def parse_program(source: str, kb: KnowledgeBase, check_cell: bool = True) -> Pr
         labels,
         source,
     )
+    if check_cell:
+        misfits = cell_problems(places) or _step_problems(program, places, kb)
+        if misfits:
+            raise ProgramError([Problem(line, 1, message) for line, message in misfits])
+    return program
+
+
+def _step_problems(
+    program: Program, places: list[Place], kb: KnowledgeBase
+) -> list[tuple[int, str]]:
+    """What the program does that cannot work in the cell, followed step by step by the
+    knowledge base from the cell at rest as declared (sim.cell.step_problems)."""
+    layout = layout_of(program)
+    readings = readings_at_rest(
+        ((name, centre) for name, centre, _, _ in layout.parts), park_position(), HAND_MAX_OPENING
+    )
+    try:
+        steps = kb.walk(program.kb_declarations(), program.kb_instructions(), readings)
+    except KnowledgeError:  # a rule errs or is cut off on the way: the run will say so
+        return []
+    feeders = [
+        Feeder(d.name, tuple(d.fields["at"]), tuple(d.fields["pitch"]), int(d.fields["count"]))
+        for d in program.declared("feeder")
+    ]
+    return step_problems(steps, places, feeders, [i.line for i in program.instructions])
+
+
+def layout_of(program: Program) -> Layout:
+    """The parts and fixture the program's declarations put on the table."""
+    sizes = {d.name: float(d.fields["size"]) for d in program.declared("part")}
+    parts = []
+    slot = 0
+    numbered: dict[str, int] = {}
+    for feeder in program.declared("feeder"):
+        part = feeder.fields["part"]
+        x, y, z = feeder.fields["at"]
+        dx, dy, dz = feeder.fields["pitch"]
+        size = sizes[part]
+        for k in range(int(feeder.fields["count"])):
+            slot += 1
+            numbered[part] = numbered.get(part, 0) + 1
+            centre = (x + k * dx, y + k * dy, z + k * dz)
+            parts.append((f"{part}{numbered[part]}", centre, size, slot))
+    fixtures = tuple((f.name, tuple(f.fields["at"])) for f in program.declared("fixture"))
+    return Layout(parts=tuple(parts), fixtures=fixtures)
 
 
 def _name_problems(decls: list[Declaration], lines: list[str]) -> list[Problem]:

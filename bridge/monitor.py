@@ -41,11 +41,11 @@ import numpy as np
 
 from bridge.errors import FaultSpecError, KnowledgeError, RepriseError
 from bridge.kb import LOOK_SAME, WATCH_STALE, KnowledgeBase, Observation
-from bridge.language import Program
+from bridge.language import Program, layout_of
 from bridge.watch import Guards
 from sim import faults as sim_faults
 from sim.sensors import SENSORS, Noise, Sensors
-from sim.world import CONTROL_STEPS, TIME_STEP, Layout, World
+from sim.world import CONTROL_STEPS, TIME_STEP, World
 
 MONITOR_MODES = ("full", "pre", "none")
 END_REST = 1.0  # s the world is watched at rest after the program's last step, before it is judged
@@ -157,26 +157,6 @@ def parse_faults(
         except sim_faults.FaultSpecError as e:
             raise FaultSpecError(str(e)) from None
     return result
-
-
-def layout_of(program: Program) -> Layout:
-    """The parts and fixture the program's declarations put on the table."""
-    sizes = {d.name: float(d.fields["size"]) for d in program.declared("part")}
-    parts = []
-    slot = 0
-    numbered: dict[str, int] = {}
-    for feeder in program.declared("feeder"):
-        part = feeder.fields["part"]
-        x, y, z = feeder.fields["at"]
-        dx, dy, dz = feeder.fields["pitch"]
-        size = sizes[part]
-        for k in range(int(feeder.fields["count"])):
-            slot += 1
-            numbered[part] = numbered.get(part, 0) + 1
-            centre = (x + k * dx, y + k * dy, z + k * dz)
-            parts.append((f"{part}{numbered[part]}", centre, size, slot))
-    fixtures = tuple((f.name, tuple(f.fields["at"])) for f in program.declared("fixture"))
-    return Layout(parts=tuple(parts), fixtures=fixtures)
 
 
 @dataclass
@@ -646,10 +626,12 @@ class Monitor:
                 "position": [round(x, 4), round(y, 4), round(z, 4)],
                 "tilt": round(tilt, 1),
                 "on_fixture": world.on_fixture(name, PLACE_TOLERANCE),
+                "on_floor": world.on_floor(name),
             }
         return {
             "parts": parts,
             "on_fixture": [n for n, p in parts.items() if p["on_fixture"]],
+            "on_floor": [n for n, p in parts.items() if p["on_floor"]],
             "fixtures": {
                 f: [n for n, p in parts.items() if p["on_fixture"] == f]
                 for f, _ in world.layout.fixtures

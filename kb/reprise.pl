@@ -27,6 +27,7 @@
             models_since/3,         % +Run, +Generation, -Result
             differences/2,          % +Run, -Result:dict
             intended/2,             % +Run, -Intended:dict
+            walk/4,                 % +Decls, +Instrs, +Readings:dict, -Steps:list(dict)
             coverage/4,             % +Decls, +Instrs, +Strikes, -Report:list(dict)
             part_kinds/3,           % +Decls, +Instrs, -Kinds:list(list)
             places/2,               % +Decls, -Places:list(dict)
@@ -36,7 +37,7 @@
             limited/1               % :Goal
           ]).
 :- use_module(ops, [op(_, _, _)]).
-:- use_module(library(lists), [member/2, nth1/3, append/3]).
+:- use_module(library(lists), [member/2, nth1/3, append/3, reverse/2]).
 :- use_module(library(apply), [maplist/3, exclude/3, include/3]).
 :- use_module(library(yall), [(>>)/2, (>>)/3, (>>)/4]).
 :- use_module(library(pairs), [pairs_values/2]).
@@ -257,6 +258,71 @@ anticipate_part(Run, I, M0, M) :-
     ).
 
 seen_part(P, part_seen(P, _)).
+
+%!  walk(+Decls, +Instrs, +Readings:dict, -Steps:list(dict)) is det.
+%
+%   What the program does to the parts when every instruction does what it
+%   should, followed as intended/2 follows it, from the InitialModel that
+%   Readings give (the cell at rest as the program declares it): one dict
+%   for each step it carries out (each part of an instruction made of
+%   others), with `index` (of the program instruction), `at` ([X, Y, Z],
+%   where the hand is after it) and `does`: `grasps` (the hand comes to hold
+%   a part), `lets_go` (the part it held is put down where the hand is, and
+%   stays there to the end: `stays` true, or is taken again later: false),
+%   `closes_on_nothing` or `none`; with `part` and `size` (declared) where a
+%   part is concerned. What a cell check (sim/cell.py) holds against the
+%   cell, before any run.
+walk(DeclDicts, InstrDicts, Readings, Steps) :-
+    thread_self(Me),
+    format(atom(Run), "walk-~w", [Me]),       % a run of its own: calls may run at once
+    setup_call_cleanup(
+        start_run(Run, DeclDicts, InstrDicts, Readings, _),
+        walk_run(Run, Steps),
+        end_run(Run)).
+
+walk_run(Run, Steps) :-
+    model(Run, initial, M0),
+    findall(K-I, run_instruction(Run, K, I), Is),
+    foldl(walk_instruction(Run), Is, M0-[], M-Steps0),
+    reverse(Steps0, Steps1),
+    maplist(stays(M), Steps1, Steps).
+
+walk_instruction(Run, K-I, M0-S0, M-S) :-
+    (   primitive_parts(Run, M0, [I], Parts, 0) -> true ; Parts = [] ),
+    foldl(walk_part(Run, K), Parts, M0-S0, M-S).
+
+walk_part(Run, K, I, M0-S0, M-[Step-Put|S0]) :-
+    anticipate_part(Run, I, M0, M),
+    (   memberchk(arm = A, M), with_model(Run, M, position(A, xyz(X, Y, Z)))
+    ->  At = [X, Y, Z]
+    ;   At = []
+    ),
+    step_does(M0, M, Does, Part, Put),
+    Step0 = _{index: K, at: At, does: Does},
+    (   Part == none
+    ->  Step = Step0
+    ;   ( with_model(Run, M, kb_world:part_size(Part, Size)) -> true ; Size = 0 ),
+        Step = Step0.put(_{part: Part, size: Size})
+    ).
+
+% What a step did to the parts, by what the model anticipates after it (and
+% the part_placed fact it added, for a part let go).
+step_does(M0, M, grasps, Part, none) :-
+    \+ memberchk(object_held, M0), memberchk(object_held, M), !,
+    (   memberchk(held_part = Part, M) -> true ; Part = a_part ).
+step_does(M0, M, lets_go, Part, part_placed(Part, At)) :-
+    member(part_placed(Part, At), M), \+ memberchk(part_placed(Part, At), M0), !.
+step_does(M0, M, closes_on_nothing, none, none) :-
+    memberchk(grasp_missed_at = X, M), \+ memberchk(grasp_missed_at = X, M0), !.
+step_does(_, _, none, none, none).
+
+% A part let go stays where it was put when the model at the end has it there.
+stays(M, Step0-Put, Step) :-
+    (   Step0.does == lets_go
+    ->  (   memberchk(Put, M) -> S = @(true) ; S = @(false) ),
+        Step = Step0.put(stays, S)
+    ;   Step = Step0
+    ).
 
 %!  end_run(+Run) is det.
 %

@@ -24,6 +24,7 @@ import math
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from sim.physics import pybullet, pybullet_data, quiet_stdout
 from sim.world import ARM_JOINTS, FIXTURE_SIZE, GRASP_LINK, PARK_JOINTS, TABLE_HALF, solve_ik
@@ -33,6 +34,12 @@ BASE_RADIUS = 0.15  # m around the base's axis, below BASE_HEIGHT: the robot's o
 BASE_HEIGHT = 0.35
 TABLE_CENTRE = (0.3, 0.0)  # sim.world builds the table here
 REST_TOLERANCE = 0.005  # m: a part rests on the table when its centre is half its size up, +-
+# m the finger pads reach below the grasp point (the Panda's, hand down: the fingers' bounding
+# boxes end 11.2 mm under panda_grasptarget), and how far they may press into what is under
+# them (pads and bounding boxes give a little): a hand sent lower would go through it.
+FINGER_DEPTH = 0.011
+PRESS_TOLERANCE = 0.003
+SLOT_TOLERANCE = 0.01  # m: a place this near where a feeder slot would be is that slot
 
 
 @dataclass(frozen=True)
@@ -81,12 +88,31 @@ def _place_problem(place: Place) -> str | None:
         )
     miss = _reach().miss(place.at)
     if miss > REACH_TOLERANCE:
-        return f"is out of the arm's reach: the hand gets no nearer than {miss * 100:.0f} cm"
+        return (
+            f"is out of the arm's reach: the hand gets no nearer than {miss * 100:.1f} cm "
+            f"(it must come within {REACH_TOLERANCE * 100:g} cm)"
+        )
     return None
+
+
+def _overhang(at: tuple[float, float, float], half: float) -> str | None:
+    """How a footprint ``half`` wide each way around ``at`` hangs over the table's edge."""
+    (cx, cy), (hx, hy) = TABLE_CENTRE, TABLE_HALF[:2]
+    over = max(abs(at[0] - cx) + half - hx, abs(at[1] - cy) + half - hy)
+    if over <= 1e-9:
+        return None
+    return (
+        f"hangs {over * 100:.1f} cm over the table's edge (x from {cx - hx:g} to "
+        f"{cx + hx:g} m, y from {cy - hy:g} to {cy + hy:g} m): it would not stand there"
+    )
 
 
 def _feeder_problems(slots: Sequence[Place]) -> list[tuple[int, str]]:
     problems = _overlaps(slots)
+    for slot in slots:
+        overhang = _overhang(slot.at, (slot.size or 0.0) / 2)
+        if overhang is not None:
+            problems.append((slot.line, f"the part in {slot.describe()} {overhang}"))
     for name in dict.fromkeys(p.name for p in slots):
         row = sorted((p for p in slots if p.name == name), key=lambda p: p.slot or 0)
         first = row[0]
@@ -152,6 +178,19 @@ def _fixture_problems(places: Sequence[Place]) -> list[tuple[int, str]]:
                     f"(the fixture is {FIXTURE_SIZE[2]:g} m high)",
                 )
             )
+        elif fixture.at[2] > FIXTURE_SIZE[2] + REST_TOLERANCE:
+            problems.append(
+                (
+                    fixture.line,
+                    f"fixture {fixture.name}: its top at z = {fixture.at[2]:g} m floats "
+                    f"{fixture.at[2] - FIXTURE_SIZE[2]:g} m above the table (a fixture is "
+                    f"{FIXTURE_SIZE[2]:g} m high and stands on the table: its top at "
+                    f"z = {FIXTURE_SIZE[2]:g})",
+                )
+            )
+        overhang = _overhang(fixture.at, half)
+        if overhang is not None:
+            problems.append((fixture.line, f"fixture {fixture.name} {overhang}"))
         for slot in (p for p in places if p.kind == "feeder_slot"):
             reach = half + (slot.size or 0.0) / 2
             if abs(slot.at[0] - fixture.at[0]) < reach and abs(slot.at[1] - fixture.at[1]) < reach:
@@ -159,6 +198,133 @@ def _fixture_problems(places: Sequence[Place]) -> list[tuple[int, str]]:
                     (fixture.line, f"fixture {fixture.name} stands on {slot.describe()}")
                 )
     return problems
+
+
+@dataclass(frozen=True)
+class Feeder:
+    """A feeder row as declared: its first slot, the pitch and how many parts it holds."""
+
+    name: str
+    at: tuple[float, float, float]
+    pitch: tuple[float, float, float]
+    count: int
+
+
+def step_problems(
+    steps: Sequence[dict[str, Any]],
+    places: Sequence[Place],
+    feeders: Sequence[Feeder],
+    lines: Sequence[int],
+) -> list[tuple[int, str]]:
+    """What the program does that cannot work in the cell, from the steps the knowledge base
+    follows it through (``kb.walk``: where the hand is after each, what it grasps and lets
+    go), each with the line of its instruction (``lines``: by instruction, from 1): the hand
+    sent so low that its fingers go into the table or a fixture, a part let go inside what
+    is under it, two parts left on one fixture, a grasp or a place where a feeder slot would
+    be that the feeder does not have."""
+    problems: list[tuple[int, str]] = []
+    fixtures = [p for p in places if p.kind == "fixture"]
+    slots = [p for p in places if p.kind == "feeder_slot"]
+    left: dict[str, str] = {}  # fixture -> the part left on it
+    for step in steps:
+        if not step["at"]:
+            continue
+        line = lines[int(step["index"]) - 1]
+        x, y, z = (float(v) for v in step["at"])
+        surface, under = _surface(x, y, fixtures)
+        said = f"instruction {step['index']}"
+        tips = z - FINGER_DEPTH
+        if tips < surface - PRESS_TOLERANCE:
+            problems.append(
+                (
+                    line,
+                    f"{said} sends the hand to {_xyz((x, y, z))}: its fingers reach "
+                    f"{FINGER_DEPTH * 1000:.0f} mm below that, {(surface - tips) * 1000:.0f} mm "
+                    f"into {under}",
+                )
+            )
+            continue
+        does, part = step["does"], step.get("part")
+        if does == "lets_go":
+            size = float(step.get("size") or 0.0)
+            bottom = z - size / 2
+            if bottom < surface - REST_TOLERANCE:
+                problems.append(
+                    (
+                        line,
+                        f"{said} lets {part} go at {_xyz((x, y, z))}, "
+                        f"{(surface - bottom) * 1000:.0f} mm inside {under} (a {size:g} m part "
+                        f"rests there with its centre at z = {surface + size / 2:g})",
+                    )
+                )
+            fixture = _fixture_under(x, y, fixtures)
+            if fixture is not None and step.get("stays"):
+                if fixture in left and left[fixture] != part:
+                    problems.append(
+                        (
+                            line,
+                            f"{said} puts {part} on fixture {fixture}, where {left[fixture]} "
+                            "already is: one fixture holds one part",
+                        )
+                    )
+                left[fixture] = str(part)
+        if does in ("lets_go", "closes_on_nothing"):
+            ghost = _missing_slot((x, y, z), feeders, slots, fixtures)
+            if ghost is not None:
+                what = "closes the hand" if does == "closes_on_nothing" else "lets a part go"
+                problems.append((line, f"{said} {what} at {_xyz((x, y, z))}, {ghost}"))
+    return problems
+
+
+def _surface(x: float, y: float, fixtures: Sequence[Place]) -> tuple[float, str]:
+    """What is under (x, y): the top of a fixture there, or the table."""
+    fixture = next((f for f in fixtures if _over(x, y, f)), None)
+    if fixture is None:
+        return 0.0, "the table"
+    return fixture.at[2], f"fixture {fixture.name}"
+
+
+def _fixture_under(x: float, y: float, fixtures: Sequence[Place]) -> str | None:
+    return next((f.name for f in fixtures if _over(x, y, f)), None)
+
+
+def _over(x: float, y: float, fixture: Place) -> bool:
+    half = FIXTURE_SIZE[0] / 2
+    return abs(x - fixture.at[0]) < half and abs(y - fixture.at[1]) < half
+
+
+def _missing_slot(
+    at: tuple[float, float, float],
+    feeders: Sequence[Feeder],
+    slots: Sequence[Place],
+    fixtures: Sequence[Place],
+) -> str | None:
+    """Where a feeder's slot would be, past its last (or before its first), when ``at`` is
+    there and at no real slot or fixture: what the hand finds there is not a part of it."""
+    if any(math.dist(at, s.at) <= SLOT_TOLERANCE for s in slots):
+        return None
+    if any(_over(at[0], at[1], f) for f in fixtures):
+        return None
+    for feeder in feeders:
+        pitch = math.hypot(*feeder.pitch)
+        if pitch < SLOT_TOLERANCE:
+            continue
+        along = sum((a - b) * d for a, b, d in zip(at, feeder.at, feeder.pitch, strict=True))
+        k = round(along / (pitch * pitch))
+        if 0 <= k < feeder.count:
+            continue
+        slot = tuple(b + k * d for b, d in zip(feeder.at, feeder.pitch, strict=True))
+        if math.dist(at, slot) <= SLOT_TOLERANCE:
+            return (
+                f"where slot {k + 1} of feeder {feeder.name} would be: it holds "
+                f"{feeder.count} parts (COUNT {feeder.count})"
+            )
+    return None
+
+
+def park_position() -> tuple[float, float, float]:
+    """Where the grasp point is with the arm parked (as the cell starts)."""
+    return _reach().park_position()
 
 
 def _xyz(at: tuple[float, float, float]) -> str:
@@ -176,6 +342,17 @@ class _Reach:
             "franka_panda/panda.urdf", [0, 0, 0], useFixedBase=True, physicsClientId=self.client
         )
         self.lock = threading.Lock()
+
+    def park_position(self) -> tuple[float, float, float]:
+        with self.lock:
+            c, robot = self.client, self.robot
+            for j, q in zip(ARM_JOINTS, PARK_JOINTS, strict=True):
+                pybullet.resetJointState(robot, j, q, physicsClientId=c)
+            state = pybullet.getLinkState(
+                robot, GRASP_LINK, computeForwardKinematics=True, physicsClientId=c
+            )
+            x, y, z = state[4]
+            return (float(x), float(y), float(z))
 
     def miss(self, target: tuple[float, float, float]) -> float:
         """How far the grasp point stays from ``target`` at the arm's best try (m)."""

@@ -40,6 +40,23 @@ WIDTH, ARM_X, ARM_Y, ARM_Z, PARTS = range(5)
 STEP_STRIDE, CHANNEL_STRIDE = 7919, 104729  # primes
 
 
+def readings_at_rest(
+    parts: Iterable[tuple[str, tuple[float, float, float]]],
+    arm_position: tuple[float, float, float],
+    opening: float,
+) -> dict[str, Any]:
+    """What every sensor reads of a cell at rest, before anything moves, without noise:
+    the hand open to ``opening`` at ``arm_position`` touching nothing, each part standing
+    where it is (``parts``: name and centre)."""
+    return {
+        "touching": [],
+        "gripper_width": opening,
+        "gripper_target": opening,
+        "arm_position": list(arm_position),
+        "parts": [[name, *centre, 0.0] for name, centre in sorted(parts)],
+    }
+
+
 class Noise:
     """Measurement noise from a seeded generator: the same seed gives the same
     noise. A measurement's noise depends on what is measured and at which

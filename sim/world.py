@@ -57,6 +57,13 @@ FIXTURE_COLOUR = (0.2, 0.4, 0.8, 1.0)
 OBSTACLE_COLOUR = (0.3, 0.3, 0.3, 1.0)
 FIXTURE_SIZE = (0.12, 0.12, 0.01)
 TABLE_HALF = (0.8, 0.8, 0.02)
+FLOOR_DEPTH = 0.75  # m below the table top: a part that falls off the table lands there
+FLOOR_HALF = (3.0, 3.0, 0.05)  # the floor around the table, wider than anything can fly
+FLOOR_COLOUR = (0.45, 0.45, 0.45, 1.0)
+# The floor is laid once a part has fallen past the table (looked at this often): any body
+# more changes the order PyBullet solves contacts in, and with it every run's physics, so a
+# floor nothing touches is not there.
+FLOOR_CHECK_STEPS = 64
 
 
 @dataclass(frozen=True)
@@ -106,6 +113,7 @@ class World:
     hand_offset: float = 0.0  # added to every hand target
     arm_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # added to move targets
     move_goal: tuple[float, float, float] | None = None  # where the move under way goes
+    floor: int = -1  # the floor's body, once a part has fallen past the table
     _part_bodies: set[int] = field(default_factory=set, repr=False)  # of self.parts
 
     # -- set-up ---------------------------------------------------------
@@ -348,6 +356,12 @@ class World:
                 return part.name
         return None
 
+    def on_floor(self, name: str) -> bool:
+        """Ground truth: the part fell off the table (it lies nearer the floor than the
+        table top)."""
+        (_, _, z), _ = self.part_pose(name)
+        return z < -FLOOR_DEPTH / 2
+
     def on_fixture(self, name: str, tolerance: float) -> str | None:
         """Ground truth: the fixture the part rests on, let go, ``tolerance`` from its
         centre, upright; None when it rests on none."""
@@ -432,6 +446,19 @@ class World:
     def _step(self) -> None:
         pybullet.stepSimulation(physicsClientId=self.client)
         self.steps += 1
+        if self.steps % FLOOR_CHECK_STEPS == 0 and self.floor < 0:
+            self._lay_floor()
+
+    def _lay_floor(self) -> None:
+        """Lay the floor once a part has fallen past the table (it falls a quarter of a
+        metre between looks at most: the floor is still below it)."""
+        c = self.client
+        for body in self._part_bodies:
+            (_, _, z), _ = pybullet.getBasePositionAndOrientation(body, physicsClientId=c)
+            if z < -2 * TABLE_HALF[2]:
+                centre = (0.3, 0.0, -FLOOR_DEPTH - FLOOR_HALF[2])
+                self.floor = self._box(FLOOR_HALF, FLOOR_COLOUR, 0.0, centre)
+                return
 
 
 def solve_ik(client: int, robot: int, position: Iterable[float]) -> tuple[float, ...]:

@@ -116,6 +116,65 @@ CANNOT_RUN = [
         10,
         "frame cube2: a part in the feeders is cube2 (PART cube: cube1, cube2, ...)",
     ),
+    (  # a part resting on it 12.5 cm up counted as placed
+        FIXTURE,
+        "FIXTURE fixture AT (0.45, 0.25, 0.11)",
+        21,
+        "its top at z = 0.11 m floats 0.1 m above the table",
+    ),
+    (
+        FIXTURE,
+        "FIXTURE fixture AT (0.45, 0.75, 0.01)",
+        21,
+        "fixture fixture hangs 1.0 cm over the table's edge",
+    ),
+    (  # the hand stops 1.4 cm short: it was "no nearer than 1 cm", when 1 cm will do
+        PARK,
+        "FRAME park AT (0.80, 0, 0.3)",
+        10,
+        "the hand gets no nearer than 1.4 cm (it must come within 1 cm)",
+    ),
+]
+
+PLACE = "FRAME place AT fixture + (0, 0, 0.026)"
+GRASP = "MOVE ARM TO pickup DIRECTLY"
+SECOND = (
+    "FRAME second AT pickup + (0.1, 0, 0)\nFRAME above_second AT second + (0, 0, 0.15)\n"
+    "MOVE ARM TO above_second\nMOVE ARM TO second DIRECTLY\nCLOSE HAND TO 0.05\n"
+    "MOVE ARM TO above_second DIRECTLY\nMOVE ARM TO above_place\nMOVE ARM TO place DIRECTLY\n"
+    "OPEN HAND TO 0.08\nMOVE ARM TO above_place DIRECTLY\n"
+)
+
+# What the program does, followed by the knowledge base from the cell at rest, that cannot
+# work: each was accepted, and ran to `completed` or to a halt nobody could act on.
+CANNOT_DO = [
+    (
+        PLACE,
+        "FRAME place AT fixture + (0, 0, 0.020)",
+        32,
+        "instruction 8 lets cube1 go at (0.45, 0.25, 0.03), 5 mm inside fixture fixture",
+    ),
+    (  # the hand closed on nothing, hand_too_closed "fixed" it, the fixture stayed empty
+        GRASP,
+        "FRAME slot4 AT pickup + (0.3, 0, 0)\nMOVE ARM TO slot4 DIRECTLY",
+        29,
+        "instruction 4 closes the hand at (0.75, -0.2, 0.025), where slot 4 of feeder pickup "
+        "would be: it holds 3 parts (COUNT 3)",
+    ),
+    (  # a grasp at the table top: the fingers would go through it
+        GRASP,
+        "FRAME low AT pickup + (0, 0, -0.025)\nMOVE ARM TO low DIRECTLY",
+        28,
+        "instruction 3 sends the hand to (0.45, -0.2, 0): its fingers reach 11 mm below that, "
+        "11 mm into the table",
+    ),
+    (
+        "MOVE ARM TO park",
+        SECOND,
+        42,
+        "instruction 16 puts cube2 on fixture fixture, where "
+        "cube1 already is: one fixture holds one part",
+    ),
 ]
 
 
@@ -151,6 +210,15 @@ def test_a_program_that_cannot_run_is_refused_at_its_line(
     assert any(p.line == number and said in p.message for p in refused.value.problems), [
         str(p) for p in refused.value.problems
     ]
+
+
+@pytest.mark.parametrize(
+    ("line", "replacement", "number", "said"), CANNOT_DO, ids=[c[3][:40] for c in CANNOT_DO]
+)
+def test_a_program_that_would_do_what_the_cell_cannot_is_refused_at_its_line(
+    kb: KnowledgeBase, line: str, replacement: str, number: int, said: str
+) -> None:
+    test_a_program_that_cannot_run_is_refused_at_its_line(kb, line, replacement, number, said)
 
 
 def test_the_example_fits_the_cell(kb: KnowledgeBase) -> None:

@@ -7,7 +7,7 @@ from collections.abc import Iterator
 import pytest
 
 from sim.faults import Fault, parse_fault
-from sim.world import Layout, World
+from sim.world import FLOOR_DEPTH, Layout, World
 
 CUBE = 0.05
 SLOTS = [(0.45, -0.2, CUBE / 2), (0.55, -0.2, CUBE / 2)]
@@ -140,3 +140,12 @@ def test_same_seed_same_physics() -> None:
         positions.append(w.part_pose("cube1"))
         w.shutdown()
     assert positions[0] == positions[1]
+
+
+def test_a_part_that_falls_off_the_table_lands_on_the_floor(world: World) -> None:
+    # it fell for ever (z = -633 m) before the cell had a floor
+    world.add_part("cube1", (0.3, 0.81, 0.2), CUBE, None)  # just past the table's edge
+    finish(world.rest(3.0))
+    (_, _, z), _ = world.part_pose("cube1")
+    assert z == pytest.approx(-FLOOR_DEPTH + CUBE / 2, abs=0.005)
+    assert world.on_floor("cube1") and not world.on_floor("cube2")

@@ -210,6 +210,13 @@ def test_uncovered_fault_halts_safely_and_says_why(run: RunFn) -> None:
     assert placed(r) == []
 
 
+def test_a_part_that_flies_off_the_table_is_said_to_lie_on_the_floor(run: RunFn) -> None:
+    r = run("slip@6:force=0,friction=0")
+    assert r.final_world["on_floor"] == ["cube1"]
+    part = r.final_world["parts"]["cube1"]
+    assert part["on_floor"] and part["position"][2] == pytest.approx(-0.725, abs=0.01)
+
+
 def test_a_recovery_that_leaves_the_part_in_the_hand_does_not_resume(
     kb: KnowledgeBase, program: Program
 ) -> None:

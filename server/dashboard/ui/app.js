@@ -651,7 +651,7 @@ function groundTruth(run) {
   if (!w) return "The simulator's ground truth was not recorded for this run.";
   const placed = Object.entries(w.fixtures || {}).map(([f, parts]) => `${f}: ${parts.length ? parts.join(", ") : "empty"}`).join("; ");
   const elsewhere = Object.entries(w.parts || {}).filter(([, p]) => !p.on_fixture)
-    .map(([name, p]) => `${name} at (${p.position.map((v) => v.toFixed(2)).join(", ")})`);
+    .map(([name, p]) => `${name} ${p.on_floor ? "on the floor" : "at"} (${p.position.map((v) => v.toFixed(2)).join(", ")})`);
   const m = w.meant;
   const meant = w.unjudged ? ` Not judged against what the program means: ${w.unjudged}.` : !m ? "" :
     ` The program means to put parts on ${m.fixtures.length ? m.fixtures.join(", ") : "no fixture"}` +
