@@ -41,7 +41,7 @@ from bridge.errors import CampaignError, FaultSpecError, ProgramError
 from bridge.executor import Executor, Limits
 from bridge.kb import KnowledgeBase
 from bridge.language import Declaration, Program, layout_of, parse_program
-from bridge.monitor import MONITOR_MODES
+from bridge.monitor import MONITOR_MODES, rule_outcome
 from bridge.worker import Picture, RunJob
 from sim import faults as sim_faults
 from sim.faults import FAULT_TYPES, SLOT, SMALLEST_PART, Key, parse_fault, plain_number
@@ -521,9 +521,11 @@ def summary(
     final_world: dict[str, Any] | None,
     seconds: float,
     meant: Sequence[str] | None = None,
+    costs: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """What the report keeps of one run of a trial (its ``trials_detail`` entry);
-    ``meant``: the fixtures the program fills without a fault (see judge)."""
+    ``meant``: the fixtures the program fills without a fault (see judge); ``costs``: what
+    it spent in the knowledge base (RunResult.costs)."""
     fault = next((e for e in events if e["type"] == "fault_injected"), None)
     missed = next((e for e in events if e["type"] == "fault_missed"), None)
     # what the monitor noticed of the fault: the first discrepancy after it (in mode
@@ -546,6 +548,7 @@ def summary(
             (e for e in events if e["type"] == "resumed" and e["seq"] > detected["seq"]), None
         )
     struck = _struck(trial.faults[0]) if trial.faults else 0
+    ran, cut, _ = rule_outcome(events, costs)
     detection = None
     if fault is not None and detected is not None:
         detection = {
@@ -580,6 +583,9 @@ def summary(
         "halt_goals": (halted or {}).get("goals"),
         "fixtures": (final_world or {}).get("fixtures"),
         "wall_seconds": round(seconds, 3),
+        "inferences": (costs or {}).get("inferences"),
+        "rules_ran": ran,
+        "cut_off_rule": cut,
     }
 
 
@@ -655,11 +661,13 @@ class _Runs:
         reason: str | None,
         final_models: dict[str, list[str]] | None,
         final_world: dict[str, Any] | None,
+        *,
+        costs: dict[str, Any] | None = None,
     ) -> None:
         trial, mode = self.jobs[run_id]
         took = time.monotonic() - self.began.get(run_id, time.monotonic())
         events = self.events.pop(run_id)
-        entry = summary(trial, mode, status, reason, events, final_world, took, self.meant)
+        entry = summary(trial, mode, status, reason, events, final_world, took, self.meant, costs)
         with self.lock:
             counted = self.stopping is None
         if counted and self.on_done is not None:
@@ -772,7 +780,7 @@ class _Nobody:
     def picture(self, run_id: str, picture: Picture) -> None:
         pass  # a trial is not live: it takes no pictures
 
-    def finished(self, *args: Any) -> None:
+    def finished(self, *args: Any, **more: Any) -> None:
         pass
 
 

@@ -99,6 +99,8 @@ class Listener(Protocol):
         reason: str | None,
         final_models: dict[str, list[str]] | None,
         final_world: dict[str, Any] | None,
+        *,
+        costs: dict[str, Any] | None = None,
     ) -> None: ...
 
 
@@ -639,12 +641,15 @@ class Executor:
         reason: str | None,
         final_models: dict[str, list[str]] | None = None,
         final_world: dict[str, Any] | None = None,
+        costs: dict[str, Any] | None = None,
     ) -> None:
         """The slot is free of the run (as /health says) before the listener hears of its end."""
         with self._lock:
             slot.run_id = None
             slot.cancel_at = None
-        self._told(run_id, last=True).finished(run_id, status, reason, final_models, final_world)
+        self._told(run_id, last=True).finished(
+            run_id, status, reason, final_models, final_world, costs=costs
+        )
 
     def _follow(self, slot: _Slot, worker: Worker, job: RunJob, again: bool) -> bool:
         """Hand the job over and pass the run's messages on until it finishes, or its
@@ -715,6 +720,7 @@ class Executor:
                     message.reason,
                     message.final_models,
                     message.final_world,
+                    message.costs,
                 )
                 return True
             elif not isinstance(message, Alive | Ready):

@@ -12,7 +12,9 @@ every run's state is keyed by its run id, so runs do not see each other.
 
 from __future__ import annotations
 
+import re
 import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -36,6 +38,34 @@ class Observation:
 
 # What KnowledgeBase.look says.
 LOOK_SAME, LOOK_CHANGED, WATCH_STALE = 0, 1, 2
+# The budgets a call runs within (kb/sandbox.pl limited/3): a call's, a look's at the sensors,
+# and check(N), following a program of N instructions before it runs.
+BUDGETS = ("call", "look")
+
+
+@dataclass
+class Meter:
+    """What the calls of one thread into the knowledge base have cost since
+    :meth:`KnowledgeBase.reset_meter`: ``inferences`` and wall ``seconds`` of them all, and
+    the most one look at the sensors took (a run's budget is held against these; rule
+    changes are not counted: they are nobody's run)."""
+
+    inferences: int = 0
+    seconds: float = 0.0
+    calls: int = 0
+    look_inferences: int = 0  # the most one look took
+    look_seconds: float = 0.0
+
+
+_meters = threading.local()
+
+
+def _meter() -> Meter:
+    meter: Meter | None = getattr(_meters, "meter", None)
+    if meter is None:
+        meter = _meters.meter = Meter()
+    return meter
+
 
 _loaded = False
 _rule_changes = 0  # see KnowledgeBase.rule_changes
@@ -71,22 +101,47 @@ class KnowledgeBase:
 
     # -- the calls ------------------------------------------------------
 
-    def _call(self, goal: str, **inputs: Any) -> dict[str, Any]:
-        """Run ``reprise:<goal>`` once, within the knowledge base's limits
-        (``kb/sandbox.pl``); Prolog errors become :class:`KnowledgeError`, naming the
-        rule a limit cut off when one was running."""
+    def _call(
+        self, goal: str, budget: str = "call", metered: bool = True, **inputs: Any
+    ) -> dict[str, Any]:
+        """Run ``reprise:<goal>`` once, within ``budget`` (a call's or a look's limits,
+        ``kb/sandbox.pl``), counted on this thread's :class:`Meter` when ``metered``;
+        Prolog errors become :class:`KnowledgeError`, naming the rule a limit cut off when
+        one was running."""
+        assert budget in BUDGETS or re.fullmatch(r"check\(\d+\)", budget)
         janus = _janus()
-        # Only Err, Rule and R come back: every other variable of the goal is an input.
+        # Only Err, Rule, Spent and R come back: every other variable of the goal is an input.
+        # what the added rules cost goes to the run's account (the Run input), kept in
+        # Prolog by run, not by thread: janus may serve a thread from any engine
+        account = "Run" if "Run" in inputs else "none"
         query = (
-            f"catch((reprise:limited(reprise:{goal}), Err = none, Rule = none),"
-            " _E, reprise:error_info(_E, Err, Rule)), (var(R) -> R = none ; true)"
+            f"catch((reprise:limited({budget}, reprise:{goal}, {account}, Spent),"
+            " Err = none, Rule = none),"
+            " _E, (reprise:error_info(_E, Err, Rule), Spent = 0)), (var(R) -> R = none ; true),"
+            # a cyclic answer would crash the process as janus converts it (a rule can make
+            # one): it is no answer
+            " acyclic_term(R)"
         )
+        started = time.perf_counter()
         try:
             answer = janus.query_once(query, inputs)
         except janus.PrologError as e:  # the query itself broke, past the catch above
             raise KnowledgeError(f"the knowledge base failed: {e}") from None
+        if metered:
+            seconds = time.perf_counter() - started
+            meter = _meter()
+            spent = int(answer.get("Spent") or 0)
+            meter.inferences += spent
+            meter.seconds += seconds
+            meter.calls += 1
+            if budget == "look":
+                meter.look_inferences = max(meter.look_inferences, spent)
+                meter.look_seconds = max(meter.look_seconds, seconds)
         if not answer.get("truth"):
-            raise KnowledgeError(f"the knowledge base found no answer to {goal.split('(')[0]}")
+            raise KnowledgeError(
+                f"the knowledge base found no answer to {goal.split('(')[0]} (or one that is "
+                "cyclic, which a rule made)"
+            )
         if answer.get("Err") != "none":
             rule = answer.get("Rule")
             raise KnowledgeError(str(answer["Err"]), rule if isinstance(rule, dict) else None)
@@ -105,7 +160,9 @@ class KnowledgeBase:
         if found is not None:  # janus cannot take it
             line, column, said = found
             raise RuleError("syntax", f"line {line}, column {column}: {said}")
-        result = self._call("add_rules(T, O, V, R)", T=text, O=origin, V=version)["R"]
+        result = self._call("add_rules(T, O, V, R)", metered=False, T=text, O=origin, V=version)[
+            "R"
+        ]
         _rules_changed()
         if result["error"] != "none":
             if result["error_kind"] == "clash":
@@ -120,7 +177,7 @@ class KnowledgeBase:
         Raises:
             ConflictError: rules that stay need them.
         """
-        result = self._call("remove_rules(O, V, R)", O=origin, V=version)["R"]
+        result = self._call("remove_rules(O, V, R)", metered=False, O=origin, V=version)["R"]
         _rules_changed()
         if result["error"] != "none":
             raise ConflictError(str(result["error"]))
@@ -130,7 +187,7 @@ class KnowledgeBase:
         return int(self._call("rule_set_version(R)")["R"])
 
     def set_rule_set_version(self, version: int) -> None:
-        self._call("set_rule_set_version(V)", V=version)
+        self._call("set_rule_set_version(V)", metered=False, V=version)
         _rules_changed()
 
     def vocabulary(self) -> list[dict[str, Any]]:
@@ -161,7 +218,7 @@ class KnowledgeBase:
         readings: dict[str, Any],
     ) -> dict[str, list[str]]:
         models: dict[str, list[str]] = self._call(
-            "start_run(Run, D, I, S, R)", Run=run, D=decls, I=instrs, S=readings
+            "start_run(Run, D, I, S, R)", budget="look", Run=run, D=decls, I=instrs, S=readings
         )["R"]
         return models
 
@@ -187,14 +244,20 @@ class KnowledgeBase:
         return parts
 
     def sense(self, run: str, readings: dict[str, Any]) -> None:
-        self._call("sense(Run, S)", Run=run, S=readings)
+        self._call("sense(Run, S)", budget="look", Run=run, S=readings)
 
     def observe(
         self, run: str, source: str, index: int, phase: str, readings: dict[str, Any]
     ) -> Observation:
         """Read sensors into CurrentModel and compare it with what was expected."""
         r = self._call(
-            "observe(Run, Src, K, Ph, S, R)", Run=run, Src=source, K=index, Ph=phase, S=readings
+            "observe(Run, Src, K, Ph, S, R)",
+            budget="look",
+            Run=run,
+            Src=source,
+            K=index,
+            Ph=phase,
+            S=readings,
         )["R"]
         return Observation(list(r["missing"]), list(r["unexpected"]), int(r["rules_version"]))
 
@@ -210,7 +273,7 @@ class KnowledgeBase:
         says how), :data:`WATCH_STALE` when the rules changed since the watch was made;
         with LOOK_SAME, the guards that say when that may change (bridge.watch), or None.
         """
-        r = self._call("look(Run, S, R)", Run=run, S=readings)["R"]
+        r = self._call("look(Run, S, R)", budget="look", Run=run, S=readings)["R"]
         guards = r["guards"]
         return int(r["verdict"]), guards if isinstance(guards, dict) else None
 
@@ -262,9 +325,9 @@ class KnowledgeBase:
         """What the program does to the parts, step by step, when every instruction does
         what it should, from the InitialModel ``readings`` give (the cell at rest as
         declared): see walk/4 in kb/reprise.pl."""
-        steps: list[dict[str, Any]] = self._call("walk(D, I, S, R)", D=decls, I=instrs, S=readings)[
-            "R"
-        ]
+        steps: list[dict[str, Any]] = self._call(
+            "walk(D, I, S, R)", budget=f"check({len(instrs)})", D=decls, I=instrs, S=readings
+        )["R"]
         return steps
 
     def coverage(
@@ -313,6 +376,20 @@ class KnowledgeBase:
     ) -> None:
         """Put a finished run's models back under ``run``, to query them."""
         self._call("load_models(Run, D, M)", Run=run, D=decls, M=models)
+
+    def meter(self) -> Meter:
+        """What this thread's calls have cost since :meth:`reset_meter` (a run's own, in a
+        worker: it runs one at a time)."""
+        return _meter()
+
+    def reset_meter(self) -> None:
+        _meters.meter = Meter()
+
+    def rule_costs(self, run: str) -> list[dict[str, Any]]:
+        """What each clause users added has cost ``run`` since its start_run, most first:
+        ``id``, ``kind``, ``name``, ``label``, ``inferences``."""
+        costs: list[dict[str, Any]] = self._call("rule_costs(Run, R)", metered=False, Run=run)["R"]
+        return costs
 
     def rules(self) -> list[dict[str, Any]]:
         """Every clause of the knowledge base: ``id``, ``kind``, ``name``, ``origin``, ``time``."""

@@ -24,7 +24,9 @@ Instructions are whatever the knowledge base declares (``instruction/2`` in
     CLOSE HAND TO d
 
 Keywords are written in capitals; names (of frames, parts, feeders,
-fixtures) are anything else made of letters, digits and ``_``. Parsing
+fixtures) are words of letters, digits and ``_``, any but the declarations'
+own (FRAME, PART, FEEDER, FIXTURE, LABEL, AT, SIZE, OF, PITCH, COUNT): an
+instruction's keyword is told apart by where it stands. Parsing
 checks the words; the knowledge base then checks the meaning (every
 instruction has semantics, every frame is declared), and the cell whether
 the places fit it (``sim.cell``: reachable, on the table, clear of the
@@ -210,9 +212,10 @@ def parse_program(source: str, kb: KnowledgeBase, check_cell: bool = True) -> Pr
         ProgramError: with every problem found, each with line and column.
     """
     syntax = kb.syntax()
-    keywords = _DECLARATION_KEYWORDS | {
-        w for row in syntax for w in row["words"] if isinstance(w, str)
-    }
+    # Names may be any word but the declarations' own: an instruction's keywords are
+    # told apart by where they stand, so a rule that adds a keyword (PARK) takes no
+    # name (a frame PARK) from anyone's program.
+    keywords = _DECLARATION_KEYWORDS
     _check_characters(source)
     lines = source.splitlines()
     if len(lines) > MAX_PROGRAM_LINES:

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from bridge.errors import FaultSpecError, KnowledgeError, RepriseError
-from bridge.kb import LOOK_SAME, WATCH_STALE, KnowledgeBase, Observation
+from bridge.kb import LOOK_SAME, WATCH_STALE, KnowledgeBase, Meter, Observation
 from bridge.language import Program, layout_of
 from bridge.watch import Guards
 from sim import faults as sim_faults
@@ -68,6 +68,9 @@ class RunResult:
     events: list[Event]
     final_models: dict[str, list[str]]
     final_world: dict[str, Any]
+    # what the run spent in the knowledge base: ``inferences``, ``seconds`` (wall) and
+    # ``rules``, what each clause users added cost (RunBudget)
+    costs: dict[str, Any] = field(default_factory=dict)
 
     def as_json(self) -> dict[str, Any]:
         return {
@@ -76,7 +79,57 @@ class RunResult:
             "events": self.events,
             "final_models": self.final_models,
             "final_world": self.final_world,
+            "costs": self.costs,
         }
+
+
+@dataclass(frozen=True)
+class RunBudget:
+    """What a run may spend in the knowledge base, for its simulated time: an allowance
+    and so much more per simulated second, in inferences (deterministic: a run again
+    stops at the same step) and in wall seconds (the backstop: costs that are not
+    inferences, or a machine that is too slow). Named in kb/settings.pl."""
+
+    inference_allowance: int
+    inferences_per_second: int
+    seconds_allowance: float
+    seconds_per_second: float
+
+    @classmethod
+    def of(cls, kb: KnowledgeBase) -> RunBudget:
+        return cls(
+            int(kb.setting("run_inference_allowance")),
+            int(kb.setting("max_inferences_per_run_second")),
+            float(kb.setting("run_seconds_allowance")),
+            float(kb.setting("max_knowledge_seconds_per_run_second")),
+        )
+
+    def overrun(self, meter: Meter, simulated: float) -> tuple[str, str] | None:
+        """Why the run has spent more than it may after ``simulated`` seconds of simulated
+        time (and the limit it went past: run_inferences or run_time), or None."""
+        inferences = self.inference_allowance + self.inferences_per_second * simulated
+        if meter.inferences > inferences:
+            return "run_inferences", (
+                f"monitoring too slow: the run spent {meter.inferences:,} inferences in the "
+                f"knowledge base in {simulated:.1f} s of simulated time, past its budget of "
+                f"{int(inferences):,} (run_inference_allowance, max_inferences_per_run_second)"
+            )
+        seconds = self.seconds_allowance + self.seconds_per_second * simulated
+        if meter.seconds > seconds:
+            return "run_time", (
+                f"monitoring too slow: the run spent {meter.seconds:.1f} s in the knowledge "
+                f"base in {simulated:.1f} s of simulated time, past its budget of "
+                f"{seconds:.1f} s (run_seconds_allowance, max_knowledge_seconds_per_run_second)"
+            )
+        return None
+
+
+class _OverBudget(Exception):
+    """The run spent more in the knowledge base than its budget allows."""
+
+    def __init__(self, limit: str, reason: str) -> None:
+        super().__init__(reason)
+        self.limit = limit
 
 
 @dataclass(frozen=True)
@@ -134,6 +187,18 @@ def _resume_kind(plan: dict[str, Any], phase: str) -> str:
     if resume == "retry" or (resume == "default" and phase in ("during", "before")):
         return "retry"
     return "next"
+
+
+def rule_outcome(
+    events: Iterable[Event], costs: dict[str, Any] | None
+) -> tuple[list[str], str | None, str | None]:
+    """What a run says of the rules users added: those that ran in it (their ids, from
+    its ``costs``), and the one it cut off, if any, with why (its ``rule_cut_off`` event)."""
+    ran = list(dict.fromkeys(str(c["id"]) for c in (costs or {}).get("rules", [])))
+    cut = next((e for e in reversed(list(events)) if e["type"] == "rule_cut_off"), None)
+    if cut is None or "id" not in cut:
+        return ran, None, None
+    return ran, str(cut["id"]), str(cut.get("reason", ""))
 
 
 def parse_faults(
@@ -225,6 +290,8 @@ class Monitor:
                 name: int(self.kb.setting(name))
                 for name in ("max_recovery_attempts", "max_recoveries_per_run")
             }
+            self._budget = RunBudget.of(self.kb)
+            self.kb.reset_meter()
             try:
                 self.kb.start_run(
                     self.run_id,
@@ -244,13 +311,50 @@ class Monitor:
             except KnowledgeError as e:
                 # A rule that loops or fails: the knowledge base cannot decide.
                 status, reason = "failed", f"the knowledge base failed: {e}"
+                if e.rule is not None and str(e.rule.get("limit", "")).startswith("look_"):
+                    meter = self.kb.meter()  # how much more than usual
+                    reason += (
+                        f" (the run's looks before took at most {meter.look_inferences:,} "
+                        f"inferences, {meter.look_seconds * 1000:.1f} ms)"
+                    )
                 world.hold()
                 if e.rule is not None:
-                    self._emit("rule_cut_off", **e.rule, reason=str(e))
+                    self._emit(
+                        "rule_cut_off",
+                        **e.rule,
+                        reason=reason,
+                        rules=self.kb.rule_costs(self.run_id),
+                    )
+                self._report_missed_faults()
+                self._emit("halted", reason=reason)
+            except _OverBudget as over:
+                status, reason = "failed", str(over)
+                world.hold()
+                costs = self.kb.rule_costs(self.run_id)
+                if costs:
+                    top = costs[0]
+                    share = top["inferences"] / max(1, self.kb.meter().inferences)
+                    reason += "; the rules that took them: " + ", ".join(
+                        f"rule {c['id']} ({c['label']}) {c['inferences']:,}" for c in costs[:3]
+                    )
+                    self._emit(
+                        "rule_cut_off",
+                        id=top["id"],
+                        kind=top["kind"],
+                        name=top["name"],
+                        limit=over.limit,
+                        share=round(share, 3),
+                        reason=reason,
+                        rules=costs,
+                    )
+                else:
+                    reason += "; no rule users added took any: the built-in knowledge did"
                 self._report_missed_faults()
                 self._emit("halted", reason=reason)
             models = self.kb.models(self.run_id)
-            return RunResult(status, reason, self.events, models, self._final_world())
+            return RunResult(
+                status, reason, self.events, models, self._final_world(), self._costs()
+            )
         finally:
             self.kb.end_run(self.run_id)
             world.shutdown()
@@ -394,6 +498,7 @@ class Monitor:
                 for fault in self._faults:
                     fault.finish(world, fault_at)
         readings = self._readings()
+        self._within_budget()
         if self.mode == "full":
             seen = self.kb.observe(self.run_id, source, index, "after", readings)
             if seen.missing or seen.unexpected:
@@ -423,6 +528,7 @@ class Monitor:
             readings = self._readings(watch.sensors)
             verdict, guards = self.kb.look(self.run_id, readings)
         watch.guarded(guards if verdict == LOOK_SAME else None, self.kb.rule_changes())
+        self._within_budget()
         if verdict == LOOK_SAME:
             return None
         # the readings the look made, and the others of the same moment
@@ -448,6 +554,7 @@ class Monitor:
             )
         attempts = 0
         while True:
+            self._within_budget()
             plan = self.kb.plan(self.run_id)
             if not plan["found"]:
                 raise _Halt(
@@ -546,6 +653,22 @@ class Monitor:
             self._resume_when_finished = True
 
     # -- helpers --------------------------------------------------------
+
+    def _within_budget(self) -> None:
+        """Stop the run when it has spent more in the knowledge base than its budget
+        allows for the simulated time it has run."""
+        assert self.world is not None
+        over = self._budget.overrun(self.kb.meter(), self.world.steps * TIME_STEP)
+        if over is not None:
+            raise _OverBudget(*over)
+
+    def _costs(self) -> dict[str, Any]:
+        meter = self.kb.meter()
+        return {
+            "inferences": meter.inferences,
+            "seconds": round(meter.seconds, 3),
+            "rules": self.kb.rule_costs(self.run_id),
+        }
 
     def _text(self, index: int) -> str:
         texts = self.program.texts

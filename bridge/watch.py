@@ -127,6 +127,8 @@ class Guards:
         if not expression:
             raise ValueError("an empty expression")
         head, *rest = expression
+        if not isinstance(head, str):  # the spec is the knowledge base's: nothing else is read
+            raise ValueError(f"not an operation: {head!r}")
         if head == "r":
             return self._reading(rest)
         template = OPERATIONS.get((head, len(rest)))

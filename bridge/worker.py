@@ -69,6 +69,9 @@ KEY_MOMENTS = (
     "completed",
     "halted",
 )
+# Key moments pictured in one run at most (each is a picture and three models, up to a few
+# hundred kB): a run with 16 faults and every recovery it may try has about 50.
+MAX_MOMENTS = 64
 LIVE_PICTURE_SECONDS = 0.25  # while someone watches, a picture this often (wall time)
 MAX_WATCH_SECONDS = 10.0  # one Watch keeps live pictures coming this long at most
 
@@ -183,6 +186,7 @@ class Finished:
     final_models: dict[str, list[str]] | None
     final_world: dict[str, Any] | None
     events: tuple[dict[str, Any], ...] = ()  # those of a run that was not live
+    costs: dict[str, Any] | None = None  # what it spent in the knowledge base (RunResult)
 
 
 @dataclass(frozen=True)
@@ -262,13 +266,15 @@ class _SyncedKnowledgeBase(KnowledgeBase):
     def rule_changes(self) -> int:
         return super().rule_changes() + self.changes.qsize()  # those come count too
 
-    def _call(self, goal: str, **inputs: Any) -> dict[str, Any]:
+    def _call(
+        self, goal: str, budget: str = "call", metered: bool = True, **inputs: Any
+    ) -> dict[str, Any]:
         if self._inside:
-            return super()._call(goal, **inputs)
+            return super()._call(goal, budget, metered, **inputs)
         self._inside = True
         try:
             self.sync()
-            answer = super()._call(goal, **inputs)
+            answer = super()._call(goal, budget, metered, **inputs)
             if time.monotonic() - self._models_sent >= MODELS_EVERY_SECONDS:
                 self.send_models()
             self.beat()
@@ -303,6 +309,7 @@ class _Scene:
         self.job = job
         self.monitor = monitor
         self.watch_until = 0.0
+        self.pictured = 0  # key moments pictured
         self._taken = 0.0  # when the last live picture was taken
         self._began: tuple[float, int] | None = None  # (wall time, physics steps) at the first
 
@@ -316,14 +323,15 @@ class _Scene:
             return
         if world is None or world.client < 0:
             return
+        if self.pictured >= MAX_MOMENTS:
+            return
+        self.pictured += 1
         run_id = self.job.run_id
-        picture = Picture(
-            event["seq"],
-            event["t"],
-            camera.picture(world),
-            self.kb.models(run_id),
-            self.kb.differences(run_id),
-        )
+        try:
+            models, differences = self.kb.models(run_id), self.kb.differences(run_id)
+        except RepriseError:  # a rule made the models unreadable: the run says so itself
+            models, differences = {}, {}
+        picture = Picture(event["seq"], event["t"], camera.picture(world), models, differences)
         self.send(PictureMsg(run_id, picture))
 
     def period(self, world: World) -> None:
@@ -448,6 +456,7 @@ def serve(channel: Channel) -> None:
                 result.final_models,
                 result.final_world,
                 tuple(kept),
+                result.costs,
             )
         except Exception as e:  # the run fails; the worker goes on
             traceback.print_exc()

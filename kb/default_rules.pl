@@ -323,6 +323,24 @@ compound_action(grab_object(P, S), Steps) :-
                   move_directly(Above)], Steps).
 
 % ---------------------------------------------------------------------
+% What the values of facts are: `place` (a frame's name, or xyz(X, Y, Z)
+% of three numbers), `number`, `name` (an atom), `any`. A fact a rule users
+% added makes (a sensor rule's conclusion, a postcondition's effect, a
+% revision) is held against its form as it is made: a place that is not
+% one would break every rule that measures distances to it.
+% ---------------------------------------------------------------------
+
+fact_form(arm = place).
+fact_form(hand_opening = number).
+fact_form(object_size = number).
+fact_form(object_picked_up_at = place).
+fact_form(grasp_missed_at = place).
+fact_form(held_part = name).
+fact_form(part_placed(name, place)).
+fact_form(part_seen(name, place)).
+fact_form(part_misplaced(name)).
+
+% ---------------------------------------------------------------------
 % How facts are said to a user (why a run stopped, in words).
 % ---------------------------------------------------------------------
 

@@ -32,7 +32,8 @@
 :- use_module(library(error), [must_be/2]).
 :- use_module(world, [with_model/3, holds/1, value/2, dist/3, normal_place/2, current_run/1]).
 :- use_module(settings, [kb_setting/2]).
-:- use_module(vocabulary, [vocabulary_goal/2, goal_reads/2]).
+:- use_module(shapes, [fact_fits/2]).
+:- use_module(vocabulary, [vocabulary_goal/2, goal_reads/2, depth_within/2]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(rules, []).
 
@@ -295,7 +296,30 @@ compare_values(=\=, A, B) :- A =\= B.
 %   The effects (add/del/upd, conditional parts) of Instruction, its
 %   clause evaluated in the model Initial.
 postcondition_effects(Run, Instruction, Initial, Effects) :-
-    with_model(Run, Initial, kb_rules:post(Instruction, Effects)), !.
+    with_model(Run, Initial, kb_rules:post(Instruction, Effects)), !,
+    kb_setting(max_fact_depth, Depth),
+    (   depth_within(Effects, Depth)
+    ->  true
+    ;   format(string(M), "the postcondition of ~W made a fact nested more than ~D deep (max_fact_depth)",
+               [Instruction, [quoted(true), max_depth(4)], Depth]),
+        (   kb_rulebase:instruction_rule(Instruction, Id) -> Rules = [Id] ; Rules = [] ),
+        throw(error(domain_error(fact_depth, M), in_rules(Rules, _)))
+    ),
+    (   kb_rulebase:instruction_rule(Instruction, Id), kb_vocabulary:user_rule(Id),
+        effect_fact_of(Effects, F), fact_fits(F, Problem), Problem \== none
+    ->  format(string(M2), "the postcondition of ~W makes ~w",
+               [Instruction, [quoted(true), max_depth(4)], Problem]),
+        throw(error(domain_error(fact_form, M2), in_rules([Id], _)))
+    ;   true
+    ).
+
+% The facts an effect adds or updates (any branch).
+effect_fact_of(Effects, F) :-
+    member(E, Effects),
+    (   E = (if _ then T else Else) -> ( effect_fact_of(T, F) ; effect_fact_of(Else, F) )
+    ;   E = (if _ then T) -> effect_fact_of(T, F)
+    ;   ( E = add(F) ; E = upd(F) ), ground(F)
+    ).
 
 %!  apply_postcondition(+Run, +Instruction, +Initial, +Mode, -Result) is semidet.
 %

@@ -16,7 +16,7 @@
 :- use_module(language, [normal_instruction/3, primitive/1, instruction_text/2]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(rulebase, [recovery_rule_for/5, rule_public_id/2, rule_set_version/1]).
-:- use_module(vocabulary, [enter_rule/2, leave_rule/1]).
+:- use_module(vocabulary, [enter_rule/2, leave_rule/1, meter_rules/1]).
 :- use_module(rules, []).
 
 /** <module> The recovery inference: from a discrepancy to a plan and its proof
@@ -80,9 +80,11 @@ obtain(Candidates, Search, Goal, M0, M, L0, L, Steps, Resume, Proof) :-
     member(G, Gs),
     G = Goal,
     enter_rule(Id, Outer),
+    meter_rules([Id|Outer]),            % an added rule's planning is its author's cost
     with_model(Run, M0, conditions(Ss)),
     actions(Rs, Search, M0, M, L0, L, Steps, default, Resume, Computed, Subproofs),
     leave_rule(Outer),
+    meter_rules(Outer),
     rule_public_id(Id, RuleId),
     rule_set_version(Version),
     maplist(fact_text, Ss, Held),
@@ -153,7 +155,11 @@ step_taken(L0, L) :-
 must_be_resume(W) :-
     (   memberchk(W, [retry, next]) -> true
     ;   W = at(L), atom(L) -> true
-    ;   domain_error(resume_point, W)
+    ;   W = at(L), var(L)
+    ->  domain_error(resume_point, "resume(at(Label)): the label is not known as the rule is planned")
+    ;   copy_term(W, Shown), numbervars(Shown, 0, _),
+        format(string(M), "resume(~W): it resumes at retry, next or at(Label)", [Shown, [quoted(true), numbervars(true), max_depth(4)]]),
+        domain_error(resume_point, M)
     ).
 
 % Preconditions that do not hold become goals, one level deeper; a goal so
@@ -262,7 +268,10 @@ step_text(forget(F), T) :- !,
     format(string(T), "forget ~w", [FT]).
 step_text(stop(R), T) :- !,                % a reason a rule may have built: said short
     kb_setting(max_fact_chars, Chars),
-    shrunk(R, Chars, Small),
-    format(string(T), "~W", [Small, [max_depth(32)]]).
+    shrunk(R, Chars, Small0),
+    copy_term(Small0, Small),
+    term_variables(Small, Vs),
+    maplist(=('$VAR'('_')), Vs),                % an unbound part: `_`
+    format(string(T), "~W", [Small, [max_depth(32), numbervars(true)]]).
 step_text(I, T) :-
     instruction_text(I, T).

@@ -34,7 +34,9 @@
             setting/2,              % +Name, -Value
             query/4,                % +Run, +Text, +MaxAnswers, -Result:dict
             rules/1,                % -Rules:list(dict)
-            limited/1               % :Goal
+            rule_costs/2,           % +Run, -Costs:list(dict)
+            limited/1,              % :Goal
+            limited/4               % +Budget, :Goal, +Account, -Spent
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, nth1/3, append/3, reverse/2]).
@@ -51,9 +53,9 @@
                        fact_text/2, fact_words/2]).
 :- use_module(rulebase, [load_rules_file/2, error_text/2, error_rule/2, add_rules_text/5,
                          recovery_rule_for/5, rule_record/5, rule_text/2, remove_origin/3, rule_set_version/1,
-                         instruction_rule/2,
+                         instruction_rule/2, rule_public_id/2, rule_label/3,
                          set_rule_set_version/1]).
-:- use_module(vocabulary, [vocabulary/4]).
+:- use_module(vocabulary, [vocabulary/4, rule_spent/3, forget_spent/1, depth_within/2]).
 :- use_module(language, [syntax_table/1, program_terms/4, check_program/3,
                          normal_instruction/3, instruction_text/2]).
 :- use_module(sensing, [readings_terms/2, interpret/4, interpret/5, sensor_watch/4,
@@ -62,7 +64,7 @@
 :- use_module(shapes, [command_shape/2, steps_shape/2]).
 :- use_module(recovery, [plan_recovery/5, goal_holds/3, why_not/5]).
 :- use_module(rules, []).
-:- use_module(sandbox, [limited/1, run_query/4]).
+:- use_module(sandbox, [limited/1, limited/4, run_query/4]).
 
 :- dynamic kb_loaded/0,
            run_instruction/3,        % Run, Index, Instruction
@@ -207,6 +209,7 @@ instruction_kind(I, Kind) :-
 %   InitialModel = ExpectedModel = CurrentModel from the first readings.
 start_run(Run, DeclDicts, InstrDicts, Readings, Models) :-
     end_run(Run),
+    forget_spent(Run),
     program_terms(DeclDicts, InstrDicts, Decls0, Instrs0),
     pairs_values(Decls0, Decls),
     declare_world(Run, Decls),
@@ -233,12 +236,12 @@ intended(Run, _{places: Places, held: Held}) :-
     model(Run, initial, M0),
     findall(I, run_instruction(Run, _, I), Is),
     foldl(anticipate_instruction(Run), Is, M0, M),
-    findall(At, member(part_placed(_, At), M), Ats0),
+    findall(At, ( member(part_placed(_, At), M), acyclic_term(At) ), Ats0),
     sort(Ats0, Ats),
-    findall(_{frame: Text, at: [X, Y, Z]},
+    findall(_{frame: Text, at: XYZ},
             ( member(At, Ats),
-              with_model(Run, M, position(At, xyz(X, Y, Z))),
-              term_string(At, Text) ),
+              place_xyz(Run, M, At, XYZ),
+              fact_text(At, Text) ),
             Places),
     (   memberchk(object_held, M) -> Held = @(true) ; Held = @(false) ).
 
@@ -293,17 +296,27 @@ walk_instruction(Run, K-I, M0-S0, M-S) :-
 
 walk_part(Run, K, I, M0-S0, M-[Step-Put|S0]) :-
     anticipate_part(Run, I, M0, M),
-    (   memberchk(arm = A, M), with_model(Run, M, position(A, xyz(X, Y, Z)))
-    ->  At = [X, Y, Z]
-    ;   At = []
-    ),
-    step_does(M0, M, Does, Part, Put),
+    (   memberchk(arm = A, M), place_xyz(Run, M, A, XYZ) -> At = XYZ ; At = [] ),
+    step_does(M0, M, Does, Part0, Put),
     Step0 = _{index: K, at: At, does: Does},
-    (   Part == none
+    (   Part0 == none
     ->  Step = Step0
-    ;   ( with_model(Run, M, kb_world:part_size(Part, Size)) -> true ; Size = 0 ),
+    ;   fact_text(Part0, Part),               % a part's name, as a rule may have made it
+        (   with_model(Run, M, kb_world:part_size(Part0, Size)), finite_number(Size)
+        ->  true
+        ;   Size = 0
+        ),
         Step = Step0.put(_{part: Part, size: Size})
     ).
+
+% Where place At is, when it is somewhere: three finite numbers (what rules
+% make of places may be any term; what goes to Python is never one).
+place_xyz(Run, M, At, [X, Y, Z]) :-
+    acyclic_term(At),
+    catch(with_model(Run, M, position(At, xyz(X, Y, Z))), error(_, _), fail),
+    maplist(finite_number, [X, Y, Z]).
+
+finite_number(X) :- number(X), X =:= X, abs(X) < 1.0e9.
 
 % What a step did to the parts, by what the model anticipates after it (and
 % the part_placed fact it added, for a part let go).
@@ -328,6 +341,7 @@ stays(M, Step0-Put, Step) :-
 %
 %   Forgets everything about Run.
 end_run(Run) :-
+    forget_spent(Run),
     forget_world(Run),
     forget_models(Run),
     retractall(run_instruction(Run, _, _)),
@@ -368,7 +382,8 @@ expand(Run, Index, Texts) :-
     model(Run, current, Current),
     (   primitive_parts(Run, Current, [I], Parts, 0), Parts \== []
     ->  true
-    ;   existence_error(compound_action, I)
+    ;   format(string(M), "compound action ~W gave no steps to carry out here", [I, [quoted(true), max_depth(4)]]),
+        in_rule_of(I, domain_error(compound_action, M))
     ),
     retractall(run_part(Run, _, _)),
     retractall(run_compound(Run, _)),
@@ -383,7 +398,7 @@ primitive_parts(Run, M, [A|As], Parts, Depth) :-
     ->  in_rule_of(A, steps_shape(A, Sub)),
         D1 is Depth + 1,
         primitive_parts(Run, M, Sub, P1, D1)
-    ;   normal_instruction(Run, A, N),
+    ;   in_rule_of(A, normal_instruction(Run, A, N)),
         P1 = [N]
     ),
     primitive_parts(Run, M, As, P2, Depth),
@@ -415,8 +430,18 @@ preconditions(Run, Source, Index, _{missing: Texts, rules_version: Version}) :-
 %   the sensors to read while it runs (watch/2).
 expect(Run, Source, Index, _{text: Text, command: Command, watch: Sensors}) :-
     step(Run, Source, Index, Step),
-    step_command(Run, Step, Text, Command),
+    (   Source == plan, plan_rule(Run, Id)      % a plan's step: its rule made it
+    ->  catch(step_command(Run, Step, Text, Command), error(Formal, Context),
+              throw(error(Formal, in_rules([Id], Context))))
+    ;   step_command(Run, Step, Text, Command)
+    ),
     watch_step(Run, Source, Index, Step, Sensors).
+
+% The clause of the recovery rule whose plan is under way.
+plan_rule(Run, Id) :-
+    run_plan(Run, plan(_, _, _, Proof)),
+    get_dict(rule, Proof, Name),
+    rule_record(Id, recovery_rule, Name, _, _), !.
 
 step_command(Run, I, Text, Command) :-
     model(Run, current, Current),
@@ -428,7 +453,8 @@ step_command(Run, I, Text, Command) :-
     ),
     instruction_text(I, Text),
     (   with_model(Run, Current, kb_rules:robot_command(I, Command0)) -> true
-    ;   existence_error(robot_command, I)
+    ;   format(string(M), "robot_command of ~W gave no command (it failed)", [I, [quoted(true), max_depth(4)]]),
+        in_rule_of(I, domain_error(robot_command, M))
     ),
     in_rule_of(I, command_shape(I, Command0)),
     Command = Command0.
@@ -473,6 +499,22 @@ rules(Rules) :-
     findall(_{id: Id, kind: K, name: N, origin: O, time: T, text: Text},
             ( rule_record(Id, K, N, O, T), ( rule_text(Id, Text) -> true ; Text = "" ) ),
             Rules).
+
+%!  rule_costs(+Run, -Costs:list(dict)) is det.
+%
+%   What each clause users added has cost Run since it started
+%   (start_run/5), most first: `id` (as users know it), `kind`,
+%   `name`, `label` (`sensor_rule s1`, `knowing_that slow/0`) and
+%   `inferences` (those spent while it was the innermost added rule
+%   running; kb_vocabulary meters them).
+rule_costs(Run, Costs) :-
+    findall(N-_{id: Public, kind: K, name: Name, label: Label, inferences: N},
+            ( rule_spent(Run, Id, N), N > 0, rule_record(Id, K, Name, _, _),
+              rule_public_id(Id, Public), rule_label(K, Name, Label) ),
+            Pairs),
+    keysort(Pairs, Ascending),
+    reverse(Ascending, Descending),
+    pairs_values(Descending, Costs).
 
 %!  setting(+Name, -Value) is det.
 %
@@ -680,6 +722,7 @@ plan_(Run, Result) :-
     ->  Result = _{found: @(false), reason: "nothing to recover", goals: [], rules_tried: []}
     ;   plan_recovery(Run, Goals, Current, Tried, Plan)
     ->  Plan = plan(Goal, _, Resume, Proof),
+        plan_in_bounds(Plan),
         assertz(run_plan(Run, Plan)),
         retractall(run_plan_start(Run, _)),
         retractall(run_broken(Run, _)),
@@ -697,6 +740,19 @@ plan_(Run, Result) :-
         Result = _{found: @(false), reason: Reason, goals: GTs, rules_tried: Why},
         (   run_failed(Run, Failed) -> true ; Failed = 0 ),
         no_plan_reason(Goals, Why, Failed, Reason)
+    ).
+
+% A plan holds what its rule made (a reason, a revised fact): nested more than
+% max_fact_depth, it would be asserted with C code that no limit guards.
+plan_in_bounds(plan(_, Steps, _, Proof)) :-
+    kb_setting(max_fact_depth, Depth),
+    (   depth_within(Steps, Depth)
+    ->  true
+    ;   get_dict(rule, Proof, Name),
+        (   rule_record(Id, recovery_rule, Name, _, _) -> Rules = [Id] ; Rules = [] ),
+        format(string(M), "recovery rule ~w made a plan step nested more than ~D deep (max_fact_depth)",
+               [Name, Depth]),
+        throw(error(domain_error(fact_depth, M), in_rules(Rules, _)))
     ).
 
 % Why nothing can be done, in words: what should be so, and why each rule

@@ -15,7 +15,8 @@
             recovery_rule_in_order/4,% -Name, -Rule, -VarNames, -Id
             recovery_rule_for/5,    % +Goals, -Name, -Rule, -VarNames, -Id
             rule_count/1,           % -N
-            instruction_rule/2      % +Instruction, -Id
+            instruction_rule/2,     % +Instruction, -Id
+            rule_label/3            % +Kind, +Name, -Label
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(apply), [maplist/2, maplist/3, exclude/3, include/3]).
@@ -113,6 +114,7 @@ kind(recovery_rule, 2, recovery_rule, false).
 kind(knowing_that, 1, knowing_that, true).
 kind(compound_action, 2, compound_action, true).
 kind(wording, 2, wording, false).
+kind(fact_form, 1, fact_form, false).
 
 % The kinds that give an instruction its syntax and semantics.
 semantics_kind(instruction).
@@ -286,7 +288,8 @@ add_clause(Origin, clause(T, VNs, Written), Id) :-
     get_time(Now),
     assertz(rule_record(Id, Kind, Name, Origin, Now)),
     assertz(rule_clause(Id, Ref)),
-    assertz(rule_text(Id, Written)).
+    assertz(rule_text(Id, Written)),
+    (   Origin == builtin -> true ; assertz(kb_vocabulary:user_rule(Id)) ).
 
 stored_clause(recovery_rule(Name, Rule), VNs, _, _, recovery_rule(Name, Rule, VNs), Name) :- !.
 stored_clause(sensor_rule(Name, Rule), VNs, _, _, sensor_rule(Name, Rule, VNs), Name) :- !.
@@ -294,8 +297,11 @@ stored_clause((Head :- Body), _, Origin, Id, (Head :- Stored), Name) :- !,
     checked_body(Body, Compiled),
     (   Origin == builtin
     ->  Stored = Compiled
-    ;   Stored = ( kb_vocabulary:enter_rule(Id, Outer), Compiled,
-                   kb_vocabulary:leave_rule(Outer) )
+    ;   % (a disjunction, not if-then-else: a cut in the body still cuts the clause)
+        Stored = ( kb_vocabulary:enter_user_rule(Id, Outer),
+                   (   Compiled, kb_vocabulary:leave_user_rule(Outer)
+                   ;   kb_vocabulary:failed_user_rule(Outer)
+                   ) )
     ),
     clause_name(Head, Name).
 stored_clause(Head, _, _, _, Head, Name) :-
@@ -328,6 +334,7 @@ remove_rules(Id) :-
     retract(rule_record(Id, _, _, _, _)),
     retractall(rule_key(_, _, Id)),
     retractall(rule_text(Id, _)),
+    retractall(kb_vocabulary:user_rule(Id)),
     forall(retract(rule_clause(Id, Ref)), erase(Ref)).
 
 %!  instruction_rule(+Instruction, -Id) is semidet.
@@ -419,6 +426,11 @@ knowledge_key(anticipation, anticipated(C), anticipation(Key)) :- !,
 knowledge_key(tolerance, tolerance(A, _), tolerance(A)) :- !.
 knowledge_key(sensed_attribute, sensed_attribute(A), sensed_attribute(A)) :- !.
 knowledge_key(watched_during, watched_during(A), watched_during(A)) :- !.
+knowledge_key(fact_form, fact_form(F), fact_form(Key)) :- !,
+    (   nonvar(F), F = (A = _), atom(A) -> Key = A
+    ;   callable(F) -> functor(F, N, Ar), Key = N/Ar
+    ;   domain_error(fact_form, F)
+    ).
 knowledge_key(wording, wording(F, _), wording(Key)) :- !,
     (   nonvar(F), F = (not G) -> Key = not(K0) ; G = F, Key = K0 ),
     (   nonvar(G), G = (A = _), atom(A) -> K0 = A
@@ -451,6 +463,7 @@ key_text(tolerance(A), T) :- format(atom(T), "the tolerance of ~w", [A]).
 key_text(sensed_attribute(A), T) :- format(atom(T), "sensed attribute ~w", [A]).
 key_text(watched_during(A), T) :- format(atom(T), "watched attribute ~w", [A]).
 key_text(wording(K), T) :- format(atom(T), "the wording of ~w", [K]).
+key_text(fact_form(K), T) :- format(atom(T), "the form of ~w", [K]).
 
 same_words_check(instruction, instruction(I, syntax(Words)), Origin) :- !,
     (   is_list(Words) -> true ; domain_error(instruction_syntax, Words) ),
@@ -647,7 +660,8 @@ message(error(permission_error(add, rule, Message), _), Text) :- !,
     format(string(Text), "~w", [Message]).
 message(error(domain_error(Domain, Message), _), Text) :-
     memberchk(Domain, [rule_in_place, rule_shape, robot_command, compound_action,
-                       representable_code]),
+                       representable_code, fact_depth, rule_without_reserved_terms,
+                       fact_form, resume_point]),
     string(Message), !,
     format(string(Text), "~w", [Message]).
 message(error(domain_error(Domain, What), _), Text) :-
@@ -674,8 +688,9 @@ message(error(resource_error(Setting), Context), Text) :-
     rule_record(Id, Kind, Name, _, _),
     rule_public_id(Id, Public),
     rule_label(Kind, Name, Label),
-    format(string(Text), "rule ~w (~w) concluded more than ~D facts from one reading (~w)",
-           [Public, Label, Limit, Setting]).
+    limit_said(Setting, Limit, Said),
+    format(string(Text), "rule ~w (~w) ~w (~w)", [Public, Label, Said, Setting]).
+
 message(E, Text) :-
     catch(( '$messages':translate_message(E, Lines, []),
             with_output_to(string(S0), print_message_lines(current_output, '', Lines)),
@@ -686,6 +701,17 @@ message(E, Text) :-
           _, fail), !.
 message(E, Text) :-
     format(string(Text), "~W", [E, [quoted(true), max_depth(8)]]).
+
+limit_said(max_facts_per_rule, N, S) :- !,
+    format(string(S), "concluded more than ~D facts from one reading", [N]).
+limit_said(max_facts_per_model, N, S) :- !,
+    format(string(S), "took the facts the rules users added conclude in one reading past ~D", [N]).
+limit_said(max_model_size, N, S) :- !,
+    format(string(S), "took the text the rules users added conclude in one reading past ~D characters", [N]).
+limit_said(max_fact_depth, N, S) :- !,
+    format(string(S), "made a fact nested more than ~D deep", [N]).
+limit_said(_, N, S) :-
+    format(string(S), "went past ~D", [N]).
 
 domain_message(knowing_that_head, "knowing_that may not be about this").
 domain_message(rule_without_body, "not a clause with a body").
@@ -710,6 +736,14 @@ cut_off_text(R, Limit, Rules, Text) :-
     ;   R == stack
     ->  MB is Limit // (1024 * 1024),
         format(string(Cut), "cut off at ~D MB of Prolog stacks (max_stack_bytes_per_call)", [MB])
+    ;   R == look_time
+    ->  format(string(Cut), "monitoring too slow: one look at the sensors was cut off after ~w s (max_seconds_per_look)", [Limit])
+    ;   R == look_inferences
+    ->  format(string(Cut), "monitoring too slow: one look at the sensors was cut off after ~D inferences (max_inferences_per_look and max_inferences_per_look_rule; the built-in rules take about 2,000)", [Limit])
+    ;   R == check_inferences
+    ->  format(string(Cut), "following the program before it runs was cut off after ~D inferences (max_inferences_per_look and max_inferences_per_check_step)", [Limit])
+    ;   R == check_time
+    ->  format(string(Cut), "following the program before it runs was cut off after ~w s (max_seconds_per_call)", [Limit])
     ;   format(string(Cut), "cut off after ~D inferences (max_inferences_per_call and max_inferences_per_rule)", [Limit])
     ),
     (   culprit_text(Rules, Rule)
@@ -729,8 +763,11 @@ culprit_text(Rules, Text) :-
         format(string(Text), "rule ~w (~w)", [Public, Label])
     ).
 
-% Sensor and recovery rules have names of their own; other clauses are
-% named by their kind and what they are about (knowing_that next_pickup/1).
+%!  rule_label(+Kind, +Name, -Label) is det.
+%
+%   How a clause is named to users: sensor and recovery rules by their kind
+%   and name, other clauses by their name, which says their kind and what
+%   they are about (knowing_that next_pickup/1).
 rule_label(Kind, Name, Label) :-
     (   memberchk(Kind, [sensor_rule, recovery_rule])
     ->  format(atom(Label), "~w ~w", [Kind, Name])

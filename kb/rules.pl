@@ -13,7 +13,8 @@
            recovery_rule/3,          % Name, to_obtain G when S do R, VarNames
            knowing_that/1,           % Fact
            compound_action/2,        % Action, Steps
-           wording/2.                 % Fact, Words: how a fact is said to a user
+           wording/2,                % Fact, Words: how a fact is said to a user
+           fact_form/1.              % Fact with the kind of each value: arm = place
 
 /** <module> Where the knowledge lives
 

@@ -2,6 +2,8 @@
           [ checked_body/2,         % +Body, -Compiled
             read_user_term/4,       % +Stream, -Term, -VarNames, -Span
             limited/1,              % :Goal
+            limited/3,              % +Budget, :Goal, -Spent
+            limited/4,              % +Budget, :Goal, +Account, -Spent
             run_query/4             % +Run, +Text, +MaxAnswers, -Result:dict
           ]).
 :- use_module(library(sandbox), [safe_goal/1]).
@@ -13,12 +15,12 @@
 :- use_module(library(yall), [(>>)/3, (>>)/4, (>>)/5]).
 :- use_module(library(error), [domain_error/2, existence_error/2]).
 :- use_module(settings, [kb_setting/2]).
-:- use_module(vocabulary, [compile_body/2, forget_rules/0]).
+:- use_module(vocabulary, [compile_body/2, forget_rules/0, meter_off/0, book_spent/1]).
 :- use_module(world, [with_model/3]).
 :- use_module(models, [model/3, fact_text/2]).
 :- use_module(ops, [op(_, _, _)]).
 
-:- meta_predicate limited(0).
+:- meta_predicate limited(0), limited(+, 0, -), limited(+, 0, +, -).
 
 /** <module> Rules and queries from users are untrusted code
 
@@ -129,21 +131,46 @@ no_quasi_quotations(QQ) :-
 
 %!  limited(:Goal) is semidet.
 %
-%   Calls Goal once, within the limits.
+%   limited(call, Goal, _): Goal once, within the limits of a call.
+limited(Goal) :-
+    limited(call, Goal, _).
+
+%!  limited(+Budget, :Goal, -Spent) is semidet.
+%
+%   Calls Goal once, within Budget: `call` (max_inferences_per_call and
+%   max_inferences_per_rule for each clause in the knowledge base,
+%   max_seconds_per_call), `look`, one look at the sensors
+%   (max_inferences_per_look and max_inferences_per_look_rule for each
+%   clause, max_seconds_per_look), or check(N), following a program of N
+%   instructions before it runs (a look's inferences and
+%   max_inferences_per_check_step for each, max_seconds_per_call); Spent
+%   the inferences it took.
 %
 %   @error resource_error(inferences), resource_error(time) or
 %   resource_error(stack) in context cut_off(Limit, RuleIds) when Goal goes
-%   past a limit (RuleIds the rules that were running, innermost first,
-%   then the rule entered last; [] when none ran).
+%   past a limit of a call (look_inferences, look_time for a look's);
+%   RuleIds the rules that were running, innermost first, then the rule
+%   entered last ([] when none ran).
 %   @error any other error(Formal, Context) that a rule raised, as
 %   error(Formal, in_rules(RuleIds, Context)): the rules running where it
 %   was thrown, innermost first.
-limited(Goal) :-
-    inference_limit(Inferences),
-    kb_setting(max_seconds_per_call, Seconds),
+limited(Budget, Goal, Spent) :-
+    limited(Budget, Goal, none, Spent).
+
+%!  limited(+Budget, :Goal, +Account, -Spent) is semidet.
+%
+%   As limited/3, what the added rules cost booked to Account (a run's id;
+%   `none`: to nobody), kb_vocabulary:rule_spent/3, whether Goal succeeds,
+%   fails or is cut off.
+limited(Budget, Goal, Account, Spent) :-
+    setup_call_cleanup(true, limited_(Budget, Goal, Spent), book_spent(Account)).
+
+limited_(Budget, Goal, Spent) :-
+    budget(Budget, Inferences, Seconds),
     thread_limits,
     b_setval(reprise_limited, true),
     forget_rules,
+    statistics(inferences, I0),
     catch(catch(setup_call_cleanup(
                     alarm(Seconds, time_up, Alarm, [remove(false)]),
                     catch(call_with_inference_limit(once(Goal), Inferences, Result),
@@ -151,18 +178,34 @@ limited(Goal) :-
                           stack_cut_off(What, Context)),
                     remove_alarm(Alarm)),
                 cut_off(Kind, Rules),
-                cut_off(Kind, Rules, Seconds, Inferences)),
+                cut_off(Budget, Kind, Rules, Seconds, Inferences)),
           error(Formal, Context),
-          in_rules(Formal, Context)),
+          ( meter_off, in_rules(Formal, Context) )),
     (   Result == inference_limit_exceeded
-    ->  cut_off(inferences, [], Seconds, Inferences)
+    ->  cut_off(Budget, inferences, [], Seconds, Inferences)
     ;   true
-    ).
+    ),
+    meter_off,
+    statistics(inferences, I1),
+    Spent is I1 - I0.
 
-% max_inferences_per_call, and max_inferences_per_rule for each rule there is.
-inference_limit(Inferences) :-
-    kb_setting(max_inferences_per_call, Base),
-    kb_setting(max_inferences_per_rule, PerRule),
+budget(call, Inferences, Seconds) :-
+    inference_limit(max_inferences_per_call, max_inferences_per_rule, Inferences),
+    kb_setting(max_seconds_per_call, Seconds).
+budget(look, Inferences, Seconds) :-
+    inference_limit(max_inferences_per_look, max_inferences_per_look_rule, Inferences),
+    kb_setting(max_seconds_per_look, Seconds).
+budget(check(Steps), Inferences, Seconds) :-
+    integer(Steps), Steps >= 0,
+    inference_limit(max_inferences_per_look, max_inferences_per_look_rule, Look),
+    kb_setting(max_inferences_per_check_step, PerStep),
+    Inferences is Look + PerStep * Steps,
+    kb_setting(max_seconds_per_call, Seconds).
+
+% The Base setting, and the PerRule setting for each clause there is.
+inference_limit(BaseSetting, PerRuleSetting, Inferences) :-
+    kb_setting(BaseSetting, Base),
+    kb_setting(PerRuleSetting, PerRule),
     (   current_predicate(kb_rulebase:rule_count/1)
     ->  kb_rulebase:rule_count(Rules)
     ;   Rules = 0
@@ -188,10 +231,15 @@ in_rules(Formal, Context) :-
     ;   throw(error(Formal, Context))
     ).
 
-cut_off(time, Rules, Seconds, _) :-
-    throw(error(resource_error(time), cut_off(Seconds, Rules))).
-cut_off(inferences, Rules, _, Inferences) :-
-    throw(error(resource_error(inferences), cut_off(Inferences, Rules))).
+% What was spent is charged, then the call is cut off: resource_error(time) or
+% (inferences) of a call, (look_time) or (look_inferences) of a look.
+cut_off(Budget, Kind, Rules, Seconds, Inferences) :-
+    meter_off,
+    (   Kind == time -> Limit = Seconds ; Limit = Inferences ),
+    (   Budget == call -> Resource = Kind
+    ;   functor(Budget, Name, _), atomic_list_concat([Name, Kind], '_', Resource)
+    ),
+    throw(error(resource_error(Resource), cut_off(Limit, Rules))).
 
 % The alarm's handler runs in the thread it interrupts, where the rule
 % stack is as it was at that moment.

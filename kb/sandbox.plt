@@ -13,8 +13,10 @@ test(safe_body_is_accepted, [cleanup(remove_rules(Id))]) :-
 test(the_stored_body_calls_only_the_vocabulary, [cleanup(remove_rules(Id))]) :-
     add_rules_text("knowing_that(test_len(N)) :- findall(F, holds(F), Fs), length(Fs, N).", test, 0, [Id], none),
     clause(kb_rules:knowing_that(test_len(_)), Body),
-    Body = (kb_vocabulary:enter_rule(Id, _), findall(_, kb_world:holds(_), _),
-            kb_vocabulary:bounded_length(_, _), kb_vocabulary:leave_rule(_)).
+    Body = (kb_vocabulary:enter_user_rule(Id, _),
+            ( findall(_, kb_world:holds(_), _), kb_vocabulary:bounded_length(_, _),
+              kb_vocabulary:leave_user_rule(_)
+            ; kb_vocabulary:failed_user_rule(_) )).
 test(every_word_passes_the_second_wall) :-
     forall(kb_vocabulary:vocabulary(Name, Arity, Category, _),
            (   Category == control
@@ -148,5 +150,29 @@ cleanup_run :-
     forget_world(r_sandbox), forget_models(r_sandbox).
 other_run :-
     set_model(r_other, current, [secret_fact]).
+
+% A look at the sensors has a budget of its own, far below a call's.
+test(a_look_past_its_budget_is_cut_off_naming_the_rule,
+     [cleanup(remove_rules(Id)),
+      throws(error(resource_error(look_inferences), cut_off(_, [Id|_])))]) :-
+    add_rules_text("knowing_that(test_burn) :- numlist(1, 60000, L), sum_list(L, _), numlist(1, 60000, M), msort(M, _), between(1, 200000, _), fail.",
+                   test, 0, [Id], none),
+    limited(look, \+ kb_rules:knowing_that(test_burn), _).
+test(the_same_goal_is_within_a_call, [cleanup(remove_rules(Id))]) :-
+    add_rules_text("knowing_that(test_burn2) :- between(1, 600000, _), fail.", test, 0, [Id], none),
+    limited(call, \+ kb_rules:knowing_that(test_burn2), Spent),
+    Spent > 600000.
+% What an added rule costs is charged to it, and not to the added rule that calls it.
+test(an_added_rule_is_charged_what_it_costs,
+     [cleanup((maplist(remove_rules, Ids), kb_vocabulary:forget_spent(t_account)))]) :-
+    add_rules_text("knowing_that(test_outer_cost) :- knowing_that(test_inner_cost), between(1, 1000, _), fail.
+                    knowing_that(test_outer_cost).
+                    knowing_that(test_inner_cost) :- between(1, 50000, _), fail.
+                    knowing_that(test_inner_cost).", test, 0, Ids, none),
+    Ids = [Outer, _, Inner, _],
+    limited(call, kb_rules:knowing_that(test_outer_cost), t_account, _),
+    kb_vocabulary:rule_spent(t_account, Inner, I), I > 50000, I < 60000,
+    kb_vocabulary:rule_spent(t_account, Outer, O), O > 1000, O < 10000,
+    \+ kb_vocabulary:rule_spent(none, _, _).     % a call for nobody books nothing
 
 :- end_tests(kb_sandbox).

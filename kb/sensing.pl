@@ -25,8 +25,10 @@
 :- use_module(world, [with_model/3]).
 :- use_module(models, [condition_reads/2, fact_attribute/2, fact_condition/1,
                         conditions_goal/2]).
-:- use_module(vocabulary, [enter_rule/2, leave_rule/1]).
+:- use_module(vocabulary, [enter_rule/2, leave_rule/1, user_rule/1, meter_rules/1,
+                            meter_off/0, text_size/2, depth_within/2]).
 :- use_module(settings, [kb_setting/2]).
+:- use_module(shapes, [fact_fits/2]).
 :- use_module(library(solution_sequences), [limit/2]).
 :- use_module(rules, []).
 
@@ -372,6 +374,7 @@ interpret(Run, Readings, Remembered, Facts) :-
 %
 %   As interpret/4, applying the rules of Plan (from sensor_watch/4).
 interpret(Run, Plan, Readings0, Remembered, Facts) :-
+    nb_setval(reprise_user_facts, facts(0, 0)),
     append(Readings0, Remembered, Readings),
     kb_setting(max_facts_per_rule, Max),
     apply_strata(apply_sensor_rule(Run, Readings, Max), Plan, []-Readings, Concluded-_),
@@ -398,11 +401,16 @@ apply_stratum(Apply, stratum(true, Rules), S0, S) :-
 apply_sensor_rule(Run, Readings, Max, rule(Pos, _, Id, _, Conclusion, Goal), C0-Known,
                   C-Known1) :-
     Max1 is Max + 1,
-    findall(Conclusion,
-            limit(Max1, ( enter_rule(Id, Outer),
-                          with_model(Run, Known, Goal),
-                          leave_rule(Outer) )),
-            Cs),
+    Apply = findall(Conclusion,
+                    limit(Max1, ( enter_rule(Id, Outer),
+                                  with_model(Run, Known, Goal),
+                                  leave_rule(Outer) )),
+                    Cs),
+    (   user_rule(Id)                     % what it costs goes to its author's account
+    ->  meter_rules([Id]), call(Apply), meter_off,
+        user_conclusions(Id, Cs)
+    ;   call(Apply)
+    ),
     (   length(Cs, N), N > Max
     ->  throw(error(resource_error(max_facts_per_rule), rule_limit(Max, Id)))
     ;   true
@@ -413,6 +421,36 @@ apply_sensor_rule(Run, Readings, Max, rule(Pos, _, Id, _, Conclusion, Goal), C0-
     ;   pairs_values(C, Facts),
         append(Readings, Facts, Known1)
     ).
+
+% What rules users added conclude in one reading is at most max_facts_per_model
+% facts, and max_model_size of text (text_size/2): the rule that would take a
+% model past either is cut off (the built-in rules conclude a few facts of
+% each part and place the cell has).
+user_conclusions(Id, Cs) :-
+    kb_setting(max_fact_depth, Depth),
+    (   member(C, Cs), \+ depth_within(C, Depth)
+    ->  throw(error(resource_error(max_fact_depth), rule_limit(Depth, Id)))
+    ;   member(C, Cs), fact_fits(C, Problem), Problem \== none
+    ->  format(string(M), "it concluded ~w", [Problem]),
+        throw(error(domain_error(fact_form, M), in_rules([Id], _)))
+    ;   true
+    ),
+    foldl(add_size, Cs, 0, Size),
+    length(Cs, N),
+    nb_getval(reprise_user_facts, facts(N0, S0)),
+    N1 is N0 + N, S1 is S0 + Size,
+    kb_setting(max_facts_per_model, MaxFacts),
+    kb_setting(max_model_size, MaxSize),
+    (   N1 > MaxFacts
+    ->  throw(error(resource_error(max_facts_per_model), rule_limit(MaxFacts, Id)))
+    ;   S1 > MaxSize
+    ->  throw(error(resource_error(max_model_size), rule_limit(MaxSize, Id)))
+    ;   nb_setval(reprise_user_facts, facts(N1, S1))
+    ).
+
+add_size(C, S0, S) :-
+    text_size(C, N),
+    S is S0 + N.
 
 add_new(Pos, F, C0, C) :-
     (   memberchk(_-F, C0) -> C = C0 ; C = [Pos-F|C0] ).

@@ -40,6 +40,8 @@ Lengths are in metres.
 % The language.
 :- setting(max_instruction_words, nonneg, 12,
            'Words (keywords and slots) an instruction is written in at most: MOVE ARM TO frame DIRECTLY is five.').
+:- setting(max_compound_steps, nonneg, 200,
+           'Steps an instruction made of others gives at most (grab_object gives 6): each is carried out and monitored as an instruction of its own.').
 :- setting(max_instruction_arity, nonneg, 8,
            'Arguments an instruction has at most (each filled by a slot of its words).').
 
@@ -86,7 +88,25 @@ Lengths are in metres.
 :- setting(max_facts_per_rule, nonneg, 500,
            'Facts one sensor rule may conclude from one reading (a model is a few dozen facts).').
 :- setting(max_facts_per_model, nonneg, 2000,
-           'Facts a model may hold at most.').
+           'Facts a model may hold at most (the largest cell, 40 parts, makes about 150).').
+:- setting(max_model_size, nonneg, 65536,
+           'Text the rules users added may conclude in one reading of the sensors, all their facts together (a node of a term counts one, a text its length): a model of the built-in rules is about 2 Ki; this bounds what every run stores of its models at each key moment.').
+:- setting(max_inferences_per_look, nonneg, 500000,
+           'Inferences one look at the sensors (an interpretation, or a look that makes the per-step guards) may take: the built-in rules take about 2,000; a look past this names the rule that made monitoring too slow.').
+:- setting(max_inferences_per_look_rule, nonneg, 10,
+           'Added to max_inferences_per_look for each clause in the knowledge base (a look goes through the rules that apply to the readings: with many rules, more of them may).').
+:- setting(max_inferences_per_check_step, nonneg, 1000,
+           'Inferences following a program before it runs may take for each of its instructions, besides max_inferences_per_look (each takes about 200): a rule that makes it costlier leaves the steps unchecked, and costs no one more than this.').
+:- setting(max_seconds_per_look, float, 0.25,
+           'Wall time one look at the sensors may take (it takes about 0.5 ms): the backstop of max_inferences_per_look, for costs that are not inferences.').
+:- setting(run_inference_allowance, nonneg, 20000000,
+           'Inferences every run may spend in the knowledge base, besides max_inferences_per_run_second: a plain run of the example spends about 100,000.').
+:- setting(max_inferences_per_run_second, nonneg, 2000000,
+           'Inferences a run may spend in the knowledge base for each second of simulated time (runs spend 10,000 to 20,000): past this and run_inference_allowance the run stops, naming the rules that took them. The same run again spends the same, but for a few inferences in a fresh worker: it stops where it stopped.').
+:- setting(run_seconds_allowance, float, 10.0,
+           'Wall time every run may spend in the knowledge base, besides max_knowledge_seconds_per_run_second.').
+:- setting(max_knowledge_seconds_per_run_second, float, 1.0,
+           'Wall time a run may spend in the knowledge base for each second of simulated time (about 0.01 s): the backstop of max_inferences_per_run_second, for costs that are not inferences.').
 
 :- setting(max_query_answers, nonneg, 50,
            'Answers a query returns at most.').

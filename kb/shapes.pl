@@ -1,10 +1,11 @@
 :- module(kb_shapes,
           [ clause_shape/2,         % +Kind, +Clause
             command_shape/2,        % +Instruction, +Command
-            steps_shape/2           % +CompoundAction, +Steps
+            steps_shape/2,          % +CompoundAction, +Steps
+            fact_fits/2             % +Fact, -Problem
           ]).
 :- use_module(ops, [op(_, _, _)]).
-:- use_module(library(lists), [member/2, subtract/3]).
+:- use_module(library(lists), [member/2, subtract/3, nth1/3]).
 :- use_module(library(apply), [maplist/2, include/3]).
 :- use_module(library(error), [domain_error/2]).
 :- use_module(settings, [kb_setting/2]).
@@ -120,6 +121,17 @@ head_shape(tolerance, tolerance(A, Setting)) :- !,
     (   atom(A), atom(Setting), catch(kb_setting(Setting, V), _, fail), number(V)
     ->  true
     ;   domain_error(tolerance_setting, tolerance(A, Setting))
+    ).
+head_shape(fact_form, fact_form(F)) :- !,
+    (   F = (A = K), atom(A)
+    ->  Kinds = [K]
+    ;   callable(F), \+ F = (_ = _), F =.. [_|Kinds]
+    ->  true
+    ;   shape_error("fact_form(~q): a form is Attribute = Kind or a term of kinds", [F])
+    ),
+    (   forall(member(K1, Kinds), ( atom(K1), value_kind(K1) ))
+    ->  true
+    ;   shape_error("fact_form(~q): each value's kind is place, number, name or any", [F])
     ).
 head_shape(Kind, Head) :-
     memberchk(Kind, [sensed_attribute, watched_during]), !,
@@ -326,6 +338,47 @@ knowledge_head(K) :-
     ).
 
 % ---------------------------------------------------------------------
+% Facts against their forms
+% ---------------------------------------------------------------------
+
+value_kind(place).
+value_kind(number).
+value_kind(name).
+value_kind(any).
+
+%!  fact_fits(+Fact, -Problem) is det.
+%
+%   Problem is `none` when Fact has the form the knowledge declares for it
+%   (fact_form/1: arm = place, part_placed(name, place), ...), or has none;
+%   else a text saying which value is not of its kind.
+fact_fits(F, Problem) :-
+    (   callable(F),
+        (   F = (A = V), atom(A)
+        ->  Form = (A = K), Values = [V], clause(kb_rules:fact_form(Form), true), Kinds = [K]
+        ;   functor(F, N, Ar), functor(Form, N, Ar),
+            clause(kb_rules:fact_form(Form), true),
+            F =.. [_|Values], Form =.. [_|Kinds]
+        ),
+        nth1(I, Kinds, Kind), nth1(I, Values, Value),
+        \+ of_kind(Kind, Value)
+    ->  kind_said(Kind, Said),
+        format(string(Problem), "~W: ~W is not a ~w (~w)",
+               [F, [quoted(true), max_depth(6)], Value, [quoted(true), max_depth(4)], Kind, Said])
+    ;   Problem = none
+    ).
+
+of_kind(any, _).
+of_kind(name, V) :- atom(V).
+of_kind(number, V) :- finite(V).
+of_kind(place, V) :- atom(V), !.
+of_kind(place, xyz(X, Y, Z)) :- finite(X), finite(Y), finite(Z).
+
+kind_said(place, "a frame's name, or xyz(X, Y, Z) of three numbers").
+kind_said(number, "a finite number").
+kind_said(name, "an atom").
+kind_said(any, "anything").
+
+% ---------------------------------------------------------------------
 % What the robot is told
 % ---------------------------------------------------------------------
 
@@ -385,7 +438,12 @@ boolean(@(B)) :- memberchk(B, [true, false]).
 %
 %   @error domain_error(compound_action, Message) naming the action.
 steps_shape(A, Steps) :-
-    (   is_list(Steps), forall(member(S, Steps), known_step(S))
+    kb_setting(max_compound_steps, Max),
+    (   is_list(Steps), length(Steps, N), N > Max
+    ->  format(string(M), "compound action ~W gave ~D steps: at most ~D (max_compound_steps)",
+               [A, [quoted(true), max_depth(6)], N, Max]),
+        domain_error(compound_action, M)
+    ;   is_list(Steps), forall(member(S, Steps), known_step(S))
     ->  true
     ;   format(string(M), "compound action ~W gave the steps ~W: each step is an instruction or a compound action",
                [A, [quoted(true), max_depth(6)], Steps, [quoted(true), max_depth(8)]]),

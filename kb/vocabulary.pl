@@ -9,8 +9,22 @@
             rules_seen_running/1,   % -RuleIds:list
             note_error_rules/1,     % +Formal
             error_rules/2,          % +Formal, -RuleIds:list
-            forget_rules/0
+            forget_rules/0,
+            enter_user_rule/2,      % +RuleId, -Outer
+            leave_user_rule/1,      % +Outer
+            failed_user_rule/1,     % +Outer
+            meter_rules/1,          % +Stack:list
+            meter_off/0,
+            user_rule/1,            % ?RuleId
+            rule_spent/3,           % ?Account, ?RuleId, ?Inferences
+            book_spent/1,           % +Account
+            forget_spent/1,         % +Account
+            text_size/2,            % +Term, -Size
+            depth_within/2          % +Term, +Max
           ]).
+:- dynamic user_rule/1.             % RuleId: a clause a user added (kb_rulebase notes it)
+:- thread_local call_spent/2.       % RuleId, the inferences spent in it in this call
+:- dynamic rule_spent/3.            % Account, RuleId, the inferences spent in it (a run's)
 :- use_module(library(error), [permission_error/3, instantiation_error/1, must_be/2]).
 :- use_module(library(lists), [list_to_set/2, numlist/3, append/3, member/2]).
 :- use_module(library(apply), [foldl/4]).
@@ -328,17 +342,23 @@ world_reads(part_seen_at(_), [part_seen(_, _)]).
 enter_rule(Id, Outer) :-
     (   nb_current(reprise_rule_stack, Outer) -> true ; Outer = [] ),
     b_setval(reprise_rule_stack, [Id|Outer]),
-    nb_setval(reprise_last_rule, Id),
-    innermost([Id|Outer], 8, Top),
-    nb_setval(reprise_rules_seen, Top).
+    (   Outer = [Id|_]                  % the same rule again, deeper: what names it stays
+    ->  true
+    ;   nb_setval(reprise_last_rule, Id),
+        innermost([Id|Outer], 8, Top),
+        nb_setval(reprise_rules_seen, Top)
+    ).
 
 %!  leave_rule(+Outer) is det.
 %
 %   The clause ended: the stack is Outer again.
 leave_rule(Outer) :-
     b_setval(reprise_rule_stack, Outer),
-    innermost(Outer, 8, Top),
-    nb_setval(reprise_rules_seen, Top).
+    (   Outer = [Id|_], nb_current(reprise_rules_seen, [Id|_])
+    ->  true                            % back in the same rule, less deep
+    ;   innermost(Outer, 8, Top),
+        nb_setval(reprise_rules_seen, Top)
+    ).
 
 %!  rule_stack(-RuleIds:list) is det.
 %
@@ -403,13 +423,102 @@ argument_key(A, K) :-
 
 %!  forget_rules is det.
 %
-%   A call starts: no rule has run, no text was made.
+%   A call starts: no rule has run, no text was made, nothing is metered.
 forget_rules :-
     b_setval(reprise_rule_stack, []),
     nb_setval(reprise_last_rule, none),
     nb_setval(reprise_rules_seen, []),
     nb_setval(reprise_error_rules, none),
-    nb_setval(reprise_text_made, 0).
+    nb_setval(reprise_text_made, 0),
+    nb_setval(reprise_meter, meter(none, 0)),
+    retractall(call_spent(_, _)).
+
+% ---------------------------------------------------------------------
+% What each user rule costs (for a run's budget to name the rules that took it)
+% ---------------------------------------------------------------------
+
+%   The meter charges the inferences of a call to the innermost added rule
+%   running (call_spent/2, in the engine the call runs in); as the call ends
+%   they are booked to the account it was made for, a run (rule_spent/3,
+%   kept until forget_spent/1; an engine may serve other threads between
+%   calls, so nothing is kept in it from one call to the next). The built-in
+%   knowledge is not
+%   metered: it costs nothing to follow. The meter moves when an added
+%   clause starts and ends (enter_user_rule/2, leave_user_rule/1, which its
+%   stored body calls) and where sensor and recovery rules are applied
+%   (meter_rules/1); a rule that fails leaves the meter on it until the
+%   next of those, a few inferences of whoever comes next at most.
+
+%!  enter_user_rule(+RuleId, -Outer) is det.
+enter_user_rule(Id, Outer) :-
+    enter_rule(Id, Outer),
+    meter_to(Id).
+
+%!  leave_user_rule(+Outer) is det.
+leave_user_rule(Outer) :-
+    leave_rule(Outer),
+    (   Outer = [Id|_], nb_current(reprise_meter, meter(Id, _))
+    ->  true                            % back in the rule being metered
+    ;   meter_rules(Outer)
+    ).
+
+%!  failed_user_rule(+Outer) is failure.
+%
+%   The clause has no more answers: the meter goes back to the rule it was
+%   called from, and the clause fails.
+failed_user_rule(Outer) :-
+    meter_rules(Outer),
+    fail.
+
+%!  meter_rules(+Stack:list) is det.
+%
+%   From now on the inferences go to the innermost added rule of Stack (rule
+%   ids, innermost first), or to none.
+meter_rules(Stack) :-
+    (   member(Id, Stack), user_rule(Id) -> meter_to(Id) ; meter_to(none) ), !.
+
+%!  meter_off is det.
+%
+%   What has run is charged; nothing more is metered (the call ends).
+meter_off :-
+    meter_to(none).
+
+meter_to(To) :-
+    (   nb_current(reprise_meter, meter(At, Since))
+    ->  (   At == To
+        ->  true
+        ;   statistics(inferences, Now),
+            charge(At, Now - Since),
+            nb_setval(reprise_meter, meter(To, Now))
+        )
+    ;   statistics(inferences, Now),
+        nb_setval(reprise_meter, meter(To, Now))
+    ).
+
+charge(none, _) :- !.
+charge(Id, N) :-
+    (   retract(call_spent(Id, N0)) -> N1 is N0 + N ; N1 is N ),
+    assertz(call_spent(Id, N1)).
+
+%!  book_spent(+Account) is det.
+%
+%   The call ends: what its rules cost goes to Account (`none`: to nobody).
+book_spent(Account) :-
+    (   call_spent(_, _)
+    ->  forall(retract(call_spent(Id, N)),
+               (   Account == none
+               ->  true
+               ;   (   retract(rule_spent(Account, Id, N0)) -> N1 is N0 + N ; N1 = N ),
+                   assertz(rule_spent(Account, Id, N1))
+               ))
+    ;   true
+    ).
+
+%!  forget_spent(+Account) is det.
+%
+%   A run starts (or ends): no rule has cost it anything.
+forget_spent(Account) :-
+    retractall(rule_spent(Account, _, _)).
 
 % ---------------------------------------------------------------------
 % Bounded versions of the predicates that build in one step
@@ -452,11 +561,21 @@ bounded_numlist(L, H, R) :-
 
 bounded_functor(T, N, A) :-
     check_count(A, max_list_length),
+    not_a_sensor_number(N),
     functor(T, N, A).
 
 bounded_univ(T, L) :-
-    (   nonvar(L) -> check_list(L) ; true ),
+    (   nonvar(L) -> check_list(L), ( L = [N|_] -> not_a_sensor_number(N) ; true ) ; true ),
     T =.. L.
+
+% '$v'/N stands for a sensor's number inside the monitor (kb/watch.pl): no rule
+% writes it (kb_rulebase), and none makes it.
+not_a_sensor_number(N) :-
+    (   N == '$v'
+    ->  domain_error(rule_without_reserved_terms,
+                     "'$v'/N stands for a sensor's number inside the monitor (kb/watch.pl): no rule may make it")
+    ;   true
+    ).
 
 % Sorting compares elements in C: the list's length bounds the number of
 % comparisons, the size of its elements (shared parts counted each time
@@ -512,6 +631,45 @@ size_args(I, A, T, Left0, Left) :-
     size_left(X, Left0, Left1),
     I1 is I + 1,
     size_args(I1, A, T, Left1, Left).
+
+%!  depth_within(+Term, +Max) is semidet.
+%
+%   Term is nested at most Max deep (the elements of a list one deeper than
+%   the list, however long it is). A term deeper than that is refused where
+%   a rule makes a fact of it: SWI-Prolog's C code (assert, printing) goes
+%   into such a term recursively, and a C stack has no limit to catch.
+depth_within(T, _) :- \+ compound(T), !.
+depth_within(_, 0) :- !, fail.
+depth_within(T, D) :-
+    D1 is D - 1,
+    (   T = [_|_]
+    ->  elements_within(T, D1)
+    ;   compound_name_arity(T, _, A),
+        args_within(1, A, T, D1)
+    ).
+
+elements_within(L, D) :-
+    (   L = [H|T] -> depth_within(H, D), elements_within(T, D)
+    ;   depth_within(L, D)
+    ).
+
+args_within(I, A, T, D) :-
+    (   I > A
+    ->  true
+    ;   arg(I, T, X), depth_within(X, D),
+        I1 is I + 1, args_within(I1, A, T, D)
+    ).
+
+%!  text_size(+Term, -Size) is det.
+%
+%   About how much text Term is: a node counts one, a text its length
+%   (shared parts counted as often as they occur). Counting stops past
+%   max_model_size: a Size above it only says so.
+text_size(Term, Size) :-
+    kb_setting(max_model_size, Max),
+    Cap is Max + 1,
+    size_left(Term, Cap, Left),
+    Size is Cap - max(Left, 0).
 
 % memberchk/2 and subtract/3 go through the list one inference per element
 % (in C, a list of long texts would be one step of any length).

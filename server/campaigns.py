@@ -149,6 +149,12 @@ class CampaignManager:
                 try:
                     n = numbers[(entry["trial"], entry["monitor"])]
                     self.store.add_campaign_trial(cid, n, entry)
+                    self.store.rule_outcomes(
+                        f"{cid}/trial {entry['trial']} ({entry['monitor']})",
+                        entry["rules_ran"],
+                        entry["cut_off_rule"],
+                        entry["reason"] if entry["cut_off_rule"] else None,
+                    )
                 except StorageError as e:
                     log.error("campaign %s: a trial cannot be stored: %s", cid, e)
                     going.failure = f"its trials can no longer be stored: {e}"

@@ -127,6 +127,12 @@ class RunOut(BaseModel):
 
 class RunDetailOut(RunOut):
     source: str = Field(description="The program the run carries out, as it was posted.")
+    costs: dict[str, Any] | None = Field(
+        default=None,
+        description="What the run spent in the knowledge base, once it has ended: `inferences`, "
+        "`seconds` (wall time), and `rules`: each clause users added that ran (`id`, `kind`, "
+        "`name`, `label`, `inferences` spent while it was the innermost added rule running).",
+    )
 
 
 class ModelsOut(BaseModel):
@@ -202,6 +208,16 @@ class ClauseOut(BaseModel):
     name: str
 
 
+class CutOffsOut(BaseModel):
+    runs: int = Field(description="Runs cut off in this rule.")
+    in_a_row: int = Field(description="Of the runs it ran in, the latest that were, in a row.")
+    suspect: bool = Field(
+        description="in_a_row has reached rule_suspect_runs: it stops every run that uses it."
+    )
+    last_run: str | None
+    last_reason: str | None
+
+
 class RuleOut(BaseModel):
     id: str
     kind: str
@@ -212,6 +228,11 @@ class RuleOut(BaseModel):
     clauses: list[ClauseOut]
     version: int | None = Field(
         default=None, description="The rule set version the rule was added as (on POST)."
+    )
+    cut_offs: CutOffsOut | None = Field(
+        default=None,
+        description="For an added rule that runs were cut off in (a limit or a budget went "
+        "past while it ran): how many, how many in a row of the runs it ran in, the last.",
     )
 
 

@@ -45,7 +45,7 @@ from bridge.errors import (
 from bridge.executor import Executor, Limits
 from bridge.kb import KnowledgeBase
 from bridge.language import Program, parse_program
-from bridge.monitor import Event, parse_faults
+from bridge.monitor import Event, parse_faults, rule_outcome
 from bridge.worker import Picture, QueryJob, RuleChange, RunJob
 from server.settings import Settings
 from server.store import Store
@@ -182,12 +182,27 @@ class RuleBook:
             for c in self.kb.rules()
             if c["origin"] == "builtin"
         ]
+        health = self.store.rule_health()
         added = [
             {k: r[k] for k in ("id", "kind", "name", "created", "text", "clauses")}
             | {"origin": "user"}
+            | self._cut_offs(health.get(r["id"]))
             for r in self.store.rules()
         ]
         return added + builtin
+
+    def _cut_offs(self, health: dict[str, Any] | None) -> dict[str, Any]:
+        if health is None:
+            return {}
+        return {
+            "cut_offs": {
+                "runs": health["cut_offs"],
+                "in_a_row": health["in_a_row"],
+                "suspect": health["in_a_row"] >= self.settings.rule_suspect_runs,
+                "last_run": health["last_run"],
+                "last_reason": health["last_reason"],
+            }
+        }
 
     def version(self) -> int:
         return self._version
@@ -395,13 +410,15 @@ class RunManager:
         reason: str | None,
         final_models: dict[str, list[str]] | None,
         final_world: dict[str, Any] | None,
+        *,
+        costs: dict[str, Any] | None = None,
     ) -> None:
         active = self._active.get(run_id)
         if active is None or active.done:
             return
         if active.failure is not None:
             status, reason = "failed", active.failure
-        self._finish(run_id, status, reason, final_models or active.models, final_world)
+        self._finish(run_id, status, reason, final_models or active.models, final_world, costs)
 
     def _set_status(self, rid: str, status: str) -> None:
         active = self._active.get(rid)
@@ -421,6 +438,7 @@ class RunManager:
         reason: str | None,
         models: dict[str, list[str]] | None,
         world: dict[str, Any] | None,
+        costs: dict[str, Any] | None = None,
     ) -> None:
         """The run has ended: recorded, or kept here when the store cannot take it (a
         run never stays ``running`` in the listing after it ended)."""
@@ -430,9 +448,11 @@ class RunManager:
                 return
             active.done = True
             active.status = status
+            events = list(active.events)
         silent = belied(status, world)  # judged once, as it ends
         try:
-            self.store.finish_run(rid, status, reason, models, world, silent)
+            self.store.finish_run(rid, status, reason, models, world, silent, costs)
+            self.store.rule_outcomes(rid, *rule_outcome(events, costs))
         except StorageError as e:
             log.error("run %s ended %s but the store cannot record it: %s", rid, status, e)
             self._unsaved[rid] = {

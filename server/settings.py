@@ -89,6 +89,12 @@ class Settings(BaseSettings):
         description="A query's worker must answer within this (its goal is cut off at "
         "max_seconds_per_call); past it the worker is ended and the query refused (422).",
     )
+    rule_suspect_runs: int = Field(
+        default=3,
+        ge=1,
+        description="An added rule cut off in this many runs in a row (of the runs it ran in) "
+        "is said to be suspect on GET /rules: it stops every run that uses it.",
+    )
     max_pending_runs: int = Field(
         default=32, description="Runs waiting for a free slot; more are refused (429)."
     )

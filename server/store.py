@@ -56,6 +56,9 @@ CREATE TABLE IF NOT EXISTS campaigns (
     id TEXT PRIMARY KEY, program_id TEXT NOT NULL, request TEXT NOT NULL,
     status TEXT NOT NULL, reason TEXT, runs INTEGER NOT NULL, created REAL NOT NULL,
     finished REAL, report TEXT);
+CREATE TABLE IF NOT EXISTS rule_health (
+    rule_id TEXT PRIMARY KEY, cut_offs INTEGER NOT NULL, in_a_row INTEGER NOT NULL,
+    last_run TEXT, last_reason TEXT);
 CREATE TABLE IF NOT EXISTS campaign_trials (
     campaign_id TEXT NOT NULL, n INTEGER NOT NULL, body TEXT NOT NULL,
     PRIMARY KEY (campaign_id, n));
@@ -69,7 +72,7 @@ COUNTS = (
     " AND json_extract(e.body, '$.type') = 'recovery_succeeded') AS recoveries"
 )
 # Columns later versions added to tables an older database already has.
-ADDED_COLUMNS = (("runs", "silent_failure", "TEXT"),)
+ADDED_COLUMNS = (("runs", "silent_failure", "TEXT"), ("runs", "costs", "TEXT"))
 RULE_OPS = ("add", "delete", "unload")  # unload: a stored rule that no longer loads
 
 
@@ -245,10 +248,11 @@ class Store:
         models: dict[str, Any] | None,
         world: dict[str, Any] | None,
         silent_failure: str | None = None,
+        costs: dict[str, Any] | None = None,
     ) -> None:
         self._exec(
             "UPDATE runs SET status = ?, reason = ?, finished = ?, final_models = ?,"
-            " final_world = ?, silent_failure = ? WHERE id = ?",
+            " final_world = ?, silent_failure = ?, costs = ? WHERE id = ?",
             (
                 status,
                 reason,
@@ -256,6 +260,7 @@ class Store:
                 json.dumps(models),
                 json.dumps(world),
                 silent_failure,
+                json.dumps(costs) if costs is not None else None,
                 rid,
             ),
         )
@@ -446,6 +451,40 @@ class Store:
             ]
         )
 
+    def rule_outcomes(
+        self, run_id: str, ran: list[str], cut_off: str | None, reason: str | None
+    ) -> None:
+        """A run has ended: the added rules that ran in it (``ran``) and the one it cut
+        off, if any. A rule cut off counts one more, and one more in a row; one that ran
+        and was not cut off starts its row again."""
+        statements: list[tuple[str, tuple[Any, ...]]] = []
+        for rule_id in dict.fromkeys([*ran, *([cut_off] if cut_off else [])]):
+            cut = rule_id == cut_off
+            statements.append(
+                (
+                    "INSERT INTO rule_health VALUES (?, ?, ?, ?, ?) ON CONFLICT(rule_id) DO UPDATE"
+                    " SET cut_offs = cut_offs + excluded.cut_offs,"
+                    " in_a_row = CASE WHEN excluded.cut_offs > 0 THEN in_a_row + 1 ELSE 0 END,"
+                    " last_run = COALESCE(excluded.last_run, last_run),"
+                    " last_reason = COALESCE(excluded.last_reason, last_reason)",
+                    (
+                        rule_id,
+                        int(cut),
+                        int(cut),
+                        run_id if cut else None,
+                        reason if cut else None,
+                    ),
+                )
+            )
+        if statements:
+            self._transaction(statements)
+
+    def rule_health(self) -> dict[str, dict[str, Any]]:
+        """For each added rule ever cut off: ``cut_offs``, ``in_a_row``, ``last_run``,
+        ``last_reason``."""
+        rows = self._exec("SELECT * FROM rule_health WHERE cut_offs > 0")
+        return {r["rule_id"]: dict(r) for r in rows}
+
     def rules(self) -> list[dict[str, Any]]:
         rows = self._exec("SELECT * FROM rules WHERE deleted IS NULL ORDER BY created, id")
         return [dict(r) | {"clauses": json.loads(r["clauses"])} for r in rows]
@@ -485,8 +524,9 @@ def _program(row: sqlite3.Row) -> dict[str, Any]:
 def _run(row: sqlite3.Row) -> dict[str, Any]:
     d = dict(row)
     d["faults"] = json.loads(d["faults"])
-    for key in ("final_models", "final_world"):
-        d[key] = json.loads(d[key]) if d[key] else None
+    for key in ("final_models", "final_world", "costs"):
+        if key in d:
+            d[key] = json.loads(d[key]) if d[key] else None
     return d
 
 

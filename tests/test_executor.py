@@ -39,7 +39,7 @@ class Heard:
     def picture(self, run_id: str, picture: Any) -> None:
         self.pictures.setdefault(run_id, []).append(picture.seq)
 
-    def finished(self, run_id: str, *end: Any) -> None:
+    def finished(self, run_id: str, *end: Any, **more: Any) -> None:
         with self.done:
             self.ends[run_id] = end
             self.done.notify_all()

@@ -292,3 +292,173 @@ def test_rule_text_that_cannot_be_written_is_refused_saying_where(
     with pytest.raises(RuleError, match=re.escape(said)):
         kb.add_rules(text, "test-text", kb.rule_set_version())
     assert kb.syntax()  # the engine still answers (janus is left in no bad state)
+
+
+# -- budgets: what monitoring may cost, cut off naming the rule that took it past -------------
+
+# A sensor rule on the watched hand (fingers_stalled decides object_held), over knowledge that
+# takes a given number of inferences at every look, and that the guards cannot follow (the
+# width is given to a text word): the test stays in Prolog at every physics step.
+COSTLY = (
+    "sensor_rule(test_costly_{n}, if [gripper_width(W), test_costly_{n}(W), W < 0]\n"
+    "    then fingers_stalled).\n"
+    "knowing_that(test_costly_{n}(W)) :- atom_number(A, W), atom_length(A, _),\n"
+    "    \\+ (between(1, {n}, _), fail)."
+)
+
+
+def test_a_look_past_its_budget_fails_the_run_at_once_naming_the_rule(
+    kb: KnowledgeBase, added: Added
+) -> None:
+    # 4 M inferences a look, under a call's limit: two runs were still in instruction 1
+    # after 40 s, saying nothing
+    origin = added(COSTLY.format(n=4_000_000))
+    program = parse_program(EXAMPLE.read_text(), kb)
+    r = Monitor(kb, program).run()
+    assert r.status == "failed" and r.reason is not None
+    assert "monitoring too slow: one look at the sensors was cut off after" in r.reason
+    assert f"in rule {origin} (knowing_that test_costly_4000000/1)" in r.reason
+    assert "the run's looks before took at most" in r.reason
+    (cut,) = of_type(r, "rule_cut_off")
+    assert cut["id"] == origin and cut["limit"] == "look_inferences"
+    assert cut["t"] < 1.5  # at the first look that runs it, not at the end
+    assert r.events[-1]["type"] == "halted"
+
+
+def test_a_run_past_its_budget_stops_naming_the_rules_that_took_it(
+    kb: KnowledgeBase, added: Added
+) -> None:
+    # 300 k inferences a look, within a look's budget: a 1 s run took 29.5 s
+    origin = added(COSTLY.format(n=300_000))
+    program = parse_program(EXAMPLE.read_text(), kb)
+    r = Monitor(kb, program).run()
+    assert r.status == "failed" and r.reason is not None
+    assert r.reason.startswith("monitoring too slow: the run spent ")
+    assert "(run_inference_allowance, max_inferences_per_run_second)" in r.reason
+    (cut,) = of_type(r, "rule_cut_off")
+    assert cut["limit"] == "run_inferences" and cut["id"] == origin
+    assert cut["name"] == "knowing_that test_costly_300000/1" and cut["share"] > 0.9
+    assert cut["rules"][0]["inferences"] > 20_000_000  # the counts per rule, to read
+    budget = 20_000_000 + 2_000_000 * cut["t"]
+    assert r.costs["inferences"] < budget + 2 * 300_000  # stopped within a look of it
+
+
+def test_a_run_says_what_it_spent_and_what_each_added_rule_cost(
+    kb: KnowledgeBase, added: Added
+) -> None:
+    program = parse_program(EXAMPLE.read_text(), kb)
+    plain = Monitor(kb, program).run()
+    assert plain.costs["rules"] == [] and 10_000 < plain.costs["inferences"] < 1_000_000
+    origin = added(COSTLY.format(n=2_000))
+    r = Monitor(kb, program).run()
+    assert r.status == "completed"
+    (knowledge, rule) = r.costs["rules"]
+    assert knowledge["id"] == rule["id"] == origin
+    assert knowledge["label"] == "knowing_that test_costly_2000/1"
+    assert rule["label"] == "sensor_rule test_costly_2000"
+    # each look pays for the knowledge, not for the rule that reads it
+    assert knowledge["inferences"] > 10 * rule["inferences"]
+    assert r.costs["inferences"] > plain.costs["inferences"] + knowledge["inferences"] * 0.9
+
+
+def test_a_keyword_a_rule_adds_takes_no_name_from_anyone(kb: KnowledgeBase, added: Added) -> None:
+    # a frame PARK: another user's instruction written PARK made every such program a 422
+    source = EXAMPLE.read_text().replace("park", "PARK")
+    added("instruction(test_park, syntax(['PARK'])).")
+    assert parse_program(source, kb).texts[-1] == "MOVE ARM TO 'PARK'"
+
+
+# -- accepted knowledge that makes what its readers cannot take: refused as it is made, naming
+#    the rule (each crashed a consumer: some the whole process, in janus or SWI-Prolog's C) ----
+
+ZP = (
+    "instruction(test_zp(F), syntax(['ZP', frame(F)])).\n"
+    "prec(test_zp(_), []).\n"
+    "robot_command(test_zp(F), _{op: move, target: [X, Y, Z], directly: @(true)}) :-\n"
+    "    position(F, xyz(X, Y, Z)).\n"
+)
+MADE = [
+    (  # a cyclic place: janus crashed converting the walk's answer
+        ZP + "post(test_zp(_), [del(arm = _), add(arm = xyz(X, 0, 0.3))]) :- X = [X].",
+        "ZP above_pickup",
+        [],
+        "made a fact nested more than 32 deep (max_fact_depth)",
+    ),
+    (  # 100,000 deep: SWI-Prolog's C code went down it with no limit
+        ZP
+        + "post(test_zp(_), [del(arm = _), add(arm = xyz(X, 0, 0.3))]) :- knowing_that(t_deep(100000, X)).\n"
+        "knowing_that(t_deep(0, [])) :- !.\n"
+        "knowing_that(t_deep(N, [T])) :- N > 0, N1 is N - 1, knowing_that(t_deep(N1, T)).",
+        "ZP above_pickup",
+        [],
+        "made a fact nested more than 32 deep (max_fact_depth)",
+    ),
+    (  # a place of letters: every distance to it raised, in built-in rules of every run
+        "sensor_rule(test_zs, if [] then arm = xyz(a, b, c)).",
+        None,
+        [],
+        "it concluded arm=xyz(a,b,c): xyz(a,b,c) is not a place",
+    ),
+    (
+        ZP + "post(test_zp(_), [del(part_placed(_, _)), add(part_placed(cube1, xyz(a, b, c)))]).",
+        "ZP above_pickup",
+        [],
+        "makes part_placed(cube1,xyz(a,b,c)): xyz(a,b,c) is not a place",
+    ),
+    (  # '$v'/N made at run time: the guards' reader raised TypeError in every run
+        "sensor_rule(test_zg, if [X =.. ['$v', [[a]], 1], X > 0] then clear_hand).",
+        None,
+        [],
+        "'$v'/N stands for a sensor's number inside the monitor (kb/watch.pl): no rule may make it",
+    ),
+    (
+        "instruction(test_zc(F), syntax(['ZC', frame(F)])).\nprec(test_zc(_), []).\n"
+        "post(test_zc(_), []).\ncompound_action(test_zc(_), []).",
+        "ZC above_pickup",
+        [],
+        "compound action test_zc(above_pickup) gave no steps to carry out here",
+    ),
+    (
+        "instruction(test_zm(F), syntax(['ZM', frame(F)])).\nprec(test_zm(_), []).\n"
+        "post(test_zm(_), []).\n"
+        "robot_command(test_zm(F), _{op: move, target: [X, Y, Z], directly: @(true)}) :-\n"
+        "    position(F, xyz(X, Y, Z)), X > 100.",
+        "ZM above_pickup",
+        [],
+        "robot_command of test_zm(above_pickup) gave no command (it failed)",
+    ),
+    (  # it ran for minutes of simulated time
+        "instruction(test_zl(F), syntax(['ZL', frame(F)])).\nprec(test_zl(_), []).\n"
+        "post(test_zl(_), []).\n"
+        "compound_action(test_zl(F), Steps) :- numlist(1, 10000, Ns), findall(move(F), member(_, Ns), Steps).",
+        "ZL above_pickup",
+        [],
+        "gave 10,000 steps: at most 200 (max_compound_steps)",
+    ),
+    (  # it blamed the built-in instruction open_hand/1
+        "recovery_rule(test_wide, to_obtain [object_held] when [clear_hand] do [open_hand(10)]).",
+        None,
+        ["slip@6"],
+        "(recovery_rule test_wide)",
+    ),
+]
+
+
+@pytest.mark.parametrize(("text", "line", "faults", "said"), MADE, ids=[m[3][:40] for m in MADE])
+def test_a_fact_or_step_no_reader_can_take_fails_the_run_naming_its_rule(
+    kb: KnowledgeBase, added: Added, text: str, line: str | None, faults: list[str], said: str
+) -> None:
+    origin = added(text)
+    source = EXAMPLE.read_text()
+    if line is not None:
+        source = source.replace("MOVE ARM TO park", f"{line}\nMOVE ARM TO park")
+    program = parse_program(source, kb)  # no crash; the steps it cannot follow unchecked
+    r = Monitor(kb, program, faults=faults).run()
+    assert r.status == "failed" and r.reason is not None, r.reason
+    assert said in r.reason and f"rule {origin}" in r.reason, r.reason
+
+
+def test_a_reason_says_an_unknown_part_as_a_user_reads_it(kb: KnowledgeBase, added: Added) -> None:
+    added("recovery_rule(test_why, to_obtain [object_held] when [] do [stop(f(_))]).")
+    r = Monitor(kb, parse_program(EXAMPLE.read_text(), kb), faults=["slip@6"]).run()
+    assert r.reason == "rule test_why says stop: f(_)"

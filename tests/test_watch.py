@@ -375,9 +375,10 @@ def chain(n: int, step: str) -> str:
             "sensor_rule(t_six, if [not part_seen(cube2, _)] then object_held).",
             {"parts": [BASE["parts"][0], ["cube2", 0.55, -0.2, 0.025, 0.0, 0.0]]},
         ),
-        # a goal as long again as the look's own work: no guards, not a look cut off
+        # a goal as long again as the guards may take (within a look's budget): no guards,
+        # not a look cut off
         (
-            "knowing_that(t_big(W)) :- aggregate_all(count, between(1, 1000000, _), N), N > 0,"
+            "knowing_that(t_big(W)) :- aggregate_all(count, between(1, 100000, _), N), N > 0,"
             " W > 0.07.\n"
             "sensor_rule(t_big, if [gripper_width(W), knowing_that(t_big(W))] then object_held).",
             both(0.06),
@@ -416,9 +417,10 @@ def test_guards_too_deep_for_python_are_refused_not_a_crash() -> None:
 def test_guards_that_would_cost_too_much_are_none_not_a_look_cut_off(
     kb: KnowledgeBase, program: Program
 ) -> None:
-    # followed clause by clause, a guard noted 300,000 times: past max_guard_inferences
+    # followed clause by clause, a guard noted 120,000 times: past max_guard_inferences,
+    # within a look's budget
     rules = (
-        "knowing_that(t_spin(W)) :- W > 0.01, forall(between(1, 300000, _), W > 0.0).\n"
+        "knowing_that(t_spin(W)) :- W > 0.01, forall(between(1, 120000, _), W > 0.0).\n"
         "sensor_rule(t_spun, if [gripper_width(W), knowing_that(t_spin(W))] then object_held)."
     )
     with running(kb, program, "t_spin", BASE, rules):
@@ -492,3 +494,10 @@ def test_a_step_without_guards_seeks_them_once(kb: KnowledgeBase, program: Progr
         again, answer = inferences({"arm_position": off["arm_position"]})
         assert answer == (LOOK_SAME, None)
         assert again < first / 2  # the guards were not followed again
+
+
+def test_guards_of_a_shape_python_does_not_know_are_refused_not_a_crash() -> None:
+    # a list where an operation's name goes: TypeError (unhashable) escaped the run before
+    for spec in ([[["a"]], 1.0], [None, 1.0], [[1, 2], 3]):
+        with pytest.raises(ValueError):
+            Guards({"guards": [["<", spec, 1.0, 1]]})

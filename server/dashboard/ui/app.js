@@ -721,6 +721,10 @@ async function rulesPage(main, scope) {
       ...all.filter((r) => r.kind === kind).map((r) => h("div", { class: "rule", dataset: { rule: r.id, name: r.name, origin: r.origin } },
         h("strong", {}, r.name), h("span", { class: "tag" }, r.origin === "user" ? "added" : "built in"), h("span", { class: "tag mono" }, r.id),
         r.origin === "user" ? h("button", { class: "danger", style: "float:right", onclick: () => remove(r.id) }, "delete") : null,
+        r.cut_offs ? h("p", { class: r.cut_offs.suspect ? "cut-off suspect" : "cut-off muted" },
+          `Runs were cut off in this rule ${r.cut_offs.runs} time${r.cut_offs.runs === 1 ? "" : "s"}` +
+          `${r.cut_offs.suspect ? `, the last ${r.cut_offs.in_a_row} runs it ran in, in a row: it stops every run that uses it` : ""}` +
+          ` (last: ${r.cut_offs.last_run}: ${r.cut_offs.last_reason}).`) : null,
         h("pre", { class: "rule-text" }, r.text || ""))))));
   }
   async function remove(id) {
