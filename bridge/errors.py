@@ -69,5 +69,9 @@ class StorageError(RepriseError):
     """The store cannot be written (disk full, database file gone, read-only data dir)."""
 
 
+class QuotaError(StorageError):
+    """Writing this would take the store past its quota; nothing stored is touched."""
+
+
 class CampaignError(RepriseError):
     """A campaign that cannot be run as asked (too many trials, no fault that can strike)."""

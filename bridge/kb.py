@@ -391,7 +391,11 @@ class KnowledgeBase:
         costs: list[dict[str, Any]] = self._call("rule_costs(Run, R)", metered=False, Run=run)["R"]
         return costs
 
-    def rules(self) -> list[dict[str, Any]]:
-        """Every clause of the knowledge base: ``id``, ``kind``, ``name``, ``origin``, ``time``."""
-        rules: list[dict[str, Any]] = self._call("rules(R)")["R"]
+    def rules(self, origin: str | None = None) -> list[dict[str, Any]]:
+        """Every clause of the knowledge base (of ``origin``: ``builtin`` or an added
+        text's id): ``id``, ``kind``, ``name``, ``origin``, ``time``, ``text``."""
+        if origin is None:
+            rules: list[dict[str, Any]] = self._call("rules(R)")["R"]
+        else:
+            rules = self._call("rules(O, R)", O=origin)["R"]
         return rules

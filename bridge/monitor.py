@@ -30,6 +30,7 @@ keyed by its run id, so many can run in one process.
 from __future__ import annotations
 
 import itertools
+import json
 import math
 import threading
 import uuid
@@ -42,6 +43,7 @@ import numpy as np
 from bridge.errors import FaultSpecError, KnowledgeError, RepriseError
 from bridge.kb import LOOK_SAME, WATCH_STALE, KnowledgeBase, Meter, Observation
 from bridge.language import Program, layout_of
+from bridge.text import shrunk
 from bridge.watch import Guards
 from sim import faults as sim_faults
 from sim.sensors import SENSORS, Noise, Sensors
@@ -53,9 +55,16 @@ PLACE_TOLERANCE = 0.02  # m: a part is on the fixture when its centre is this cl
 # A run stops after this much simulated time: the paper's program takes 10 s, a long one of a
 # few hundred instructions a few minutes; longer is a program (or a fault) that never ends.
 MAX_SIMULATED_SECONDS = 900.0
+# What a run's trace holds at most, as JSON: one event (its lists of facts and texts are cut
+# short past it: a model's facts are at most max_model_size), and all of them (past it the
+# run stops: a long program makes a few hundred kB; the store keeps every run's trace).
+MAX_EVENT_CHARS = 65_536
+MAX_TRACE_CHARS = 8 * 2**20
 
 Event = dict[str, Any]
 EventSink = Callable[[Event], None]
+# What ends a run's trace (recorded past MAX_TRACE_CHARS too: a trace always says how it ended).
+ENDINGS = ("completed", "halted", "rule_cut_off", "fault_missed")
 
 
 @dataclass
@@ -275,6 +284,7 @@ class Monitor:
         self._meant: dict[str, Any] | None = None  # what the program means to leave
         self._unjudged: str | None = None  # why that is not known, when it is not
         self._told_missed: set[int] = set()  # the faults said to have missed (their ids)
+        self._trace_chars = 0  # of the events so far, as JSON
 
     # -- the run --------------------------------------------------------
 
@@ -711,9 +721,20 @@ class Monitor:
             "t": round(steps * TIME_STEP, 3),
         }
         event.update(data)
+        size = len(json.dumps(event))
+        if size > MAX_EVENT_CHARS:
+            head = {k: event[k] for k in ("seq", "type", "t")}
+            event = head | shrunk(data, MAX_EVENT_CHARS - 200) | {"cut_short": True}
+            size = len(json.dumps(event))
+        self._trace_chars += size
         self.events.append(event)
         if self.on_event is not None:
             self.on_event(event)
+        if self._trace_chars > MAX_TRACE_CHARS and type_ not in ENDINGS:
+            raise _Halt(
+                f"the run's trace holds {self._trace_chars:,} characters, past "
+                f"{MAX_TRACE_CHARS:,} (MAX_TRACE_CHARS): stopped"
+            )
 
     def _work_out_meant(self, world: World) -> dict[str, Any] | None:
         """What the program means to leave behind, as the knowledge base anticipates it

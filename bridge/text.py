@@ -8,7 +8,9 @@ is refused where it comes in, saying where it is.
 
 from __future__ import annotations
 
+import json
 import re
+from typing import Any
 
 _NOT_TEXT = re.compile("[\x00\ud800-\udfff]")
 
@@ -42,3 +44,27 @@ def representable(text: str, what: str) -> str:
         line, column, said = found
         raise ValueError(f"{what}: line {line}, column {column}: {said}")
     return text
+
+
+def shrunk(value: Any, chars: int) -> Any:
+    """``value`` (JSON data) cut down to about ``chars`` characters of JSON: texts cut
+    short with an ellipsis, lists cut with a last item saying how many more there were,
+    a dict's room shared among its keys. What is small is left as it is."""
+    if isinstance(value, str):
+        return value if len(value) <= chars else value[: max(0, chars - 1)] + "…"
+    if isinstance(value, list):
+        kept: list[Any] = []
+        used = 2
+        for n, item in enumerate(value):
+            left = chars - used
+            if left < 24:
+                kept.append(f"... {len(value) - n} more")
+                break
+            small = shrunk(item, left)
+            used += len(json.dumps(small)) + 2
+            kept.append(small)
+        return kept
+    if isinstance(value, dict):
+        share = max(24, chars // max(1, len(value)))
+        return {k: shrunk(v, share) for k, v in value.items()}
+    return value

@@ -34,6 +34,7 @@
             setting/2,              % +Name, -Value
             query/4,                % +Run, +Text, +MaxAnswers, -Result:dict
             rules/1,                % -Rules:list(dict)
+            rules/2,                % +Origin, -Rules:list(dict)
             rule_costs/2,           % +Run, -Costs:list(dict)
             limited/1,              % :Goal
             limited/4               % +Budget, :Goal, +Account, -Spent
@@ -498,6 +499,15 @@ query(Run, Text, Max, Result) :-
 rules(Rules) :-
     findall(_{id: Id, kind: K, name: N, origin: O, time: T, text: Text},
             ( rule_record(Id, K, N, O, T), ( rule_text(Id, Text) -> true ; Text = "" ) ),
+            Rules).
+
+%!  rules(+Origin, -Rules:list(dict)) is det.
+%
+%   As rules/1, the clauses of Origin only (`builtin`, or an added text's id).
+rules(Origin0, Rules) :-
+    atom_string(Origin, Origin0),
+    findall(_{id: Id, kind: K, name: N, origin: Origin, time: T, text: Text},
+            ( rule_record(Id, K, N, Origin, T), ( rule_text(Id, Text) -> true ; Text = "" ) ),
             Rules).
 
 %!  rule_costs(+Run, -Costs:list(dict)) is det.

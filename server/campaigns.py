@@ -11,6 +11,7 @@ starts again, its report made from the trials it had done.
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import threading
 import time
@@ -46,6 +47,7 @@ class _Going:
     stop: threading.Event = field(default_factory=threading.Event)
     thread: threading.Thread | None = None
     failure: str | None = None  # why it stopped before its end, other than a server stop
+    cancelled: str | None = None  # why it was cancelled (by a user)
     meant: list[str] | None = None  # the fixtures it fills without a fault
 
 
@@ -173,6 +175,8 @@ class CampaignManager:
             )
             if going.failure is not None:
                 status, reason = "failed", going.failure
+            elif going.cancelled is not None:
+                status, reason = "cancelled", going.cancelled
             elif going.stop.is_set():
                 status, reason = "interrupted", "the server stopped during it"
             else:
@@ -237,27 +241,52 @@ class CampaignManager:
 
     # -- reading --------------------------------------------------------
 
-    def get(self, cid: str) -> dict[str, Any]:
-        stored = self.store.campaign(cid)
+    def get(self, cid: str, report: bool = True) -> dict[str, Any]:
+        """The campaign, its progress, and (``report``) its report once it has ended."""
+        stored = self.store.campaign(cid, report=report)
         if stored is None:
             raise NotFoundError(f"no campaign {cid}")
         going = self._going.get(cid)
-        if going is not None:
-            outcomes = dict(going.outcomes)
-            done = sum(outcomes.values())
-        else:
-            r = stored["report"] or {}
-            done = r.get("runs", 0)
-            outcomes = _sum_outcomes(r)
+        outcomes = dict(going.outcomes) if going is not None else self.store.campaign_outcomes(cid)
+        done = sum(outcomes.values())
         progress = {
             "runs_done": done,
             "runs": stored["runs"],
             "outcomes": {o: outcomes.get(o, 0) for o in campaign.OUTCOMES},
         }
-        return _out(stored) | {"progress": progress, "report": stored["report"]}
+        return _out(stored) | {"progress": progress, "report": stored.get("report")}
 
-    def listing(self) -> list[dict[str, Any]]:
-        return [_out(c) for c in self.store.campaigns()]
+    def get_json(self, cid: str) -> bytes:
+        """:meth:`get` as JSON, the stored report put in as it is stored (a report of
+        thousands of trials is megabytes: it is not read into objects to be sent)."""
+        out = self.get(cid, report=False)
+        text = self.store.campaign_report_text(cid)
+        if text is None:
+            return json.dumps(out).encode()
+        head = json.dumps(out | {"report": None})
+        assert head.endswith('"report": null}')
+        return (head[: -len("null}")] + text + "}").encode()
+
+    def listing(self, limit: int, after: str | None = None) -> list[dict[str, Any]]:
+        return [_out(c) for c in self.store.campaigns(limit, after)]
+
+    def cancel(self, cid: str) -> dict[str, Any]:
+        """Stop a campaign under way: no trial more is begun, the runs under way are
+        cancelled (each ends within a physics step, or its worker is ended), and it ends
+        ``cancelled`` with the report of the trials done.
+
+        Raises:
+            NotFoundError; ConflictError when it has ended already.
+        """
+        stored = self.store.campaign(cid, report=False)
+        if stored is None:
+            raise NotFoundError(f"no campaign {cid}")
+        going = self._going.get(cid)
+        if going is None:
+            raise ConflictError(f"campaign {cid} has already ended ({stored['status']})")
+        going.cancelled = "cancelled by the user"
+        going.stop.set()
+        return self.get(cid, report=False)
 
     def plot(self, cid: str, name: str) -> bytes:
         if name not in report.PLOTS:
@@ -318,13 +347,6 @@ class CampaignManager:
 
 def _modes(monitor: str) -> list[str]:
     return list(MONITOR_MODES) if monitor == "all" else [monitor]
-
-
-def _sum_outcomes(r: dict[str, Any]) -> dict[str, int]:
-    total: Counter[str] = Counter()
-    for figures in r.get("by_mode", {}).values():
-        total.update(figures["outcomes"])
-    return dict(total)
 
 
 def _out(stored: dict[str, Any]) -> dict[str, Any]:

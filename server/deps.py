@@ -7,9 +7,10 @@ before any route, in ``server/guards.py``.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Annotated
 
-from fastapi import Depends, Request
+from fastapi import Depends, Query, Request
 
 from server.services import RuleBook, RunManager
 from server.settings import Settings
@@ -30,6 +31,30 @@ async def rules(request: Request) -> RuleBook:
     return b
 
 
+MAX_PAGE = 1000  # items a listing gives at once: a listing is never built whole
+
+
+@dataclass(frozen=True)
+class PageOf:
+    """A page of a listing: ``limit`` items after the item ``after`` (by id)."""
+
+    limit: int
+    after: str | None
+
+
+async def page(
+    limit: Annotated[
+        int, Query(ge=1, le=MAX_PAGE, description="How many, at most (a page).")
+    ] = MAX_PAGE,
+    after: Annotated[
+        str | None,
+        Query(max_length=64, description="The id of the last of the page before."),
+    ] = None,
+) -> PageOf:
+    return PageOf(limit, after)
+
+
+Page = Annotated[PageOf, Depends(page)]
 Runs = Annotated[RunManager, Depends(runs)]
 Rules = Annotated[RuleBook, Depends(rules)]
 Config = Annotated[Settings, Depends(settings)]

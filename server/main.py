@@ -24,6 +24,7 @@ from bridge.errors import (
     KnowledgeError,
     NotFoundError,
     ProgramError,
+    QuotaError,
     RepriseError,
     StorageError,
 )
@@ -55,6 +56,7 @@ STATUS = {  # the one place bridge errors become HTTP codes
     NotFoundError: 404,
     ConflictError: 409,
     BusyError: 429,
+    QuotaError: 507,  # before StorageError, which it is one of
     StorageError: 503,
 }
 
@@ -73,7 +75,7 @@ def create_app(settings: Settings | None = None, store: Store | None = None) -> 
         if opened is not None:  # serve() opened it, and holds the data dir, before uvicorn
             store, opened = opened, None  # a second start of the app opens its own
         else:
-            store = Store(config.data_dir)
+            store = Store(config.data_dir, config.max_data_bytes)
             store.open()
         interrupted = store.interrupt_active_runs()
         book = RuleBook(kb, store, config)
@@ -210,7 +212,7 @@ def serve(settings: Settings) -> None:
             f"refusing to serve on {settings.host} without REPRISE_TOKEN: anyone could add rules. "
             "Set REPRISE_TOKEN, or serve on 127.0.0.1"
         )
-    store = Store(settings.data_dir)
+    store = Store(settings.data_dir, settings.max_data_bytes)
     store.open()  # StorageError with the reason (a data dir in use too), before uvicorn starts
     if settings.token is None:
         print(

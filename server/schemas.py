@@ -325,7 +325,7 @@ class CampaignProgress(BaseModel):
 class CampaignOut(BaseModel):
     id: str
     program_id: str
-    status: Literal["running", "done", "interrupted", "failed"]
+    status: Literal["running", "done", "interrupted", "cancelled", "failed"]
     reason: str | None = None
     created: float
     finished: float | None = None

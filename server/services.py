@@ -39,6 +39,7 @@ from bridge.errors import (
     BusyError,
     ConflictError,
     NotFoundError,
+    QuotaError,
     RepriseError,
     StorageError,
 )
@@ -51,7 +52,8 @@ from server.settings import Settings
 from server.store import Store
 
 FINISHED = ("completed", "halted", "failed", "interrupted")
-REMEMBERED_MODELS = 256  # ended runs whose models are kept in memory, the latest read
+REMEMBERED_MODELS = 64  # ended runs whose models are kept in memory, the latest read
+FOLLOW_PAGE = 500  # events of an ended run read from the store at once, as they are streamed
 WATCH_SECONDS = 2.0  # a look at a live run's scene keeps live pictures coming this long
 
 log = logging.getLogger("reprise")
@@ -81,6 +83,7 @@ class RuleBook:
         self.settings = settings
         self._lock = threading.Lock()
         self._version = 0  # read without Prolog, by /health
+        self._builtin_rules: list[dict[str, Any]] | None = None
         self.on_change: Callable[[RuleChange], None] | None = None  # tells the workers
 
     def restore(self) -> list[str]:
@@ -121,6 +124,13 @@ class RuleBook:
         """
         rule_id = new_id("rule")
         with _holding(self._lock, self.settings.rule_lock_seconds, "adding a rule"):
+            held = self.store.rule_chars()
+            if held + len(text) > self.settings.max_rule_book_chars:
+                raise QuotaError(
+                    f"the rules in force hold {held:,} characters of text; {len(text):,} more "
+                    f"would pass max_rule_book_chars ({self.settings.max_rule_book_chars:,}): "
+                    "remove some first"
+                )
             before = self.kb.rule_set_version()
             version = before + 1
             self.kb.add_rules(text, rule_id, version)  # raises, nothing added
@@ -149,9 +159,9 @@ class RuleBook:
             StorageError (nothing is removed).
         """
         with _holding(self._lock, self.settings.rule_lock_seconds, "removing a rule"):
-            stored = next((r for r in self.store.rules() if r["id"] == rule_id), None)
+            stored = self.store.rule(rule_id)
             if stored is None:
-                if any(c["id"] == rule_id and c["origin"] == "builtin" for c in self.kb.rules()):
+                if any(r["id"] == rule_id for r in self._builtin()):
                     raise ConflictError(
                         f"rule {rule_id} is built in: only added rules can be removed"
                     )
@@ -167,29 +177,38 @@ class RuleBook:
             self._changed(RuleChange("remove", rule_id, version))
             return version
 
-    def listing(self) -> list[dict[str, Any]]:
-        """Added rules (tried first by recovery), then each built-in clause as a rule."""
-        builtin = [
-            {
-                "id": c["id"],
-                "kind": c["kind"],
-                "name": c["name"],
-                "origin": "builtin",
-                "created": c["time"],
-                "text": c["text"],
-                "clauses": [c_summary(c)],
-            }
-            for c in self.kb.rules()
-            if c["origin"] == "builtin"
-        ]
+    def listing(self, limit: int, after: str | None = None) -> list[dict[str, Any]]:
+        """Added rules (tried first by recovery), then each built-in clause as a rule: a
+        page of ``limit`` of them, after the rule ``after``."""
+        builtin = self._builtin()
+        at = next((k for k, r in enumerate(builtin) if r["id"] == after), None)
+        if at is not None:  # past the added rules
+            return builtin[at + 1 : at + 1 + limit]
         health = self.store.rule_health()
         added = [
             {k: r[k] for k in ("id", "kind", "name", "created", "text", "clauses")}
             | {"origin": "user"}
             | self._cut_offs(health.get(r["id"]))
-            for r in self.store.rules()
+            for r in self.store.rules(limit, after)
         ]
-        return added + builtin
+        return added + builtin[: limit - len(added)]
+
+    def _builtin(self) -> list[dict[str, Any]]:
+        """Each built-in clause as a rule (they never change: read once)."""
+        if self._builtin_rules is None:
+            self._builtin_rules = [
+                {
+                    "id": c["id"],
+                    "kind": c["kind"],
+                    "name": c["name"],
+                    "origin": "builtin",
+                    "created": c["time"],
+                    "text": c["text"],
+                    "clauses": [c_summary(c)],
+                }
+                for c in self.kb.rules("builtin")
+            ]
+        return self._builtin_rules
 
     def _cut_offs(self, health: dict[str, Any] | None) -> dict[str, Any]:
         if health is None:
@@ -223,7 +242,7 @@ class RuleBook:
         return found
 
     def _clauses(self, rule_id: str) -> list[dict[str, Any]]:
-        return [c_summary(c) for c in self.kb.rules() if c["origin"] == rule_id]
+        return [c_summary(c) for c in self.kb.rules(rule_id)]
 
 
 def c_summary(clause: dict[str, Any]) -> dict[str, Any]:
@@ -491,8 +510,8 @@ class RunManager:
         worker = {"worker": active.worker} if active is not None and active.worker else {}
         return run | worker | self._unsaved.get(rid, {})
 
-    def runs(self, limit: int | None = None) -> list[dict[str, Any]]:
-        return [r | self._unsaved.get(r["id"], {}) for r in self.store.runs(limit)]
+    def runs(self, limit: int, before: str | None = None) -> list[dict[str, Any]]:
+        return [r | self._unsaved.get(r["id"], {}) for r in self.store.runs(limit, before)]
 
     def active_count(self) -> int:
         return len(self._active)
@@ -506,11 +525,14 @@ class RunManager:
         """
         self.run(rid)  # 404 before anything else
         active = self._active.get(rid)
-        if active is None:  # ended: what the store has
-            events = self.store.events(rid, after)
-            if events:
-                yield events
-            return
+        if active is None:  # ended: what the store has, a page at a time
+            while True:
+                events = await asyncio.to_thread(self.store.events, rid, after, FOLLOW_PAGE)
+                if events:
+                    yield events
+                if len(events) < FOLLOW_PAGE:
+                    return
+                after = int(events[-1]["seq"])
         if active.subscribers >= self.settings.max_subscribers_per_run:
             raise BusyError(
                 f"run {rid} already has {active.subscribers} live followers "

@@ -124,6 +124,17 @@ class Settings(BaseSettings):
     )
     max_program_chars: int = Field(default=64 * 1024, description="Longest program text.")
     max_rule_chars: int = Field(default=16 * 1024, description="Longest rule text in one POST.")
+    max_rule_book_chars: int = Field(
+        default=32 * 2**20,
+        description="Text of all the rules in force together: every worker holds them all "
+        "(507 beyond: remove some first).",
+    )
+    max_data_bytes: int = Field(
+        default=8 * 2**30,
+        ge=2**20,
+        description="The data dir's quota (the database and its journal): past it every write "
+        "is refused (507), in words, and nothing stored is touched.",
+    )
     max_faults: int = Field(default=16, description="Faults one run may inject.")
     max_campaign_trials: int = Field(
         default=5_000,

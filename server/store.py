@@ -20,7 +20,9 @@ replaced while the server runs, every later write is refused (and
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
+import hashlib
 import json
 import os
 import sqlite3
@@ -29,7 +31,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from bridge.errors import StorageError
+from bridge.errors import QuotaError, StorageError
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS programs (
@@ -59,6 +61,8 @@ CREATE TABLE IF NOT EXISTS campaigns (
 CREATE TABLE IF NOT EXISTS rule_health (
     rule_id TEXT PRIMARY KEY, cut_offs INTEGER NOT NULL, in_a_row INTEGER NOT NULL,
     last_run TEXT, last_reason TEXT);
+CREATE TABLE IF NOT EXISTS sources (
+    hash TEXT PRIMARY KEY, text TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS campaign_trials (
     campaign_id TEXT NOT NULL, n INTEGER NOT NULL, body TEXT NOT NULL,
     PRIMARY KEY (campaign_id, n));
@@ -72,15 +76,28 @@ COUNTS = (
     " AND json_extract(e.body, '$.type') = 'recovery_succeeded') AS recoveries"
 )
 # Columns later versions added to tables an older database already has.
-ADDED_COLUMNS = (("runs", "silent_failure", "TEXT"), ("runs", "costs", "TEXT"))
+ADDED_COLUMNS = (
+    ("runs", "silent_failure", "TEXT"),
+    ("runs", "costs", "TEXT"),
+    ("programs", "source_hash", "TEXT"),  # its text in sources (each text is stored once)
+    ("runs", "source_hash", "TEXT"),
+)
+# A program's text and a run's: from sources where it is kept once, or the row's own (an
+# older database's).
+PROGRAM_SOURCE = (
+    "COALESCE((SELECT text FROM sources WHERE hash = programs.source_hash), programs.source)"
+)
+RUN_SOURCE = "COALESCE((SELECT text FROM sources WHERE hash = runs.source_hash), runs.source)"
+
 RULE_OPS = ("add", "delete", "unload")  # unload: a stored rule that no longer loads
 
 
 class Store:
     """One SQLite database, shared by the request handlers and the run threads."""
 
-    def __init__(self, data_dir: Path) -> None:
+    def __init__(self, data_dir: Path, max_bytes: int | None = None) -> None:
         self.path = data_dir / "reprise.sqlite3"
+        self.max_bytes = max_bytes  # the data dir's quota: the database and its journal
         self._db: sqlite3.Connection | None = None
         self._lock = threading.Lock()
         self._identity: tuple[int, int] | None = None
@@ -163,6 +180,26 @@ class Store:
             )
         return self._lost
 
+    def size(self) -> int:
+        """Bytes the database takes on disk, its journal with it."""
+        total = 0
+        for path in (self.path, self.path.with_name(self.path.name + "-wal")):
+            with contextlib.suppress(OSError):  # no journal yet
+                total += os.stat(path).st_size
+        return total
+
+    def _check_room(self) -> None:
+        """QuotaError when the database has reached its quota: what would store anything
+        new is refused, in words, and nothing stored is touched (runs still end, rules may
+        still be removed, the service starts)."""
+        assert self.max_bytes is not None
+        used = self.size()
+        if used >= self.max_bytes:
+            raise QuotaError(
+                f"the store is full: it holds {used:,} bytes, its quota is {self.max_bytes:,} "
+                "(REPRISE_MAX_DATA_BYTES); nothing more is stored until room is made"
+            )
+
     def _file_identity(self) -> tuple[int, int] | None:
         try:
             st = os.stat(self.path)
@@ -180,6 +217,8 @@ class Store:
         with self._lock:
             if writes and self.problem() is not None:
                 raise StorageError(str(self._lost))
+            if self.max_bytes is not None and any(_grows(sql) for sql, _ in statements):
+                self._check_room()
             try:
                 if len(statements) == 1:
                     sql, args = statements[0]
@@ -201,34 +240,66 @@ class Store:
 
     # -- programs -------------------------------------------------------
 
-    def add_program(self, pid: str, name: str, source: str, instructions: list[str]) -> None:
-        self._exec(
-            "INSERT INTO programs VALUES (?, ?, ?, ?, ?)",
-            (pid, name, source, json.dumps(instructions), time.time()),
+    def add_program(self, pid: str, name: str, source: str, instructions: list[str]) -> str:
+        """Store a program, its text kept once however often it is posted; the id of the
+        program: ``pid``, or that of the same program (name and text) stored before."""
+        digest = _digest(source)
+        same = self._exec(
+            "SELECT id FROM programs WHERE name = ? AND source_hash = ? LIMIT 1", (name, digest)
         )
+        if same:
+            return str(same[0]["id"])
+        self._transaction(
+            [
+                ("INSERT OR IGNORE INTO sources VALUES (?, ?)", (digest, source)),
+                (
+                    "INSERT INTO programs (id, name, source, instructions, created, source_hash)"
+                    " VALUES (?, ?, '', ?, ?, ?)",
+                    (pid, name, json.dumps(instructions), time.time(), digest),
+                ),
+            ]
+        )
+        return pid
 
     def program(self, pid: str) -> dict[str, Any] | None:
-        rows = self._exec("SELECT * FROM programs WHERE id = ?", (pid,))
+        rows = self._exec(
+            f"SELECT id, name, {PROGRAM_SOURCE} AS source, instructions, created FROM programs"
+            " WHERE id = ?",
+            (pid,),
+        )
         return _program(rows[0]) if rows else None
 
-    def programs(self) -> list[dict[str, Any]]:
-        return [_program(r) for r in self._exec("SELECT * FROM programs ORDER BY created")]
+    def programs(self, limit: int, after: str | None = None) -> list[dict[str, Any]]:
+        """The programs in the order they were stored, ``limit`` of them, after the
+        program ``after`` (from the first without one); without their texts."""
+        rows = self._exec(
+            "SELECT id, name, instructions, created FROM programs"
+            f" WHERE {_AFTER.format(table='programs')} ORDER BY created, id LIMIT ?",
+            (after, after, limit),
+        )
+        return [_program(r) for r in rows]
 
     # -- runs -----------------------------------------------------------
 
     def add_run(self, run: dict[str, Any]) -> None:
-        self._exec(
-            "INSERT INTO runs (id, program_id, source, faults, seed, monitor, status, created)"
-            " VALUES (?, ?, ?, ?, ?, ?, 'pending', ?)",
-            (
-                run["id"],
-                run["program_id"],
-                run["source"],
-                json.dumps(run["faults"]),
-                run["seed"],
-                run["monitor"],
-                time.time(),
-            ),
+        digest = _digest(run["source"])
+        self._transaction(
+            [
+                ("INSERT OR IGNORE INTO sources VALUES (?, ?)", (digest, run["source"])),
+                (
+                    "INSERT INTO runs (id, program_id, source, faults, seed, monitor, status,"
+                    " created, source_hash) VALUES (?, ?, '', ?, ?, ?, 'pending', ?, ?)",
+                    (
+                        run["id"],
+                        run["program_id"],
+                        json.dumps(run["faults"]),
+                        run["seed"],
+                        run["monitor"],
+                        time.time(),
+                        digest,
+                    ),
+                ),
+            ]
         )
 
     def set_status(self, rid: str, status: str) -> None:
@@ -266,18 +337,25 @@ class Store:
         )
 
     def run(self, rid: str) -> dict[str, Any] | None:
-        rows = self._exec(f"SELECT *, {COUNTS} FROM runs WHERE id = ?", (rid,))
+        rows = self._exec(
+            "SELECT id, program_id, faults, seed, monitor, status, reason, created, started,"
+            f" finished, final_models, final_world, silent_failure, costs, {RUN_SOURCE} AS source,"
+            f" {COUNTS} FROM runs WHERE id = ?",
+            (rid,),
+        )
         return _run(rows[0]) if rows else None
 
-    def runs(self, limit: int | None = None) -> list[dict[str, Any]]:
-        """Every run (or the latest ``limit``), oldest first, without its final models (a
-        listing need not read them)."""
+    def runs(self, limit: int, before: str | None = None) -> list[dict[str, Any]]:
+        """The latest ``limit`` runs (those before the run ``before``, with one), oldest
+        first, without their texts and final models (a listing need not read them)."""
         rows = self._exec(
-            "SELECT * FROM (SELECT id, program_id, source, faults, seed, monitor, status,"
+            "SELECT * FROM (SELECT id, program_id, faults, seed, monitor, status,"
             " reason, created, started, finished, NULL AS final_models, final_world,"
             f" silent_failure, {COUNTS}"
-            " FROM runs ORDER BY created DESC, rowid DESC LIMIT ?) ORDER BY created, id",
-            (-1 if limit is None else limit,),
+            " FROM runs WHERE ? IS NULL OR (created, rowid) <"
+            " (SELECT created, rowid FROM runs WHERE id = ?)"
+            " ORDER BY created DESC, rowid DESC LIMIT ?) ORDER BY created, id",
+            (before, before, limit),
         )
         return [_run(r) for r in rows]
 
@@ -306,11 +384,17 @@ class Store:
     def add_event(self, rid: str, event: dict[str, Any]) -> None:
         self._exec("INSERT INTO events VALUES (?, ?, ?)", (rid, event["seq"], json.dumps(event)))
 
-    def events(self, rid: str, after: int = 0) -> list[dict[str, Any]]:
+    def events(self, rid: str, after: int = 0, limit: int = -1) -> list[dict[str, Any]]:
+        """The run's events after seq ``after``, ``limit`` of them at most (-1: all)."""
+        return [json.loads(text) for text in self.event_texts(rid, after, limit)]
+
+    def event_texts(self, rid: str, after: int = 0, limit: int = -1) -> list[str]:
+        """As :meth:`events`, each as the JSON it is stored as."""
         rows = self._exec(
-            "SELECT body FROM events WHERE run_id = ? AND seq > ? ORDER BY seq", (rid, after)
+            "SELECT body FROM events WHERE run_id = ? AND seq > ? ORDER BY seq LIMIT ?",
+            (rid, after, limit),
         )
-        return [json.loads(r["body"]) for r in rows]
+        return [str(r["body"]) for r in rows]
 
     # -- the pictures of a run's key moments -----------------------------
 
@@ -339,25 +423,30 @@ class Store:
         )
         return bytes(rows[0]["png"]) if rows else None
 
-    def moments(self, rid: str) -> list[dict[str, Any]]:
-        """Each key moment of the run (oldest first): its event's ``seq``, ``type``
+    def moment_seqs(self, rid: str) -> list[int]:
+        """The seqs of the run's key moments, oldest first."""
+        rows = self._exec("SELECT seq FROM pictures WHERE run_id = ? ORDER BY seq", (rid,))
+        return [int(r["seq"]) for r in rows]
+
+    def moment(self, rid: str, seq: int) -> dict[str, Any] | None:
+        """The key moment at the event ``seq`` of the run: its event's ``seq``, ``type``
         and ``t``, the ``models`` then and their ``differences``."""
         rows = self._exec(
             "SELECT p.seq, p.t, p.models, p.differences, e.body FROM pictures p"
             " LEFT JOIN events e ON e.run_id = p.run_id AND e.seq = p.seq"
-            " WHERE p.run_id = ? ORDER BY p.seq",
-            (rid,),
+            " WHERE p.run_id = ? AND p.seq = ?",
+            (rid, seq),
         )
-        return [
-            {
-                "seq": r["seq"],
-                "type": json.loads(r["body"])["type"] if r["body"] else None,
-                "t": r["t"],
-                "models": json.loads(r["models"]),
-                "differences": json.loads(r["differences"]),
-            }
-            for r in rows
-        ]
+        if not rows:
+            return None
+        r = rows[0]
+        return {
+            "seq": r["seq"],
+            "type": json.loads(r["body"])["type"] if r["body"] else None,
+            "t": r["t"],
+            "models": json.loads(r["models"]),
+            "differences": json.loads(r["differences"]),
+        }
 
     # -- campaigns ------------------------------------------------------
 
@@ -378,6 +467,15 @@ class Store:
         )
         return [json.loads(r["body"]) for r in rows]
 
+    def campaign_outcomes(self, cid: str) -> dict[str, int]:
+        """How many of the campaign's trials (runs) came out each way so far."""
+        rows = self._exec(
+            "SELECT json_extract(body, '$.outcome') AS outcome, COUNT(*) AS n"
+            " FROM campaign_trials WHERE campaign_id = ? GROUP BY outcome",
+            (cid,),
+        )
+        return {str(r["outcome"]): int(r["n"]) for r in rows}
+
     def finish_campaign(
         self, cid: str, status: str, reason: str | None, report: dict[str, Any] | None
     ) -> None:
@@ -391,13 +489,22 @@ class Store:
         rows = self._exec(f"SELECT {what} FROM campaigns WHERE id = ?", (cid,))
         return _campaign(rows[0]) if rows else None
 
-    def campaigns(self) -> list[dict[str, Any]]:
-        """Every campaign, without its report."""
+    def campaigns(self, limit: int, after: str | None = None) -> list[dict[str, Any]]:
+        """The campaigns in the order they began, ``limit`` of them, after the campaign
+        ``after`` (from the first without one); without their reports."""
         rows = self._exec(
             "SELECT id, program_id, request, status, reason, runs, created, finished"
-            " FROM campaigns ORDER BY created"
+            f" FROM campaigns WHERE {_AFTER.format(table='campaigns')}"
+            " ORDER BY created, id LIMIT ?",
+            (after, after, limit),
         )
         return [_campaign(r) for r in rows]
+
+    def campaign_report_text(self, cid: str) -> str | None:
+        """The campaign's report as the JSON it is stored as (not read into objects: a
+        report of 5,000 trials is megabytes), or None."""
+        rows = self._exec("SELECT report FROM campaigns WHERE id = ?", (cid,))
+        return str(rows[0]["report"]) if rows and rows[0]["report"] else None
 
     def latest_campaign(self, program_id: str) -> dict[str, Any] | None:
         """The program's latest campaign that has a report."""
@@ -485,9 +592,25 @@ class Store:
         rows = self._exec("SELECT * FROM rule_health WHERE cut_offs > 0")
         return {r["rule_id"]: dict(r) for r in rows}
 
-    def rules(self) -> list[dict[str, Any]]:
-        rows = self._exec("SELECT * FROM rules WHERE deleted IS NULL ORDER BY created, id")
+    def rules(self, limit: int = -1, after: str | None = None) -> list[dict[str, Any]]:
+        """The rules in force, oldest first (``limit`` of them after the rule ``after``)."""
+        rows = self._exec(
+            "SELECT * FROM rules WHERE deleted IS NULL AND (? IS NULL OR (created, id) >"
+            " (SELECT created, id FROM rules WHERE id = ?)) ORDER BY created, id LIMIT ?",
+            (after, after, limit),
+        )
         return [dict(r) | {"clauses": json.loads(r["clauses"])} for r in rows]
+
+    def rule(self, rule_id: str) -> dict[str, Any] | None:
+        rows = self._exec("SELECT * FROM rules WHERE deleted IS NULL AND id = ?", (rule_id,))
+        return dict(rows[0]) | {"clauses": json.loads(rows[0]["clauses"])} if rows else None
+
+    def rule_chars(self) -> int:
+        """Characters of the texts of the rules in force, all together."""
+        rows = self._exec(
+            "SELECT COALESCE(SUM(LENGTH(text)), 0) AS n FROM rules WHERE deleted IS NULL"
+        )
+        return int(rows[0]["n"])
 
     def rule_set(self, version: int) -> dict[str, Any] | None:
         """The rules in force in rule set ``version``, or None if there is no such version."""
@@ -515,6 +638,25 @@ def _version_row(
         "INSERT INTO rule_versions (version, rule_id, op, reason, time) VALUES (?, ?, ?, ?, ?)",
         (version, rule_id, op, reason, time.time()),
     )
+
+
+# The rows after the one whose id is the second and third argument (the first: none given).
+_AFTER = "(? IS NULL OR (created, id) > (SELECT created, id FROM {table} WHERE id = ?))"
+
+
+# The bookkeeping a full store still takes: a rule removed, the runs a stop left marked,
+# how rules fared (small; what users store is refused past the quota).
+_BOOKKEEPING = ("RULE_VERSIONS", "RULE_HEALTH")
+
+
+def _grows(sql: str) -> bool:
+    """Whether the statement stores something new (what the quota bounds)."""
+    head = sql.lstrip().upper()
+    return head.startswith("INSERT") and not any(t in head[:60] for t in _BOOKKEEPING)
+
+
+def _digest(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()
 
 
 def _program(row: sqlite3.Row) -> dict[str, Any]:

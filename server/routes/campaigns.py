@@ -1,5 +1,5 @@
-"""POST /campaigns, GET /campaigns, GET /campaigns/{id}, GET /campaigns/{id}/plots/{name}.png,
-GET /campaigns/{id}/trials/{n}/program."""
+"""POST /campaigns, GET /campaigns, GET /campaigns/{id}, POST /campaigns/{id}/cancel,
+GET /campaigns/{id}/plots/{name}.png, GET /campaigns/{id}/trials/{n}/program."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from fastapi.responses import PlainTextResponse, Response
 
 from server import schemas
 from server.campaigns import CampaignManager
+from server.deps import Page
 
 router = APIRouter(prefix="/campaigns", tags=["campaigns"])
 NOT_FOUND: dict[int | str, dict[str, Any]] = {
@@ -41,15 +42,28 @@ def post_campaign(body: schemas.CampaignIn, manager: Campaigns) -> dict[str, Any
 
 
 @router.get("", response_model=list[schemas.CampaignOut])
-def list_campaigns(manager: Campaigns) -> list[dict[str, Any]]:
-    """Every campaign, without progress or report."""
-    return manager.listing()
+def list_campaigns(manager: Campaigns, page: Page) -> list[dict[str, Any]]:
+    """The campaigns, without progress or report, a page at a time: ``limit`` of them after
+    the campaign ``after``."""
+    return manager.listing(page.limit, page.after)
 
 
 @router.get("/{campaign_id}", response_model=schemas.CampaignOut, responses=NOT_FOUND)
-def get_campaign(campaign_id: str, manager: Campaigns) -> dict[str, Any]:
-    """Progress while it runs; the report once it has ended (done, interrupted)."""
-    return manager.get(campaign_id)
+def get_campaign(campaign_id: str, manager: Campaigns) -> Response:
+    """Progress while it runs; the report once it has ended (done, interrupted, cancelled)."""
+    return Response(manager.get_json(campaign_id), media_type="application/json")
+
+
+@router.post(
+    "/{campaign_id}/cancel",
+    response_model=schemas.CampaignOut,
+    responses={**NOT_FOUND, 409: {"model": schemas.Error, "description": "It has ended"}},
+)
+def cancel_campaign(campaign_id: str, manager: Campaigns) -> dict[str, Any]:
+    """Stop it: no trial more begins, those under way are cancelled (each within a physics
+    step, or its worker is ended), and it ends ``cancelled`` with the report of the trials
+    done, within seconds."""
+    return manager.cancel(campaign_id)
 
 
 @router.get(

@@ -10,7 +10,7 @@ from bridge.language import parse_program
 from server import schemas
 from server.bodies import body_doc, json_or_text
 from server.campaigns import CampaignManager
-from server.deps import Config, Runs
+from server.deps import Config, Page, Runs
 from server.services import RunManager, new_id
 from server.settings import Settings
 
@@ -25,7 +25,8 @@ router = APIRouter(prefix="/programs", tags=["programs"])
     openapi_extra=body_doc(schemas.ProgramIn, "source"),
 )
 async def post_program(request: Request, runs: Runs, config: Config) -> dict[str, object]:
-    """Check a program (parse, and meaning in the knowledge base) and keep it.
+    """Check a program (parse, and meaning in the knowledge base) and keep it (the same
+    name and text again: the program stored before).
 
     The body is JSON ``{name, source}``, or the program text itself as
     ``text/plain`` with ``?name=`` (``curl --data-binary @prog.rp``).
@@ -37,16 +38,17 @@ async def post_program(request: Request, runs: Runs, config: Config) -> dict[str
 def store_program(body: schemas.ProgramIn, runs: RunManager, config: Settings) -> dict[str, object]:
     check_length(body.source, config.max_program_chars)
     program = parse_program(body.source, runs.kb)
-    pid = new_id("prog")
-    runs.store.add_program(pid, body.name, body.source, list(program.texts))
+    pid = runs.store.add_program(new_id("prog"), body.name, body.source, list(program.texts))
     stored = runs.store.program(pid)
     assert stored is not None
     return stored
 
 
 @router.get("", response_model=list[schemas.ProgramOut])
-def list_programs(runs: Runs) -> list[dict[str, object]]:
-    return runs.store.programs()
+def list_programs(runs: Runs, page: Page) -> list[dict[str, object]]:
+    """The programs in the order they were stored, a page at a time: ``limit`` of them,
+    after the program ``after`` (the last of the page before)."""
+    return runs.store.programs(page.limit, page.after)
 
 
 @router.get(

@@ -10,7 +10,7 @@ from fastapi import APIRouter, Request, Response
 from bridge.errors import RuleError
 from server import schemas
 from server.bodies import body_doc, json_or_text
-from server.deps import Config, Rules
+from server.deps import Config, Page, Rules
 from server.services import RuleBook
 from server.settings import Settings
 
@@ -57,9 +57,10 @@ def add_rule(body: schemas.RuleIn, rules: RuleBook, config: Settings) -> dict[st
 
 
 @router.get("", response_model=list[schemas.RuleOut])
-def list_rules(rules: Rules) -> list[dict[str, Any]]:
-    """Added rules (in the order recovery tries them, before the built-in ones), then built-in."""
-    return rules.listing()
+def list_rules(rules: Rules, page: Page) -> list[dict[str, Any]]:
+    """Added rules (in the order recovery tries them, before the built-in ones), then
+    built-in, a page at a time: ``limit`` of them after the rule ``after``."""
+    return rules.listing(page.limit, page.after)
 
 
 @router.get("/vocabulary", response_model=list[schemas.WordOut])

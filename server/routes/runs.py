@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Iterator
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Header, Path, Query, Request
@@ -13,11 +13,12 @@ from fastapi.responses import JSONResponse, Response, StreamingResponse
 from bridge.errors import NotFoundError, Problem, ProgramError
 from bridge.language import parse_program
 from server import schemas
-from server.deps import Config, Runs
+from server.deps import MAX_PAGE, Config, Runs
 from server.routes.programs import check_length
 from server.services import RunManager
 
 router = APIRouter(prefix="/runs", tags=["runs"])
+MAX_SEQ_DIGITS = 9  # a run has far fewer events than a billion
 NOT_FOUND: dict[int | str, dict[str, Any]] = {
     404: {"model": schemas.Error, "description": "No such run"}
 }
@@ -79,11 +80,16 @@ def post_run(body: schemas.RunIn, runs: Runs, config: Config) -> dict[str, Any]:
 def list_runs(
     runs: Runs,
     limit: Annotated[
-        int | None, Query(ge=1, le=100_000, description="Only the latest this many.")
+        int, Query(ge=1, le=MAX_PAGE, description="How many: the latest this many.")
+    ] = MAX_PAGE,
+    before: Annotated[
+        str | None,
+        Query(max_length=64, description="Those before this run (the first of the page after)."),
     ] = None,
 ) -> list[dict[str, Any]]:
-    """The runs, oldest first (with ``limit``, the latest that many)."""
-    return runs.runs(limit)
+    """The latest runs, oldest first, a page at a time: ``limit`` of them (those before the
+    run ``before``: the first of the page shown)."""
+    return runs.runs(limit, before)
 
 
 @router.get("/{run_id}", response_model=schemas.RunDetailOut, responses=NOT_FOUND)
@@ -101,10 +107,38 @@ def cancel_run(run_id: str, runs: Runs) -> dict[str, Any]:
     return runs.cancel(run_id)
 
 
+EVENTS_PAGE = 500  # events read from the store at once, as a trace is sent
+
+
 @router.get("/{run_id}/trace", response_model=schemas.TraceOut, responses=NOT_FOUND)
-def get_trace(run_id: str, runs: Runs) -> dict[str, Any]:
+def get_trace(
+    run_id: str,
+    runs: Runs,
+    after: Annotated[int, Query(ge=0, le=10**MAX_SEQ_DIGITS, description="After this seq.")] = 0,
+    limit: Annotated[
+        int | None, Query(ge=1, le=10**MAX_SEQ_DIGITS, description="How many at most.")
+    ] = None,
+) -> StreamingResponse:
+    """The run's events (those after seq ``after``, ``limit`` of them at most), sent as
+    they are read from the store, a few hundred at a time: a trace is never built whole."""
     runs.run(run_id)
-    return {"events": runs.store.events(run_id)}
+
+    def body() -> Iterator[str]:
+        yield '{"events": ['
+        seq, left, first = after, limit, True
+        while left is None or left > 0:
+            count = EVENTS_PAGE if left is None else min(EVENTS_PAGE, left)
+            texts = runs.store.event_texts(run_id, seq, count)
+            for text in texts:
+                yield text if first else "," + text
+                first = False
+            if len(texts) < count:
+                break
+            seq = int(json.loads(texts[-1])["seq"])
+            left = None if left is None else left - len(texts)
+        yield "]}"
+
+    return StreamingResponse(body(), media_type="application/json")
 
 
 @router.get(
@@ -145,9 +179,6 @@ async def get_events(
     )
 
 
-MAX_SEQ_DIGITS = 9  # a run has far fewer events than a billion
-
-
 def _last_seq(header: str | None) -> int:
     """The seq in a Last-Event-ID header (0 without one)."""
     if header is None or header == "":
@@ -183,18 +214,30 @@ def get_picture(run_id: str, seq: Seq, runs: Runs) -> Response:
 
 
 @router.get("/{run_id}/moments", response_model=schemas.MomentsOut, responses=NOT_FOUND)
-def get_moments(run_id: str, runs: Runs) -> dict[str, Any]:
+def get_moments(run_id: str, runs: Runs) -> StreamingResponse:
     """The run's key moments (start, fault, error, each recovery's end, the end): each
     with its picture, the three models then, and how CurrentModel differed from
-    ExpectedModel (within tolerances)."""
+    ExpectedModel (within tolerances). Sent one moment at a time, as each is read."""
     runs.run(run_id)
-    return {"moments": [_moment(run_id, m) for m in runs.store.moments(run_id)]}
+    seqs = runs.store.moment_seqs(run_id)
+
+    def body() -> Iterator[str]:
+        yield '{"moments": ['
+        first = True
+        for seq in seqs:
+            moment = runs.store.moment(run_id, seq)
+            if moment is not None:
+                yield ("" if first else ",") + json.dumps(_moment(run_id, moment))
+                first = False
+        yield "]}"
+
+    return StreamingResponse(body(), media_type="application/json")
 
 
 @router.get("/{run_id}/moments/{seq}", response_model=schemas.MomentOut, responses=NOT_FOUND)
 def get_moment(run_id: str, seq: Seq, runs: Runs) -> dict[str, Any]:
     runs.run(run_id)
-    found = next((m for m in runs.store.moments(run_id) if m["seq"] == seq), None)
+    found = runs.store.moment(run_id, seq)
     if found is None:
         raise NotFoundError(f"run {run_id} has no key moment at event {seq}")
     return _moment(run_id, found)

@@ -241,6 +241,88 @@ def test_a_database_from_before_the_silent_failure_column_opens_with_its_runs(
             }
         )
         store.finish_run("run-new", "completed", None, None, None, "every fixture is empty")
-        assert [r["silent_failure"] for r in store.runs()] == [None, "every fixture is empty"]
+        assert [r["silent_failure"] for r in store.runs(10)] == [None, "every fixture is empty"]
+        assert old["source"] == "MOVE ARM TO park"  # its own, from before texts were kept once
+        new = store.run("run-new")
+        assert new is not None and new["source"] == "X"
     finally:
         store.close()
+
+
+def test_a_program_posted_again_is_stored_once(tmp_path: Path) -> None:
+    # 119 programs of 64 KiB in 5 s, mostly comments: the same text is kept once
+    source = EXAMPLE.read_text() + "# " + "x" * 60_000 + "\n"
+    with TestClient(create_app(settings_for(tmp_path))) as c:
+        first = c.post("/programs", json={"name": "feeder", "source": source}).json()
+        again = c.post("/programs", json={"name": "feeder", "source": source}).json()
+        other = c.post("/programs", json={"name": "other", "source": source}).json()
+        assert again["id"] == first["id"] and other["id"] != first["id"]
+        for _ in range(3):
+            c.post("/runs", json={"program_id": other["id"], "monitor": "none", "seed": 0})
+        assert c.get(f"/programs/{other['id']}").json()["id"] == other["id"]
+    with sqlite3.connect(tmp_path / "reprise.sqlite3") as db:
+        (texts,) = db.execute("SELECT COUNT(*) FROM sources").fetchone()
+        (stored,) = db.execute("SELECT SUM(LENGTH(source)) FROM programs").fetchone()
+    assert texts == 1 and stored == 0  # one text, for two programs and three runs
+
+
+def test_past_its_quota_the_store_refuses_writes_in_words_and_keeps_what_it_has(
+    tmp_path: Path,
+) -> None:
+    with TestClient(create_app(settings_for(tmp_path))) as c:
+        kept = c.post("/programs", json={"name": "kept", "source": EXAMPLE.read_text()}).json()
+        for k in range(20):  # 1.2 MB of programs, each text its own
+            filler = EXAMPLE.read_text() + f"# {k} " + "x" * 60_000 + "\n"
+            assert c.post("/programs", json={"name": f"f{k}", "source": filler}).status_code == 201
+    used = Store(tmp_path).size()
+    assert used > 2**20
+    with TestClient(create_app(settings_for(tmp_path, max_data_bytes=2**20))) as c:
+        r = c.post("/programs", json={"name": "more", "source": EXAMPLE.read_text() + "\n"})
+        assert r.status_code == 507, r.text
+        assert "the store is full" in r.json()["detail"]
+        assert "REPRISE_MAX_DATA_BYTES" in r.json()["detail"]
+        assert c.post("/rules", json={"text": "knowing_that(test_more)."}).status_code == 507
+        assert c.get(f"/programs/{kept['id']}").json()["name"] == "kept"  # reads go on
+        assert c.get("/health").status_code == 200
+
+
+def test_the_rules_in_force_have_a_quota_of_text(tmp_path: Path) -> None:
+    text = "knowing_that(test_filler('" + "x" * 3000 + "')).\n"
+    with TestClient(create_app(settings_for(tmp_path, max_rule_book_chars=8000))) as c:
+        assert c.post("/rules", json={"text": text}).status_code == 201
+        assert c.post("/rules", json={"text": text.replace("filler", "filler2")}).status_code == 201
+        full = c.post("/rules", json={"text": text.replace("filler", "filler3")})
+        assert full.status_code == 507 and "max_rule_book_chars" in full.json()["detail"]
+        assert len([r for r in c.get("/rules").json() if r["origin"] == "user"]) == 2
+
+
+def test_listings_come_a_page_at_a_time(tmp_path: Path) -> None:
+    with TestClient(create_app(settings_for(tmp_path))) as c:
+        ids = [
+            c.post("/programs", json={"name": f"p{k}", "source": EXAMPLE.read_text()}).json()["id"]
+            for k in range(3)
+        ]
+        first = c.get("/programs?limit=2").json()
+        rest = c.get(f"/programs?limit=2&after={first[-1]['id']}").json()
+        assert [p["id"] for p in first + rest] == ids
+        runs = [
+            c.post("/runs", json={"program_id": ids[0], "monitor": "none"}).json()["id"]
+            for _ in range(3)
+        ]
+        latest = c.get("/runs?limit=2").json()
+        earlier = c.get(f"/runs?limit=2&before={latest[0]['id']}").json()
+        assert [r["id"] for r in earlier + latest] == runs
+        c.post("/rules", json={"text": "knowing_that(test_page_a)."})
+        c.post("/rules", json={"text": "knowing_that(test_page_b)."})
+        rules = c.get("/rules?limit=1").json()
+        assert rules[0]["origin"] == "user"
+        following = c.get(f"/rules?limit=3&after={rules[0]['id']}").json()
+        assert following[0]["origin"] == "user" and following[1]["origin"] == "builtin"
+        beyond = c.get(f"/rules?limit=1000&after={following[1]['id']}").json()
+        assert beyond[0]["origin"] == "builtin" and beyond[0]["id"] != following[1]["id"]
+        assert c.get("/rules?limit=1001").status_code == 422
+        for rid in runs:
+            follow(c, rid)
+        trace = c.get(f"/runs/{runs[0]}/trace").json()["events"]
+        page = c.get(f"/runs/{runs[0]}/trace?after=2&limit=3").json()["events"]
+        assert page == trace[2:5]

@@ -815,7 +815,11 @@ async function campaignPage(main, scope, id) {
   scope.onLeave(every(1000, async () => {
     if (drawn) return;
     const c = await api("GET", `/campaigns/${encodeURIComponent(id)}`);
-    head.replaceChildren(h("p", {}, statusPill(c.status), " ", c.reason || "", " · ", `${c.request.trials} trials, seed ${c.request.seed}, monitor ${c.request.monitor}`), c.status === "running" ? progressBar(c) : "");
+    const cancel = c.status === "running" ? h("button", { id: "campaign-cancel", class: "danger", onclick: async () => {
+      cancel.disabled = true;
+      try { await api("POST", `/campaigns/${encodeURIComponent(id)}/cancel`); } catch (e) { head.append(errorBox(e)); }
+    } }, "Cancel") : "";
+    head.replaceChildren(h("p", {}, statusPill(c.status), " ", c.reason || "", " · ", `${c.request.trials} trials, seed ${c.request.seed}, monitor ${c.request.monitor} `, cancel), c.status === "running" ? progressBar(c) : "");
     if (c.status === "failed" && !(c.report && c.report.trials)) {
       drawn = true;
       body.replaceChildren(h("p", { class: "error" }, "The campaign failed before any trial was judged: nothing to report."));
