@@ -226,7 +226,7 @@ digit(C) :- between(0'0, 0'9, C).
 instruction_head(Kind, I) :-
     (   var(I)
     ->  shape_error("~w: the instruction is a variable: say which instruction it is about", [Kind])
-    ;   \+ callable(I)
+    ;   ( \+ callable(I) ; not_a_fact(I) ; I = (_ = _) )
     ->  shape_error("~w: ~q is not an instruction (a name, or a name with arguments)", [Kind, I])
     ;   functor(I, F, A), kb_setting(max_instruction_arity, Max), A > Max
     ->  shape_error("~w: instruction ~w/~d has more than ~d arguments (max_instruction_arity)", [Kind, F, A, Max])
