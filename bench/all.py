@@ -44,7 +44,14 @@ def benches(quick: bool, ray: bool) -> list[tuple[str, list[str]]]:
             ["campaign.py", *campaign, *([] if ray else ["--no-ray"]), "--json"],
         ),
         ("the slip scenario against no fault", ["slip_scenario.py", "3" if quick else "7"]),
-        ("limits no goal escapes", ["limits.py", "2" if quick else "5"]),
+        (
+            "limits no goal escapes, and the budgets of monitoring",
+            ["limits.py", "2" if quick else "5"],
+        ),
+        (
+            "readers of the largest run the limits allow (issue 18)",
+            ["bounds.py", "--seconds", "5" if quick else "20", "--json"],
+        ),
         (
             "the dashboard: first load, event to page (issue 11)",
             ["dashboard.py", "--runs", "1" if quick else "3", "--json"],

@@ -39,8 +39,9 @@ class Observation:
 # What KnowledgeBase.look says.
 LOOK_SAME, LOOK_CHANGED, WATCH_STALE = 0, 1, 2
 # The budgets a call runs within (kb/sandbox.pl limited/3): a call's, a look's at the sensors,
-# and check(N), following a program of N instructions before it runs.
-BUDGETS = ("call", "look")
+# a worker's applying a rule change the service checked, and check(N), following a program of
+# N instructions before it runs.
+BUDGETS = ("call", "look", "apply")
 
 
 @dataclass
@@ -147,7 +148,7 @@ class KnowledgeBase:
             raise KnowledgeError(str(answer["Err"]), rule if isinstance(rule, dict) else None)
         return dict(answer)
 
-    def add_rules(self, text: str, origin: str, version: int) -> list[str]:
+    def add_rules(self, text: str, origin: str, version: int, budget: str = "call") -> list[str]:
         """Add the clauses in ``text`` (all or none) as rule set ``version``; their ids.
 
         Raises:
@@ -160,9 +161,9 @@ class KnowledgeBase:
         if found is not None:  # janus cannot take it
             line, column, said = found
             raise RuleError("syntax", f"line {line}, column {column}: {said}")
-        result = self._call("add_rules(T, O, V, R)", metered=False, T=text, O=origin, V=version)[
-            "R"
-        ]
+        result = self._call(
+            "add_rules(T, O, V, R)", budget=budget, metered=False, T=text, O=origin, V=version
+        )["R"]
         _rules_changed()
         if result["error"] != "none":
             if result["error_kind"] == "clash":
@@ -170,14 +171,16 @@ class KnowledgeBase:
             raise RuleError(str(result["error_kind"]), str(result["error"]))
         return list(result["ids"])
 
-    def remove_rules(self, origin: str, version: int) -> bool:
+    def remove_rules(self, origin: str, version: int, budget: str = "call") -> bool:
         """Remove the clauses added as ``origin``, as rule set ``version``; False when
         there are none.
 
         Raises:
             ConflictError: rules that stay need them.
         """
-        result = self._call("remove_rules(O, V, R)", metered=False, O=origin, V=version)["R"]
+        result = self._call(
+            "remove_rules(O, V, R)", budget=budget, metered=False, O=origin, V=version
+        )["R"]
         _rules_changed()
         if result["error"] != "none":
             raise ConflictError(str(result["error"]))

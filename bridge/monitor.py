@@ -95,9 +95,10 @@ class RunResult:
 @dataclass(frozen=True)
 class RunBudget:
     """What a run may spend in the knowledge base, for its simulated time: an allowance
-    and so much more per simulated second, in inferences (deterministic: a run again
-    stops at the same step) and in wall seconds (the backstop: costs that are not
-    inferences, or a machine that is too slow). Named in kb/settings.pl."""
+    and so much more per simulated second, in inferences (the same run again spends the
+    same, but for a few in a fresh worker: it stops where it stopped, on any machine) and
+    in wall seconds (the backstop: costs that are not inferences, or a machine too slow
+    for the rules). Named in kb/settings.pl."""
 
     inference_allowance: int
     inferences_per_second: int
@@ -113,32 +114,41 @@ class RunBudget:
             float(kb.setting("max_knowledge_seconds_per_run_second")),
         )
 
-    def overrun(self, meter: Meter, simulated: float) -> tuple[str, str] | None:
+    def overrun(self, meter: Meter, simulated: float) -> _OverBudget | None:
         """Why the run has spent more than it may after ``simulated`` seconds of simulated
-        time (and the limit it went past: run_inferences or run_time), or None."""
+        time, or None."""
         inferences = self.inference_allowance + self.inferences_per_second * simulated
         if meter.inferences > inferences:
-            return "run_inferences", (
+            return _OverBudget(
+                "run_inferences",
                 f"monitoring too slow: the run spent {meter.inferences:,} inferences in the "
                 f"knowledge base in {simulated:.1f} s of simulated time, past its budget of "
-                f"{int(inferences):,} (run_inference_allowance, max_inferences_per_run_second)"
+                f"{int(inferences):,} (run_inference_allowance, max_inferences_per_run_second)",
+                meter.inferences,
+                int(inferences),
             )
         seconds = self.seconds_allowance + self.seconds_per_second * simulated
         if meter.seconds > seconds:
-            return "run_time", (
+            return _OverBudget(
+                "run_time",
                 f"monitoring too slow: the run spent {meter.seconds:.1f} s in the knowledge "
                 f"base in {simulated:.1f} s of simulated time, past its budget of "
-                f"{seconds:.1f} s (run_seconds_allowance, max_knowledge_seconds_per_run_second)"
+                f"{seconds:.1f} s (run_seconds_allowance, max_knowledge_seconds_per_run_second)",
+                round(meter.seconds, 3),
+                round(seconds, 3),
             )
         return None
 
 
 class _OverBudget(Exception):
-    """The run spent more in the knowledge base than its budget allows."""
+    """The run spent more in the knowledge base than its budget allows: ``spent`` against
+    ``budget`` (inferences, or seconds) as it was found."""
 
-    def __init__(self, limit: str, reason: str) -> None:
+    def __init__(self, limit: str, reason: str, spent: float, budget: float) -> None:
         super().__init__(reason)
         self.limit = limit
+        self.spent = spent
+        self.budget = budget
 
 
 @dataclass(frozen=True)
@@ -353,6 +363,8 @@ class Monitor:
                         kind=top["kind"],
                         name=top["name"],
                         limit=over.limit,
+                        spent=over.spent,
+                        budget=over.budget,
                         share=round(share, 3),
                         reason=reason,
                         rules=costs,
@@ -670,7 +682,7 @@ class Monitor:
         assert self.world is not None
         over = self._budget.overrun(self.kb.meter(), self.world.steps * TIME_STEP)
         if over is not None:
-            raise _OverBudget(*over)
+            raise over
 
     def _costs(self) -> dict[str, Any]:
         meter = self.kb.meter()

@@ -104,6 +104,9 @@ class RunJob:
     # simulated seconds per second of wall time (1.0: as fast as the robot would go), so
     # that a person can watch it; None: as fast as the machine computes
     pace: float | None = None
+    # the pace is kept this long at most (wall time), then the run goes on as fast as the
+    # machine computes (the outcome is the same either way): a run worker is everyone's
+    paced_seconds: float = 120.0
 
 
 @dataclass(frozen=True)
@@ -252,11 +255,11 @@ class _SyncedKnowledgeBase(KnowledgeBase):
 
     def _apply(self, change: RuleChange) -> None:
         try:
-            if change.op == "add":
+            if change.op == "add":  # checked by the service: given the time it takes here
                 assert change.text is not None
-                super().add_rules(change.text, change.rule_id, change.version)
+                super().add_rules(change.text, change.rule_id, change.version, budget="apply")
             elif change.op == "remove":
-                super().remove_rules(change.rule_id, change.version)
+                super().remove_rules(change.rule_id, change.version, budget="apply")
             else:
                 super().set_rule_set_version(change.version)
         except RepriseError as e:  # the sender checked it with the same knowledge base
@@ -347,7 +350,7 @@ class _Scene:
                 self._began = (now, world.steps)
             wall, steps = self._began
             ahead = (world.steps - steps) * TIME_STEP / self.job.pace - (now - wall)
-            if ahead > 0:
+            if ahead > 0 and now - wall < self.job.paced_seconds:
                 self.monitor.cancel.wait(ahead)  # a cancel ends the wait
                 now = time.monotonic()
         if now < self.watch_until and now - self._taken >= LIVE_PICTURE_SECONDS:

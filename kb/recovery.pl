@@ -16,7 +16,8 @@
 :- use_module(language, [normal_instruction/3, primitive/1, instruction_text/2]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(rulebase, [recovery_rule_for/5, rule_public_id/2, rule_set_version/1]).
-:- use_module(vocabulary, [enter_rule/2, leave_rule/1, meter_rules/1]).
+:- use_module(vocabulary, [enter_rule/2, leave_rule/1, meter_rules/1,
+                            depth_within/2]).
 :- use_module(rules, []).
 
 /** <module> The recovery inference: from a discrepancy to a plan and its proof
@@ -111,7 +112,8 @@ action(A, _, _, _, _, _, _, _, _, _, _) :-
     var(A), !,
     fail.
 action(compute(K), search(Run, _, _), M, M, L, L, [], R, R, [K], []) :- !,
-    with_model(Run, M, condition(K)), !.
+    with_model(Run, M, condition(K)), !,
+    computed_in_bounds(K).
 action(revise(F), search(Run, _, _), M0, M, L0, L, [revise(F)], R, R, [], []) :- !,
     with_model(Run, M0, ground(F)),
     \+ ( sensors_decide(F), \+ goal_holds(Run, M0, F) ),   % a correction they bear out only
@@ -140,6 +142,19 @@ action(I0, Search, M0, M, L0, L, Steps, R, R, [], Proofs) :-
     step_taken(L1, L),
     apply_postcondition(Run, I, M1, anticipate, M),
     append(Before, [I], Steps).
+
+% What knowing that K found binds the rule's variables, which its steps then
+% take as arguments: nested past max_fact_depth (or cyclic) it would reach
+% arithmetic and C code that no limit guards.
+computed_in_bounds(K) :-
+    kb_setting(max_fact_depth, Depth),
+    (   depth_within(K, Depth)
+    ->  true
+    ;   functor(K, Name, Arity),
+        format(string(M), "compute(~w/~d) found a value nested more than ~D deep (max_fact_depth)",
+               [Name, Arity, Depth]),
+        throw(error(domain_error(fact_depth, M), _))   % the rule stack names the rule
+    ).
 
 % F (or not F) is about an attribute the sensors decide: a recovery may
 % correct the model to what they read, never against them (a rule that

@@ -43,7 +43,7 @@
 :- use_module(library(lists), [member/2, nth1/3, append/3, reverse/2]).
 :- use_module(library(apply), [maplist/3, exclude/3, include/3]).
 :- use_module(library(yall), [(>>)/2, (>>)/3, (>>)/4]).
-:- use_module(library(pairs), [pairs_values/2]).
+:- use_module(library(pairs), [pairs_values/2, group_pairs_by_key/2]).
 :- use_module(library(error), [existence_error/2, domain_error/2]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(world, [declare_world/2, forget_world/1, with_model/3, position/2]).
@@ -62,7 +62,7 @@
 :- use_module(sensing, [readings_terms/2, interpret/4, interpret/5, sensor_watch/4,
                         sensor_strata/1 as strata]).
 :- use_module(watch, [guards/6]).
-:- use_module(shapes, [command_shape/2, steps_shape/2]).
+:- use_module(shapes, [command_shape/2, steps_shape/2, fact_fits/2, finite/1]).
 :- use_module(recovery, [plan_recovery/5, goal_holds/3, why_not/5]).
 :- use_module(rules, []).
 :- use_module(sandbox, [limited/1, limited/4, run_query/4]).
@@ -303,7 +303,7 @@ walk_part(Run, K, I, M0-S0, M-[Step-Put|S0]) :-
     (   Part0 == none
     ->  Step = Step0
     ;   fact_text(Part0, Part),               % a part's name, as a rule may have made it
-        (   with_model(Run, M, kb_world:part_size(Part0, Size)), finite_number(Size)
+        (   with_model(Run, M, kb_world:part_size(Part0, Size)), finite(Size)
         ->  true
         ;   Size = 0
         ),
@@ -315,9 +315,7 @@ walk_part(Run, K, I, M0-S0, M-[Step-Put|S0]) :-
 place_xyz(Run, M, At, [X, Y, Z]) :-
     acyclic_term(At),
     catch(with_model(Run, M, position(At, xyz(X, Y, Z))), error(_, _), fail),
-    maplist(finite_number, [X, Y, Z]).
-
-finite_number(X) :- number(X), X =:= X, abs(X) < 1.0e9.
+    maplist(finite, [X, Y, Z]).
 
 % What a step did to the parts, by what the model anticipates after it (and
 % the part_placed fact it added, for a part let go).
@@ -512,19 +510,32 @@ rules(Origin0, Rules) :-
 
 %!  rule_costs(+Run, -Costs:list(dict)) is det.
 %
-%   What each clause users added has cost Run since it started
-%   (start_run/5), most first: `id` (as users know it), `kind`,
-%   `name`, `label` (`sensor_rule s1`, `knowing_that slow/0`) and
-%   `inferences` (those spent while it was the innermost added rule
-%   running; kb_vocabulary meters them).
+%   What each text users added has cost Run since it started
+%   (start_run/5), most first: `id` (as users know it), `inferences` (of
+%   all its clauses: those spent while one was the innermost added rule
+%   running; kb_vocabulary meters them), the `kind`, `name` and `label`
+%   (`sensor_rule s1`, `knowing_that slow/0`) of its costliest clause, and
+%   `clauses`: its five costliest, each with its `inferences`.
 rule_costs(Run, Costs) :-
-    findall(N-_{id: Public, kind: K, name: Name, label: Label, inferences: N},
+    findall(Public-(N-_{kind: K, name: Name, label: Label, inferences: N}),
             ( rule_spent(Run, Id, N), N > 0, rule_record(Id, K, Name, _, _),
               rule_public_id(Id, Public), rule_label(K, Name, Label) ),
             Pairs),
-    keysort(Pairs, Ascending),
-    reverse(Ascending, Descending),
-    pairs_values(Descending, Costs).
+    msort(Pairs, Sorted),
+    group_pairs_by_key(Sorted, ByText),
+    findall(Sum-Text,
+            ( member(Public-Clauses0, ByText),
+              keysort(Clauses0, Ascending), reverse(Ascending, Clauses1),
+              foldl([N-_, S0, S]>>(S is S0 + N), Clauses1, 0, Sum),
+              Clauses1 = [_-Top|_],
+              pairs_values(Clauses1, All),
+              ( length(Shown, 5), append(Shown, _, All) -> true ; Shown = All ),
+              Text = _{id: Public, kind: Top.kind, name: Top.name, label: Top.label,
+                       inferences: Sum, clauses: Shown} ),
+            Texts),
+    keysort(Texts, Up),
+    reverse(Up, Down),
+    pairs_values(Down, Costs).
 
 %!  setting(+Name, -Value) is det.
 %
@@ -756,13 +767,17 @@ plan_(Run, Result) :-
 % max_fact_depth, it would be asserted with C code that no limit guards.
 plan_in_bounds(plan(_, Steps, _, Proof)) :-
     kb_setting(max_fact_depth, Depth),
-    (   depth_within(Steps, Depth)
-    ->  true
-    ;   get_dict(rule, Proof, Name),
-        (   rule_record(Id, recovery_rule, Name, _, _) -> Rules = [Id] ; Rules = [] ),
-        format(string(M), "recovery rule ~w made a plan step nested more than ~D deep (max_fact_depth)",
+    get_dict(rule, Proof, Name),
+    (   rule_record(Id, recovery_rule, Name, _, _) -> Rules = [Id] ; Rules = [] ),
+    (   \+ depth_within(Steps, Depth)
+    ->  format(string(M), "recovery rule ~w made a plan step nested more than ~D deep (max_fact_depth)",
                [Name, Depth]),
         throw(error(domain_error(fact_depth, M), in_rules(Rules, _)))
+    ;   member(S, Steps), ( S = revise(F) ; S = forget(F) ),
+        fact_fits(F, Problem), Problem \== none
+    ->  format(string(M), "recovery rule ~w would have the model say ~w", [Name, Problem]),
+        throw(error(domain_error(fact_form, M), in_rules(Rules, _)))
+    ;   true
     ).
 
 % Why nothing can be done, in words: what should be so, and why each rule

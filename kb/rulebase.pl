@@ -622,8 +622,19 @@ order_sensor_rules :-
 %   of a user's terms is shrunk first, kb_models:shrunk/3, so that
 %   printing it stays small.)
 error_text(Error, Text) :-
-    shrunk(Error, 400, Small),
+    small_error(Error, Small),
     message(Small, Text).
+
+% What an error says is shrunk apart from where it happened: a huge (or cyclic)
+% term in the one must leave room for the rules named in the other.
+small_error(error(Formal, Context), error(SF, SC)) :- !,
+    shrunk(Formal, 400, SF),
+    (   nonvar(Context), Context = in_rules(Rules, Inner)
+    ->  shrunk(Inner, 200, SI), SC = in_rules(Rules, SI)
+    ;   shrunk(Context, 200, SC)
+    ).
+small_error(E, Small) :-
+    shrunk(E, 400, Small).
 
 message(error(Formal, Context), Text) :-
     nonvar(Context), Context = in_rules(Rules, Inner), !,
@@ -680,6 +691,8 @@ message(error(existence_error(setting, kb_settings:Name), _), Text) :- !,
     % value/2 takes an atom for a setting's name: a frame or a part where a
     % number was wanted lands here
     format(string(Text), "~q is neither a number nor the name of a setting (kb/settings.pl), where a value was wanted", [Name]).
+message(error(resource_error(tripwire(max_integer_size, Bytes)), _), Text) :- !,
+    format(string(Text), "refused: more than ~D bytes in one integer (max_integer_bytes)", [Bytes]).
 message(error(resource_error(Setting), Context), Text) :-
     nonvar(Context), Context = bounded(Limit), !,
     format(string(Text), "refused: more than ~D in one step (~w)", [Limit, Setting]).

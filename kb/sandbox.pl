@@ -141,7 +141,9 @@ limited(Goal) :-
 %   max_inferences_per_rule for each clause in the knowledge base,
 %   max_seconds_per_call), `look`, one look at the sensors
 %   (max_inferences_per_look and max_inferences_per_look_rule for each
-%   clause, max_seconds_per_look), or check(N), following a program of N
+%   sensor rule, max_seconds_per_look), `apply`, a rule change the service
+%   has checked, applied by a worker (ten calls' inferences,
+%   max_seconds_per_rule_change), or check(N), following a program of N
 %   instructions before it runs (a look's inferences and
 %   max_inferences_per_check_step for each, max_seconds_per_call); Spent
 %   the inferences it took.
@@ -193,14 +195,25 @@ budget(call, Inferences, Seconds) :-
     inference_limit(max_inferences_per_call, max_inferences_per_rule, Inferences),
     kb_setting(max_seconds_per_call, Seconds).
 budget(look, Inferences, Seconds) :-
-    inference_limit(max_inferences_per_look, max_inferences_per_look_rule, Inferences),
+    look_inferences(Inferences),
     kb_setting(max_seconds_per_look, Seconds).
+budget(apply, Inferences, Seconds) :-
+    inference_limit(max_inferences_per_call, max_inferences_per_rule, Call),
+    Inferences is 10 * Call,
+    kb_setting(max_seconds_per_rule_change, Seconds).
 budget(check(Steps), Inferences, Seconds) :-
     integer(Steps), Steps >= 0,
-    inference_limit(max_inferences_per_look, max_inferences_per_look_rule, Look),
+    look_inferences(Look),
     kb_setting(max_inferences_per_check_step, PerStep),
     Inferences is Look + PerStep * Steps,
     kb_setting(max_seconds_per_call, Seconds).
+
+% max_inferences_per_look, and max_inferences_per_look_rule for each sensor rule.
+look_inferences(Inferences) :-
+    kb_setting(max_inferences_per_look, Base),
+    kb_setting(max_inferences_per_look_rule, PerRule),
+    kb_sensing:sensor_rule_count(Rules),
+    Inferences is Base + PerRule * Rules.
 
 % The Base setting, and the PerRule setting for each clause there is.
 inference_limit(BaseSetting, PerRuleSetting, Inferences) :-
@@ -233,8 +246,11 @@ in_rules(Formal, Context) :-
 
 % What was spent is charged, then the call is cut off: resource_error(time) or
 % (inferences) of a call, (look_time) or (look_inferences) of a look.
-cut_off(Budget, Kind, Rules, Seconds, Inferences) :-
+cut_off(Budget, Kind, Rules0, Seconds, Inferences) :-
     meter_off,
+    % the added rule that cost this call the most is the one to blame (many cheap rules
+    % together: the text with the most of them), else the rule that was running
+    (   kb_vocabulary:costliest_in_call(Id) -> Rules = [Id|Rules0] ; Rules = Rules0 ),
     (   Kind == time -> Limit = Seconds ; Limit = Inferences ),
     (   Budget == call -> Resource = Kind
     ;   functor(Budget, Name, _), atomic_list_concat([Name, Kind], '_', Resource)

@@ -6,6 +6,7 @@
             remove_sensor_rules/1,  % +Ids:list
             sensor_produces/2,      % ?Name/Arity, ?Position
             sensor_strata/1,        % -Strata:list
+            sensor_rule_count/1,    % -N
             sensor_watch/4,         % +Attributes:list, +Remembered:list, -Plan, -Sensors:list
             concluded/1,            % +Fact
             interpret/4,            % +Run, +Readings:list, +Remembered:list, -Facts:list
@@ -44,7 +45,8 @@
            sensor_reads/2,           % Position, the keys of the raw readings it reads
            sensor_requires/2,        % Position, the remembered facts it cannot apply without
            sensor_trigger/2,         % Key, Position: it reads a raw reading like Key (reading_key/2)
-           sensor_untriggered/1.     % Position: it reads no raw reading for sure
+           sensor_untriggered/1,     % Position: it reads no raw reading for sure
+           sensor_rules_held/1.      % N: how many there are
 
 /** <module> From raw sensor readings to model facts
 
@@ -131,6 +133,9 @@ scalar_reading(arm_position, [X, Y, Z], arm_position(xyz(X, Y, Z))).
 set_sensor_rules(Rules) :-
     strata(Rules, Strata, Deps),
     forget_sensor_rules,
+    length(Rules, Held),
+    retractall(sensor_rules_held(_)),
+    assertz(sensor_rules_held(Held)),
     forall(nth1(Level, Strata, stratum(Recursive, Rs)),
            ( assertz(sensor_stratum(Level, Recursive)),
              forall(member(rule(P, N, I, D, C), Rs),
@@ -157,7 +162,9 @@ add_sensor_rules(Rules) :-
     \+ ( member(rule(_, _, _, D, _), New), condition_reads(D, Reads), member(Read, Reads),
           arg(1, Read, F), read_key(F, Key), ( Key == '$any' ; ord_memberchk(Key, Concluded) ) ),
     \+ ( member(Key, Concluded), ( sensor_reader(Key, _) ; sensor_reader('$any', _) ) ),
-    forall(member(Rule, New), add_sink(Rule)).
+    forall(member(Rule, New), add_sink(Rule)),
+    length(New, Added),
+    held_more(Added).
 add_sensor_rules([]).
 
 add_sink(Rule) :-
@@ -191,6 +198,9 @@ remove_sensor_rules(Ids) :-
     findall(L, ( member(P, Ps), sensor_rule_at(P, L, _) ), Ls0),
     sort(Ls0, Levels),
     forall(member(P, Ps), forget_sensor_rule(P)),
+    length(Ps, Removed),
+    Fewer is -Removed,
+    held_more(Fewer),
     forall(member(L, Levels), recursive_again(L)).
 
 forget_sensor_rule(P) :-
@@ -217,6 +227,19 @@ recursive_again(L) :-
     ),
     retractall(sensor_stratum(L, _)),
     (   sensor_rule_at(_, L, _) -> assertz(sensor_stratum(L, Recursive)) ; true ).
+
+held_more(N) :-
+    sensor_rule_count(N0),
+    N1 is N0 + N,
+    retractall(sensor_rules_held(_)),
+    assertz(sensor_rules_held(N1)).
+
+%!  sensor_rule_count(-N) is det.
+%
+%   How many sensor rules are in force (kept as they come and go: a look's
+%   budget grows with them).
+sensor_rule_count(N) :-
+    (   sensor_rules_held(N0) -> N = N0 ; N = 0 ).
 
 forget_sensor_rules :-
     forall(index_entry(Entry, _), retractall(Entry)),

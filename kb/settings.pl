@@ -71,6 +71,8 @@ Lengths are in metres.
            'Added to max_inferences_per_call for each rule in the knowledge base: adding rules, or reading the sensors through all of them, goes through every rule once (a few hundred inferences each).').
 :- setting(max_seconds_per_call, float, 2.0,
            'Wall time one call into the knowledge base may take (a monitored run calls it at instruction ends and when a watched fact changes).').
+:- setting(max_seconds_per_rule_change, float, 30.0,
+           'Wall time a worker may take to apply a rule change the service has checked (within max_seconds_per_call, on a less busy core): a worker without it would run programs that need it and fail them.').
 :- setting(max_stack_bytes_per_call, nonneg, 134217728,
            'Prolog stacks one call may use (per thread, 128 MB): the models of a run take a few kB; copying, comparing or collecting this much is one step of at most about 0.3 s (the margin of max_seconds_per_call).').
 :- setting(max_integer_bytes, nonneg, 4096,
@@ -93,15 +95,15 @@ Lengths are in metres.
            'Text the rules users added may conclude in one reading of the sensors, all their facts together (a node of a term counts one, a text its length): a model of the built-in rules is about 2 Ki; this bounds what every run stores of its models at each key moment.').
 :- setting(max_inferences_per_look, nonneg, 500000,
            'Inferences one look at the sensors (an interpretation, or a look that makes the per-step guards) may take: the built-in rules take about 2,000; a look past this names the rule that made monitoring too slow.').
-:- setting(max_inferences_per_look_rule, nonneg, 10,
-           'Added to max_inferences_per_look for each clause in the knowledge base (a look goes through the rules that apply to the readings: with many rules, more of them may).').
+:- setting(max_inferences_per_look_rule, nonneg, 150,
+           'Added to max_inferences_per_look for each sensor rule in force: applying one that reads the readings there are takes about 100 inferences, whether it concludes anything or not; with many, a look may go through many.').
 :- setting(max_inferences_per_check_step, nonneg, 1000,
            'Inferences following a program before it runs may take for each of its instructions, besides max_inferences_per_look (each takes about 200): a rule that makes it costlier leaves the steps unchecked, and costs no one more than this.').
 :- setting(max_seconds_per_look, float, 0.25,
            'Wall time one look at the sensors may take (it takes about 0.5 ms): the backstop of max_inferences_per_look, for costs that are not inferences.').
-:- setting(run_inference_allowance, nonneg, 20000000,
+:- setting(run_inference_allowance, nonneg, 10000000,
            'Inferences every run may spend in the knowledge base, besides max_inferences_per_run_second: a plain run of the example spends about 100,000.').
-:- setting(max_inferences_per_run_second, nonneg, 2000000,
+:- setting(max_inferences_per_run_second, nonneg, 1000000,
            'Inferences a run may spend in the knowledge base for each second of simulated time (runs spend 10,000 to 20,000): past this and run_inference_allowance the run stops, naming the rules that took them. The same run again spends the same, but for a few inferences in a fresh worker: it stops where it stopped.').
 :- setting(run_seconds_allowance, float, 10.0,
            'Wall time every run may spend in the knowledge base, besides max_knowledge_seconds_per_run_second.').

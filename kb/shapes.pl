@@ -2,7 +2,8 @@
           [ clause_shape/2,         % +Kind, +Clause
             command_shape/2,        % +Instruction, +Command
             steps_shape/2,          % +CompoundAction, +Steps
-            fact_fits/2             % +Fact, -Problem
+            fact_fits/2,            % +Fact, -Problem
+            finite/1                % @Number
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, subtract/3, nth1/3]).
@@ -373,8 +374,8 @@ of_kind(number, V) :- finite(V).
 of_kind(place, V) :- atom(V), !.
 of_kind(place, xyz(X, Y, Z)) :- finite(X), finite(Y), finite(Z).
 
-kind_said(place, "a frame's name, or xyz(X, Y, Z) of three numbers").
-kind_said(number, "a finite number").
+kind_said(place, "a frame's name, or xyz(X, Y, Z) of three numbers less than a million in size").
+kind_said(number, "a number less than a million in size").
 kind_said(name, "an atom").
 kind_said(any, "anything").
 
@@ -427,6 +428,10 @@ command_values(hand, C) :-
     W >= 0, W =< Max,
     get_dict(grip, C, G), boolean(G).
 
+%!  finite(@X) is semidet.
+%
+%   X is a number the cell can use: not NaN nor infinite, and less than a
+%   million (metres, seconds, sizes) in size, so arithmetic on it stays finite.
 finite(X) :- number(X), X =:= X, abs(X) < 1.0e6.
 
 boolean(@(B)) :- memberchk(B, [true, false]).

@@ -18,6 +18,7 @@
             user_rule/1,            % ?RuleId
             rule_spent/3,           % ?Account, ?RuleId, ?Inferences
             book_spent/1,           % +Account
+            costliest_in_call/1,    % -RuleId
             forget_spent/1,         % +Account
             text_size/2,            % +Term, -Size
             depth_within/2          % +Term, +Max
@@ -26,8 +27,9 @@
 :- thread_local call_spent/2.       % RuleId, the inferences spent in it in this call
 :- dynamic rule_spent/3.            % Account, RuleId, the inferences spent in it (a run's)
 :- use_module(library(error), [permission_error/3, instantiation_error/1, must_be/2]).
-:- use_module(library(lists), [list_to_set/2, numlist/3, append/3, member/2]).
+:- use_module(library(lists), [list_to_set/2, numlist/3, append/3, member/2, max_member/2]).
 :- use_module(library(apply), [foldl/4]).
+:- use_module(library(pairs), [group_pairs_by_key/2]).
 :- use_module(library(yall), [(>>)/5]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(ops, [op(_, _, _)]).
@@ -513,6 +515,27 @@ book_spent(Account) :-
                ))
     ;   true
     ).
+
+%!  costliest_in_call(-RuleId) is semidet.
+%
+%   RuleId is the costliest clause, in this call so far, of the added text
+%   that has cost it the most (its clauses together); fails when no added
+%   rule has cost anything.
+costliest_in_call(Id) :-
+    findall(Origin-(N-I),
+            ( call_spent(I, N), N > 0, kb_rulebase:rule_record(I, _, _, Origin, _) ),
+            Pairs),
+    Pairs \== [],
+    msort(Pairs, Sorted),
+    group_pairs_by_key(Sorted, ByText),
+    findall(Sum-Top,
+            ( member(_-Costs, ByText), sum_costs(Costs, 0, Sum),
+              max_member(_-Top, Costs) ),
+            Totals),
+    max_member(_-Id, Totals).
+
+sum_costs([], S, S).
+sum_costs([N-_|T], S0, S) :- S1 is S0 + N, sum_costs(T, S1, S).
 
 %!  forget_spent(+Account) is det.
 %

@@ -29,7 +29,7 @@ from bridge.errors import (
     StorageError,
 )
 from bridge.kb import KnowledgeBase
-from bridge.language import Program, parse_program
+from bridge.language import Program
 from bridge.monitor import MONITOR_MODES
 from server.services import RuleBook, RunManager, new_id
 from server.settings import Settings
@@ -87,7 +87,7 @@ class CampaignManager:
         stored = self.store.program(request["program_id"])
         if stored is None:
             raise NotFoundError(f"no program {request['program_id']}")
-        program = parse_program(str(stored["source"]), self.kb)
+        program = self.runs.parse(str(stored["source"]))
         choices = campaign.parse_fault_choices(request["faults"])
         if request["trials"] > self.settings.max_campaign_trials:
             raise CampaignError(
@@ -342,7 +342,7 @@ class CampaignManager:
         stored = self.store.program(program_id)
         if stored is None:
             raise NotFoundError(f"no program {program_id}")
-        return parse_program(str(stored["source"]), self.kb, check_cell=False)
+        return self.runs.parse(str(stored["source"]), check_cell=False)
 
 
 def _modes(monitor: str) -> list[str]:

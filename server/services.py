@@ -52,8 +52,13 @@ from server.settings import Settings
 from server.store import Store
 
 FINISHED = ("completed", "halted", "failed", "interrupted")
+SentEvent = tuple[int, str, str]  # an event as a follower is sent it: seq, type, JSON
+# A page of GET /rules holds at most this much text (read from the store so many at a time):
+# a reader asks for the next page after its last rule.
+LISTING_CHARS = 2**20
+LISTING_ROWS = 50
 REMEMBERED_MODELS = 64  # ended runs whose models are kept in memory, the latest read
-FOLLOW_PAGE = 500  # events of an ended run read from the store at once, as they are streamed
+FOLLOW_PAGE = 16  # events of an ended run read from the store at once (64 KiB each at most)
 WATCH_SECONDS = 2.0  # a look at a live run's scene keeps live pictures coming this long
 
 log = logging.getLogger("reprise")
@@ -63,15 +68,50 @@ def new_id(prefix: str) -> str:
     return f"{prefix}-{uuid.uuid4().hex[:12]}"
 
 
-@contextlib.contextmanager
-def _holding(lock: threading.Lock, seconds: float, what: str) -> Iterator[None]:
-    """Hold ``lock``, waiting at most ``seconds``; BusyError if it stays taken."""
-    if not lock.acquire(timeout=seconds):
-        raise BusyError(f"{what}: the service is busy with another one, try again")
-    try:
-        yield
-    finally:
-        lock.release()
+class Gate:
+    """At most ``at_once`` holders, and at most ``waiting`` more who wait, each at most
+    ``seconds``: the rest are refused at once. Work a request must wait for (a program
+    checked, a rule added) holds a thread while it waits; so do the waiters, and the
+    thread pool is everyone's."""
+
+    def __init__(self, at_once: int, waiting: int, seconds: float, what: str, limits: str) -> None:
+        self._slots = threading.BoundedSemaphore(at_once)
+        self._lock = threading.Lock()
+        self._waiting = 0
+        self.limit = waiting
+        self.seconds = seconds
+        self.what = what
+        self.limits = limits  # the settings, named in a refusal
+
+    @contextlib.contextmanager
+    def held(self) -> Iterator[None]:
+        """Hold a place.
+
+        Raises:
+            BusyError: as many wait already, or none came free in time.
+        """
+        if not self._slots.acquire(blocking=False):
+            with self._lock:
+                if self._waiting >= self.limit:
+                    raise BusyError(
+                        f"{self.what}: the service is busy with {self.limit} more waiting "
+                        f"({self.limits}), try again"
+                    )
+                self._waiting += 1
+            try:
+                came = self._slots.acquire(timeout=self.seconds)
+            finally:
+                with self._lock:
+                    self._waiting -= 1
+            if not came:
+                raise BusyError(
+                    f"{self.what}: waited {self.seconds:g} s for those under way ({self.limits}), "
+                    "try again"
+                )
+        try:
+            yield
+        finally:
+            self._slots.release()
 
 
 class RuleBook:
@@ -81,7 +121,14 @@ class RuleBook:
         self.kb = kb
         self.store = store
         self.settings = settings
-        self._lock = threading.Lock()
+        # one rule change at a time (each looks over the whole knowledge base), a few waiting
+        self._gate = Gate(
+            1,
+            settings.max_waiting_rule_changes,
+            settings.rule_lock_seconds,
+            "a rule change",
+            "one at a time, max_waiting_rule_changes, rule_lock_seconds",
+        )
         self._version = 0  # read without Prolog, by /health
         self._builtin_rules: list[dict[str, Any]] | None = None
         self.on_change: Callable[[RuleChange], None] | None = None  # tells the workers
@@ -98,8 +145,8 @@ class RuleBook:
         version = self.store.rule_version()
         broken = []
         for rule in self.store.rules():
-            try:
-                self.kb.add_rules(rule["text"], rule["id"], version)
+            try:  # checked when it was added: given the time a rule change may take
+                self.kb.add_rules(rule["text"], rule["id"], version, budget="apply")
             except RepriseError as e:
                 broken.append(rule["id"])
                 version += 1
@@ -110,7 +157,7 @@ class RuleBook:
 
     def unload(self) -> None:
         """Take the added rules out of the knowledge base (they stay stored)."""
-        with self._lock:
+        with self._gate.held():
             for rule in self.store.rules():
                 with contextlib.suppress(RepriseError):
                     self.kb.remove_rules(rule["id"], self.kb.rule_set_version())
@@ -123,7 +170,7 @@ class RuleBook:
             StorageError: it cannot be stored (nothing is left in force).
         """
         rule_id = new_id("rule")
-        with _holding(self._lock, self.settings.rule_lock_seconds, "adding a rule"):
+        with self._gate.held():
             held = self.store.rule_chars()
             if held + len(text) > self.settings.max_rule_book_chars:
                 raise QuotaError(
@@ -133,8 +180,22 @@ class RuleBook:
                 )
             before = self.kb.rule_set_version()
             version = before + 1
-            self.kb.add_rules(text, rule_id, version)  # raises, nothing added
+            try:
+                self.kb.add_rules(text, rule_id, version)  # raises, nothing added...
+            except RepriseError:
+                # ... but for a limit that strikes as the call ends, the text in: taken out
+                with contextlib.suppress(RepriseError):
+                    self.kb.remove_rules(rule_id, before, budget="apply")
+                raise
             clauses = self._clauses(rule_id)
+            held = self.store.rule_clause_count()
+            if held + len(clauses) > self.settings.max_rule_book_clauses:
+                self.kb.remove_rules(rule_id, before, budget="apply")
+                raise QuotaError(
+                    f"the rules in force have {held:,} clauses; {len(clauses):,} more would pass "
+                    f"max_rule_book_clauses ({self.settings.max_rule_book_clauses:,}): every "
+                    "worker holds them all, and restarts with them"
+                )
             rule = {
                 "id": rule_id,
                 "text": text,
@@ -158,7 +219,7 @@ class RuleBook:
             NotFoundError, ConflictError (built in, or needed by rules that stay),
             StorageError (nothing is removed).
         """
-        with _holding(self._lock, self.settings.rule_lock_seconds, "removing a rule"):
+        with self._gate.held():
             stored = self.store.rule(rule_id)
             if stored is None:
                 if any(r["id"] == rule_id for r in self._builtin()):
@@ -185,12 +246,22 @@ class RuleBook:
         if at is not None:  # past the added rules
             return builtin[at + 1 : at + 1 + limit]
         health = self.store.rule_health()
-        added = [
-            {k: r[k] for k in ("id", "kind", "name", "created", "text", "clauses")}
-            | {"origin": "user"}
-            | self._cut_offs(health.get(r["id"]))
-            for r in self.store.rules(limit, after)
-        ]
+        added: list[dict[str, Any]] = []
+        chars = 0  # a page of at most LISTING_CHARS of text: a text may be 16 Ki characters
+        while len(added) < limit and chars < LISTING_CHARS:
+            rows = self.store.rules(min(LISTING_ROWS, limit - len(added)), after)
+            for r in rows:
+                added.append(
+                    {k: r[k] for k in ("id", "kind", "name", "created", "text", "clauses")}
+                    | {"origin": "user"}
+                    | self._cut_offs(health.get(r["id"]))
+                )
+                chars += len(r["text"]) + 64 * len(r["clauses"])
+                if chars >= LISTING_CHARS:
+                    return added
+            if len(rows) < LISTING_ROWS:
+                break
+            after = rows[-1]["id"]
         return added + builtin[: limit - len(added)]
 
     def _builtin(self) -> list[dict[str, Any]]:
@@ -255,6 +326,7 @@ class _Active:
 
     program: Program
     events: list[Event] = field(default_factory=list)
+    texts: list[SentEvent] = field(default_factory=list)  # the same, as they are sent
     lock: threading.Lock = field(default_factory=threading.Lock)
     status: str = "pending"
     worker: str | None = None
@@ -289,6 +361,7 @@ class RunManager:
         self._unsaved: dict[str, dict[str, Any]] = {}  # ends the store could not record
         self._ended_models: OrderedDict[str, bytes] = OrderedDict()
         self._subscribers = 0
+        self._replays = 0  # streams of ended runs (touched only on the event loop)
         self._loop: asyncio.AbstractEventLoop | None = None
         self.executor = Executor(
             settings.executor,
@@ -305,6 +378,23 @@ class RunManager:
             address=settings.ray_address,
         )
         rules.on_change = self.executor.rule_changed
+        self._checks = Gate(
+            settings.max_concurrent_checks,
+            settings.max_waiting_checks,
+            settings.rule_lock_seconds,
+            "checking a program",
+            "max_concurrent_checks, max_waiting_checks, rule_lock_seconds",
+        )
+
+    def parse(self, source: str, check_cell: bool = True) -> Program:
+        """A program checked (bridge.language.parse_program), a few at a time: each takes
+        a core for as long as its text and the knowledge make it take.
+
+        Raises:
+            ProgramError; BusyError when as many are being checked and waiting already.
+        """
+        with self._checks.held():
+            return parse_program(source, self.kb, check_cell=check_cell)
 
     def attach(self, loop: asyncio.AbstractEventLoop) -> None:
         """The event loop live followers wait on (set when the app starts)."""
@@ -347,7 +437,17 @@ class RunManager:
                 }
             )
             self._active[rid] = _Active(program)
-        self.executor.submit(RunJob(rid, program.source, tuple(faults), seed, mode, pace=pace))
+        self.executor.submit(
+            RunJob(
+                rid,
+                program.source,
+                tuple(faults),
+                seed,
+                mode,
+                pace=pace,
+                paced_seconds=self.settings.max_paced_seconds,
+            )
+        )
         return self.run(rid)
 
     def cancel(self, rid: str) -> dict[str, Any]:
@@ -387,14 +487,16 @@ class RunManager:
                 "picture": f"{at}/pictures/{event['seq']}.png",
                 "moment": f"{at}/moments/{event['seq']}",
             }
+        text = json.dumps(event)  # once: what is stored is what followers are sent
         try:
-            self.store.add_event(run_id, event)  # persisted before anyone can see it
+            self.store.add_event(run_id, event, text)  # persisted before anyone can see it
         except StorageError as e:
             active.failure = f"the store cannot record its events: {e}"
             self.executor.cancel(run_id, active.failure)
             return
         with active.lock:
             active.events.append(event)
+            active.texts.append((int(event["seq"]), str(event["type"]), text))
         self._wake(active)
         if event["type"] == "recovery_planned":
             self._set_status(run_id, "recovering")
@@ -516,23 +618,20 @@ class RunManager:
     def active_count(self) -> int:
         return len(self._active)
 
-    async def follow(self, rid: str, after: int) -> AsyncGenerator[list[Event], None]:
+    async def follow(self, rid: str, after: int) -> AsyncGenerator[list[SentEvent], None]:
         """The run's events after seq ``after``, as they happen: each item a batch of
-        events, or an empty batch when nothing happened for ``keepalive_seconds``.
+        events (seq, type, JSON), or an empty batch when nothing happened for
+        ``keepalive_seconds``. An ended run's, a page at a time from the store.
 
         Costs no thread while it waits. Raises BusyError when the run, or the
         service, has as many followers as it takes.
         """
         self.run(rid)  # 404 before anything else
         active = self._active.get(rid)
-        if active is None:  # ended: what the store has, a page at a time
-            while True:
-                events = await asyncio.to_thread(self.store.events, rid, after, FOLLOW_PAGE)
-                if events:
-                    yield events
-                if len(events) < FOLLOW_PAGE:
-                    return
-                after = int(events[-1]["seq"])
+        if active is None:
+            async for page in self._replay(rid, after):
+                yield page
+            return
         if active.subscribers >= self.settings.max_subscribers_per_run:
             raise BusyError(
                 f"run {rid} already has {active.subscribers} live followers "
@@ -550,7 +649,7 @@ class RunManager:
             while True:
                 batch, done = self._since(active, seq)
                 if batch:
-                    seq = int(batch[-1]["seq"])
+                    seq = batch[-1][0]
                     yield batch
                     continue
                 if done:
@@ -569,10 +668,31 @@ class RunManager:
             active.subscribers -= 1
             self._subscribers -= 1
 
+    async def _replay(self, rid: str, after: int) -> AsyncGenerator[list[SentEvent], None]:
+        """An ended run's events, a page at a time from the store (read in a thread): at
+        most max_replays at once, each holding one page (a reader that does not read holds
+        up its own stream only)."""
+        if self._replays >= self.settings.max_replays:
+            raise BusyError(
+                f"{self._replays} streams of ended runs already (max_replays): read "
+                "GET /runs/{id}/trace, or try again later"
+            )
+        self._replays += 1
+        try:
+            while True:
+                page = await asyncio.to_thread(self.store.event_rows, rid, after, FOLLOW_PAGE)
+                if page:
+                    yield page
+                if len(page) < FOLLOW_PAGE:
+                    return
+                after = page[-1][0]
+        finally:
+            self._replays -= 1
+
     @staticmethod
-    def _since(active: _Active, seq: int) -> tuple[list[Event], bool]:
+    def _since(active: _Active, seq: int) -> tuple[list[SentEvent], bool]:
         with active.lock:
-            return active.events[seq:], active.done
+            return active.texts[seq:], active.done
 
     @staticmethod
     def _pending(active: _Active, seq: int) -> bool:
@@ -647,7 +767,7 @@ class RunManager:
         if active is not None:
             program = active.program
         else:
-            program = parse_program(self.run(rid)["source"], self.kb, check_cell=False)  # it ran
+            program = self.parse(self.run(rid)["source"], check_cell=False)  # it ran
         if not self._queries.acquire(blocking=False):
             raise BusyError(
                 f"{self.settings.max_concurrent_queries} queries are running "

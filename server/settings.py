@@ -95,6 +95,13 @@ class Settings(BaseSettings):
         description="An added rule cut off in this many runs in a row (of the runs it ran in) "
         "is said to be suspect on GET /rules: it stops every run that uses it.",
     )
+    max_paced_seconds: float = Field(
+        default=120.0,
+        gt=0,
+        description="A run given a pace (to be watched) keeps it this long at most, then goes "
+        "on as fast as the machine computes (the outcome is the same): a run worker is "
+        "everyone's, and 900 s of simulated time at pace 0.5 would hold one for half an hour.",
+    )
     max_pending_runs: int = Field(
         default=32, description="Runs waiting for a free slot; more are refused (429)."
     )
@@ -105,16 +112,42 @@ class Settings(BaseSettings):
         description="Queries evaluated at once, each in a query worker process (each may take "
         "up to the knowledge base's max_seconds_per_call of one core); more are refused (429).",
     )
+    max_waiting_rule_changes: int = Field(
+        default=4,
+        ge=0,
+        description="Rule changes that wait for the one being made (each holds a thread of "
+        "the pool everyone's requests share); more are refused at once (429).",
+    )
+    max_concurrent_checks: int = Field(
+        default=2,
+        ge=1,
+        description="Programs checked at once (parsed, their meaning and the cell: POST "
+        "/programs, a run of a text, a campaign, coverage), one a core; a few more wait "
+        "(max_waiting_checks), the rest are refused at once (429).",
+    )
+    max_waiting_checks: int = Field(
+        default=8, ge=0, description="Program checks that wait for one of those under way."
+    )
     rule_lock_seconds: float = Field(
         default=5.0,
-        description="How long adding or removing a rule waits for another one to finish "
-        "(each takes at most max_seconds_per_call) before it is refused (429).",
+        description="How long adding or removing a rule waits for the one being made, and a "
+        "program check for a place among max_concurrent_checks (each takes at most "
+        "max_seconds_per_call), before it is refused (429).",
     )
     max_subscribers_per_run: int = Field(
         default=16, description="Live followers (SSE) of one run; more are refused (429)."
     )
     max_subscribers: int = Field(
-        default=256, description="Live followers (SSE) of all runs together (429 beyond)."
+        default=1024,
+        description="Live followers (SSE) of all runs together (429 beyond): more than every "
+        "run that may be waiting or going can have (max_pending_runs and the workers, each "
+        "max_subscribers_per_run), so that no one's runs can take all of it.",
+    )
+    max_replays: int = Field(
+        default=64,
+        ge=1,
+        description="Streams of ended runs' events at once (429 beyond; GET /runs/{id}/trace "
+        "is the way to read those): each holds a page of events until its reader takes it.",
     )
     keepalive_seconds: float = Field(
         default=10.0, description="An SSE comment this often, so proxies keep the stream open."
@@ -128,6 +161,13 @@ class Settings(BaseSettings):
         default=32 * 2**20,
         description="Text of all the rules in force together: every worker holds them all "
         "(507 beyond: remove some first).",
+    )
+    max_rule_book_clauses: int = Field(
+        default=20_000,
+        ge=1,
+        description="Clauses of all the rules in force together (507 beyond): each worker "
+        "holds them all and loads them as it starts; 20,000 load in seconds and keep a look's "
+        "budget within reach (the knowledge base itself takes up to max_added_clauses).",
     )
     max_data_bytes: int = Field(
         default=8 * 2**30,

@@ -81,6 +81,7 @@ ADDED_COLUMNS = (
     ("runs", "costs", "TEXT"),
     ("programs", "source_hash", "TEXT"),  # its text in sources (each text is stored once)
     ("runs", "source_hash", "TEXT"),
+    ("rules", "text_hash", "TEXT"),  # its text in sources: one added and removed again is kept once
 )
 # A program's text and a run's: from sources where it is kept once, or the row's own (an
 # older database's).
@@ -88,6 +89,8 @@ PROGRAM_SOURCE = (
     "COALESCE((SELECT text FROM sources WHERE hash = programs.source_hash), programs.source)"
 )
 RUN_SOURCE = "COALESCE((SELECT text FROM sources WHERE hash = runs.source_hash), runs.source)"
+RULE_TEXT = "COALESCE((SELECT text FROM sources WHERE hash = rules.text_hash), rules.text)"
+RULE_COLUMNS = f"id, {RULE_TEXT} AS text, kind, name, clauses, created, deleted"
 
 RULE_OPS = ("add", "delete", "unload")  # unload: a stored rule that no longer loads
 
@@ -381,20 +384,24 @@ class Store:
 
     # -- events ---------------------------------------------------------
 
-    def add_event(self, rid: str, event: dict[str, Any]) -> None:
-        self._exec("INSERT INTO events VALUES (?, ?, ?)", (rid, event["seq"], json.dumps(event)))
+    def add_event(self, rid: str, event: dict[str, Any], text: str | None = None) -> None:
+        """Store an event (``text``: it as JSON, when that is made already)."""
+        body = json.dumps(event) if text is None else text
+        self._exec("INSERT INTO events VALUES (?, ?, ?)", (rid, event["seq"], body))
+
+    def event_rows(self, rid: str, after: int, limit: int) -> list[tuple[int, str, str]]:
+        """The run's events after seq ``after``, ``limit`` at most, each as its seq, its
+        type and its JSON (as stored: nothing is read into objects)."""
+        rows = self._exec(
+            "SELECT seq, json_extract(body, '$.type') AS type, body FROM events"
+            " WHERE run_id = ? AND seq > ? ORDER BY seq LIMIT ?",
+            (rid, after, limit),
+        )
+        return [(int(r["seq"]), str(r["type"]), str(r["body"])) for r in rows]
 
     def events(self, rid: str, after: int = 0, limit: int = -1) -> list[dict[str, Any]]:
         """The run's events after seq ``after``, ``limit`` of them at most (-1: all)."""
-        return [json.loads(text) for text in self.event_texts(rid, after, limit)]
-
-    def event_texts(self, rid: str, after: int = 0, limit: int = -1) -> list[str]:
-        """As :meth:`events`, each as the JSON it is stored as."""
-        rows = self._exec(
-            "SELECT body FROM events WHERE run_id = ? AND seq > ? ORDER BY seq LIMIT ?",
-            (rid, after, limit),
-        )
-        return [str(r["body"]) for r in rows]
+        return [json.loads(text) for _, _, text in self.event_rows(rid, after, limit)]
 
     # -- the pictures of a run's key moments -----------------------------
 
@@ -528,18 +535,20 @@ class Store:
 
     def add_rule(self, rule: dict[str, Any], version: int) -> None:
         """Store an added rule as rule set ``version``."""
+        digest = _digest(rule["text"])
         self._transaction(
             [
+                ("INSERT OR IGNORE INTO sources VALUES (?, ?)", (digest, rule["text"])),
                 (
-                    "INSERT INTO rules (id, text, kind, name, clauses, created)"
-                    " VALUES (?, ?, ?, ?, ?, ?)",
+                    "INSERT INTO rules (id, text, kind, name, clauses, created, text_hash)"
+                    " VALUES (?, '', ?, ?, ?, ?, ?)",
                     (
                         rule["id"],
-                        rule["text"],
                         rule["kind"],
                         rule["name"],
                         json.dumps(rule["clauses"]),
                         rule["created"],
+                        digest,
                     ),
                 ),
                 _version_row(version, rule["id"], "add"),
@@ -595,20 +604,31 @@ class Store:
     def rules(self, limit: int = -1, after: str | None = None) -> list[dict[str, Any]]:
         """The rules in force, oldest first (``limit`` of them after the rule ``after``)."""
         rows = self._exec(
-            "SELECT * FROM rules WHERE deleted IS NULL AND (? IS NULL OR (created, id) >"
-            " (SELECT created, id FROM rules WHERE id = ?)) ORDER BY created, id LIMIT ?",
+            f"SELECT {RULE_COLUMNS} FROM rules WHERE deleted IS NULL"
+            " AND (? IS NULL OR (created, id) > (SELECT created, id FROM rules WHERE id = ?))"
+            " ORDER BY created, id LIMIT ?",
             (after, after, limit),
         )
         return [dict(r) | {"clauses": json.loads(r["clauses"])} for r in rows]
 
     def rule(self, rule_id: str) -> dict[str, Any] | None:
-        rows = self._exec("SELECT * FROM rules WHERE deleted IS NULL AND id = ?", (rule_id,))
+        rows = self._exec(
+            f"SELECT {RULE_COLUMNS} FROM rules WHERE deleted IS NULL AND id = ?", (rule_id,)
+        )
         return dict(rows[0]) | {"clauses": json.loads(rows[0]["clauses"])} if rows else None
+
+    def rule_clause_count(self) -> int:
+        """Clauses of the rules in force, all together."""
+        rows = self._exec(
+            "SELECT COALESCE(SUM(json_array_length(clauses)), 0) AS n FROM rules"
+            " WHERE deleted IS NULL"
+        )
+        return int(rows[0]["n"])
 
     def rule_chars(self) -> int:
         """Characters of the texts of the rules in force, all together."""
         rows = self._exec(
-            "SELECT COALESCE(SUM(LENGTH(text)), 0) AS n FROM rules WHERE deleted IS NULL"
+            f"SELECT COALESCE(SUM(LENGTH({RULE_TEXT})), 0) AS n FROM rules WHERE deleted IS NULL"
         )
         return int(rows[0]["n"])
 
@@ -617,9 +637,9 @@ class Store:
         if version < 0 or version > self.rule_version():
             return None
         rows = self._exec(
-            "SELECT r.id, r.kind, r.name, r.text, r.created FROM rules r WHERE"
-            " (SELECT op FROM rule_versions v WHERE v.rule_id = r.id AND v.version <= ?"
-            "  ORDER BY v.version DESC LIMIT 1) = 'add' ORDER BY r.created, r.id",
+            f"SELECT rules.id, kind, name, {RULE_TEXT} AS text, created FROM rules WHERE"
+            " (SELECT op FROM rule_versions v WHERE v.rule_id = rules.id AND v.version <= ?"
+            "  ORDER BY v.version DESC LIMIT 1) = 'add' ORDER BY rules.created, rules.id",
             (version,),
         )
         when = self._exec("SELECT time FROM rule_versions WHERE version = ?", (version,))

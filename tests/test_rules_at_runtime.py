@@ -338,9 +338,9 @@ def test_a_run_past_its_budget_stops_naming_the_rules_that_took_it(
     (cut,) = of_type(r, "rule_cut_off")
     assert cut["limit"] == "run_inferences" and cut["id"] == origin
     assert cut["name"] == "knowing_that test_costly_300000/1" and cut["share"] > 0.9
-    assert cut["rules"][0]["inferences"] > 20_000_000  # the counts per rule, to read
-    budget = 20_000_000 + 2_000_000 * cut["t"]
-    assert r.costs["inferences"] < budget + 2 * 300_000  # stopped within a look of it
+    assert cut["rules"][0]["inferences"] > 10_000_000  # the counts per rule, to read
+    assert cut["spent"] > cut["budget"] >= 10_000_000
+    assert cut["spent"] - cut["budget"] < 2 * 300_000  # stopped within a look of it
 
 
 def test_a_run_says_what_it_spent_and_what_each_added_rule_cost(
@@ -352,8 +352,10 @@ def test_a_run_says_what_it_spent_and_what_each_added_rule_cost(
     origin = added(COSTLY.format(n=2_000))
     r = Monitor(kb, program).run()
     assert r.status == "completed"
-    (knowledge, rule) = r.costs["rules"]
-    assert knowledge["id"] == rule["id"] == origin
+    (text,) = r.costs["rules"]  # by text: its clauses together, the costliest first
+    assert text["id"] == origin and text["label"] == "knowing_that test_costly_2000/1"
+    (knowledge, rule) = text["clauses"]
+    assert text["inferences"] == knowledge["inferences"] + rule["inferences"]
     assert knowledge["label"] == "knowing_that test_costly_2000/1"
     assert rule["label"] == "sensor_rule test_costly_2000"
     # each look pays for the knowledge, not for the rule that reads it
@@ -434,6 +436,22 @@ MADE = [
         "ZL above_pickup",
         [],
         "gave 10,000 steps: at most 200 (max_compound_steps)",
+    ),
+    (  # a cyclic value computed, then a step's argument: arithmetic on it named no rule
+        "recovery_rule(test_zk, to_obtain [object_held] when [clear_hand] do\n"
+        "    [compute(t_cyclic(X)), grab_object(X, 0.05)]).\n"
+        "knowing_that(t_cyclic(X)) :- X = xyz(X, 0, 0).",
+        None,
+        ["slip@6"],
+        "compute(t_cyclic/1) found a value nested more than 32 deep (max_fact_depth)",
+    ),
+    (  # numbers, but no place: every distance to it overflowed
+        "recovery_rule(test_zf, to_obtain [object_held] when [clear_hand] do\n"
+        "    [compute(t_far(X)), revise(grasp_missed_at = X)]).\n"
+        "knowing_that(t_far(xyz(1.0e308, 1.0e308, 1.0e308))).",
+        None,
+        ["slip@6"],
+        "is not a place (a frame's name, or xyz(X, Y, Z) of three numbers less than a million in size)",
     ),
     (  # it blamed the built-in instruction open_hand/1
         "recovery_rule(test_wide, to_obtain [object_held] when [clear_hand] do [open_hand(10)]).",

@@ -6,7 +6,6 @@ import anyio
 from fastapi import APIRouter, Request
 
 from bridge.errors import NotFoundError, Problem, ProgramError
-from bridge.language import parse_program
 from server import schemas
 from server.bodies import body_doc, json_or_text
 from server.campaigns import CampaignManager
@@ -37,7 +36,7 @@ async def post_program(request: Request, runs: Runs, config: Config) -> dict[str
 
 def store_program(body: schemas.ProgramIn, runs: RunManager, config: Settings) -> dict[str, object]:
     check_length(body.source, config.max_program_chars)
-    program = parse_program(body.source, runs.kb)
+    program = runs.parse(body.source)
     pid = runs.store.add_program(new_id("prog"), body.name, body.source, list(program.texts))
     stored = runs.store.program(pid)
     assert stored is not None

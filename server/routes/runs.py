@@ -11,7 +11,6 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response, StreamingResponse
 
 from bridge.errors import NotFoundError, Problem, ProgramError
-from bridge.language import parse_program
 from server import schemas
 from server.deps import MAX_PAGE, Config, Runs
 from server.routes.programs import check_length
@@ -72,7 +71,7 @@ def post_run(body: schemas.RunIn, runs: Runs, config: Config) -> dict[str, Any]:
         assert body.source is not None
         source = body.source
         check_length(source, config.max_program_chars)
-    program = parse_program(source, runs.kb)
+    program = runs.parse(source)
     return runs.submit(program, body.program_id, body.faults, body.seed, body.monitor, body.pace)
 
 
@@ -107,7 +106,7 @@ def cancel_run(run_id: str, runs: Runs) -> dict[str, Any]:
     return runs.cancel(run_id)
 
 
-EVENTS_PAGE = 500  # events read from the store at once, as a trace is sent
+EVENTS_PAGE = 32  # events read from the store at once, as a trace is sent (64 KiB each at most)
 
 
 @router.get("/{run_id}/trace", response_model=schemas.TraceOut, responses=NOT_FOUND)
@@ -128,14 +127,14 @@ def get_trace(
         seq, left, first = after, limit, True
         while left is None or left > 0:
             count = EVENTS_PAGE if left is None else min(EVENTS_PAGE, left)
-            texts = runs.store.event_texts(run_id, seq, count)
-            for text in texts:
+            rows = runs.store.event_rows(run_id, seq, count)
+            for _, _, text in rows:
                 yield text if first else "," + text
                 first = False
-            if len(texts) < count:
+            if len(rows) < count:
                 break
-            seq = int(json.loads(texts[-1])["seq"])
-            left = None if left is None else left - len(texts)
+            seq = rows[-1][0]
+            left = None if left is None else left - len(rows)
         yield "]}"
 
     return StreamingResponse(body(), media_type="application/json")
@@ -167,9 +166,8 @@ async def get_events(
             while batch is not None:
                 if not batch:
                     yield ": keep-alive\n\n"
-                for event in batch:
-                    data = json.dumps(event)
-                    yield f"id: {event['seq']}\nevent: {event['type']}\ndata: {data}\n\n"
+                for seq, kind, data in batch:  # each event as it is stored: made JSON once
+                    yield f"id: {seq}\nevent: {kind}\ndata: {data}\n\n"
                 batch = await anext(follower, None)
         finally:
             await follower.aclose()  # the follower is counted until then

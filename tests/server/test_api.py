@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import threading
+import time
 from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
 
+from bridge.errors import BusyError
 from server.main import create_app
+from server.services import Gate
 from sim.faults import FAULT_TYPES
 from tests.conftest import EXAMPLE, TWO_FIXTURES
 from tests.server.conftest import follow, settings_for
@@ -382,6 +386,46 @@ def test_too_many_runs_waiting_is_429(tmp_path: Path) -> None:
         assert "max_pending_runs" in third.json()["detail"]
         for r in (first, second):
             follow(c, r.json()["id"])
+
+
+def test_programs_checked_a_few_at_a_time_the_rest_refused_naming_the_limit(
+    tmp_path: Path,
+) -> None:
+    config = settings_for(tmp_path, max_concurrent_checks=1, max_waiting_checks=0)
+    with TestClient(create_app(config)) as c:
+        body = {"source": EXAMPLE.read_text()}
+        with c.app.state.runs._checks.held():  # type: ignore[attr-defined]  # one under way
+            for r in (c.post("/programs", json={"name": "p", **body}), c.post("/runs", json=body)):
+                assert r.status_code == 429, r.text
+                assert "checking a program" in r.json()["detail"]
+                assert "max_waiting_checks" in r.json()["detail"]
+        assert c.post("/programs", json={"name": "p", **body}).status_code == 201
+        follow(c, c.post("/runs", json=body).json()["id"])
+
+
+def test_a_gate_lets_waiters_in_as_places_free_and_refuses_the_rest() -> None:
+    gate = Gate(1, 1, 30.0, "a test", "test_limits")
+    inside = threading.Event()
+
+    def wait_for_it() -> None:
+        with gate.held():
+            inside.set()
+
+    with gate.held():
+        waiter = threading.Thread(target=wait_for_it)
+        waiter.start()
+        deadline = time.monotonic() + 10
+        while gate._waiting == 0 and time.monotonic() < deadline:  # queued before the next
+            time.sleep(0.001)
+        assert gate._waiting == 1
+        with pytest.raises(BusyError, match=r"1 more waiting \(test_limits\)"), gate.held():
+            pass
+        assert not inside.is_set()
+    waiter.join(10)
+    assert inside.is_set()
+    brief = Gate(1, 1, 0.01, "a test", "test_limits")
+    with brief.held(), pytest.raises(BusyError, match=r"waited 0.01 s"), brief.held():
+        pass
 
 
 def test_health(client: TestClient) -> None:

@@ -33,7 +33,14 @@ ZONE = "frame(attack_zone)"  # first condition of each attacking rule: false in 
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
-    s = Server(tmp_path_factory.mktemp("costs"), env={"REPRISE_MAX_CONCURRENT_RUNS": "2"})
+    s = Server(
+        tmp_path_factory.mktemp("costs"),
+        env={
+            "REPRISE_MAX_CONCURRENT_RUNS": "2",
+            "REPRISE_MAX_PACED_SECONDS": "2",
+            "REPRISE_MAX_RULE_BOOK_CLAUSES": "6000",
+        },
+    )
     s.start()
     yield s
     s.stop()
@@ -349,3 +356,61 @@ def test_the_same_big_program_posted_again_and_again_is_stored_once(
     for _ in range(30):
         c.post("/programs", json={"name": "big", "source": source})
     assert len(ids) == 1 and data.stat().st_size - before < 200_000
+
+
+# -- many rules, each cheap and harmless alone --------------------------------------------
+
+
+def test_thousands_of_cheap_rules_that_read_every_reading_cost_what_they_cost_by_text(
+    c: httpx.Client, added: Added, plain: str
+) -> None:
+    # 4,950 rules that never conclude anything, 250 a text: a look's budget (10 inferences a
+    # clause) was past, and the blame fell on the text added last or a built-in rule
+    texts = [
+        added(
+            "\n".join(
+                f"sensor_rule(n{t}_{k}, if [gripper_width(W), W > 1] then n{t}_{k})."
+                for k in range(250)
+            )
+        )
+        for t in range(16)
+    ]
+    run = with_bystander(c, plain, lambda: ran(c, plain))  # within a look's budget, each
+    costs = c.get(f"/runs/{run['id']}").json()["costs"]["rules"]
+    assert {r["id"] for r in costs} == set(texts)  # counted by text, each its clauses
+    assert all(len(r["clauses"]) == 5 and r["inferences"] > 0 for r in costs)
+
+
+def test_the_rules_in_force_have_a_quota_of_clauses(
+    server: Server, c: httpx.Client, added: Added
+) -> None:
+    # (the corpus's server holds 6,000: REPRISE_MAX_RULE_BOOK_CLAUSES)
+    for t in range(12):
+        added("\n".join(f"knowing_that(q{t}_{k})." for k in range(500)))
+    refused = c.post("/rules", json={"text": "knowing_that(q_more)."})
+    assert refused.status_code == 507 and "max_rule_book_clauses" in refused.json()["detail"]
+    assert all(
+        r["origin"] == "builtin" or r["id"] in added.ids for r in c.get("/rules").json()
+    )  # nothing of the refused text stays
+
+
+def test_a_rule_added_and_removed_again_and_again_is_stored_once(
+    server: Server, c: httpx.Client
+) -> None:
+    text = "% " + "x" * 16000 + "\nknowing_that(attack_churn(X)) :- X > 1."
+    data = server.data_dir / "reprise.sqlite3"
+    before = data.stat().st_size
+    for _ in range(30):
+        rid = c.post("/rules", json={"text": text}).json()["id"]
+        assert c.delete(f"/rules/{rid}").status_code == 204
+    assert data.stat().st_size - before < 200_000  # 480 kB of text, kept once
+
+
+def test_a_paced_run_keeps_its_pace_only_so_long(c: httpx.Client, plain: str) -> None:
+    # a run of 900 s of simulated time at pace 0.5 held a worker for half an hour
+    r = c.post("/runs", json={"program_id": plain, "pace": 0.5}).json()
+    t0 = time.monotonic()
+    follow(c, r["id"])
+    took = time.monotonic() - t0
+    assert c.get(f"/runs/{r['id']}").json()["status"] == "completed"
+    assert took < 10  # 2 s at its pace (REPRISE_MAX_PACED_SECONDS), then at full speed: not 14 s
