@@ -54,7 +54,8 @@ class Meter:
     inferences: int = 0
     seconds: float = 0.0
     calls: int = 0
-    look_inferences: int = 0  # the most one look took
+    looks: int = 0  # the looks that ended within their budget
+    look_inferences: int = 0  # the most one of those took
     look_seconds: float = 0.0
 
 
@@ -135,7 +136,8 @@ class KnowledgeBase:
             meter.inferences += spent
             meter.seconds += seconds
             meter.calls += 1
-            if budget == "look":
+            if budget == "look" and answer.get("Err") == "none":
+                meter.looks += 1
                 meter.look_inferences = max(meter.look_inferences, spent)
                 meter.look_seconds = max(meter.look_seconds, seconds)
         if not answer.get("truth"):

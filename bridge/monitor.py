@@ -334,8 +334,10 @@ class Monitor:
                 if e.rule is not None and str(e.rule.get("limit", "")).startswith("look_"):
                     meter = self.kb.meter()  # how much more than usual
                     reason += (
-                        f" (the run's looks before took at most {meter.look_inferences:,} "
-                        f"inferences, {meter.look_seconds * 1000:.1f} ms)"
+                        f" (the run's {meter.looks:,} looks before took at most "
+                        f"{meter.look_inferences:,} inferences, {meter.look_seconds * 1000:.1f} ms)"
+                        if meter.looks
+                        else " (the run's first look)"
                     )
                 world.hold()
                 if e.rule is not None:

@@ -59,7 +59,7 @@
 :- use_module(vocabulary, [vocabulary/4, rule_spent/3, forget_spent/1, depth_within/2]).
 :- use_module(language, [syntax_table/1, program_terms/4, check_program/3,
                          normal_instruction/3, instruction_text/2]).
-:- use_module(sensing, [readings_terms/2, interpret/4, interpret/5, sensor_watch/4,
+:- use_module(sensing, [readings_terms/2, interpret/4, interpret/5, sensor_watch/5,
                         sensor_strata/1 as strata]).
 :- use_module(watch, [guards/6]).
 :- use_module(shapes, [command_shape/2, steps_shape/2, fact_fits/2, finite/1]).
@@ -606,7 +606,7 @@ discrepancy(Run, Source, Target, Compared, Missing, Unexpected) :-
 %   force (look/3 says when they changed). While a step runs, the facts
 %   about the watched attributes (watched_during/1) it does not change
 %   must stay as in InitialModel. The watch holds those facts, the sensor
-%   rules that decide them (kb_sensing:sensor_watch/4: found from the
+%   rules that decide them (kb_sensing:sensor_watch/5: found from the
 %   rules, so a rule added while the run goes on is watched from then on)
 %   and Sensors, the readings those rules read.
 watch(Run, Sensors) :-
@@ -622,7 +622,7 @@ watch_step(Run, Source, Index, Step, Sensors) :-
     watched_attributes(Step, Watched),
     model(Run, initial, Initial),
     remembered(Initial, Known),
-    sensor_watch(Watched, Known, Plan, Sensors),
+    sensor_watch(Run, Watched, Known, Plan, Sensors),
     include(about_one_of(Watched), Initial, Target),
     retractall(run_watch(Run, _)),
     retractall(run_unguarded(Run)),

@@ -7,7 +7,7 @@
             sensor_produces/2,      % ?Name/Arity, ?Position
             sensor_strata/1,        % -Strata:list
             sensor_rule_count/1,    % -N
-            sensor_watch/4,         % +Attributes:list, +Remembered:list, -Plan, -Sensors:list
+            sensor_watch/5,         % +Run, +Attributes:list, +Remembered:list, -Plan, -Sensors:list
             concluded/1,            % +Fact
             interpret/4,            % +Run, +Readings:list, +Remembered:list, -Facts:list
             interpret/5,            % +Run, +Plan, +Readings:list, +Remembered:list, -Facts:list
@@ -23,7 +23,7 @@
 :- use_module(library(assoc), [list_to_assoc/2, get_assoc/3]).
 :- use_module(library(yall), [(>>)/2, (>>)/3]).
 :- use_module(library(error), [domain_error/2]).
-:- use_module(world, [with_model/3]).
+:- use_module(world, [with_model/3, declared_frame/2]).
 :- use_module(models, [condition_reads/2, fact_attribute/2, fact_condition/1,
                         conditions_goal/2]).
 :- use_module(vocabulary, [enter_rule/2, leave_rule/1, user_rule/1, meter_rules/1,
@@ -34,7 +34,7 @@
 :- use_module(rules, []).
 
 :- dynamic
-           % The sensor rules, indexed for interpret/4 and sensor_watch/4:
+           % The sensor rules, indexed for interpret/4 and sensor_watch/5:
            sensor_rule_at/3,         % Position, Level (its stratum's), rule(...)
            sensor_position/2,        % Id, Position
            sensor_stratum/2,         % Level, Recursive
@@ -44,8 +44,9 @@
            sensor_needs/2,           % Position, Positions of the rules it reads the conclusions of
            sensor_reads/2,           % Position, the keys of the raw readings it reads
            sensor_requires/2,        % Position, the remembered facts it cannot apply without
-           sensor_trigger/2,         % Key, Position: it reads a raw reading like Key (reading_key/2)
-           sensor_untriggered/1,     % Position: it reads no raw reading for sure
+           sensor_scope/2,           % Position, Frame: it applies only in runs that declare Frame
+           sensor_trigger/3,         % Scope, Key, Position: it reads a raw reading like Key (reading_key/2)
+           sensor_untriggered/2,     % Scope, Position: it reads no raw reading for sure
            sensor_rules_held/1.      % N: how many there are
 
 /** <module> From raw sensor readings to model facts
@@ -57,10 +58,13 @@ CurrentModel.
 
 The rules are indexed by what they conclude, what they read and the first
 raw reading they need: interpret/4 applies only the rules that can apply
-to the readings there are, and sensor_watch/4 finds the few rules that
+to the readings there are, and sensor_watch/5 finds the few rules that
 decide the facts a step must keep, and the sensors they read (what the
-monitor tests at every physics step, with kb_watch's guards). Rules that
-no rule reads are added and removed without ordering every rule again.
+monitor tests at every physics step, with kb_watch's guards). A rule whose
+conditions name a frame, `frame(Name)`, is indexed by it too: only the
+runs whose programs declare Name go through it, so a rule scoped to its
+author's program costs no one else anything. Rules that no rule reads are
+added and removed without ordering every rule again.
 
 Sensor rules are evaluated in strata, so that every rule sees all there
 is to see of what it asks about: a rule that reads a fact comes after
@@ -104,7 +108,7 @@ reading(part_pose(_, _, _), parts).
 %   Readings has `touching` (finger names), `gripper_width`,
 %   `gripper_target`, `arm_position` ([X,Y,Z]) and `parts` (a list of
 %   [Name, X, Y, Z, TiltDegrees] from the part sensor), or some of them
-%   (those a watch reads, sensor_watch/3).
+%   (those a watch reads, sensor_watch/5).
 readings_terms(R, Terms) :-
     findall(finger_touch(F),
             ( get_dict(touching, R, Names), member(S, Names), atom_string(F, S) ),
@@ -215,8 +219,9 @@ index_entry(sensor_reader(_, P), P).
 index_entry(sensor_needs(P, _), P).
 index_entry(sensor_reads(P, _), P).
 index_entry(sensor_requires(P, _), P).
-index_entry(sensor_trigger(_, P), P).
-index_entry(sensor_untriggered(P), P).
+index_entry(sensor_scope(P, _), P).
+index_entry(sensor_trigger(_, _, P), P).
+index_entry(sensor_untriggered(_, P), P).
 
 % A stratum recurses when one of its rules reads one at its place or after.
 recursive_again(L) :-
@@ -276,11 +281,31 @@ index_requires(Pos) :-
     sensor_rule_at(Pos, _, rule(_, _, _, Data, _, _)),
     include(remembered_fact, Data, Required),
     assertz(sensor_requires(Pos, Required)),
+    (   scope(Data, Frame)
+    ->  assertz(sensor_scope(Pos, Frame)),
+        Scope = Frame
+    ;   Scope = '$all'
+    ),
     (   member(C, Data), fact_condition(C), reading(C), \+ concluded(C)
     ->  reading_key(C, Trigger),
-        assertz(sensor_trigger(Trigger, Pos))
-    ;   assertz(sensor_untriggered(Pos))
+        assertz(sensor_trigger(Scope, Trigger, Pos))
+    ;   assertz(sensor_untriggered(Scope, Pos))
     ).
+
+% A rule whose conditions name a frame, frame(Name), applies only in the
+% runs whose programs declare Name: other runs never go through it (a rule
+% scoped to its author's program costs no one else anything).
+scope(Data, Frame) :-
+    member(C, Data), nonvar(C), C = frame(Frame), atom(Frame), !.
+
+% The scopes of the rules that can apply in Run: every run's, and each
+% frame it declares (the index is by scope first).
+run_scopes(Run, ['$all'|Frames]) :-
+    findall(F, declared_frame(Run, F), Frames).
+
+% The rule at P can apply in Run: it has no scope, or Run declares its frame.
+in_scope(Run, P) :-
+    (   sensor_scope(P, F) -> declared_frame(Run, F) ; true ).
 
 % By name and arity, as the strata are made (a conclusion is a pattern).
 conclusion_key(C, N/A) :- functor(C, N, A).
@@ -295,14 +320,15 @@ reading_key(R, F/A-K) :-
     functor(R, F, A),
     (   A > 0, arg(1, R, X), atomic(X) -> K = X ; K = '$any' ).
 
-% The rules that can apply to Readings: those that read no raw reading for
-% sure, and those whose first raw reading is like one of Readings (the
-% sensor rules indexed by the readings they use).
-applicable(Readings, Positions) :-
-    findall(P, sensor_untriggered(P), Untriggered),
-    findall(P, ( member(R, Readings), reading_key(R, F/A-K),
-                 (   sensor_trigger(F/A-K, P)
-                 ;   K \== '$any', sensor_trigger(F/A-'$any', P)
+% The rules that can apply to Readings in Run: of those in its scopes, the
+% ones that read no raw reading for sure, and those whose first raw reading
+% is like one of Readings (the sensor rules indexed by the readings they use).
+applicable(Run, Readings, Positions) :-
+    run_scopes(Run, Scopes),
+    findall(P, ( member(S, Scopes), sensor_untriggered(S, P) ), Untriggered),
+    findall(P, ( member(S, Scopes), member(R, Readings), reading_key(R, F/A-K),
+                 (   sensor_trigger(S, F/A-K, P)
+                 ;   K \== '$any', sensor_trigger(S, F/A-'$any', P)
                  ) ),
             Triggered),
     append(Untriggered, Triggered, Ps0),
@@ -338,10 +364,10 @@ concluded(Fact) :-
 reads_sensor(F, K) :- var(F), !, reading(_, K).
 reads_sensor(F, K) :- reading(R, K), \+ F \= R.
 
-%!  sensor_watch(+Attributes:list, +Remembered:list, -Plan, -Sensors:list) is det.
+%!  sensor_watch(+Run, +Attributes:list, +Remembered:list, -Plan, -Sensors:list) is det.
 %
-%   What decides the facts about Attributes, given the Remembered facts of
-%   the model: the sensor rules that can conclude one, and the rules whose
+%   What decides the facts about Attributes in Run, given the Remembered
+%   facts of the model: the sensor rules in its scopes that can conclude one, and the rules whose
 %   conclusions those read, and so on (found through the index, never by
 %   going through every rule), leaving out the rules that need a
 %   remembered fact that is not there (`part_placed(P, At)` before any part
@@ -349,26 +375,27 @@ reads_sensor(F, K) :- reading(R, K), \+ F \= R.
 %   Remembered it concludes about Attributes what interpret/4 concludes.
 %   Sensors are the keys of the raw readings these rules read
 %   (readings_terms/2): what must be read to apply them.
-sensor_watch(Attributes, Remembered, Plan, Sensors) :-
+sensor_watch(Run, Attributes, Remembered, Plan, Sensors) :-
     findall(P, ( ( member(A, Attributes) ; A = '$any' ), sensor_concludes(A, P),
-                 can_apply(Remembered, P) ),
+                 can_apply(Run-Remembered, P) ),
             Ps0),
     sort(Ps0, Ps1),
-    needed(Ps1, Remembered, Ps1, Ps),
+    needed(Ps1, Run-Remembered, Ps1, Ps),
     plan_of(Ps, Plan),
     findall(K, ( member(P, Ps), sensor_reads(P, Ks), member(K, Ks) ), K0),
     sort(K0, Sensors).
 
 needed([], _, Seen, Seen).
-needed([P|Ps], Remembered, Seen0, Seen) :-
+needed([P|Ps], Known, Seen0, Seen) :-
     sensor_needs(P, Qs0),
-    include(can_apply(Remembered), Qs0, Qs),
+    include(can_apply(Known), Qs0, Qs),
     ord_subtract(Qs, Seen0, New),
     ord_union(Seen0, New, Seen1),
     append(Ps, New, Work),
-    needed(Work, Remembered, Seen1, Seen).
+    needed(Work, Known, Seen1, Seen).
 
-can_apply(Remembered, P) :-
+can_apply(Run-Remembered, P) :-
+    in_scope(Run, P),
     sensor_requires(P, Required),
     forall(member(F, Required), \+ \+ memberchk(F, Remembered)).
 
@@ -389,13 +416,13 @@ sensor_strata(Strata) :-
 %   see the Remembered facts of the model too (where a part was put, say),
 %   as they see the readings: to read, not to conclude.
 interpret(Run, Readings, Remembered, Facts) :-
-    applicable(Readings, Positions),
+    applicable(Run, Readings, Positions),
     plan_of(Positions, Plan),
     interpret(Run, Plan, Readings, Remembered, Facts).
 
 %!  interpret(+Run, +Plan, +Readings:list, +Remembered:list, -Facts:list) is det.
 %
-%   As interpret/4, applying the rules of Plan (from sensor_watch/4).
+%   As interpret/4, applying the rules of Plan (from sensor_watch/5).
 interpret(Run, Plan, Readings0, Remembered, Facts) :-
     nb_setval(reprise_user_facts, facts(0, 0)),
     append(Readings0, Remembered, Readings),

@@ -105,12 +105,12 @@ test(a_rule_nothing_reads_is_taken_out_leaving_the_rest_as_ordering_all_would,
     Ordered == Before,
     readings([], 0.08, 0.08, [0.3, 0, 0.4], Facts),
     \+ memberchk(t_open_wide, Facts).
-test(the_watch_leaves_out_rules_that_need_a_fact_not_there) :-
-    sensor_watch([part_misplaced], [], _, Nothing),
+test(the_watch_leaves_out_rules_that_need_a_fact_not_there, [setup(setup), cleanup(cleanup)]) :-
+    sensor_watch(r_sense, [part_misplaced], [], _, Nothing),
     Nothing == [],
-    sensor_watch([part_misplaced], [part_placed(cube1, pickup)], _, Sensors),
+    sensor_watch(r_sense, [part_misplaced], [part_placed(cube1, pickup)], _, Sensors),
     Sensors == [parts],
-    sensor_watch([object_held, clear_hand], [], _, Hand),
+    sensor_watch(r_sense, [object_held, clear_hand], [], _, Hand),
     Hand == [gripper_target, gripper_width, touching].
 test(a_rule_is_applied_only_to_readings_it_can_use,
      [setup(setup), cleanup((cleanup, kb_rulebase:remove_origin(t_inert, 0, _)))]) :-
@@ -118,8 +118,8 @@ test(a_rule_is_applied_only_to_readings_it_can_use,
                                t_inert, 0, _, none),
     once(kb_sensing:sensor_rule_at(P, _, rule(_, t_inert, _, _, _, _))),
     readings_terms(_{touching: ["left"], gripper_width: 0.05}, Rs),
-    kb_sensing:applicable(Rs, Ps), \+ memberchk(P, Ps),
-    kb_sensing:applicable([finger_touch(t_nowhere)|Rs], Ps2), memberchk(P, Ps2),
+    kb_sensing:applicable(r_sense, Rs, Ps), \+ memberchk(P, Ps),
+    kb_sensing:applicable(r_sense, [finger_touch(t_nowhere)|Rs], Ps2), memberchk(P, Ps2),
     interpret(r_sense, [finger_touch(t_nowhere)|Rs], [], Facts),
     memberchk(t_never, Facts).
 
@@ -131,5 +131,24 @@ test(a_fact_like_a_reading_that_a_rule_concludes_is_read_as_concluded,
     readings([], 0.005, 0.0, [0.3, 0, 0.4], Facts),
     memberchk(touch_sensor_triggered, Facts),    % the built-in touch rule, applied
     memberchk(object_held, Facts).
+
+test(a_rule_that_names_a_frame_is_gone_through_only_in_runs_that_declare_it,
+     [setup(setup), cleanup((cleanup, forget_world(r_zone),
+                             kb_rulebase:remove_origin(t_zone, 0, _)))]) :-
+    kb_rulebase:add_rules_text("sensor_rule(t_zoned, if [gripper_width(W), frame(t_zone), W > 0] then t_in_zone).
+                                sensor_rule(t_zoned_held, if [frame(t_zone), clear_hand] then t_zone_clear).",
+                               t_zone, 0, _, none),
+    declare_world(r_zone, [frame(t_zone, xyz(0.3, 0, 0.4))]),
+    findall(P, ( member(N, [t_zoned, t_zoned_held]),
+                 kb_sensing:sensor_rule_at(P, _, rule(_, N, _, _, _, _)) ), Zoned),
+    Zoned = [_, _],
+    readings_terms(_{touching: [], gripper_width: 0.05}, Rs),
+    kb_sensing:applicable(r_sense, Rs, Ps), \+ ( member(P, Zoned), memberchk(P, Ps) ),
+    kb_sensing:applicable(r_zone, Rs, InZone), forall(member(P, Zoned), memberchk(P, InZone)),
+    interpret(r_zone, Rs, [], Facts), memberchk(t_in_zone, Facts),
+    sensor_watch(r_sense, [t_zone_clear], [], Plan, _),
+    \+ sub_term(rule(_, t_zoned_held, _, _, _, _), Plan),
+    sensor_watch(r_zone, [t_zone_clear], [], ZonePlan, _),
+    sub_term(rule(_, t_zoned_held, _, _, _, _), ZonePlan).
 
 :- end_tests(kb_sensing).

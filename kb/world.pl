@@ -6,6 +6,7 @@
             holds/1,                % ?Fact
             current_run/1,          % -Run
             frame/1,                % ?Frame
+            declared_frame/2,       % +Run, ?Frame
             position/2,             % +Place, -Position:xyz(X,Y,Z)
             normal_place/2,         % +Place, -Place
             dist/3,                 % +Place1, +Place2, -Distance

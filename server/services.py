@@ -188,14 +188,10 @@ class RuleBook:
                     self.kb.remove_rules(rule_id, before, budget="apply")
                 raise
             clauses = self._clauses(rule_id)
-            held = self.store.rule_clause_count()
-            if held + len(clauses) > self.settings.max_rule_book_clauses:
+            over = self._over_quota(clauses)
+            if over is not None:
                 self.kb.remove_rules(rule_id, before, budget="apply")
-                raise QuotaError(
-                    f"the rules in force have {held:,} clauses; {len(clauses):,} more would pass "
-                    f"max_rule_book_clauses ({self.settings.max_rule_book_clauses:,}): every "
-                    "worker holds them all, and restarts with them"
-                )
+                raise QuotaError(over)
             rule = {
                 "id": rule_id,
                 "text": text,
@@ -311,6 +307,26 @@ class RuleBook:
         if found is None:
             raise NotFoundError(f"no rule set version {version} (the newest is {self.version()})")
         return found
+
+    def _over_quota(self, clauses: list[dict[str, Any]]) -> str | None:
+        """Why adding ``clauses`` would take the rules in force past their quota, or None."""
+        held = self.store.rule_clause_count()
+        if held + len(clauses) > self.settings.max_rule_book_clauses:
+            return (
+                f"the rules in force have {held:,} clauses; {len(clauses):,} more would pass "
+                f"max_rule_book_clauses ({self.settings.max_rule_book_clauses:,}): every "
+                "worker holds them all, and restarts with them"
+            )
+        sensing = sum(c["kind"] == "sensor_rule" for c in clauses)
+        held = self.store.rule_clause_count("sensor_rule") if sensing else 0
+        if held + sensing > self.settings.max_rule_book_sensor_rules:
+            return (
+                f"the rules in force have {held:,} sensor rules added; {sensing:,} more would "
+                f"pass max_rule_book_sensor_rules ({self.settings.max_rule_book_sensor_rules:,})"
+                ": every look at the sensors of every run goes through those that apply to it "
+                "(a rule that names a frame, frame(Name), applies only in runs that declare it)"
+            )
+        return None
 
     def _clauses(self, rule_id: str) -> list[dict[str, Any]]:
         return [c_summary(c) for c in self.kb.rules(rule_id)]

@@ -169,6 +169,14 @@ class Settings(BaseSettings):
         "holds them all and loads them as it starts; 20,000 load in seconds and keep a look's "
         "budget within reach (the knowledge base itself takes up to max_added_clauses).",
     )
+    max_rule_book_sensor_rules: int = Field(
+        default=2_000,
+        ge=0,
+        description="Sensor rules users may add in all (507 beyond): a look at the sensors "
+        "goes through every one that applies to its run (about 15 us each: 2,000 add 30 ms to "
+        "each of a run's dozen full looks, within a look's budget on a machine four times "
+        "slower); a rule that names a frame, frame(Name), applies only in runs that declare it.",
+    )
     max_data_bytes: int = Field(
         default=8 * 2**30,
         ge=2**20,

@@ -617,11 +617,12 @@ class Store:
         )
         return dict(rows[0]) | {"clauses": json.loads(rows[0]["clauses"])} if rows else None
 
-    def rule_clause_count(self) -> int:
-        """Clauses of the rules in force, all together."""
+    def rule_clause_count(self, kind: str | None = None) -> int:
+        """Clauses of the rules in force, all together, or those of one ``kind``."""
         rows = self._exec(
-            "SELECT COALESCE(SUM(json_array_length(clauses)), 0) AS n FROM rules"
-            " WHERE deleted IS NULL"
+            "SELECT COUNT(*) AS n FROM rules, json_each(rules.clauses) AS c"
+            " WHERE deleted IS NULL AND (? IS NULL OR json_extract(c.value, '$.kind') = ?)",
+            (kind, kind),
         )
         return int(rows[0]["n"])
 

@@ -318,7 +318,7 @@ def test_a_look_past_its_budget_fails_the_run_at_once_naming_the_rule(
     assert r.status == "failed" and r.reason is not None
     assert "monitoring too slow: one look at the sensors was cut off after" in r.reason
     assert f"in rule {origin} (knowing_that test_costly_4000000/1)" in r.reason
-    assert "the run's looks before took at most" in r.reason
+    assert "the run's first look)" in r.reason, r.reason  # no looks before it to compare
     (cut,) = of_type(r, "rule_cut_off")
     assert cut["id"] == origin and cut["limit"] == "look_inferences"
     assert cut["t"] < 1.5  # at the first look that runs it, not at the end

@@ -361,24 +361,41 @@ def test_the_same_big_program_posted_again_and_again_is_stored_once(
 # -- many rules, each cheap and harmless alone --------------------------------------------
 
 
+def cheap_rules(prefix: str, scope: str = "") -> str:
+    """200 sensor rules that read the gripper's width at every look and never conclude."""
+    return "\n".join(
+        f"sensor_rule({prefix}_{k}, if [{scope}gripper_width(W), W > 1] then {prefix}_{k})."
+        for k in range(200)
+    )
+
+
 def test_thousands_of_cheap_rules_that_read_every_reading_cost_what_they_cost_by_text(
     c: httpx.Client, added: Added, plain: str
 ) -> None:
     # 4,950 rules that never conclude anything, 250 a text: a look's budget (10 inferences a
-    # clause) was past, and the blame fell on the text added last or a built-in rule
-    texts = [
-        added(
-            "\n".join(
-                f"sensor_rule(n{t}_{k}, if [gripper_width(W), W > 1] then n{t}_{k})."
-                for k in range(250)
-            )
-        )
-        for t in range(16)
-    ]
+    # clause) was past, and the blame fell on the text added last or a built-in rule; 12,100
+    # (within the clauses' quota) cut off every run of everyone at its first look
+    texts = [added(cheap_rules(f"n{t}")) for t in range(10)]  # 2,000: the quota
+    refused = c.post("/rules", json={"text": cheap_rules("n_more")})
+    assert refused.status_code == 507, refused.text
+    assert "max_rule_book_sensor_rules (2,000)" in refused.json()["detail"]
     run = with_bystander(c, plain, lambda: ran(c, plain))  # within a look's budget, each
     costs = c.get(f"/runs/{run['id']}").json()["costs"]["rules"]
     assert {r["id"] for r in costs} == set(texts)  # counted by text, each its clauses
-    assert all(len(r["clauses"]) == 5 and r["inferences"] > 0 for r in costs)
+    assert all(len(r["clauses"]) == 5 and r["inferences"] > 0 for r in costs)  # the costliest
+
+
+def test_rules_that_name_their_authors_frame_are_never_gone_through_in_others_runs(
+    c: httpx.Client, added: Added, plain: str, attacker: str
+) -> None:
+    # 12,100 rules whose first condition failed in others' runs still cost each of those
+    # runs ~15 us a rule at every full look: past 0.25 s a look at 10,000
+    texts = [added(cheap_rules(f"z{t}", scope=ZONE + ", ")) for t in range(10)]
+    run = with_bystander(c, plain, lambda: ran(c, attacker))
+    assert run["status"] == "completed"
+    assert {r["id"] for r in run["costs"]["rules"]} == set(texts)  # its author's run pays
+    other = ran(c, plain)
+    assert other["status"] == "completed" and other["costs"]["rules"] == []  # the rest nothing
 
 
 def test_the_rules_in_force_have_a_quota_of_clauses(
