@@ -77,7 +77,10 @@ def main() -> None:
             f"{goal[:58]:58}  {stopper}: {said}"
         )
     print(f"worst time over the limit: {max(0.0, worst_over):.3f} s")
-    look = float(kb.setting("max_seconds_per_look"))
+    rules = sum(len(stratum) for stratum in kb.sensor_strata())
+    look = float(kb.setting("max_seconds_per_look")) + rules * float(
+        kb.setting("max_seconds_per_look_rule")
+    )
     worst_look = 0.0
     for goal, _ in GOALS[1:]:
         for _ in range(n):
@@ -87,7 +90,8 @@ def main() -> None:
             worst_look = max(worst_look, time.perf_counter() - start - look)
     kb.end_run(run)
     print(
-        f"the same goals as looks: worst time over max_seconds_per_look ({look} s): "
+        f"the same goals as looks: worst time over max_seconds_per_look and "
+        f"max_seconds_per_look_rule for {rules} sensor rules ({look:.4f} s): "
         f"{max(0.0, worst_look):.3f} s"
     )
     budgets(kb)

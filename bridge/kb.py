@@ -47,13 +47,14 @@ BUDGETS = ("call", "look", "apply")
 @dataclass
 class Meter:
     """What the calls of one thread into the knowledge base have cost since
-    :meth:`KnowledgeBase.reset_meter`: ``inferences`` and wall ``seconds`` of them all, and
-    the most one look at the sensors took (a run's budget is held against these; rule
-    changes are not counted: they are nobody's run)."""
+    :meth:`KnowledgeBase.reset_meter`: ``inferences`` and wall ``seconds`` of them all, the
+    sensor rules their looks applied, and the most one look at the sensors took (a run's
+    budget is held against these; rule changes are not counted: they are nobody's run)."""
 
     inferences: int = 0
     seconds: float = 0.0
     calls: int = 0
+    rules_applied: int = 0  # sensor rules the looks applied, all together
     looks: int = 0  # the looks that ended within their budget
     look_inferences: int = 0  # the most one of those took
     look_seconds: float = 0.0
@@ -112,7 +113,8 @@ class KnowledgeBase:
         one was running."""
         assert budget in BUDGETS or re.fullmatch(r"check\(\d+\)", budget)
         janus = _janus()
-        # Only Err, Rule, Spent and R come back: every other variable of the goal is an input.
+        # Only Err, Rule, Spent, Applied and R come back: every other variable of the goal is
+        # an input.
         # what the added rules cost goes to the run's account (the Run input), kept in
         # Prolog by run, not by thread: janus may serve a thread from any engine
         account = "Run" if "Run" in inputs else "none"
@@ -120,6 +122,7 @@ class KnowledgeBase:
             f"catch((reprise:limited({budget}, reprise:{goal}, {account}, Spent),"
             " Err = none, Rule = none),"
             " _E, (reprise:error_info(_E, Err, Rule), Spent = 0)), (var(R) -> R = none ; true),"
+            " kb_sensing:rules_applied(Applied),"
             # a cyclic answer would crash the process as janus converts it (a rule can make
             # one): it is no answer
             " acyclic_term(R)"
@@ -136,6 +139,7 @@ class KnowledgeBase:
             meter.inferences += spent
             meter.seconds += seconds
             meter.calls += 1
+            meter.rules_applied += int(answer.get("Applied") or 0)
             if budget == "look" and answer.get("Err") == "none":
                 meter.looks += 1
                 meter.look_inferences = max(meter.look_inferences, spent)

@@ -94,46 +94,64 @@ class RunResult:
 
 @dataclass(frozen=True)
 class RunBudget:
-    """What a run may spend in the knowledge base, for its simulated time: an allowance
-    and so much more per simulated second, in inferences (the same run again spends the
-    same, but for a few in a fresh worker: it stops where it stopped, on any machine) and
-    in wall seconds (the backstop: costs that are not inferences, or a machine too slow
-    for the rules). Named in kb/settings.pl."""
+    """What a run may spend in the knowledge base, for its simulated time: an allowance,
+    so much more per simulated second, and a look's share for each sensor rule its looks
+    applied (many cheap rules make a run slower, never stop it), in inferences (the same
+    run again spends the same, but for a few in a fresh worker: it stops where it stopped,
+    on any machine) and in wall seconds (the backstop: costs that are not inferences, or a
+    machine too slow for the rules). Named in kb/settings.pl."""
 
     inference_allowance: int
     inferences_per_second: int
+    inferences_per_rule: int
     seconds_allowance: float
     seconds_per_second: float
+    seconds_per_rule: float
 
     @classmethod
     def of(cls, kb: KnowledgeBase) -> RunBudget:
         return cls(
             int(kb.setting("run_inference_allowance")),
             int(kb.setting("max_inferences_per_run_second")),
+            int(kb.setting("max_inferences_per_look_rule")),
             float(kb.setting("run_seconds_allowance")),
             float(kb.setting("max_knowledge_seconds_per_run_second")),
+            float(kb.setting("max_seconds_per_look_rule")),
         )
 
     def overrun(self, meter: Meter, simulated: float) -> _OverBudget | None:
         """Why the run has spent more than it may after ``simulated`` seconds of simulated
         time, or None."""
-        inferences = self.inference_allowance + self.inferences_per_second * simulated
+        applied = meter.rules_applied
+        inferences = (
+            self.inference_allowance
+            + self.inferences_per_second * simulated
+            + self.inferences_per_rule * applied
+        )
         if meter.inferences > inferences:
             return _OverBudget(
                 "run_inferences",
                 f"monitoring too slow: the run spent {meter.inferences:,} inferences in the "
                 f"knowledge base in {simulated:.1f} s of simulated time, past its budget of "
-                f"{int(inferences):,} (run_inference_allowance, max_inferences_per_run_second)",
+                f"{int(inferences):,} (run_inference_allowance, max_inferences_per_run_second; "
+                f"max_inferences_per_look_rule for each of the {applied:,} sensor rules its "
+                "looks applied)",
                 meter.inferences,
                 int(inferences),
             )
-        seconds = self.seconds_allowance + self.seconds_per_second * simulated
+        seconds = (
+            self.seconds_allowance
+            + self.seconds_per_second * simulated
+            + self.seconds_per_rule * applied
+        )
         if meter.seconds > seconds:
             return _OverBudget(
                 "run_time",
                 f"monitoring too slow: the run spent {meter.seconds:.1f} s in the knowledge "
                 f"base in {simulated:.1f} s of simulated time, past its budget of "
-                f"{seconds:.1f} s (run_seconds_allowance, max_knowledge_seconds_per_run_second)",
+                f"{seconds:.1f} s (run_seconds_allowance, max_knowledge_seconds_per_run_second; "
+                f"max_seconds_per_look_rule for each of the {applied:,} sensor rules its looks "
+                "applied)",
                 round(meter.seconds, 3),
                 round(seconds, 3),
             )

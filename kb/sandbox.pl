@@ -140,8 +140,9 @@ limited(Goal) :-
 %   Calls Goal once, within Budget: `call` (max_inferences_per_call and
 %   max_inferences_per_rule for each clause in the knowledge base,
 %   max_seconds_per_call), `look`, one look at the sensors
-%   (max_inferences_per_look and max_inferences_per_look_rule for each
-%   sensor rule, max_seconds_per_look), `apply`, a rule change the service
+%   (max_inferences_per_look and max_seconds_per_look, and
+%   max_inferences_per_look_rule and max_seconds_per_look_rule for each
+%   sensor rule in force), `apply`, a rule change the service
 %   has checked, applied by a worker (ten calls' inferences,
 %   max_seconds_per_rule_change), or check(N), following a program of N
 %   instructions before it runs (a look's inferences and
@@ -172,6 +173,7 @@ limited_(Budget, Goal, Spent) :-
     thread_limits,
     b_setval(reprise_limited, true),
     forget_rules,
+    nb_setval(reprise_rules_applied, 0),
     statistics(inferences, I0),
     catch(catch(setup_call_cleanup(
                     alarm(Seconds, time_up, Alarm, [remove(false)]),
@@ -196,7 +198,10 @@ budget(call, Inferences, Seconds) :-
     kb_setting(max_seconds_per_call, Seconds).
 budget(look, Inferences, Seconds) :-
     look_inferences(Inferences),
-    kb_setting(max_seconds_per_look, Seconds).
+    kb_setting(max_seconds_per_look, Base),
+    kb_setting(max_seconds_per_look_rule, PerRule),
+    kb_sensing:sensor_rule_count(Rules),
+    Seconds is Base + PerRule * Rules.
 budget(apply, Inferences, Seconds) :-
     inference_limit(max_inferences_per_call, max_inferences_per_rule, Call),
     Inferences is 10 * Call,

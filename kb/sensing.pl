@@ -7,6 +7,7 @@
             sensor_produces/2,      % ?Name/Arity, ?Position
             sensor_strata/1,        % -Strata:list
             sensor_rule_count/1,    % -N
+            rules_applied/1,        % -N
             sensor_watch/5,         % +Run, +Attributes:list, +Remembered:list, -Plan, -Sensors:list
             concluded/1,            % +Fact
             interpret/4,            % +Run, +Readings:list, +Remembered:list, -Facts:list
@@ -425,11 +426,30 @@ interpret(Run, Readings, Remembered, Facts) :-
 %   As interpret/4, applying the rules of Plan (from sensor_watch/5).
 interpret(Run, Plan, Readings0, Remembered, Facts) :-
     nb_setval(reprise_user_facts, facts(0, 0)),
+    applied(Plan),
     append(Readings0, Remembered, Readings),
     kb_setting(max_facts_per_rule, Max),
     apply_strata(apply_sensor_rule(Run, Readings, Max), Plan, []-Readings, Concluded-_),
     keysort(Concluded, Sorted),
     pairs_values(Sorted, Facts).
+
+% The rules of Plan are counted as applied, in the call under way (a run's
+% budget grows with them: kb_sandbox:limited/4, rules_applied/1).
+applied(Plan) :-
+    rules_applied(A0),
+    foldl(stratum_size, Plan, A0, A),
+    nb_setval(reprise_rules_applied, A).
+
+stratum_size(stratum(_, Rules), N0, N) :-
+    length(Rules, L),
+    N is N0 + L.
+
+%!  rules_applied(-N) is det.
+%
+%   The sensor rules the looks of the call under way (or the last one)
+%   applied, all together.
+rules_applied(N) :-
+    (   nb_current(reprise_rules_applied, N0) -> N = N0 ; N = 0 ).
 
 %!  apply_strata(:Apply, +Plan, +State0, -State) is det.
 %

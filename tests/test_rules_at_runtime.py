@@ -325,6 +325,28 @@ def test_a_look_past_its_budget_fails_the_run_at_once_naming_the_rule(
     assert r.events[-1]["type"] == "halted"
 
 
+def test_many_cheap_rules_make_a_run_slower_never_stop_it(kb: KnowledgeBase, added: Added) -> None:
+    # 2,000 rules (the service's quota) read at every full look, 100 inferences each: a
+    # program of quick instructions spent 43 M inferences in 22 s of simulated time, past a
+    # run's 32 M, and was stopped for rules that each cost what every rule costs
+    for t in range(2):
+        added(
+            "".join(
+                f"sensor_rule(test_cheap_{t}_{k}, if [gripper_width(W), W > 1] then "
+                f"test_cheap_{t}_{k}).\n"
+                for k in range(1000)
+            )
+        )
+    head = EXAMPLE.read_text().split("MOVE ARM TO above_pickup")[0]
+    program = parse_program(head + "OPEN HAND TO 0.08\n" * 200, kb)
+    r = Monitor(kb, program).run()
+    assert r.status == "completed", r.reason
+    meter = kb.meter()
+    simulated = r.events[-1]["t"]
+    assert meter.rules_applied > 200 * 2000  # every full look went through them all
+    assert meter.inferences > 10_000_000 + 1_000_000 * simulated  # past a run's own budget
+
+
 def test_a_run_past_its_budget_stops_naming_the_rules_that_took_it(
     kb: KnowledgeBase, added: Added
 ) -> None:
@@ -334,7 +356,10 @@ def test_a_run_past_its_budget_stops_naming_the_rules_that_took_it(
     r = Monitor(kb, program).run()
     assert r.status == "failed" and r.reason is not None
     assert r.reason.startswith("monitoring too slow: the run spent ")
-    assert "(run_inference_allowance, max_inferences_per_run_second)" in r.reason
+    assert (
+        "(run_inference_allowance, max_inferences_per_run_second; max_inferences_per_look_rule"
+        in r.reason
+    )
     (cut,) = of_type(r, "rule_cut_off")
     assert cut["limit"] == "run_inferences" and cut["id"] == origin
     assert cut["name"] == "knowing_that test_costly_300000/1" and cut["share"] > 0.9
