@@ -30,13 +30,15 @@ from bridge.language import parse_program
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "feeder_pick_place.rp"
 
 
-def once(engine: str, workers: int, trials: list[campaign.Trial]) -> tuple[float, list[Any]]:
+def once(
+    engine: str, workers: int, trials: list[campaign.Trial], kb: KnowledgeBase
+) -> tuple[float, list[Any]]:
     """Seconds for the trials on a fresh executor (after a warm-up run per worker), and
     what each came to."""
     with campaign.executor(engine, workers, []) as pool:
-        campaign.run_trials(trials[:workers], ["full"], pool, workers)  # workers started
+        campaign.run_trials(trials[:workers], ["full"], pool, workers, kb)  # workers started
         start = time.perf_counter()
-        entries = campaign.run_trials(trials, ["full"], pool, 2 * workers)
+        entries = campaign.run_trials(trials, ["full"], pool, 2 * workers, kb)
         took = time.perf_counter() - start
     same = [(e["trial"], e["outcome"], e["reason"], e["detection"]) for e in entries]
     return took, same
@@ -58,7 +60,7 @@ def main() -> None:
     outcomes: dict[str, list[Any]] = {}
     for _ in range(args.rounds):  # taking turns: the VM's speed drifts over minutes
         for engine, workers in setups:
-            took, same = once(engine, workers, trials)
+            took, same = once(engine, workers, trials, kb)
             seconds[f"{engine}_{workers}"].append(took)
             outcomes.setdefault(f"{engine}_{workers}", same)
     per_minute = {k: round(60 * args.trials / statistics.median(v), 1) for k, v in seconds.items()}

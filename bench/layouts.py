@@ -18,7 +18,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from bridge.campaign import OUTCOMES, judge
+from bridge.campaign import OUTCOMES
 from bridge.kb import KnowledgeBase
 from bridge.language import parse_program
 from bridge.monitor import Monitor
@@ -51,7 +51,7 @@ def main() -> None:
                     spec = f"{name}@{index}"
                     r = Monitor(kb, program, faults=[spec], seed=seed).run()
                     runs += 1
-                    outcome = judge(r.status, r.final_world)
+                    outcome = kb.verdict(r.status, r.final_world).outcome
                     row[outcome] += 1
                     if outcome == "silent":
                         rel = path.relative_to(ROOT)

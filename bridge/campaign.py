@@ -8,13 +8,15 @@ whatever the number of trials, the executor or the order runs finish in.
 
 Each trial is run on the executor (``bridge/executor.py``, local worker
 processes or Ray) and judged by the simulator's ground truth, never by
-what the run says of itself:
+what the run says of itself, as a single run of its command is
+(``kb/verdict.pl``, the one judge):
 
 =========  ================================================================
-placed     completed, and every fixture of the program has a part on it
+placed     completed, every fixture the program means to fill has a part on
+           it, and the hand holds a part exactly when the program ends so
 halted     stopped safely, saying why
 failed     the knowledge base could not decide, or the worker failed
-silent     completed, but a fixture is empty: the worst bug
+silent     completed, but the ground truth belies it: the worst bug
 =========  ================================================================
 
 With ``--monitor all`` every trial is run under ``full``, ``pre`` and
@@ -39,7 +41,7 @@ import numpy as np
 
 from bridge.errors import CampaignError, FaultSpecError, ProgramError
 from bridge.executor import Executor, Limits
-from bridge.kb import KnowledgeBase
+from bridge.kb import KnowledgeBase, Verdict
 from bridge.language import Declaration, Program, layout_of, parse_program
 from bridge.monitor import MONITOR_MODES, rule_outcome
 from bridge.worker import Picture, RunJob
@@ -456,49 +458,6 @@ def _vector(v: Sequence[float]) -> str:
 # -- running and judging --------------------------------------------------
 
 
-def judge(
-    status: str, final_world: dict[str, Any] | None, meant: Sequence[str] | None = None
-) -> str:
-    """The outcome by ground truth: placed, halted, failed or silent (see the module doc).
-    ``meant``: the fixtures the program fills (every one, if not given)."""
-    if status == "completed":
-        fixtures = (final_world or {}).get("fixtures")
-        if not fixtures:
-            return "failed"  # no ground truth came back (or no fixture): nothing is claimed
-        wanted = fixtures if meant is None else meant
-        return "placed" if all(fixtures.get(f) for f in wanted) else "silent"
-    return "halted" if status == "halted" else "failed"
-
-
-def belied(status: str, final_world: dict[str, Any] | None) -> str | None:
-    """Why the simulator's ground truth belies a run that says it completed, or None.
-
-    A single run has no fault-free run beside it (as a campaign has) to say what the
-    program leaves behind: its ``final_world`` says (``meant``, anticipated by the
-    knowledge base from InitialModel as the run starts) which fixtures lie under the
-    places where the program lets a part go, and whether the hand ends holding a part.
-    Any of those fixtures with no part resting on it, an empty hand meant to hold one,
-    or a part in a hand meant to be empty, is a silent failure, whatever the monitor did
-    or did not see.
-    """
-    meant = (final_world or {}).get("meant")
-    if status != "completed" or not final_world or meant is None:
-        return None
-    empty = [f for f in meant["fixtures"] if not final_world["fixtures"].get(f)]
-    why = []
-    if len(empty) == 1:
-        why.append(f"no part rests on the fixture {empty[0]}, where the program puts one")
-    elif empty:
-        why.append(
-            f"no part rests on the fixtures {', '.join(empty)}, where the program puts parts"
-        )
-    if meant["held"] and not final_world.get("held"):
-        why.append("the hand holds nothing, where the program ends holding a part")
-    if not meant["held"] and final_world.get("held"):
-        why.append(f"the hand still holds {final_world['held']}, where the program lets go")
-    return "; ".join(why) or None
-
-
 def reproduce_command(program_path: str, trial: Trial, mode: str, rules: Sequence[str]) -> str:
     """The ``reprise run`` command that runs the trial again, as it ran."""
     words = ["reprise", "run", program_path]
@@ -520,12 +479,12 @@ def summary(
     events: list[dict[str, Any]],
     final_world: dict[str, Any] | None,
     seconds: float,
-    meant: Sequence[str] | None = None,
+    verdict: Verdict,
     costs: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """What the report keeps of one run of a trial (its ``trials_detail`` entry);
-    ``meant``: the fixtures the program fills without a fault (see judge); ``costs``: what
-    it spent in the knowledge base (RunResult.costs)."""
+    """What the report keeps of one run of a trial (its ``trials_detail`` entry); its
+    ``verdict`` (KnowledgeBase.verdict); ``costs``: what it spent in the knowledge base
+    (RunResult.costs)."""
     fault = next((e for e in events if e["type"] == "fault_injected"), None)
     missed = next((e for e in events if e["type"] == "fault_missed"), None)
     # what the monitor noticed of the fault: the first discrepancy after it (in mode
@@ -563,7 +522,8 @@ def summary(
         "fault_type": trial.faults[0].partition("@")[0] if trial.faults else None,
         "instruction": struck,
         "variant": trial.variant,
-        "outcome": judge(status, final_world, meant),
+        "outcome": verdict.outcome,
+        "silent_failure": verdict.silent_failure,
         "status": status,
         "reason": reason,
         "fault_happened": fault is not None,
@@ -607,11 +567,11 @@ class _Runs:
         pool: Executor,
         window: int,
         on_done: Progress | None,
-        meant: Sequence[str] | None = None,
+        kb: KnowledgeBase,
     ) -> None:
         self.jobs = jobs
         self.pool = pool
-        self.meant = meant
+        self.kb = kb
         self.events: dict[str, list[dict[str, Any]]] = {rid: [] for rid in jobs}
         self.began: dict[str, float] = {}
         self.done: dict[str, dict[str, Any]] = {}
@@ -667,7 +627,8 @@ class _Runs:
         trial, mode = self.jobs[run_id]
         took = time.monotonic() - self.began.get(run_id, time.monotonic())
         events = self.events.pop(run_id)
-        entry = summary(trial, mode, status, reason, events, final_world, took, self.meant, costs)
+        verdict = self.kb.verdict(status, final_world)  # the single run's judge
+        entry = summary(trial, mode, status, reason, events, final_world, took, verdict, costs)
         with self.lock:
             counted = self.stopping is None
         if counted and self.on_done is not None:
@@ -688,14 +649,14 @@ def run_trials(
     modes: Sequence[str],
     pool: Executor,
     window: int,
+    kb: KnowledgeBase,
     on_done: Progress | None = None,
     stop: threading.Event | None = None,
-    meant: Sequence[str] | None = None,
 ) -> list[dict[str, Any]]:
     """Run every trial under every mode on the executor, ``window`` runs at a time (so
     that other runs given to the same executor are not held up behind the campaign);
-    the trials' entries, in trial order, judged against the fixtures ``meant`` (see
-    baseline).
+    the trials' entries, in trial order, each judged as a single run is
+    (KnowledgeBase.verdict: by what its own program means, the hand included).
 
     ``stop`` set (or Ctrl-C) ends the campaign early: the runs finished are kept, the
     runs under way are stopped safely and left out with those not begun.
@@ -707,7 +668,7 @@ def run_trials(
             )
     token = uuid.uuid4().hex[:12]  # run ids of this campaign alone, on a shared executor
     jobs = {f"campaign-{token}-{t.number}-{mode}": (t, mode) for t in trials for mode in modes}
-    runs = _Runs(jobs, pool, max(1, window), on_done, meant)
+    runs = _Runs(jobs, pool, max(1, window), on_done, kb)
     try:
         while not runs.all_done.wait(0.2):
             if stop is not None and stop.is_set():
@@ -721,7 +682,7 @@ def run_trials(
     return [done[rid] for rid in sorted(done, key=order.__getitem__)]
 
 
-def baseline(program: Program, pool: Executor) -> list[str]:
+def baseline(program: Program, pool: Executor, kb: KnowledgeBase) -> list[str]:
     """What the program meant: the fixtures it fills in a run without a fault (a
     fixture it declares and never fills is no trial's failure).
 
@@ -729,7 +690,7 @@ def baseline(program: Program, pool: Executor) -> list[str]:
         CampaignError: without a fault, the run does not complete, or fills no fixture.
     """
     trial = Trial(0, 0, (), None, program.source)
-    done = run_trials([trial], ["full"], pool, 1)
+    done = run_trials([trial], ["full"], pool, 1, kb)
     if not done:
         raise CampaignError("the campaign was stopped before its run without a fault")
     entry = done[0]

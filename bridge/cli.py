@@ -300,10 +300,8 @@ def _campaign(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> 
     with campaign.progress(total, enabled=sys.stderr.isatty()) as advance:
         started = time.monotonic()
         with campaign.executor(args.executor, workers, rules, args.address) as pool:
-            meta["fixtures_meant"] = meant = campaign.baseline(program, pool)
-            entries = campaign.run_trials(
-                trials, modes, pool, 2 * workers, on_done=advance, meant=meant
-            )
+            meta["fixtures_meant"] = campaign.baseline(program, pool, kb)
+            entries = campaign.run_trials(trials, modes, pool, 2 * workers, kb, on_done=advance)
     meta["seconds"] = round(time.monotonic() - started, 1)
     meta["interrupted"] = len(entries) < total
     by_number = {t.number: t for t in trials}
@@ -358,9 +356,15 @@ def _run(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> int:
         kb, program, faults=args.fault, seed=args.seed, mode=args.monitor, on_event=printer
     )
     result = monitor.run()
-    silent = campaign.belied(result.status, result.final_world)
+    verdict = kb.verdict(result.status, result.final_world)
+    silent = verdict.silent_failure
     if args.json:
-        print(json.dumps(result.as_json() | {"silent_failure": silent}, indent=2))
+        print(
+            json.dumps(
+                result.as_json() | {"outcome": verdict.outcome, "silent_failure": silent},
+                indent=2,
+            )
+        )
     else:
         world = result.final_world
         print(f"{result.status}" + (f": {result.reason}" if result.reason else ""))

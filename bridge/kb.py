@@ -60,6 +60,21 @@ class Meter:
     look_seconds: float = 0.0
 
 
+@dataclass(frozen=True)
+class Verdict:
+    """How a run ended by the ground truth (``kb/verdict.pl``): ``outcome`` placed, halted,
+    failed or silent, and for a silent one ``why``, the sentences that say how the ground
+    truth belies it."""
+
+    outcome: str
+    why: tuple[str, ...] = ()
+
+    @property
+    def silent_failure(self) -> str | None:
+        """Why a run that says it completed did not do what its program means, or None."""
+        return "; ".join(self.why) if self.outcome == "silent" else None
+
+
 _meters = threading.local()
 
 
@@ -317,13 +332,20 @@ class KnowledgeBase:
         found: dict[str, list[str]] = self._call("differences(Run, R)", Run=run)["R"]
         return found
 
-    def intended(self, run: str) -> dict[str, Any]:
+    def meant(self, run: str) -> dict[str, Any]:
         """What the program means to leave behind when every instruction does what it
-        should, followed from InitialModel (call it as the run starts): ``places``, where
-        it puts parts down (``frame``, ``at`` x, y, z), and ``held``, whether the hand
-        ends holding a part."""
-        intended: dict[str, Any] = self._call("intended(Run, R)", Run=run)["R"]
-        return intended
+        should, followed from InitialModel (call it as the run starts), for
+        :meth:`verdict`: ``fixtures``, those it fills, and ``held``, whether the hand ends
+        holding a part (``kb/verdict.pl``)."""
+        meant: dict[str, Any] = self._call("meant(Run, R)", Run=run)["R"]
+        return meant
+
+    def verdict(self, status: str, final_world: dict[str, Any] | None) -> Verdict:
+        """The verdict of a run that ended ``status`` leaving ``final_world`` (None: none
+        came back), by the ground truth: the one judge (``kb/verdict.pl``) of single runs,
+        campaign trials and reports."""
+        answer = self._call("verdict(S, W, R)", metered=False, S=status, W=final_world)["R"]
+        return Verdict(str(answer["outcome"]), tuple(str(w) for w in answer["why"]))
 
     def walk(
         self,

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import math
 import threading
 import uuid
 from collections.abc import Callable, Iterable, Iterator
@@ -51,7 +50,6 @@ from sim.world import CONTROL_STEPS, TIME_STEP, World
 
 MONITOR_MODES = ("full", "pre", "none")
 END_REST = 1.0  # s the world is watched at rest after the program's last step, before it is judged
-PLACE_TOLERANCE = 0.02  # m: a part is on the fixture when its centre is this close to the fixture's
 # A run stops after this much simulated time: the paper's program takes 10 s, a long one of a
 # few hundred instructions a few minutes; longer is a program (or a fault) that never ends.
 MAX_SIMULATED_SECONDS = 900.0
@@ -337,7 +335,7 @@ class Monitor:
                     self.program.kb_instructions(),
                     self._readings(),
                 )
-                self._meant = self._work_out_meant(world)  # None: not judged
+                self._meant = self._work_out_meant()  # None: not judged
                 self._run_program()
                 self._report_missed_faults()
                 self._emit("completed")
@@ -768,40 +766,28 @@ class Monitor:
                 f"{MAX_TRACE_CHARS:,} (MAX_TRACE_CHARS): stopped"
             )
 
-    def _work_out_meant(self, world: World) -> dict[str, Any] | None:
+    def _work_out_meant(self) -> dict[str, Any] | None:
         """What the program means to leave behind, as the knowledge base anticipates it
-        from InitialModel: ``fixtures``, those (in the layout's order) under a place where
-        it lets a part go (a part let go elsewhere is not judged: no fixture to find it
-        on; nor one let go 1 to 2 cm off a fixture's centre), and ``held``, whether the
-        hand ends holding a part. None when the knowledge
-        base cannot follow the program (a rule errs on the way: the run finds out for
-        itself whether that matters)."""
+        from InitialModel (``KnowledgeBase.meant``), or None when it cannot follow the
+        program (a rule errs on the way: the run finds out for itself whether that
+        matters)."""
         try:
-            intended = self.kb.intended(self.run_id)
+            return self.kb.meant(self.run_id)
         except KnowledgeError as e:
             self._unjudged = f"the knowledge base could not follow the program to its end: {e}"
             return None
-        fixtures = [  # half the ground truth's tolerance: a part let go 1-2 cm off the
-            # centre may come to rest either side of it, and is not judged
-            name
-            for name, (fx, fy, _) in world.layout.fixtures
-            if any(
-                math.hypot(p["at"][0] - fx, p["at"][1] - fy) <= PLACE_TOLERANCE / 2
-                for p in intended["places"]
-            )
-        ]
-        return {"fixtures": fixtures, "held": intended["held"] is True}
 
     def _final_world(self) -> dict[str, Any]:
         assert self.world is not None
         world = self.world
+        tolerance = float(self.kb.setting("fixture_tolerance"))
         parts = {}
         for name in sorted(world.parts):
             (x, y, z), tilt = world.part_pose(name)
             parts[name] = {
                 "position": [round(x, 4), round(y, 4), round(z, 4)],
                 "tilt": round(tilt, 1),
-                "on_fixture": world.on_fixture(name, PLACE_TOLERANCE),
+                "on_fixture": world.on_fixture(name, tolerance),
                 "on_floor": world.on_floor(name),
             }
         return {
@@ -815,5 +801,5 @@ class Monitor:
             "held": world.holding(),
             "arm": [round(v, 4) for v in world.grasp_position()],
             "gripper_width": round(world.gripper_width(), 4),
-            "fixture_tolerance": PLACE_TOLERANCE,
+            "fixture_tolerance": tolerance,
         } | ({"meant": self._meant} if self._unjudged is None else {"unjudged": self._unjudged})

@@ -27,6 +27,8 @@
             models_since/3,         % +Run, +Generation, -Result
             differences/2,          % +Run, -Result:dict
             intended/2,             % +Run, -Intended:dict
+            meant/2,                % +Run, -Meant:dict
+            verdict/3,              % +Status, +World, -Verdict:dict
             walk/4,                 % +Decls, +Instrs, +Readings:dict, -Steps:list(dict)
             coverage/4,             % +Decls, +Instrs, +Strikes, -Report:list(dict)
             part_kinds/3,           % +Decls, +Instrs, -Kinds:list(list)
@@ -66,6 +68,7 @@
 :- use_module(recovery, [plan_recovery/5, goal_holds/3, why_not/5]).
 :- use_module(rules, []).
 :- use_module(sandbox, [limited/1, limited/4, run_query/4]).
+:- use_module(verdict, [meant/3, verdict/3]).
 
 :- dynamic kb_loaded/0,
            run_instruction/3,        % Run, Index, Instruction
@@ -245,6 +248,15 @@ intended(Run, _{places: Places, held: Held}) :-
               fact_text(At, Text) ),
             Places),
     (   memberchk(object_held, M) -> Held = @(true) ; Held = @(false) ).
+
+%!  meant(+Run, -Meant:dict) is det.
+%
+%   What the program of Run means to leave behind, the fixtures it fills
+%   and whether the hand ends holding a part (kb_verdict:meant/3): what
+%   verdict/3 holds the ground truth against.
+meant(Run, Meant) :-
+    intended(Run, Intended),
+    meant(Run, Intended, Meant).
 
 anticipate_instruction(Run, I, M0, M) :-
     (   primitive_parts(Run, M0, [I], Parts, 0) -> true ; Parts = [] ),

@@ -27,7 +27,9 @@ Lengths are in metres.
 :- setting(part_search_radius, float, 0.06,
            'How far (horizontally) from where a part was expected the part sensor looks for it.').
 :- setting(part_place_tolerance, float, 0.01,
-           'A part is where it was put when the camera sees it this near (across). The ground truth of a run calls a part on its fixture within 2 cm of the fixture centre: a part let go at most 1 cm off the centre and found within 1 cm of where it was let go is on it. Parts land within about 5 mm of where they are let go.').
+           'A part is where it was put when the camera sees it this near (across). A part let go at most half of fixture_tolerance off a fixture centre and found within this of where it was let go is on the fixture by the ground truth too. Parts land within about 5 mm of where they are let go.').
+:- setting(fixture_tolerance, float, 0.02,
+           'The ground truth of a run: a part rests on a fixture when its centre is this near the fixture centre (across), upright, on its top. A program means to fill a fixture when it lets a part go within half of this across (kb_verdict:meant/2).').
 :- setting(part_size_tolerance, float, 0.012,
            'Parts may differ from their declared size by this much and still be the part (the paper: "a minimal variation in size").').
 

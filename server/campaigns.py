@@ -163,15 +163,15 @@ class CampaignManager:
                     going.stop.set()
                 going.outcomes[entry["outcome"]] += 1
 
-            going.meant = campaign.baseline(program, self.runs.executor)
+            going.meant = campaign.baseline(program, self.runs.executor, self.kb)
             entries = campaign.run_trials(
                 trials,
                 _modes(request["monitor"]),
                 self.runs.executor,
                 self.settings.max_concurrent_runs,
+                self.kb,
                 on_done=done,
                 stop=going.stop,
-                meant=going.meant,
             )
             if going.failure is not None:
                 status, reason = "failed", going.failure

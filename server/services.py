@@ -34,7 +34,6 @@ from collections.abc import AsyncGenerator, Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
-from bridge.campaign import belied
 from bridge.errors import (
     BusyError,
     ConflictError,
@@ -586,7 +585,7 @@ class RunManager:
             active.done = True
             active.status = status
             events = list(active.events)
-        silent = belied(status, world)  # judged once, as it ends
+        silent = self.kb.verdict(status, world).silent_failure  # judged once, as it ends
         try:
             self.store.finish_run(rid, status, reason, models, world, silent, costs)
             self.store.rule_outcomes(rid, *rule_outcome(events, costs))

@@ -102,6 +102,8 @@ def test_bad_campaigns_are_refused(kb: KnowledgeBase, program: Program) -> None:
 
 
 def test_detection_counts_from_the_fault(program: Program) -> None:
+    from bridge.kb import Verdict
+
     # a discrepancy before the fault (a varied part's size, say) is not its detection
     trial = campaign.Trial(1, 7, ("slip@6",), None, program.source)
     events = [
@@ -111,10 +113,11 @@ def test_detection_counts_from_the_fault(program: Program) -> None:
         {"seq": 4, "type": "resumed", "t": 4.25, "at": 8},
     ]
     world = {"fixtures": {"fixture": ["cube2"]}}
-    entry = campaign.summary(trial, "pre", "completed", None, events, world, 1.0)
+    placed = Verdict("placed")
+    entry = campaign.summary(trial, "pre", "completed", None, events, world, 1.0, placed)
     assert entry["detection"] == {"instructions": 2, "seconds": 0.5}
     assert entry["lost"] == ["y"] and entry["recovery_seconds"] == 0.75
-    quiet = campaign.summary(trial, "none", "completed", None, events[:1], world, 1.0)
+    quiet = campaign.summary(trial, "none", "completed", None, events[:1], world, 1.0, placed)
     assert not quiet["detected"] and quiet["detection"] is None and not quiet["fault_happened"]
 
 
@@ -135,7 +138,7 @@ def test_two_campaigns_share_an_executor(kb: KnowledgeBase, program: Program) ->
     with campaign.executor("local", 2, []) as pool:
 
         def go(name: str, trials: list[campaign.Trial]) -> None:
-            got[name] = campaign.run_trials(trials, ["full"], pool, 1)
+            got[name] = campaign.run_trials(trials, ["full"], pool, 1, kb)
 
         threads = [threading.Thread(target=go, args=a) for a in (("a", first), ("b", second))]
         for t in threads:
@@ -167,16 +170,6 @@ def test_cell_variants_stay_within_bounds_and_pass_the_checks(
         assert feeder.fields["at"][2] == pytest.approx(size / 2, abs=1e-4)  # on the table
         fault = parse_fault(t.faults[0], list(varied.kinds), [size] * 3)
         assert fault.type in FAULT_TYPES
-
-
-def test_judged_by_ground_truth() -> None:
-    placed = {"fixtures": {"fixture": ["cube1"]}}
-    empty = {"fixtures": {"fixture": []}}
-    assert campaign.judge("completed", placed) == "placed"
-    assert campaign.judge("completed", empty) == "silent"
-    assert campaign.judge("completed", None) == "failed"  # no ground truth: nothing claimed
-    assert campaign.judge("halted", empty) == "halted"
-    assert campaign.judge("failed", placed) == "failed"
 
 
 def _campaign(tmp_path: Path, *args: str) -> tuple[int, dict[str, Any]]:
@@ -324,13 +317,61 @@ def test_the_same_seed_gives_the_same_outcomes_locally_and_on_ray(
     outcomes = {}
     for engine in ("local", "ray"):
         with campaign.executor(engine, 2, []) as pool:
-            entries = campaign.run_trials(trials, ["full", "none"], pool, 4)
+            entries = campaign.run_trials(trials, ["full", "none"], pool, 4, kb)
         # what a trial cost may differ (wall time; a few inferences in a fresh worker)
         outcomes[engine] = [
             {k: v for k, v in e.items() if k not in ("wall_seconds", "inferences")} for e in entries
         ]
     assert len(outcomes["local"]) == 8
     assert outcomes["ray"] == outcomes["local"]
+
+
+# The example, then the next part picked up and held: the hand is judged too.
+ENDS_HOLDING = (
+    EXAMPLE.read_text()
+    + """
+FRAME second AT pickup + (0.10, 0, 0)
+FRAME above_second AT second + (0, 0, 0.15)
+MOVE ARM TO above_second
+OPEN HAND TO 0.08
+MOVE ARM TO second DIRECTLY
+CLOSE HAND TO 0.05
+MOVE ARM TO above_second DIRECTLY
+MOVE ARM TO park
+"""
+)
+
+
+def test_a_trial_and_the_single_run_of_its_command_get_the_same_verdict(
+    kb: KnowledgeBase,
+) -> None:
+    from bridge.monitor import Monitor
+
+    program = parse_program(ENDS_HOLDING, kb)
+    trials = plan(program, kb, 6, 5, "slip", "gripper_jam")
+    with campaign.executor("local", 2, []) as pool:
+        entries = campaign.run_trials(trials, ["full", "none"], pool, 4, kb)
+    assert len(entries) == 12
+    for entry in entries:
+        trial = trials[entry["trial"] - 1]
+        alone = Monitor(
+            kb,
+            parse_program(trial.source, kb),
+            faults=list(trial.faults),
+            seed=trial.seed,
+            mode=entry["monitor"],
+        ).run()
+        assert alone.final_world["meant"]["held"] is True  # the program ends holding a part
+        verdict = kb.verdict(alone.status, alone.final_world)
+        assert (verdict.outcome, verdict.silent_failure) == (
+            entry["outcome"],
+            entry["silent_failure"],
+        ), trial
+    assert {"placed", "halted", "silent"} <= {e["outcome"] for e in entries}
+    # the first part on its fixture, the second never grasped (a jammed gripper, unwatched):
+    # the old judge of campaigns looked at the fixtures alone and called it placed
+    hand = "the hand holds nothing, where the program ends holding a part"
+    assert hand in [e["silent_failure"] for e in entries]
 
 
 def test_a_stopped_campaign_keeps_the_trials_done(kb: KnowledgeBase, program: Program) -> None:
@@ -345,7 +386,7 @@ def test_a_stopped_campaign_keeps_the_trials_done(kb: KnowledgeBase, program: Pr
         stop.set()  # after the first
 
     with campaign.executor("local", 1, []) as pool:
-        entries = campaign.run_trials(trials, ["full"], pool, 1, on_done=done, stop=stop)
+        entries = campaign.run_trials(trials, ["full"], pool, 1, kb, on_done=done, stop=stop)
     assert 1 <= len(entries) < 6
     assert [e["trial"] for e in entries] == list(range(1, len(entries) + 1))
     assert all(e["reason"] is None or "stopped" not in e["reason"] for e in entries)
@@ -453,8 +494,10 @@ def test_bad_campaign_arguments_are_refused_before_any_run(tmp_path: Path) -> No
     assert p.returncode == 2 and "not the report.json of a campaign" in p.stderr
 
 
-def test_a_single_run_is_belied_by_what_it_means_to_leave_and_did_not() -> None:
-    from bridge.campaign import belied
+def test_one_judge_holds_the_ground_truth_against_what_the_program_means(
+    kb: KnowledgeBase,
+) -> None:
+    from bridge.kb import Verdict
 
     def world(
         meant: list[str] | None,
@@ -465,25 +508,37 @@ def test_a_single_run_is_belied_by_what_it_means_to_leave_and_did_not() -> None:
         means = {} if meant is None else {"meant": {"fixtures": meant, "held": ends_holding}}
         return {"fixtures": fixtures, "held": held} | means
 
-    assert belied("completed", world(["left"], left=["cube1"])) is None
-    assert belied("completed", world(["left"], left=["cube1"], spare=[])) is None  # never meant
-    assert belied("completed", world(["left", "right"], left=["cube1"], right=[])) == (
-        "no part rests on the fixture right, where the program puts one"
+    def judged(status: str, final_world: dict[str, Any] | None) -> tuple[str, str | None]:
+        verdict = kb.verdict(status, final_world)
+        return verdict.outcome, verdict.silent_failure
+
+    assert judged("completed", world(["left"], left=["cube1"])) == ("placed", None)
+    assert judged("completed", world(["left"], left=["cube1"], spare=[]))[0] == "placed"
+    assert judged("completed", world(["left", "right"], left=["cube1"], right=[])) == (
+        "silent",
+        "no part rests on the fixture right, where the program puts one",
     )
-    assert belied("completed", world(["left", "right"], left=[], right=[])) == (
-        "no part rests on the fixtures left, right, where the program puts parts"
+    assert judged("completed", world(["left", "right"], left=[], right=[])) == (
+        "silent",
+        "no part rests on the fixtures left, right, where the program puts parts",
     )
-    assert belied("completed", world([], left=[])) is None  # it puts nothing down
-    assert belied("completed", world([], "cube1", ends_holding=True)) is None
-    assert belied("completed", world([], None, ends_holding=True)) == (
-        "the hand holds nothing, where the program ends holding a part"
+    assert judged("completed", world([], left=[]))[0] == "placed"  # it puts nothing down
+    assert judged("completed", world([], "cube1", ends_holding=True))[0] == "placed"
+    assert judged("completed", world([], None, ends_holding=True)) == (
+        "silent",
+        "the hand holds nothing, where the program ends holding a part",
     )
     assert "; the hand holds nothing" in str(
-        belied("completed", world(["left"], None, ends_holding=True, left=[]))
+        judged("completed", world(["left"], None, ends_holding=True, left=[]))[1]
     )
-    assert belied("completed", world([], "cube1")) == (
-        "the hand still holds cube1, where the program lets go"
+    assert judged("completed", world(["left"], "cube1", left=["cube2"])) == (
+        "silent",  # the fixture filled, but the next part still in the hand
+        "the hand still holds cube1, where the program lets go",
     )
-    assert belied("halted", world(["left"], left=[])) is None  # it says it stopped
-    assert belied("completed", None) is None  # no ground truth came back
-    assert belied("completed", world(None, left=[])) is None  # from before `meant`: unjudged
+    assert judged("halted", world(["left"], left=[])) == ("halted", None)  # it said it stopped
+    assert judged("failed", world(["left"], left=["cube1"])) == ("failed", None)
+    assert judged("completed", None)[0] == "failed"  # no ground truth came back: no claim
+    assert judged("completed", {"fixtures": {}})[0] == "failed"  # nor a cell without fixtures
+    # the knowledge base could not follow the program: nothing is claimed
+    unjudged = {"fixtures": {"left": ["cube1"]}, "held": None, "unjudged": "a rule erred"}
+    assert kb.verdict("completed", unjudged) == Verdict("failed", ("not judged: a rule erred",))

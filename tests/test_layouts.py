@@ -12,7 +12,6 @@ from pathlib import Path
 
 import pytest
 
-from bridge.campaign import belied
 from bridge.kb import KnowledgeBase
 from bridge.language import Program, parse_program
 from bridge.monitor import Monitor, RunResult
@@ -71,7 +70,7 @@ def test_what_a_program_means_to_fill_is_where_it_lets_parts_go(kb: KnowledgeBas
         r = Monitor(kb, parse_program(text, kb)).run()
         assert r.status == "completed", r.reason
         assert r.final_world["meant"] == {"fixtures": meant, "held": False}, r.final_world
-        assert belied(r.status, r.final_world) is None
+        assert kb.verdict(r.status, r.final_world).silent_failure is None
 
 
 @pytest.mark.parametrize("fault", sorted(FAULT_TYPES))
@@ -211,10 +210,10 @@ def test_a_part_the_program_moves_again_is_meant_where_it_ends(kb: KnowledgeBase
     r = Monitor(kb, program).run()
     assert r.final_world["fixtures"] == {"fa": [], "fb": ["cube1"]}
     assert r.final_world["meant"] == {"fixtures": ["fb"], "held": False}
-    assert belied(r.status, r.final_world) is None
+    assert kb.verdict(r.status, r.final_world).silent_failure is None
     # the part lost on its way to fb: the fixture meant is empty
     blind = Monitor(kb, program, faults=["slip@13"], mode="none").run()
-    assert belied(blind.status, blind.final_world) == (
+    assert kb.verdict(blind.status, blind.final_world).silent_failure == (
         "no part rests on the fixture fb, where the program puts one"
     )
 
@@ -236,4 +235,4 @@ def test_a_hand_closed_above_a_part_it_put_down_is_not_expected_to_take_it(
         assert not of_type(r, "error_detected"), mode
         assert r.final_world["fixtures"] == {"fixture": ["cube1"]}, mode
         assert r.final_world["meant"] == {"fixtures": ["fixture"], "held": False}, mode
-        assert belied(r.status, r.final_world) is None, mode
+        assert kb.verdict(r.status, r.final_world).silent_failure is None, mode

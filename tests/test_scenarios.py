@@ -310,21 +310,23 @@ MOVE ARM TO park
 def test_a_slip_as_the_last_move_ends_is_seen_while_the_robot_rests(kb: KnowledgeBase) -> None:
     # the grip goes as the arm arrives at park: no instruction comes after to notice the
     # part sliding out; the monitor watches the last step at rest (END_REST) and sees it
-    from bridge.campaign import belied
     from bridge.language import parse_program
 
     program = parse_program(HOLDING, kb)
     clean = Monitor(kb, program).run()
     assert clean.final_world["meant"] == {"fixtures": [], "held": True}
-    assert clean.final_world["held"] == "cube1" and belied(clean.status, clean.final_world) is None
+    assert (
+        clean.final_world["held"] == "cube1"
+        and kb.verdict(clean.status, clean.final_world).silent_failure is None
+    )
     r = Monitor(kb, program, faults=["slip@6:at=1"]).run()
     (error,) = of_type(r, "error_detected")
     assert error["instruction"] == 6 and "object_held" in error["missing"]
     assert r.status == "completed" and r.final_world["held"] == "cube2"  # the next part
-    assert belied(r.status, r.final_world) is None
+    assert kb.verdict(r.status, r.final_world).silent_failure is None
     blind = Monitor(kb, program, faults=["slip@6:at=1"], mode="none").run()
     assert blind.status == "completed" and blind.final_world["held"] is None
-    assert belied(blind.status, blind.final_world) == (
+    assert kb.verdict(blind.status, blind.final_world).silent_failure == (
         "the hand holds nothing, where the program ends holding a part"
     )
 
@@ -332,14 +334,13 @@ def test_a_slip_as_the_last_move_ends_is_seen_while_the_robot_rests(kb: Knowledg
 def test_a_hand_that_ends_closed_on_a_standing_part_holds_it(kb: KnowledgeBase) -> None:
     # the program grips the part in the feeder and stops there: the hand holds it, lifted
     # or not, as the program means
-    from bridge.campaign import belied
     from bridge.language import parse_program
 
     clamp = HOLDING.replace("MOVE ARM TO above_pickup DIRECTLY\nMOVE ARM TO park\n", "")
     r = Monitor(kb, parse_program(clamp, kb)).run()
     assert r.status == "completed" and r.final_world["held"] == "cube1"
     assert r.final_world["meant"] == {"fixtures": [], "held": True}
-    assert belied(r.status, r.final_world) is None
+    assert kb.verdict(r.status, r.final_world).silent_failure is None
 
 
 def test_a_run_whose_meaning_cannot_be_worked_out_says_it_is_not_judged(
@@ -347,18 +348,19 @@ def test_a_run_whose_meaning_cannot_be_worked_out_says_it_is_not_judged(
 ) -> None:
     # a rule that errs only while the knowledge base follows the program ahead (a hostile
     # one can be written so): the run goes on, and says it was not judged, and why
-    from bridge.campaign import belied
     from bridge.errors import KnowledgeError
     from bridge.language import parse_program
 
     def cannot(run: str) -> dict[str, object]:
         raise KnowledgeError("type error (in rule r-1 (compound_action finish))")
 
-    monkeypatch.setattr(kb, "intended", cannot)
+    monkeypatch.setattr(kb, "meant", cannot)
     r = Monitor(kb, parse_program(HOLDING, kb), faults=["slip@6"], mode="none").run()
     assert r.status == "completed" and "meant" not in r.final_world
     assert r.final_world["unjudged"] == (
         "the knowledge base could not follow the program to its end: "
         "type error (in rule r-1 (compound_action finish))"
     )
-    assert belied(r.status, r.final_world) is None
+    verdict = kb.verdict(r.status, r.final_world)
+    assert verdict.outcome == "failed" and verdict.silent_failure is None  # nothing claimed
+    assert verdict.why == ("not judged: " + r.final_world["unjudged"],)
