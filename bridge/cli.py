@@ -25,9 +25,10 @@ from pathlib import Path
 from typing import Any
 
 from bridge import campaign, report
+from bridge.cell_check import load_program
 from bridge.errors import RepriseError
 from bridge.kb import KnowledgeBase
-from bridge.language import Program, parse_program
+from bridge.language import Program
 from bridge.monitor import MONITOR_MODES, Monitor
 
 EXIT_OK = 0
@@ -201,7 +202,7 @@ def _serve(args: argparse.Namespace) -> int:
 
 
 def _load(path: Path, kb: KnowledgeBase) -> Program:
-    return parse_program(_read(path, "program"), kb)
+    return load_program(_read(path, "program"), kb)
 
 
 def _check(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> int:

@@ -28,10 +28,10 @@ fixtures) are words of letters, digits and ``_``, any but the declarations'
 own (FRAME, PART, FEEDER, FIXTURE, LABEL, AT, SIZE, OF, PITCH, COUNT): an
 instruction's keyword is told apart by where it stands. Parsing
 checks the words; the knowledge base then checks the meaning (every
-instruction has semantics, every frame is declared), and the cell whether
-the places fit it (``sim.cell``: reachable, on the table, clear of the
-robot, parts apart). Every kind of problem is reported with line and
-column in one :class:`ProgramError`.
+instruction has semantics, every frame is declared). Whether the places
+fit the cell is checked apart (``bridge.cell_check``: this module imports
+no physics). Every kind of problem is reported with line and column in
+one :class:`ProgramError`.
 """
 
 from __future__ import annotations
@@ -41,12 +41,10 @@ import re
 from dataclasses import dataclass, field
 from typing import Any
 
-from bridge.errors import KnowledgeError, Problem, ProgramError
+from bridge.errors import Problem, ProgramError
 from bridge.kb import KnowledgeBase
 from bridge.text import unrepresentable
-from sim.cell import Feeder, Place, cell_problems, park_position, step_problems
-from sim.sensors import readings_at_rest
-from sim.world import HAND_MAX_OPENING, Layout
+from sim.layout import Layout
 
 _TOKEN = re.compile(
     r"\s*(?:(?P<number>[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
@@ -196,17 +194,15 @@ class _Line:
 _DECLARATION_KEYWORDS = frozenset(DECLARATION_WORDS) | {"AT", "SIZE", "OF", "PITCH", "COUNT"}
 
 
-def parse_program(source: str, kb: KnowledgeBase, check_cell: bool = True) -> Program:
-    """Parse and check a program.
+def parse_program(source: str, kb: KnowledgeBase) -> Program:
+    """Parse a program and check its meaning (not the cell: ``bridge.cell_check``).
 
     Args:
         source: The program text.
         kb: The knowledge base that gives the instructions their syntax and meaning.
-        check_cell: Check the places against the cell (False for a program that
-            was checked when it was run, and is read again to query its run).
 
     Returns:
-        The program, ready to run.
+        The program.
 
     Raises:
         ProgramError: with every problem found, each with line and column.
@@ -280,11 +276,7 @@ def parse_program(source: str, kb: KnowledgeBase, check_cell: bool = True) -> Pr
             return instr.arg_columns[arg - 1] if 0 < arg <= len(instr.arg_columns) else instr.column
 
         raise ProgramError([Problem(e["line"], column(e), e["message"]) for e in result["errors"]])
-    places = [
-        Place(p["kind"], p["name"], p["line"], tuple(p["at"]), p.get("slot"), p.get("size"))
-        for p in kb.places([d.as_kb() for d in decls])
-    ]
-    program = Program(
+    return Program(
         tuple(decls),
         tuple(instrs),
         tuple(result["instructions"]),
@@ -292,31 +284,6 @@ def parse_program(source: str, kb: KnowledgeBase, check_cell: bool = True) -> Pr
         labels,
         source,
     )
-    if check_cell:
-        misfits = cell_problems(places) or _step_problems(program, places, kb)
-        if misfits:
-            raise ProgramError([Problem(line, 1, message) for line, message in misfits])
-    return program
-
-
-def _step_problems(
-    program: Program, places: list[Place], kb: KnowledgeBase
-) -> list[tuple[int, str]]:
-    """What the program does that cannot work in the cell, followed step by step by the
-    knowledge base from the cell at rest as declared (sim.cell.step_problems)."""
-    layout = layout_of(program)
-    readings = readings_at_rest(
-        ((name, centre) for name, centre, _, _ in layout.parts), park_position(), HAND_MAX_OPENING
-    )
-    try:
-        steps = kb.walk(program.kb_declarations(), program.kb_instructions(), readings)
-    except KnowledgeError:  # a rule errs or is cut off on the way: the run will say so
-        return []
-    feeders = [
-        Feeder(d.name, tuple(d.fields["at"]), tuple(d.fields["pitch"]), int(d.fields["count"]))
-        for d in program.declared("feeder")
-    ]
-    return step_problems(steps, places, feeders, [i.line for i in program.instructions])
 
 
 def layout_of(program: Program) -> Layout:

@@ -424,7 +424,7 @@ def serve(channel: Channel) -> None:
             continue
         kb.sync()  # the rules in force when the job was sent: its program may need them
         try:
-            program = parse_program(job.source, kb, check_cell=False)  # checked by the sender
+            program = parse_program(job.source, kb)  # the cell checked by the sender
             monitor = Monitor(kb, program, list(job.faults), job.seed, job.mode, job.run_id)
         except RepriseError as e:
             channel.send(

@@ -34,6 +34,7 @@ from collections.abc import AsyncGenerator, Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
+from bridge import cell_check
 from bridge.errors import (
     BusyError,
     ConflictError,
@@ -402,14 +403,18 @@ class RunManager:
         )
 
     def parse(self, source: str, check_cell: bool = True) -> Program:
-        """A program checked (bridge.language.parse_program), a few at a time: each takes
-        a core for as long as its text and the knowledge make it take.
+        """A program checked (bridge.language.parse_program), and against the cell
+        (bridge.cell_check) unless ``check_cell`` is False (it ran: it is read again), a few
+        at a time: each takes a core for as long as its text and the knowledge make it take.
 
         Raises:
             ProgramError; BusyError when as many are being checked and waiting already.
         """
         with self._checks.held():
-            return parse_program(source, self.kb, check_cell=check_cell)
+            program = parse_program(source, self.kb)
+            if check_cell:
+                cell_check.check_cell(program, self.kb)
+            return program
 
     def attach(self, loop: asyncio.AbstractEventLoop) -> None:
         """The event loop live followers wait on (set when the app starts)."""

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sim.layout import Layout
 from sim.physics import pybullet, pybullet_data, quiet_stdout
 
 # Physics and control (named here once; see SETUP-NOTES for the probe).
@@ -64,20 +65,6 @@ FLOOR_COLOUR = (0.45, 0.45, 0.45, 1.0)
 # more changes the order PyBullet solves contacts in, and with it every run's physics, so a
 # floor nothing touches is not there.
 FLOOR_CHECK_STEPS = 64
-
-
-@dataclass(frozen=True)
-class Layout:
-    """What a program's declarations put on the table.
-
-    Attributes:
-        parts: Each part's name, (x, y, z) centre, size (the edge of a cube,
-            metres) and feeder slot (1-based; None for a part elsewhere).
-        fixtures: Each place fixture's name and top centre.
-    """
-
-    parts: tuple[tuple[str, tuple[float, float, float], float, int | None], ...]
-    fixtures: tuple[tuple[str, tuple[float, float, float]], ...] = ()
 
 
 @dataclass

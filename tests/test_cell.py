@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import pytest
 
+from bridge.cell_check import load_program
 from bridge.errors import ProgramError
 from bridge.kb import KnowledgeBase
-from bridge.language import parse_program
 from tests.conftest import EXAMPLE
 
 PARK = "FRAME park AT (0.35, 0.0, 0.40)"
@@ -184,12 +184,12 @@ def test_parts_and_fixtures_that_only_touch_are_apart(kb: KnowledgeBase) -> None
     touching = source.replace("PITCH (0.10, 0, 0)", "PITCH (0.05, 0, 0)").replace(
         FIXTURE, FIXTURE + "\nFIXTURE next AT (0.57, 0.25, 0.01)"
     )
-    parse_program(touching, kb)
+    load_program(touching, kb)
 
 
 def test_a_place_may_have_a_name_no_part_has(kb: KnowledgeBase) -> None:
     # the feeder holds cube1..cube3: a frame cube4 names nothing else
-    parse_program(
+    load_program(
         EXAMPLE.read_text().replace(
             "FRAME park AT", "FRAME cube4 AT (0.3, 0.1, 0.3)\nFRAME park AT"
         ),
@@ -206,7 +206,7 @@ def test_a_program_that_cannot_run_is_refused_at_its_line(
     source = EXAMPLE.read_text()
     assert line in source
     with pytest.raises(ProgramError) as refused:
-        parse_program(source.replace(line, replacement), kb)
+        load_program(source.replace(line, replacement), kb)
     assert any(p.line == number and said in p.message for p in refused.value.problems), [
         str(p) for p in refused.value.problems
     ]
@@ -222,4 +222,4 @@ def test_a_program_that_would_do_what_the_cell_cannot_is_refused_at_its_line(
 
 
 def test_the_example_fits_the_cell(kb: KnowledgeBase) -> None:
-    assert len(parse_program(EXAMPLE.read_text(), kb).instructions) == 10
+    assert len(load_program(EXAMPLE.read_text(), kb).instructions) == 10

@@ -29,9 +29,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from bridge import campaign
+from bridge.cell_check import load_program
 from bridge.errors import ProgramError, RepriseError
 from bridge.kb import KnowledgeBase
-from bridge.language import parse_program
 from server.main import create_app
 from tests.conftest import EXAMPLE
 from tests.server.conftest import follow, settings_for
@@ -325,13 +325,13 @@ def test_knowledge_is_refused_or_every_reader_takes_it(kb: KnowledgeBase, text: 
         assert kb.syntax() == syntax and kb.rules() == rules  # as it was
         return
     try:
-        program = parse_program(EXAMPLE.read_text(), kb)  # nobody's program breaks
+        program = load_program(EXAMPLE.read_text(), kb)  # nobody's program breaks
         campaign.coverage(program, kb)
         campaign.part_kinds(program, kb)
         campaign.plan(program, kb, 2, campaign.parse_fault_choices([]), 1, False)
         for line in a_line_of([r for r in kb.syntax() if r not in syntax]):
             try:
-                own = parse_program(EXAMPLE.read_text() + line + "\n", kb)
+                own = load_program(EXAMPLE.read_text() + line + "\n", kb)
             except ProgramError as e:
                 assert all(p.line >= 1 and p.column >= 1 for p in e.problems)
             else:

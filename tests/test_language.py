@@ -120,3 +120,14 @@ def test_names_may_look_like_keywords_in_lower_case(kb: KnowledgeBase) -> None:
 def test_too_long_a_program_is_refused(kb: KnowledgeBase) -> None:
     with pytest.raises(ProgramError, match="at most 2000 lines"):
         parse_program(HEAD + "MOVE ARM TO park\n" * 2001, kb)
+
+
+def test_the_parser_imports_no_physics() -> None:
+    # the parser and the knowledge base's face are read by the server, the campaigns and
+    # the command line; only what runs or checks a cell needs PyBullet
+    import subprocess
+    import sys
+
+    code = "import sys, bridge.language, bridge.kb; print('pybullet' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False", out.stderr

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 
+from bridge.cell_check import load_program
 from bridge.kb import KnowledgeBase
 from bridge.language import Program, parse_program
 from bridge.monitor import Monitor, RunResult
@@ -39,7 +40,7 @@ def placed_as_meant(result: RunResult) -> bool:
 
 @pytest.fixture(scope="module")
 def programs(kb: KnowledgeBase) -> dict[Path, Program]:
-    return {path: parse_program(path.read_text(), kb) for path in LAYOUTS}
+    return {path: load_program(path.read_text(), kb) for path in LAYOUTS}
 
 
 def test_every_layout_runs_as_meant_without_faults(

@@ -7,8 +7,9 @@ from collections.abc import Iterator
 import pytest
 
 from sim.faults import parse_fault
+from sim.layout import Layout
 from sim.sensors import Sensors
-from sim.world import Layout, World
+from sim.world import World
 
 CUBE = 0.05
 PICK = (0.45, -0.2, CUBE / 2)
