@@ -10,7 +10,7 @@
           ]).
 :- use_module(library(lists), [member/2, nth1/3, append/3, sum_list/2, last/2]).
 :- use_module(library(apply), [maplist/3, foldl/4]).
-:- use_module(world, [with_model/3, normal_place/2, value/2]).
+:- use_module(world, [with_model/3, normal_place/2, value/2, round4/2]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(rules, []).
 
@@ -227,7 +227,7 @@ normal_arg(Words, Var, A, N) :-
 normal_arg(_, _, A, A).
 
 normal_slot(frame, A, N) :- !, normal_place(A, N).
-normal_slot(width, A, N) :- !, value(A, V), N is round(V * 10000) / 10000.
+normal_slot(width, A, N) :- !, value(A, V), round4(V, N).
 normal_slot(_, A, A).
 
 %!  instruction_text(+Instruction, -Text:string) is det.

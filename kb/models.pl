@@ -18,6 +18,7 @@
             in_model/2,             % +Which, ?Fact
             postcondition_effects/4,% +Run, +Instruction, +Initial, -Effects
             apply_postcondition/5,  % +Run, +Instruction, +Initial, +Mode, -Result
+            effect_fact/3,          % +Effects:list, ?Op, ?Fact
             touched_attributes/2,   % +Instruction, -Attributes
             compare_models/5,       % +Run, +Expected, +Current, -Missing, -Unexpected
             settle/4,               % +Run, +Expected, +Sensed, -Settled
@@ -30,7 +31,8 @@
 :- use_module(library(lists), [member/2, append/3]).
 :- use_module(library(apply), [exclude/3, include/3, maplist/3]).
 :- use_module(library(error), [must_be/2]).
-:- use_module(world, [with_model/3, holds/1, value/2, dist/3, normal_place/2, current_run/1]).
+:- use_module(world, [with_model/3, holds/1, value/2, dist/3, normal_place/2, current_run/1,
+                      round4/2]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(shapes, [fact_fits/2]).
 :- use_module(vocabulary, [vocabulary_goal/2, goal_reads/2, depth_within/2]).
@@ -306,19 +308,24 @@ postcondition_effects(Run, Instruction, Initial, Effects) :-
         throw(error(domain_error(fact_depth, M), in_rules(Rules, _)))
     ),
     (   kb_rulebase:instruction_rule(Instruction, Id), kb_vocabulary:user_rule(Id),
-        effect_fact_of(Effects, F), fact_fits(F, Problem), Problem \== none
+        member(Op, [add, upd]), effect_fact(Effects, Op, F), ground(F),
+        fact_fits(F, Problem), Problem \== none
     ->  format(string(M2), "the postcondition of ~W makes ~w",
                [Instruction, [quoted(true), max_depth(4)], Problem]),
         throw(error(domain_error(fact_form, M2), in_rules([Id], _)))
     ;   true
     ).
 
-% The facts an effect adds or updates (any branch).
-effect_fact_of(Effects, F) :-
+%!  effect_fact(+Effects:list, ?Op, ?Fact) is nondet.
+%
+%   Effects (a postcondition's) add (Op `add`), delete (`del`) or update
+%   (`upd`) Fact, in any branch of their conditional effects.
+effect_fact(Effects, Op, F) :-
+    is_list(Effects),
     member(E, Effects),
-    (   E = (if _ then T else Else) -> ( effect_fact_of(T, F) ; effect_fact_of(Else, F) )
-    ;   E = (if _ then T) -> effect_fact_of(T, F)
-    ;   ( E = add(F) ; E = upd(F) ), ground(F)
+    (   E = (if _ then T else Else) -> ( effect_fact(T, Op, F) ; effect_fact(Else, Op, F) )
+    ;   E = (if _ then T) -> effect_fact(T, Op, F)
+    ;   compound(E), compound_name_arguments(E, Op, [F]), memberchk(Op, [add, del, upd])
     ).
 
 %!  apply_postcondition(+Run, +Instruction, +Initial, +Mode, -Result) is semidet.
@@ -360,10 +367,10 @@ unifiable_with(F, X) :- \+ F \= X.
 
 normal_value(_, V0, V) :-
     number(V0), !,
-    V is round(V0 * 10000) / 10000.
+    round4(V0, V).
 normal_value(_, V0, V) :-
     compound(V0), value(V0, V1), !,
-    V is round(V1 * 10000) / 10000.
+    round4(V1, V).
 normal_value(_, V0, V) :-
     normal_place(V0, V), !.
 normal_value(_, V, V).

@@ -53,7 +53,7 @@
                        forget_models/1, fact_attribute/2,
                        sensed_fact/1, sensor_fact/1, apply_postcondition/5,
                        touched_attributes/2, compare_models/5, update_fact/3, settle/4,
-                       fact_text/2, fact_words/2]).
+                       fact_text/2, fact_words/2, effect_fact/3]).
 :- use_module(rulebase, [load_rules_file/2, error_text/2, error_rule/2, add_rules_text/5,
                          recovery_rule_for/5, rule_record/5, rule_text/2, remove_origin/3, rule_set_version/1,
                          instruction_rule/2, rule_public_id/2, rule_label/3,
@@ -404,7 +404,8 @@ expand(Run, Index, Texts) :-
 
 primitive_parts(_, _, [], [], _).
 primitive_parts(Run, M, [A|As], Parts, Depth) :-
-    Depth < 8,
+    kb_setting(max_compound_depth, Max),
+    Depth < Max,
     (   with_model(Run, M, kb_rules:compound_action(A, Sub))
     ->  in_rule_of(A, steps_shape(A, Sub)),
         D1 is Depth + 1,
@@ -1035,7 +1036,7 @@ instruction_coverage(Run, K, Line, I, Strikes, Held0, Held,
                        faults: FT, gaps: Gaps, unrecoverable: UT}) :-
     instruction_text(I, Text),
     (   clause(kb_rules:post(I, Effects), _) -> true ; Effects = [] ),
-    findall(F, ( clause(kb_rules:post(I, Any), _), effect_fact(Any, F) ), Es0),
+    findall(F, ( clause(kb_rules:post(I, Any), _), established(Any, F) ), Es0),
     sort(Es0, Es),
     with_model(Run, [], ( kb_rules:prec(I, Ps) -> true ; Ps = [] )),
     expected_after(Effects, Held0, Held),
@@ -1147,7 +1148,7 @@ place(_, _, Line, fixture(Name, xyz(X, Y, Z)), _{kind: fixture, name: Name, line
 instruction_coverage(Run, Line, I, _{line: Line, instruction: Text, establishes: ET,
                                      needs: NT, unrecoverable: UT}) :-
     instruction_text(I, Text),
-    findall(F, ( clause(kb_rules:post(I, Effects), _), effect_fact(Effects, F) ), Es0),
+    findall(F, ( clause(kb_rules:post(I, Effects), _), established(Effects, F) ), Es0),
     sort(Es0, Es),
     with_model(Run, [], ( kb_rules:prec(I, Ps) -> true ; Ps = [] )),
     append(Es, Ps, All),
@@ -1156,12 +1157,10 @@ instruction_coverage(Run, Line, I, _{line: Line, instruction: Text, establishes:
     maplist(fact_text, Ps, NT),
     maplist(fact_text, Us, UT).
 
-effect_fact(Effects, F) :-
-    member(E, Effects),
-    (   E = (if _ then T else Else) -> ( effect_fact(T, F) ; effect_fact(Else, F) )
-    ;   E = (if _ then T) -> effect_fact(T, F)
-    ;   E = add(F) ; E = upd(F)
-    ).
+% What an instruction's postcondition establishes: the facts it adds or updates.
+established(Effects, F) :-
+    member(Op, [add, upd]),
+    effect_fact(Effects, Op, F).
 
 unrecoverable(F) :-
     fact_rules(F, R),

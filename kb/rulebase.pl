@@ -29,7 +29,7 @@
 :- use_module(rules, []).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(sandbox, [checked_body/2, read_user_term/4]).
-:- use_module(models, [shrunk/3, fact_attribute/2]).
+:- use_module(models, [shrunk/3, fact_attribute/2, effect_fact/3]).
 :- use_module(shapes, [clause_shape/2]).
 :- use_module(sensing, [reading/1, set_sensor_rules/1, add_sensor_rules/1,
                         remove_sensor_rules/1, sensor_produces/2]).
@@ -501,18 +501,11 @@ model_fact_functor(N/Ar, PostFacts) :-
     ), !.
 
 post_facts(Facts) :-
-    findall(N/Ar, ( clause(kb_rules:post(_, Effects), _), effect_fact(Effects, Fact),
+    findall(N/Ar, ( clause(kb_rules:post(_, Effects), _), effect_fact(Effects, _, Fact),
                     callable(Fact), functor(Fact, N, Ar) ),
             Fs),
     sort(Fs, Facts).
 
-effect_fact(Effects, F) :-
-    is_list(Effects),
-    member(E, Effects),
-    (   E = (if _ then T else Else) -> ( effect_fact(T, F) ; effect_fact(Else, F) )
-    ;   E = (if _ then T) -> effect_fact(T, F)
-    ;   ( E = add(F) ; E = del(F) ; E = upd(F) )
-    ).
 
 % (As sets, so that the check takes time in the size of the knowledge base,
 % not in its square.)

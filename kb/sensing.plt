@@ -149,6 +149,6 @@ test(a_rule_that_names_a_frame_is_gone_through_only_in_runs_that_declare_it,
     sensor_watch(r_sense, [t_zone_clear], [], Plan, _),
     \+ sub_term(rule(_, t_zoned_held, _, _, _, _), Plan),
     sensor_watch(r_zone, [t_zone_clear], [], ZonePlan, _),
-    sub_term(rule(_, t_zoned_held, _, _, _, _), ZonePlan).
+    once(sub_term(rule(_, t_zoned_held, _, _, _, _), ZonePlan)).
 
 :- end_tests(kb_sensing).

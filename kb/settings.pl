@@ -138,6 +138,8 @@ Lengths are in metres.
            'Recovery plans tried for one discrepancy before the run stops safely.').
 :- setting(max_recoveries_per_run, nonneg, 8,
            'Discrepancies one run may recover from before it stops safely: a fault that comes back after every recovery must not loop for ever.').
+:- setting(max_compound_depth, nonneg, 8,
+           'How deep compound actions (instructions made of others) may nest when a run carries one out or follows the program ahead: past it, one expands to nothing.').
 :- setting(max_plan_steps, nonneg, 40,
            'A recovery plan longer than this is refused (a rule that expands without end).').
 

@@ -9,6 +9,7 @@
             declared_frame/2,       % +Run, ?Frame
             position/2,             % +Place, -Position:xyz(X,Y,Z)
             normal_place/2,         % +Place, -Place
+            round4/2,               % +Number, -Rounded
             dist/3,                 % +Place1, +Place2, -Distance
             value/2,                % +Expression, -Number
             feeder_pitch/1,         % -Pitch:xyz(DX,DY,DZ)
@@ -148,6 +149,9 @@ normal_place(Place, xyz(X, Y, Z)) :-
     position(Place, xyz(X0, Y0, Z0)),
     maplist(round4, [X0, Y0, Z0], [X, Y, Z]).
 
+%!  round4(+Number, -Rounded) is det.
+%
+%   Number rounded to 0.1 mm (four places), as models print places and widths.
 round4(V, R) :- R is round(V * 10000) / 10000.
 
 %!  dist(+Place1, +Place2, -Distance) is semidet.
