@@ -1,6 +1,7 @@
 """No silent failures, over cells of other geometry than the example: each layout with each
-fault type where it strikes, judged by the simulator's ground truth. A run may complete or
-stop safely; one that says ``completed`` while a fixture the program fills is empty fails.
+fault type where it strikes, judged by the simulator's ground truth (kb/verdict.pl). Each
+case's outcome is pinned: placed where the knowledge covers the fault, the halt's reason
+where it does not; a knowledge base that recovers less (or says less) fails them.
 
 The full crossing (every fault at every instruction it can strike, several seeds) is
 ``bench/layouts.py``; its totals are in the README.
@@ -34,8 +35,21 @@ def strike_at(program: Program, fault: str) -> int:
     return 1
 
 
-def placed_as_meant(result: RunResult) -> bool:
-    return all(result.final_world["fixtures"].values())
+# The crossing's halts (every other case is placed): a jammed gripper no rule is written
+# for, and two parts put down off their place that place_again cannot take up again.
+HALTS = {
+    (layout, "gripper_jam"): "instruction 4: recovery gave up after 4 plans (max_recovery_attempts)"
+    for layout in ("feeder_pick_place", "along_y", "diagonal", "small_far", "two_fixtures")
+} | {
+    ("diagonal", "displaced_part"): "instruction 8 (OPEN HAND TO 0.08): it should be that cube1 "
+    "is where the program put it, and no recovery rule applies (place_again",
+    ("two_fixtures", "size_variation"): "instruction 14 (MOVE ARM TO above_right): it should be "
+    "that cube1 is where the program put it, and no recovery rule applies (place_again",
+}
+
+
+def placed_as_meant(kb: KnowledgeBase, result: RunResult) -> bool:
+    return kb.verdict(result.status, result.final_world).outcome == "placed"
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +63,7 @@ def test_every_layout_runs_as_meant_without_faults(
     for path, program in programs.items():
         r = Monitor(kb, program).run()
         assert r.status == "completed", (path.name, r.reason)
-        assert placed_as_meant(r), (path.name, r.final_world["fixtures"])
+        assert placed_as_meant(kb, r), (path.name, r.final_world["fixtures"])
         # each layout fills every fixture it has: the knowledge base anticipates so
         meant = {"fixtures": list(r.final_world["fixtures"]), "held": False}
         assert r.final_world["meant"] == meant, path.name
@@ -76,17 +90,20 @@ def test_what_a_program_means_to_fill_is_where_it_lets_parts_go(kb: KnowledgeBas
 
 @pytest.mark.parametrize("fault", sorted(FAULT_TYPES))
 @pytest.mark.parametrize("layout", LAYOUTS, ids=[p.stem for p in LAYOUTS])
-def test_no_run_says_completed_with_a_part_not_where_it_was_meant(
+def test_each_layout_and_fault_ends_as_the_knowledge_covers_it(
     kb: KnowledgeBase, programs: dict[Path, Program], layout: Path, fault: str
 ) -> None:
     program = programs[layout]
     spec = f"{fault}@{strike_at(program, fault)}"
     r = Monitor(kb, program, faults=[spec]).run()
-    if r.status == "completed":
-        assert placed_as_meant(r), (spec, r.final_world["fixtures"])
+    outcome = kb.verdict(r.status, r.final_world).outcome
+    halt = HALTS.get((layout.stem, fault))
+    if halt is None:
+        assert outcome == "placed", (spec, r.status, r.reason, r.final_world["fixtures"])
     else:
-        assert r.status == "halted", (spec, r.status, r.reason)
-        assert r.reason and r.events[-1]["type"] == "halted"
+        assert outcome == "halted" and r.reason is not None, (spec, r.status, r.reason)
+        assert r.reason.startswith(halt), (spec, r.reason)
+        assert r.events[-1]["type"] == "halted"
 
 
 def test_a_part_put_down_off_its_place_is_put_there_again(
@@ -168,7 +185,7 @@ def test_faults_together_or_small_never_pass_silently(
         r = Monitor(kb, program, faults=faults, seed=seed).run()
         assert r.status == outcome, (faults, seed, r.status, r.reason)
         if r.status == "completed":
-            assert placed_as_meant(r), (faults, seed, r.final_world["parts"])
+            assert placed_as_meant(kb, r), (faults, seed, r.final_world["parts"])
         else:
             assert "it should be that" in (r.reason or ""), r.reason
 
