@@ -1,7 +1,7 @@
 # Reprise: `make serve` sets up and runs the HTTP service on 127.0.0.1:8000;
-# `make test` sets up and runs every test; `make demo` runs the slip scenario
-# on the command line. Set-up (scripts/setup.sh) is idempotent: seconds when
-# everything is already there.
+# `make test` sets up and runs every test (`make check`: the fast tier, under a minute);
+# `make demo` runs the slip scenario on the command line. Set-up (scripts/setup.sh) is
+# idempotent: seconds when everything is already there.
 
 VENV   := .venv
 PY     := $(VENV)/bin/python
@@ -10,7 +10,7 @@ PY     := $(VENV)/bin/python
 SWIPL   = $(shell [ -x .deps/swipl/bin/swipl ] && echo .deps/swipl/bin/swipl || command -v swipl)
 export PATH := $(CURDIR)/.deps/swipl/bin:$(PATH)
 
-.PHONY: setup serve demo test plunit pytest lint format clean
+.PHONY: setup serve demo test check plunit pytest lint format clean
 
 setup:
 	@scripts/setup.sh
@@ -23,12 +23,19 @@ demo: setup
 
 test: setup lint plunit pytest
 
+# The fast tier (under a minute): lint, the knowledge base's own tests, and every test that
+# is not slow (tests/conftest.py says which are), on every core.
+check: setup lint plunit
+	$(PY) -m pytest -q -n auto -m "not slow"
+
 # plunit: the .plt file beside each module of kb/.
 plunit:
 	$(SWIPL) -q -g "use_module(kb/reprise), init_kb, load_test_files([]), (run_tests -> halt(0) ; halt(1))" -t "halt(1)"
 
+# Every test: the rest on every core, then those whose budgets are wall-clock, alone.
 pytest:
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto -m "not serial"
+	$(PY) -m pytest -q -m serial
 
 lint:
 	$(VENV)/bin/ruff check .

@@ -1,4 +1,7 @@
-"""Shared fixtures: the real knowledge base (SWI-Prolog) and the example program."""
+"""Shared fixtures: the real knowledge base (SWI-Prolog) and the example program; and the
+tiers: tests that start servers, campaigns or many runs are ``slow`` (``make check`` leaves
+them out); tests whose budgets are wall-clock are ``serial`` (``make test`` runs them alone,
+after the rest, which run on every core)."""
 
 from __future__ import annotations
 
@@ -26,6 +29,25 @@ def kb() -> KnowledgeBase:
 @pytest.fixture(scope="session")
 def program(kb: KnowledgeBase) -> Program:
     return parse_program(EXAMPLE.read_text(), kb)
+
+
+# Whole modules of the slow tier (every module under tests/server/ is too).
+SLOW_MODULES = {
+    "test_campaign",
+    "test_cli",
+    "test_executor",
+    "test_knowledge_properties",
+    "test_layouts",
+}
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        path = Path(str(item.fspath))
+        if path.parent.name == "server" or path.stem in SLOW_MODULES:
+            item.add_marker(pytest.mark.slow)
+        if item.get_closest_marker("serial") is not None:
+            item.add_marker(pytest.mark.slow)
 
 
 RunFn = Callable[..., RunResult]

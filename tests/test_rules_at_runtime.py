@@ -325,6 +325,7 @@ def test_a_look_past_its_budget_fails_the_run_at_once_naming_the_rule(
     assert r.events[-1]["type"] == "halted"
 
 
+@pytest.mark.slow
 def test_many_cheap_rules_make_a_run_slower_never_stop_it(kb: KnowledgeBase, added: Added) -> None:
     # 2,000 rules (the service's quota) read at every full look, 100 inferences each: a
     # program of quick instructions spent 43 M inferences in 22 s of simulated time, past a

@@ -23,6 +23,8 @@ import pytest
 from tests.conftest import EXAMPLE
 from tests.server.conftest import Server, follow
 
+pytestmark = pytest.mark.serial  # a look's and a run's budgets are wall-clock too: alone
+
 BYSTANDER_SECONDS = 30.0
 # The attacker's program: the example, with a frame of its own that its rules look for.
 ATTACKER = EXAMPLE.read_text().replace(

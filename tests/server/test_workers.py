@@ -21,6 +21,8 @@ import pytest
 from tests.conftest import EXAMPLE
 from tests.server.conftest import Server, follow
 
+pytestmark = pytest.mark.serial  # silences and grace periods in wall-clock seconds: alone
+
 SILENCE = 4.0  # REPRISE_WORKER_SILENCE_SECONDS of the server below
 LONG = EXAMPLE.read_text() + "MOVE ARM TO above_pickup\nMOVE ARM TO park\n" * 20
 
