@@ -60,4 +60,29 @@ test(a_reading_unified_with_a_constant_has_no_guards,
     look(w_const, _{touching: ["left", "right"], gripper_width: 0.05, gripper_target: 0.04}, L),
     L.verdict == 0, L.guards == none.
 
+% kb_watch follows the rules clause by clause as kb_models:condition/1 and
+% kb_world:value/2 evaluate them: every clause of those has one here with a
+% head of its shape (a first argument of the same name and arity, or a
+% variable), so that a clause added to one and not the other fails this.
+test(every_condition_and_value_clause_has_its_follower) :-
+    forall(member(Evaluator-Follower, [kb_models:condition(_)-kb_watch:condition(_),
+                                       kb_world:value(_, _)-kb_watch:value(_, _)]),
+           ( head_shapes(Evaluator, Evaluated),
+             head_shapes(Follower, Followed),
+             msort(Evaluated, E), msort(Followed, F),
+             assertion(ord_subtract_bag(E, F, [])) )).
+
+head_shapes(M:Head, Shapes) :-
+    findall(Shape, ( clause(M:Head, _), arg(1, Head, A), shape(A, Shape) ), Shapes).
+
+shape(A, var) :- var(A), !.
+shape(A, N/Ar) :- functor(A, N, Ar).
+
+% What of the first bag is not in the second, counted.
+ord_subtract_bag([], _, []).
+ord_subtract_bag([X|Xs], Ys, Left) :-
+    (   selectchk(X, Ys, Ys1) -> ord_subtract_bag(Xs, Ys1, Left)
+    ;   Left = [X|Left1], ord_subtract_bag(Xs, Ys, Left1)
+    ).
+
 :- end_tests(kb_watch).
