@@ -65,9 +65,11 @@ test(a_reading_unified_with_a_constant_has_no_guards,
 % head of its shape (a first argument of the same name and arity, or a
 % variable), so that a clause added to one and not the other fails this.
 test(every_condition_and_value_clause_has_its_follower) :-
-    forall(member(Evaluator-Follower, [kb_models:condition(_)-kb_watch:condition(_),
-                                       kb_world:value(_, _)-kb_watch:value(_, _)]),
+    Pairs = [follows(kb_models:condition(_), kb_watch:condition(_)),
+             follows(kb_world:value(_, _), kb_watch:value(_, _))],
+    forall(member(follows(Evaluator, Follower), Pairs),
            ( head_shapes(Evaluator, Evaluated),
+             assertion(Evaluated \== []),
              head_shapes(Follower, Followed),
              msort(Evaluated, E), msort(Followed, F),
              assertion(ord_subtract_bag(E, F, [])) )).
