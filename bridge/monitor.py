@@ -132,8 +132,8 @@ class RunBudget:
                 f"monitoring too slow: the run spent {meter.inferences:,} inferences in the "
                 f"knowledge base in {simulated:.1f} s of simulated time, past its budget of "
                 f"{int(inferences):,} (run_inference_allowance, max_inferences_per_run_second; "
-                f"max_inferences_per_look_rule for each of the {applied:,} sensor rules its "
-                "looks applied)",
+                f"max_inferences_per_look_rule for each of the {applied:,} sensor rules its full "
+                "interpretations went through)",
                 meter.inferences,
                 int(inferences),
             )
@@ -148,8 +148,8 @@ class RunBudget:
                 f"monitoring too slow: the run spent {meter.seconds:.1f} s in the knowledge "
                 f"base in {simulated:.1f} s of simulated time, past its budget of "
                 f"{seconds:.1f} s (run_seconds_allowance, max_knowledge_seconds_per_run_second; "
-                f"max_seconds_per_look_rule for each of the {applied:,} sensor rules its looks "
-                "applied)",
+                f"max_seconds_per_look_rule for each of the {applied:,} sensor rules its full "
+                "interpretations went through)",
                 round(meter.seconds, 3),
                 round(seconds, 3),
             )

@@ -419,6 +419,7 @@ sensor_strata(Strata) :-
 interpret(Run, Readings, Remembered, Facts) :-
     applicable(Run, Readings, Positions),
     plan_of(Positions, Plan),
+    applied(Plan),
     interpret(Run, Plan, Readings, Remembered, Facts).
 
 %!  interpret(+Run, +Plan, +Readings:list, +Remembered:list, -Facts:list) is det.
@@ -426,15 +427,17 @@ interpret(Run, Readings, Remembered, Facts) :-
 %   As interpret/4, applying the rules of Plan (from sensor_watch/5).
 interpret(Run, Plan, Readings0, Remembered, Facts) :-
     nb_setval(reprise_user_facts, facts(0, 0)),
-    applied(Plan),
     append(Readings0, Remembered, Readings),
     kb_setting(max_facts_per_rule, Max),
     apply_strata(apply_sensor_rule(Run, Readings, Max), Plan, []-Readings, Concluded-_),
     keysort(Concluded, Sorted),
     pairs_values(Sorted, Facts).
 
-% The rules of Plan are counted as applied, in the call under way (a run's
-% budget grows with them: kb_sandbox:limited/4, rules_applied/1).
+% The rules of Plan are counted as applied, in the call under way: a run's
+% budget grows with the rules its full interpretations go through (as an
+% instruction ends, or a look finds a change), never with the per-step
+% looks of a watch (rules_applied/1: many rules the guards cannot follow,
+% looked at every physics step, are cut off by the run's budget).
 applied(Plan) :-
     rules_applied(A0),
     foldl(stratum_size, Plan, A0, A),
@@ -446,8 +449,8 @@ stratum_size(stratum(_, Rules), N0, N) :-
 
 %!  rules_applied(-N) is det.
 %
-%   The sensor rules the looks of the call under way (or the last one)
-%   applied, all together.
+%   The sensor rules the full interpretations (interpret/4) of the call
+%   under way (or the last one) went through, all together.
 rules_applied(N) :-
     (   nb_current(reprise_rules_applied, N0) -> N = N0 ; N = 0 ).
 

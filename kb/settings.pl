@@ -106,11 +106,11 @@ Lengths are in metres.
 :- setting(max_seconds_per_look_rule, float, 0.0001,
            'Added to max_seconds_per_look for each sensor rule in force (applying one takes about 15 us).').
 :- setting(run_inference_allowance, nonneg, 10000000,
-           'Inferences every run may spend in the knowledge base, besides max_inferences_per_run_second, and max_inferences_per_look_rule for each sensor rule each of its looks applied: a plain run of the example spends about 100,000.').
+           'Inferences every run may spend in the knowledge base, besides max_inferences_per_run_second, and max_inferences_per_look_rule for each sensor rule each of its full interpretations went through (not the per-step looks of a watch): a plain run of the example spends about 100,000.').
 :- setting(max_inferences_per_run_second, nonneg, 1000000,
            'Inferences a run may spend in the knowledge base for each second of simulated time (runs spend 10,000 to 20,000): past this and run_inference_allowance the run stops, naming the rules that took them. The same run again spends the same, but for a few inferences in a fresh worker: it stops where it stopped.').
 :- setting(run_seconds_allowance, float, 10.0,
-           'Wall time every run may spend in the knowledge base, besides max_knowledge_seconds_per_run_second, and max_seconds_per_look_rule for each sensor rule each of its looks applied (many cheap rules make a run slower, never stop it).').
+           'Wall time every run may spend in the knowledge base, besides max_knowledge_seconds_per_run_second, and max_seconds_per_look_rule for each sensor rule each of its full interpretations went through (many cheap rules make a run slower, never stop it, unless the guards cannot follow them at every physics step).').
 :- setting(max_knowledge_seconds_per_run_second, float, 1.0,
            'Wall time a run may spend in the knowledge base for each second of simulated time (about 0.01 s): the backstop of max_inferences_per_run_second, for costs that are not inferences.').
 

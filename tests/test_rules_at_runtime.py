@@ -348,6 +348,27 @@ def test_many_cheap_rules_make_a_run_slower_never_stop_it(kb: KnowledgeBase, add
     assert meter.inferences > 10_000_000 + 1_000_000 * simulated  # past a run's own budget
 
 
+def test_many_rules_looked_at_every_physics_step_are_stopped_by_the_runs_budget(
+    kb: KnowledgeBase, added: Added
+) -> None:
+    # rules the guards cannot follow (the width given to a text word), about what the watch
+    # keeps: every physics step asks Prolog, through all of them; when the per-step looks
+    # grew the run's budget too, 2,000 made the example take 77 s and complete
+    origin = added(
+        "".join(
+            f"sensor_rule(test_step_{k}, if [gripper_width(W), atom_number(_, W), W > 1] "
+            "then object_held).\n"
+            for k in range(300)
+        )
+    )
+    r = Monitor(kb, parse_program(EXAMPLE.read_text(), kb)).run()
+    assert r.status == "failed" and r.reason is not None
+    assert r.reason.startswith("monitoring too slow: the run spent "), r.reason
+    (cut,) = of_type(r, "rule_cut_off")
+    assert cut["limit"] == "run_inferences" and cut["id"] == origin
+    assert r.events[-1]["t"] < 10  # simulated: stopped early in the run
+
+
 def test_a_run_past_its_budget_stops_naming_the_rules_that_took_it(
     kb: KnowledgeBase, added: Added
 ) -> None:
