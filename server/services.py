@@ -132,6 +132,32 @@ class RuleBook:
         self._version = 0  # read without Prolog, by /health
         self._builtin_rules: list[dict[str, Any]] | None = None
         self.on_change: Callable[[RuleChange], None] | None = None  # tells the workers
+        self._next_change = 0.0  # (monotonic) when the workers will have caught up
+
+    @contextlib.contextmanager
+    def _change(self) -> Iterator[None]:
+        """One rule change at a time, paced: every run worker applies each change too, in
+        about the time it took here and between the looks of the run it has (no run is
+        charged for it), so the next change waits until they could have: the time this one
+        took, once for each worker and once for this process. Changes a stranger made in a
+        loop piled up in the workers, and a bystander's run waited 20 minutes behind them.
+
+        Raises:
+            BusyError: the wait would be longer than rule_lock_seconds (or the gate's).
+        """
+        with self._gate.held():
+            wait = self._next_change - time.monotonic()
+            if wait > self.settings.rule_lock_seconds:
+                raise BusyError(
+                    f"a rule change: the workers are still applying the changes before it for "
+                    f"{wait:.1f} s more (rule_lock_seconds), try again"
+                )
+            if wait > 0:
+                time.sleep(wait)
+            started = time.monotonic()
+            yield  # a change refused reaches no worker: it sets no pace
+            took = time.monotonic() - started
+            self._next_change = time.monotonic() + took * self.settings.max_concurrent_runs
 
     def restore(self) -> list[str]:
         """Load the stored rules back into the knowledge base, oldest first.
@@ -170,7 +196,7 @@ class RuleBook:
             StorageError: it cannot be stored (nothing is left in force).
         """
         rule_id = new_id("rule")
-        with self._gate.held():
+        with self._change():
             held = self.store.rule_chars()
             if held + len(text) > self.settings.max_rule_book_chars:
                 raise QuotaError(
@@ -215,7 +241,7 @@ class RuleBook:
             NotFoundError, ConflictError (built in, or needed by rules that stay),
             StorageError (nothing is removed).
         """
-        with self._gate.held():
+        with self._change():
             stored = self.store.rule(rule_id)
             if stored is None:
                 if any(r["id"] == rule_id for r in self._builtin()):

@@ -10,8 +10,10 @@ import pytest
 from fastapi.testclient import TestClient
 
 from bridge.errors import BusyError
+from bridge.kb import KnowledgeBase
 from server.main import create_app
-from server.services import Gate
+from server.services import Gate, RuleBook
+from server.store import Store
 from sim.faults import FAULT_TYPES
 from tests.conftest import EXAMPLE, TWO_FIXTURES
 from tests.server.conftest import follow, settings_for
@@ -426,6 +428,32 @@ def test_a_gate_lets_waiters_in_as_places_free_and_refuses_the_rest() -> None:
     brief = Gate(1, 1, 0.01, "a test", "test_limits")
     with brief.held(), pytest.raises(BusyError, match=r"waited 0.01 s"), brief.held():
         pass
+
+
+def test_rule_changes_are_taken_no_faster_than_the_workers_can_apply_them(
+    kb: KnowledgeBase, tmp_path: Path
+) -> None:
+    # a stranger adding and removing a rule in a loop (each reordering 2,000 rules) had
+    # 8,000 changes accepted in 15 minutes, and every worker applying them: a bystander's
+    # run waited 20 minutes behind them
+    store = Store(tmp_path)
+    store.open()
+    book = RuleBook(kb, store, settings_for(tmp_path, max_concurrent_runs=2))
+    text = "".join(
+        f"sensor_rule(test_paced_{k}, if [gripper_width(W), W > 1] then test_paced_{k}).\n"
+        for k in range(400)
+    )
+    started = time.monotonic()
+    first = book.add(text)["id"]
+    took = time.monotonic() - started
+    try:
+        book.remove(first)  # waited for two workers to have applied the add, first
+        assert time.monotonic() - started >= 3 * took * 0.95, took
+        book._next_change = time.monotonic() + 60  # as if the workers had a minute to go
+        with pytest.raises(BusyError, match=r"still applying the changes before it"):
+            book.add("knowing_that(test_paced).")
+    finally:
+        store.close()
 
 
 def test_health(client: TestClient) -> None:

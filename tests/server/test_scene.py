@@ -93,6 +93,7 @@ def test_key_moments_of_a_slip_are_pictured_with_their_models(
     )
 
 
+@pytest.mark.serial  # a pace and a viewer's polls in wall-clock seconds: alone
 def test_a_watched_run_sends_live_pictures_as_long_as_it_is_watched(
     client: TestClient, program_id: str
 ) -> None:

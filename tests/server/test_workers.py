@@ -134,10 +134,10 @@ def test_a_query_whose_worker_dies_is_422_and_the_next_is_answered(c: httpx.Clie
     assert again.json() == {"answers": [{"A": "park"}], "truncated": False}
 
 
-BUSY = (  # a sensor rule whose knowledge takes a tenth of a second at every look
+BUSY = (  # a sensor rule whose knowledge takes some hundredths of a second at every look
     "sensor_rule(attack_busy, if [knowing_that(attack_busy_now)] then attack_busy_seen).\n"
     "knowing_that(attack_busy_now) :- numlist(1, 50000, L),\n"
-    "    forall(between(1, 120, _), copy_term(L-L-L-L, _)), fail."
+    "    forall(between(1, 40, _), copy_term(L-L-L-L, _)), fail."
 )
 
 
