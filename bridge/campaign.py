@@ -683,11 +683,12 @@ def run_trials(
 
 
 def baseline(program: Program, pool: Executor, kb: KnowledgeBase) -> list[str]:
-    """What the program meant: the fixtures it fills in a run without a fault (a
-    fixture it declares and never fills is no trial's failure).
+    """The fixtures the program fills in a run without a fault (the report's
+    ``fixtures_meant``): there is something to judge trials by only when that run is
+    placed, by the same judge as the trials, and fills a fixture.
 
     Raises:
-        CampaignError: without a fault, the run does not complete, or fills no fixture.
+        CampaignError: without a fault, the run is not placed, or fills no fixture.
     """
     trial = Trial(0, 0, (), None, program.source)
     done = run_trials([trial], ["full"], pool, 1, kb)
@@ -695,10 +696,11 @@ def baseline(program: Program, pool: Executor, kb: KnowledgeBase) -> list[str]:
         raise CampaignError("the campaign was stopped before its run without a fault")
     entry = done[0]
     filled = [f for f, parts in (entry["fixtures"] or {}).items() if parts]
-    if entry["status"] != "completed" or not filled:
-        said = f"{entry['status']}: {entry['reason']}" if entry["reason"] else entry["status"]
+    if entry["outcome"] != "placed" or not filled:
+        why = entry["reason"] or entry["silent_failure"]
+        said = f"{entry['outcome']}: {why}" if why else entry["outcome"]
         raise CampaignError(
-            "without any fault the program does not put a part on a fixture "
+            "without any fault the program does not put a part on a fixture as it means "
             f"({said}): there is nothing to judge trials by"
         )
     return filled

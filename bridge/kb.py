@@ -48,13 +48,14 @@ BUDGETS = ("call", "look", "apply")
 class Meter:
     """What the calls of one thread into the knowledge base have cost since
     :meth:`KnowledgeBase.reset_meter`: ``inferences`` and wall ``seconds`` of them all, the
-    sensor rules their looks applied, and the most one look at the sensors took (a run's
+    sensor rules their full interpretations went through, and the most one look at the
+    sensors took (a run's
     budget is held against these; rule changes are not counted: they are nobody's run)."""
 
     inferences: int = 0
     seconds: float = 0.0
     calls: int = 0
-    rules_applied: int = 0  # sensor rules the looks applied, all together
+    rules_applied: int = 0  # sensor rules full interpretations went through (kb_sensing)
     looks: int = 0  # the looks that ended within their budget
     look_inferences: int = 0  # the most one of those took
     look_seconds: float = 0.0

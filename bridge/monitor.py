@@ -93,8 +93,9 @@ class RunResult:
 @dataclass(frozen=True)
 class RunBudget:
     """What a run may spend in the knowledge base, for its simulated time: an allowance,
-    so much more per simulated second, and a look's share for each sensor rule its looks
-    applied (many cheap rules make a run slower, never stop it), in inferences (the same
+    so much more per simulated second, and a look's share for each sensor rule its full
+    interpretations went through (many cheap rules make a run slower, never stop it; the
+    per-step looks of a watch add nothing), in inferences (the same
     run again spends the same, but for a few in a fresh worker: it stops where it stopped,
     on any machine) and in wall seconds (the backstop: costs that are not inferences, or a
     machine too slow for the rules). Named in kb/settings.pl."""

@@ -300,9 +300,11 @@ scope(Data, Frame) :-
     member(C, Data), nonvar(C), C = frame(Frame), atom(Frame), !.
 
 % The scopes of the rules that can apply in Run: every run's, and each
-% frame it declares (the index is by scope first).
+% frame it declares that scopes a rule (the index is by scope first).
 run_scopes(Run, ['$all'|Frames]) :-
-    findall(F, declared_frame(Run, F), Frames).
+    findall(F, ( declared_frame(Run, F),
+                 once(( sensor_trigger(F, _, _) ; sensor_untriggered(F, _) )) ),
+            Frames).
 
 % The rule at P can apply in Run: it has no scope, or Run declares its frame.
 in_scope(Run, P) :-
