@@ -37,9 +37,11 @@ pytest:
 	$(PY) -m pytest -q -n auto -m "not serial"
 	$(PY) -m pytest -q -m serial
 
+# mypy reads the packages under their installed names (pyproject.toml [tool.mypy]).
 lint:
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+	@mkdir -p .typecheck/reprise && for d in kb bridge sim server cli; do ln -sfn ../../$$d .typecheck/reprise/$$d; done
 	$(VENV)/bin/mypy
 
 format:
@@ -47,4 +49,4 @@ format:
 	$(VENV)/bin/ruff check --fix .
 
 clean:
-	rm -rf $(VENV) .deps .mypy_cache .ruff_cache .pytest_cache
+	rm -rf $(VENV) .deps .typecheck .mypy_cache .ruff_cache .pytest_cache

@@ -39,9 +39,9 @@ from typing import Any
 import httpx
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from bridge.kb import KnowledgeBase
-from bridge.language import parse_program
-from bridge.monitor import Monitor
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.knowledge.language import parse_program
+from reprise.bridge.runtime.monitor import Monitor
 from tests.server.conftest import Server, follow, free_port
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -23,9 +23,9 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from bridge import campaign
-from bridge.kb import KnowledgeBase
-from bridge.language import parse_program
+from reprise.bridge.campaigns import trials as campaign
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.knowledge.language import parse_program
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "feeder_pick_place.rp"
 

@@ -33,10 +33,10 @@ import httpx
 import uvicorn
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from bridge import executor as executor_module
-from bridge.worker import EventMsg
-from server.main import create_app
-from server.settings import Settings
+from reprise.bridge.engines import executor as executor_module
+from reprise.bridge.engines.worker import EventMsg
+from reprise.server.main import create_app
+from reprise.server.settings import Settings
 from tests.server.conftest import free_port
 from tests.server.test_dashboard import CHROMIUM, CHROMIUM_ARGS
 

@@ -18,11 +18,11 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from bridge.campaign import OUTCOMES
-from bridge.kb import KnowledgeBase
-from bridge.language import parse_program
-from bridge.monitor import Monitor
-from sim.faults import FAULT_TYPES
+from reprise.bridge.campaigns.trials import OUTCOMES
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.knowledge.language import parse_program
+from reprise.bridge.runtime.monitor import Monitor
+from reprise.sim.faults import FAULT_TYPES
 
 ROOT = Path(__file__).resolve().parent.parent
 LAYOUTS = [

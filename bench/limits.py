@@ -27,8 +27,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-from bridge.errors import KnowledgeError  # noqa: E402
-from bridge.kb import KnowledgeBase  # noqa: E402
+from reprise.bridge.errors import KnowledgeError  # noqa: E402
+from reprise.bridge.knowledge.kb import KnowledgeBase  # noqa: E402
 
 # goal, and what should stop it
 GOALS = [
@@ -99,8 +99,8 @@ def main() -> None:
 
 def budgets(kb: KnowledgeBase) -> None:
     """Runs of the example with a rule that costs much at every look: where each stops."""
-    from bridge.language import parse_program
-    from bridge.monitor import Monitor
+    from reprise.bridge.knowledge.language import parse_program
+    from reprise.bridge.runtime.monitor import Monitor
 
     program_text = (ROOT / "examples" / "feeder_pick_place.rp").read_text()
     costly = (

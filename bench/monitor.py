@@ -43,11 +43,11 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from bridge.errors import KnowledgeError
-from bridge.kb import KnowledgeBase
-from bridge.language import Program, layout_of, parse_program
-from bridge.monitor import Monitor, RunResult
-from sim.world import CONTROL_STEPS, World
+from reprise.bridge.errors import KnowledgeError
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.knowledge.language import Program, layout_of, parse_program
+from reprise.bridge.runtime.monitor import Monitor, RunResult
+from reprise.sim.world import CONTROL_STEPS, World
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "feeder_pick_place.rp"
 CHUNK = 10_000  # rules added in one text (a text is checked within one call's limits)

@@ -14,9 +14,9 @@ import sys
 import time
 from pathlib import Path
 
-from bridge.kb import KnowledgeBase
-from bridge.language import parse_program
-from bridge.monitor import Monitor
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.knowledge.language import parse_program
+from reprise.bridge.runtime.monitor import Monitor
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "feeder_pick_place.rp"
 

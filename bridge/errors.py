@@ -1,4 +1,6 @@
-"""The errors Reprise raises, one small hierarchy (mapped to HTTP codes in ``server/``)."""
+"""The errors Reprise raises, one small hierarchy (mapped to HTTP codes in ``server/``).
+
+A leaf: it imports nothing of ours, and every layer raises its errors (``sim/`` too)."""
 
 from __future__ import annotations
 

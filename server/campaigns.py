@@ -19,8 +19,9 @@ from collections import Counter, OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
-from bridge import campaign, report
-from bridge.errors import (
+from reprise.bridge.campaigns import report
+from reprise.bridge.campaigns import trials as campaign
+from reprise.bridge.errors import (
     BusyError,
     CampaignError,
     ConflictError,
@@ -28,12 +29,12 @@ from bridge.errors import (
     RepriseError,
     StorageError,
 )
-from bridge.kb import KnowledgeBase
-from bridge.language import Program
-from bridge.monitor import MONITOR_MODES
-from server.services import RuleBook, RunManager, new_id
-from server.settings import Settings
-from server.store import Store
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.knowledge.language import Program
+from reprise.bridge.runtime.monitor import MONITOR_MODES
+from reprise.server.services import RuleBook, RunManager, new_id
+from reprise.server.settings import Settings
+from reprise.server.store import Store
 
 log = logging.getLogger("reprise")
 PLOTS_KEPT = 16  # plots drawn are kept for the next reader (they take a tenth of a second)

@@ -12,8 +12,8 @@ from typing import Annotated
 
 from fastapi import Depends, Query, Request
 
-from server.services import RuleBook, RunManager
-from server.settings import Settings
+from reprise.server.services import RuleBook, RunManager
+from reprise.server.settings import Settings
 
 
 async def settings(request: Request) -> Settings:

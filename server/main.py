@@ -16,7 +16,7 @@ from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 from swagger_ui_bundle import swagger_ui_path
 
-from bridge.errors import (
+from reprise.bridge.errors import (
     BusyError,
     CampaignError,
     ConflictError,
@@ -28,14 +28,14 @@ from bridge.errors import (
     RepriseError,
     StorageError,
 )
-from bridge.kb import KnowledgeBase
-from server import schemas
-from server.campaigns import CampaignManager
-from server.guards import FRAME_POLICY, NOT_FRAMED, GuardedH11, RequestGuard
-from server.routes import campaigns, faults, programs, rules, runs
-from server.services import RuleBook, RunManager
-from server.settings import Settings
-from server.store import Store
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.server import schemas
+from reprise.server.campaigns import CampaignManager
+from reprise.server.guards import FRAME_POLICY, NOT_FRAMED, GuardedH11, RequestGuard
+from reprise.server.routes import campaigns, faults, programs, rules, runs
+from reprise.server.services import RuleBook, RunManager
+from reprise.server.settings import Settings
+from reprise.server.store import Store
 
 log = logging.getLogger("reprise")
 DOCS_ASSETS = "/docs/assets"  # Swagger UI's files (the swagger-ui-bundle-v2 package)

@@ -6,8 +6,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
-from bridge.monitor import MONITOR_MODES
-from bridge.text import representable
+from reprise.bridge.knowledge.text import representable
+from reprise.bridge.runtime.monitor import MONITOR_MODES
 
 MonitorMode = Literal["full", "pre", "none"]
 assert set(MONITOR_MODES) == {"full", "pre", "none"}

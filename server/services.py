@@ -34,8 +34,9 @@ from collections.abc import AsyncGenerator, Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
-from bridge import cell_check
-from bridge.errors import (
+from reprise.bridge.engines.executor import Executor, Limits
+from reprise.bridge.engines.worker import Picture, QueryJob, RuleChange, RunJob
+from reprise.bridge.errors import (
     BusyError,
     ConflictError,
     NotFoundError,
@@ -43,13 +44,12 @@ from bridge.errors import (
     RepriseError,
     StorageError,
 )
-from bridge.executor import Executor, Limits
-from bridge.kb import KnowledgeBase
-from bridge.language import Program, parse_program
-from bridge.monitor import Event, parse_faults, rule_outcome
-from bridge.worker import Picture, QueryJob, RuleChange, RunJob
-from server.settings import Settings
-from server.store import Store
+from reprise.bridge.knowledge import cell_check
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.knowledge.language import Program, parse_program
+from reprise.bridge.runtime.monitor import Event, parse_faults, rule_outcome
+from reprise.server.settings import Settings
+from reprise.server.store import Store
 
 FINISHED = ("completed", "halted", "failed", "interrupted")
 SentEvent = tuple[int, str, str]  # an event as a follower is sent it: seq, type, JSON

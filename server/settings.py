@@ -9,7 +9,7 @@ from typing import Any, Literal
 from pydantic import Field, ValidationError
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
-from bridge.errors import RepriseError
+from reprise.bridge.errors import RepriseError
 
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
 

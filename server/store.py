@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from bridge.errors import QuotaError, StorageError
+from reprise.bridge.errors import QuotaError, StorageError
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS programs (

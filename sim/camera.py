@@ -12,8 +12,8 @@ import zlib
 
 import numpy as np
 
-from sim.physics import pybullet
-from sim.world import World
+from reprise.sim.physics import pybullet
+from reprise.sim.world import World
 
 WIDTH, HEIGHT = 480, 320  # pixels
 # Looking at the work area (feeders and fixtures) from the robot's left, above the table.

@@ -26,8 +26,15 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from sim.physics import pybullet, pybullet_data, quiet_stdout
-from sim.world import ARM_JOINTS, FIXTURE_SIZE, GRASP_LINK, PARK_JOINTS, TABLE_HALF, solve_ik
+from reprise.sim.physics import pybullet, pybullet_data, quiet_stdout
+from reprise.sim.world import (
+    ARM_JOINTS,
+    FIXTURE_SIZE,
+    GRASP_LINK,
+    PARK_JOINTS,
+    TABLE_HALF,
+    solve_ik,
+)
 
 REACH_TOLERANCE = 0.01  # m: the grasp point gets at least this near a frame it can reach
 BASE_RADIUS = 0.15  # m around the base's axis, below BASE_HEIGHT: the robot's own body

@@ -38,15 +38,12 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
-from sim.physics import pybullet
-from sim.world import FINGER_FORCE, HAND_MAX_OPENING
+from reprise.bridge.errors import FaultSpecError
+from reprise.sim.physics import pybullet
+from reprise.sim.world import FINGER_FORCE, HAND_MAX_OPENING
 
 if TYPE_CHECKING:
-    from sim.world import World
-
-
-class FaultSpecError(ValueError):
-    """A fault spec that cannot be understood; the message says what and where."""
+    from reprise.sim.world import World
 
 
 @dataclass(frozen=True)

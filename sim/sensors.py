@@ -19,11 +19,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sim.world import CONTROL_STEPS
+from reprise.sim.world import CONTROL_STEPS
 
 if TYPE_CHECKING:
-    from sim.faults import Fault
-    from sim.world import World
+    from reprise.sim.faults import Fault
+    from reprise.sim.world import World
 
 # Standard deviations of the measurement noise (metres, degrees).
 WIDTH_NOISE = 0.0002  # finger encoders

@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sim.layout import Layout
-from sim.physics import pybullet, pybullet_data, quiet_stdout
+from reprise.sim.layout import Layout
+from reprise.sim.physics import pybullet, pybullet_data, quiet_stdout
 
 # Physics and control (named here once; see SETUP-NOTES for the probe).
 TIME_STEP = 1.0 / 240.0

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from bridge.kb import KnowledgeBase
-from bridge.language import Program, parse_program
-from bridge.monitor import Monitor, RunResult
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.knowledge.language import Program, parse_program
+from reprise.bridge.runtime.monitor import Monitor, RunResult
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "examples" / "feeder_pick_place.rp"

@@ -10,11 +10,11 @@ from typing import Any
 
 import pytest
 
-from bridge import campaign
-from bridge.errors import CampaignError, FaultSpecError
-from bridge.kb import KnowledgeBase
-from bridge.language import Program, parse_program
-from sim.faults import FAULT_TYPES, parse_fault
+from reprise.bridge.campaigns import trials as campaign
+from reprise.bridge.errors import CampaignError, FaultSpecError
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.knowledge.language import Program, parse_program
+from reprise.sim.faults import FAULT_TYPES, parse_fault
 from tests.conftest import EXAMPLE
 from tests.test_cli import reprise
 
@@ -102,7 +102,7 @@ def test_bad_campaigns_are_refused(kb: KnowledgeBase, program: Program) -> None:
 
 
 def test_detection_counts_from_the_fault(program: Program) -> None:
-    from bridge.kb import Verdict
+    from reprise.bridge.knowledge.kb import Verdict
 
     # a discrepancy before the fault (a varied part's size, say) is not its detection
     trial = campaign.Trial(1, 7, ("slip@6",), None, program.source)
@@ -345,7 +345,7 @@ MOVE ARM TO park
 def test_a_trial_and_the_single_run_of_its_command_get_the_same_verdict(
     kb: KnowledgeBase,
 ) -> None:
-    from bridge.monitor import Monitor
+    from reprise.bridge.runtime.monitor import Monitor
 
     program = parse_program(ENDS_HOLDING, kb)
     trials = plan(program, kb, 6, 5, "slip", "gripper_jam")
@@ -465,7 +465,7 @@ def test_a_fixture_the_program_never_fills_is_no_trial_failure(tmp_path: Path) -
 
 
 def test_bad_campaign_arguments_are_refused_before_any_run(tmp_path: Path) -> None:
-    from bridge.cli import _fault_choices
+    from reprise.cli.main import _fault_choices
 
     assert _fault_choices("slip, arm_offset:dx=-0.01..0.01,dy=0;dz=0,,touch_sensor_stuck") == [
         "slip",
@@ -497,7 +497,7 @@ def test_bad_campaign_arguments_are_refused_before_any_run(tmp_path: Path) -> No
 def test_one_judge_holds_the_ground_truth_against_what_the_program_means(
     kb: KnowledgeBase,
 ) -> None:
-    from bridge.kb import Verdict
+    from reprise.bridge.knowledge.kb import Verdict
 
     def world(
         meant: list[str] | None,

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import pytest
 
-from bridge.cell_check import load_program
-from bridge.errors import ProgramError
-from bridge.kb import KnowledgeBase
+from reprise.bridge.errors import ProgramError
+from reprise.bridge.knowledge.cell_check import load_program
+from reprise.bridge.knowledge.kb import KnowledgeBase
 from tests.conftest import EXAMPLE
 
 PARK = "FRAME park AT (0.35, 0.0, 0.40)"

@@ -12,7 +12,7 @@ import pytest
 
 from tests.conftest import EXAMPLE, ROOT
 
-REPRISE = [sys.executable, "-m", "bridge.cli"]
+REPRISE = [sys.executable, "-m", "reprise.cli"]
 
 
 def reprise(*args: str | Path) -> subprocess.CompletedProcess[str]:
@@ -130,7 +130,7 @@ def test_a_bad_rule_file_is_named(tmp_path: Path) -> None:
 
 
 def test_a_closed_pipe_is_no_error() -> None:
-    cmd = f"{sys.executable} -m bridge.cli run {EXAMPLE} | head -n 1"
+    cmd = f"{sys.executable} -m reprise.cli run {EXAMPLE} | head -n 1"
     p = subprocess.run(cmd, shell=True, capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert p.returncode == 0
     assert p.stdout.strip()

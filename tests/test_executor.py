@@ -7,8 +7,8 @@ from typing import Any
 
 import pytest
 
-from bridge.executor import Executor
-from bridge.worker import RuleChange, RunJob
+from reprise.bridge.engines.executor import Executor
+from reprise.bridge.engines.worker import RuleChange, RunJob
 from tests.conftest import EXAMPLE
 
 REOPEN = (

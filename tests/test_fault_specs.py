@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from sim.faults import FAULT_TYPES, FaultSpecError, parse_fault
+from reprise.bridge.errors import FaultSpecError
+from reprise.sim.faults import FAULT_TYPES, parse_fault
 
 KINDS = ["move", "hand", "move", "hand", "move", "move", "move", "hand", "move", "move"]
 SLOTS = [0.05, 0.05, 0.05]  # three 5 cm parts in the feeder

@@ -6,9 +6,9 @@ from collections.abc import Iterator
 
 import pytest
 
-from sim.faults import Fault, parse_fault
-from sim.layout import Layout
-from sim.world import FLOOR_DEPTH, World
+from reprise.sim.faults import Fault, parse_fault
+from reprise.sim.layout import Layout
+from reprise.sim.world import FLOOR_DEPTH, World
 
 CUBE = 0.05
 SLOTS = [(0.45, -0.2, CUBE / 2), (0.55, -0.2, CUBE / 2)]

@@ -28,11 +28,11 @@ from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from bridge import campaign
-from bridge.cell_check import load_program
-from bridge.errors import ProgramError, RepriseError
-from bridge.kb import KnowledgeBase
-from server.main import create_app
+from reprise.bridge.campaigns import trials as campaign
+from reprise.bridge.errors import ProgramError, RepriseError
+from reprise.bridge.knowledge.cell_check import load_program
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.server.main import create_app
 from tests.conftest import EXAMPLE
 from tests.server.conftest import follow, settings_for
 from tests.server.test_campaigns import ended, until

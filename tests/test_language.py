@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from bridge.errors import ProgramError
-from bridge.kb import KnowledgeBase
-from bridge.language import parse_program
+from reprise.bridge.errors import ProgramError
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.knowledge.language import parse_program
 from tests.conftest import EXAMPLE
 
 HEAD = "FRAME park AT (0.3, 0, 0.4)\n"  # line 1 of every bad program below
@@ -128,6 +128,6 @@ def test_the_parser_imports_no_physics() -> None:
     import subprocess
     import sys
 
-    code = "import sys, bridge.language, bridge.kb; print('pybullet' in sys.modules)"
+    code = "import sys, reprise.bridge.knowledge.language, reprise.bridge.knowledge.kb; print('pybullet' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False", out.stderr

@@ -13,11 +13,11 @@ from pathlib import Path
 
 import pytest
 
-from bridge.cell_check import load_program
-from bridge.kb import KnowledgeBase
-from bridge.language import Program, parse_program
-from bridge.monitor import Monitor, RunResult
-from sim.faults import FAULT_TYPES
+from reprise.bridge.knowledge.cell_check import load_program
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.knowledge.language import Program, parse_program
+from reprise.bridge.runtime.monitor import Monitor, RunResult
+from reprise.sim.faults import FAULT_TYPES
 from tests.conftest import EXAMPLE, ROOT, of_type
 
 LAYOUTS = [EXAMPLE, *sorted((ROOT / "examples" / "layouts").glob("*.rp"))]

@@ -8,10 +8,10 @@ from collections.abc import Iterator
 
 import pytest
 
-from bridge.errors import KnowledgeError, ProgramError, RuleError
-from bridge.kb import KnowledgeBase
-from bridge.language import DECLARATION_WORDS, parse_program
-from bridge.monitor import Monitor
+from reprise.bridge.errors import KnowledgeError, ProgramError, RuleError
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.knowledge.language import DECLARATION_WORDS, parse_program
+from reprise.bridge.runtime.monitor import Monitor
 from tests.conftest import EXAMPLE, of_type
 
 

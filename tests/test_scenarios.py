@@ -12,9 +12,9 @@ import threading
 
 import pytest
 
-from bridge.kb import KnowledgeBase
-from bridge.language import Program
-from bridge.monitor import Monitor, RunResult
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.knowledge.language import Program
+from reprise.bridge.runtime.monitor import Monitor, RunResult
 from tests.conftest import RunFn, of_type
 
 
@@ -287,7 +287,7 @@ def test_two_runs_in_one_process_at_once(kb: KnowledgeBase, program: Program) ->
 def test_a_run_that_goes_on_too_long_stops_safely(
     kb: KnowledgeBase, program: Program, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr("bridge.monitor.MAX_SIMULATED_SECONDS", 2.0)
+    monkeypatch.setattr("reprise.bridge.runtime.monitor.MAX_SIMULATED_SECONDS", 2.0)
     r = Monitor(kb, program).run()
     assert r.status == "halted"
     assert r.reason == "the run has taken 2 s of simulated time (MAX_SIMULATED_SECONDS): stopped"
@@ -310,7 +310,7 @@ MOVE ARM TO park
 def test_a_slip_as_the_last_move_ends_is_seen_while_the_robot_rests(kb: KnowledgeBase) -> None:
     # the grip goes as the arm arrives at park: no instruction comes after to notice the
     # part sliding out; the monitor watches the last step at rest (END_REST) and sees it
-    from bridge.language import parse_program
+    from reprise.bridge.knowledge.language import parse_program
 
     program = parse_program(HOLDING, kb)
     clean = Monitor(kb, program).run()
@@ -334,7 +334,7 @@ def test_a_slip_as_the_last_move_ends_is_seen_while_the_robot_rests(kb: Knowledg
 def test_a_hand_that_ends_closed_on_a_standing_part_holds_it(kb: KnowledgeBase) -> None:
     # the program grips the part in the feeder and stops there: the hand holds it, lifted
     # or not, as the program means
-    from bridge.language import parse_program
+    from reprise.bridge.knowledge.language import parse_program
 
     clamp = HOLDING.replace("MOVE ARM TO above_pickup DIRECTLY\nMOVE ARM TO park\n", "")
     r = Monitor(kb, parse_program(clamp, kb)).run()
@@ -348,8 +348,8 @@ def test_a_run_whose_meaning_cannot_be_worked_out_says_it_is_not_judged(
 ) -> None:
     # a rule that errs only while the knowledge base follows the program ahead (a hostile
     # one can be written so): the run goes on, and says it was not judged, and why
-    from bridge.errors import KnowledgeError
-    from bridge.language import parse_program
+    from reprise.bridge.errors import KnowledgeError
+    from reprise.bridge.knowledge.language import parse_program
 
     def cannot(run: str) -> dict[str, object]:
         raise KnowledgeError("type error (in rule r-1 (compound_action finish))")

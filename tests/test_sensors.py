@@ -6,10 +6,10 @@ from collections.abc import Iterator
 
 import pytest
 
-from sim.faults import parse_fault
-from sim.layout import Layout
-from sim.sensors import Sensors
-from sim.world import World
+from reprise.sim.faults import parse_fault
+from reprise.sim.layout import Layout
+from reprise.sim.sensors import Sensors
+from reprise.sim.world import World
 
 CUBE = 0.05
 PICK = (0.45, -0.2, CUBE / 2)

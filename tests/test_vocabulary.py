@@ -10,8 +10,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from bridge.errors import RuleError
-from bridge.kb import KnowledgeBase
+from reprise.bridge.errors import RuleError
+from reprise.bridge.knowledge.kb import KnowledgeBase
 from tests.conftest import ROOT
 
 ALLOWED = [

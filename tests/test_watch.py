@@ -17,12 +17,12 @@ from typing import Any
 
 import pytest
 
-from bridge.errors import KnowledgeError, RuleError
-from bridge.kb import LOOK_CHANGED, LOOK_SAME, KnowledgeBase
-from bridge.language import Program, parse_program
-from bridge.monitor import Monitor, RunResult, _Watch
-from bridge.watch import Guards
-from sim.world import CONTROL_STEPS
+from reprise.bridge.errors import KnowledgeError, RuleError
+from reprise.bridge.knowledge.kb import LOOK_CHANGED, LOOK_SAME, KnowledgeBase
+from reprise.bridge.knowledge.language import Program, parse_program
+from reprise.bridge.runtime.monitor import Monitor, RunResult, _Watch
+from reprise.bridge.runtime.watch import Guards
+from reprise.sim.world import CONTROL_STEPS
 
 # -- the guards alone ------------------------------------------------------
 

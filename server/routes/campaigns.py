@@ -8,9 +8,9 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Depends, Request
 from fastapi.responses import PlainTextResponse, Response
 
-from server import schemas
-from server.campaigns import CampaignManager
-from server.deps import Page
+from reprise.server import schemas
+from reprise.server.campaigns import CampaignManager
+from reprise.server.deps import Page
 
 router = APIRouter(prefix="/campaigns", tags=["campaigns"])
 NOT_FOUND: dict[int | str, dict[str, Any]] = {

@@ -6,8 +6,8 @@ from typing import Any
 
 from fastapi import APIRouter
 
-from server import schemas
-from sim.faults import FAULT_TYPES
+from reprise.server import schemas
+from reprise.sim.faults import FAULT_TYPES
 
 router = APIRouter(prefix="/faults", tags=["faults"])
 

@@ -5,13 +5,13 @@ from __future__ import annotations
 import anyio
 from fastapi import APIRouter, Request
 
-from bridge.errors import NotFoundError, Problem, ProgramError
-from server import schemas
-from server.bodies import body_doc, json_or_text
-from server.campaigns import CampaignManager
-from server.deps import Config, Page, Runs
-from server.services import RunManager, new_id
-from server.settings import Settings
+from reprise.bridge.errors import NotFoundError, Problem, ProgramError
+from reprise.server import schemas
+from reprise.server.bodies import body_doc, json_or_text
+from reprise.server.campaigns import CampaignManager
+from reprise.server.deps import Config, Page, Runs
+from reprise.server.services import RunManager, new_id
+from reprise.server.settings import Settings
 
 router = APIRouter(prefix="/programs", tags=["programs"])
 

@@ -7,12 +7,12 @@ from typing import Any
 import anyio
 from fastapi import APIRouter, Request, Response
 
-from bridge.errors import RuleError
-from server import schemas
-from server.bodies import body_doc, json_or_text
-from server.deps import Config, Page, Rules
-from server.services import RuleBook
-from server.settings import Settings
+from reprise.bridge.errors import RuleError
+from reprise.server import schemas
+from reprise.server.bodies import body_doc, json_or_text
+from reprise.server.deps import Config, Page, Rules
+from reprise.server.services import RuleBook
+from reprise.server.settings import Settings
 
 router = APIRouter(prefix="/rules", tags=["rules"])
 

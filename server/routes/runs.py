@@ -10,11 +10,11 @@ from fastapi import APIRouter, Header, Path, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response, StreamingResponse
 
-from bridge.errors import NotFoundError, Problem, ProgramError
-from server import schemas
-from server.deps import MAX_PAGE, Config, Runs
-from server.routes.programs import check_length
-from server.services import RunManager
+from reprise.bridge.errors import NotFoundError, Problem, ProgramError
+from reprise.server import schemas
+from reprise.server.deps import MAX_PAGE, Config, Runs
+from reprise.server.routes.programs import check_length
+from reprise.server.services import RunManager
 
 router = APIRouter(prefix="/runs", tags=["runs"])
 MAX_SEQ_DIGITS = 9  # a run has far fewer events than a billion

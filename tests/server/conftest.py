@@ -17,8 +17,8 @@ import httpx
 import pytest
 from fastapi.testclient import TestClient
 
-from server.main import create_app
-from server.settings import Settings
+from reprise.server.main import create_app
+from reprise.server.settings import Settings
 from tests.conftest import EXAMPLE, ROOT
 
 TEST_HOST = "testserver"  # the Host header TestClient sends
@@ -72,7 +72,7 @@ class Server:
 
     def start(self) -> None:
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "bridge.cli", "serve", "--port", str(self.port)],
+            [sys.executable, "-m", "reprise.cli", "serve", "--port", str(self.port)],
             cwd=ROOT,
             env=self.env,
             stdout=subprocess.DEVNULL,

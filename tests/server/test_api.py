@@ -9,12 +9,12 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from bridge.errors import BusyError
-from bridge.kb import KnowledgeBase
-from server.main import create_app
-from server.services import Gate, RuleBook
-from server.store import Store
-from sim.faults import FAULT_TYPES
+from reprise.bridge.errors import BusyError
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.server.main import create_app
+from reprise.server.services import Gate, RuleBook
+from reprise.server.store import Store
+from reprise.sim.faults import FAULT_TYPES
 from tests.conftest import EXAMPLE, TWO_FIXTURES
 from tests.server.conftest import follow, settings_for
 

@@ -10,7 +10,7 @@ from typing import Any
 import httpx
 from fastapi.testclient import TestClient
 
-from server.main import create_app
+from reprise.server.main import create_app
 from tests.conftest import EXAMPLE
 from tests.server.conftest import Server, follow, settings_for
 from tests.test_campaign import CLEAR_AGAIN

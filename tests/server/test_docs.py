@@ -8,7 +8,7 @@ from pathlib import Path
 
 from fastapi.testclient import TestClient
 
-from server.main import create_app
+from reprise.server.main import create_app
 from tests.server.conftest import settings_for
 
 OUTSIDE = re.compile(

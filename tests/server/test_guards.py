@@ -9,7 +9,7 @@ import asyncio
 import uvicorn
 from fastapi import FastAPI
 
-from server.guards import GuardedH11
+from reprise.server.guards import GuardedH11
 
 
 class Transport(asyncio.Transport):

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from server.main import create_app
+from reprise.server.main import create_app
 from tests.conftest import EXAMPLE
 from tests.server.conftest import follow, settings_for
 
@@ -141,9 +141,9 @@ def test_a_paced_run_keeps_to_its_pace_and_an_unpaced_one_never_waits(
 ) -> None:
     from types import SimpleNamespace
 
-    from bridge import worker
-    from bridge.worker import RunJob
-    from sim.world import CONTROL_STEPS, TIME_STEP
+    from reprise.bridge.engines import worker
+    from reprise.bridge.engines.worker import RunJob
+    from reprise.sim.world import CONTROL_STEPS, TIME_STEP
 
     for pace in (None, 0.5, 2.0):
         clock = _Clock()

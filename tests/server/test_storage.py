@@ -16,8 +16,8 @@ import httpx
 import pytest
 from fastapi.testclient import TestClient
 
-from server.main import create_app
-from server.store import Store
+from reprise.server.main import create_app
+from reprise.server.store import Store
 from tests.conftest import EXAMPLE, ROOT
 from tests.server.conftest import Server, follow, free_port, settings_for
 
@@ -142,7 +142,7 @@ def test_an_unusable_data_dir_is_said_before_serving(tmp_path: Path, where: str)
     blocker.write_text("")
     data_dir = blocker if where == "file" else blocker / "data"
     done = subprocess.run(
-        [sys.executable, "-m", "bridge.cli", "serve", "--port", "1"],
+        [sys.executable, "-m", "reprise.cli", "serve", "--port", "1"],
         cwd=ROOT,
         env={**os.environ, "REPRISE_DATA_DIR": str(data_dir)},
         capture_output=True,
@@ -171,7 +171,7 @@ def test_a_data_dir_takes_one_server(tmp_path: Path) -> None:
             source = EXAMPLE.read_text() + "MOVE ARM TO above_pickup\nMOVE ARM TO park\n" * 20
             run_id = c.post("/runs", json={"source": source}).json()["id"]
             second = subprocess.run(
-                [sys.executable, "-m", "bridge.cli", "serve", "--port", str(free_port())],
+                [sys.executable, "-m", "reprise.cli", "serve", "--port", str(free_port())],
                 cwd=ROOT,
                 env={**os.environ, "REPRISE_DATA_DIR": str(tmp_path / "data")},
                 capture_output=True,

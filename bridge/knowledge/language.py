@@ -41,10 +41,10 @@ import re
 from dataclasses import dataclass, field
 from typing import Any
 
-from bridge.errors import Problem, ProgramError
-from bridge.kb import KnowledgeBase
-from bridge.text import unrepresentable
-from sim.layout import Layout
+from reprise.bridge.errors import Problem, ProgramError
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.knowledge.text import unrepresentable
+from reprise.sim.layout import Layout
 
 _TOKEN = re.compile(
     r"\s*(?:(?P<number>[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"

@@ -51,8 +51,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-from bridge.errors import KnowledgeError, RepriseError
-from bridge.worker import (
+from reprise.bridge.engines.worker import (
     Alive,
     Answer,
     Cancel,
@@ -69,11 +68,12 @@ from bridge.worker import (
     Watch,
     serve,
 )
+from reprise.bridge.errors import KnowledgeError, RepriseError
 
 log = logging.getLogger("reprise")
 
 ENGINES = ("local", "ray")
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 # what the code sent to a Ray cluster leaves out: environments, data, history
 NOT_SHIPPED = [".venv", ".deps", ".git", "data", "**/__pycache__", ".mypy_cache", ".ruff_cache"]
 FRESH_WORKERS_PER_RUN = 2  # a run that two fresh workers in a row end before it begins fails

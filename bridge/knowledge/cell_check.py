@@ -11,12 +11,12 @@ parser because it needs the physics.
 
 from __future__ import annotations
 
-from bridge.errors import KnowledgeError, Problem, ProgramError
-from bridge.kb import KnowledgeBase
-from bridge.language import Program, layout_of, parse_program
-from sim.cell import Feeder, Place, cell_problems, park_position, step_problems
-from sim.sensors import readings_at_rest
-from sim.world import HAND_MAX_OPENING
+from reprise.bridge.errors import KnowledgeError, Problem, ProgramError
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.knowledge.language import Program, layout_of, parse_program
+from reprise.sim.cell import Feeder, Place, cell_problems, park_position, step_problems
+from reprise.sim.sensors import readings_at_rest
+from reprise.sim.world import HAND_MAX_OPENING
 
 
 def load_program(source: str, kb: KnowledgeBase) -> Program:

@@ -39,14 +39,14 @@ from typing import Any
 
 import numpy as np
 
-from bridge.errors import FaultSpecError, KnowledgeError, RepriseError
-from bridge.kb import LOOK_SAME, WATCH_STALE, KnowledgeBase, Meter, Observation
-from bridge.language import Program, layout_of
-from bridge.text import shrunk
-from bridge.watch import Guards
-from sim import faults as sim_faults
-from sim.sensors import SENSORS, Noise, Sensors
-from sim.world import CONTROL_STEPS, TIME_STEP, World
+from reprise.bridge.errors import KnowledgeError, RepriseError
+from reprise.bridge.knowledge.kb import LOOK_SAME, WATCH_STALE, KnowledgeBase, Meter, Observation
+from reprise.bridge.knowledge.language import Program, layout_of
+from reprise.bridge.knowledge.text import shrunk
+from reprise.bridge.runtime.watch import Guards
+from reprise.sim import faults as sim_faults
+from reprise.sim.sensors import SENSORS, Noise, Sensors
+from reprise.sim.world import CONTROL_STEPS, TIME_STEP, World
 
 MONITOR_MODES = ("full", "pre", "none")
 END_REST = 1.0  # s the world is watched at rest after the program's last step, before it is judged
@@ -251,13 +251,7 @@ def parse_faults(
     parts = None
     if kb is not None and "compound" in program.kinds:
         parts = kb.part_kinds(program.kb_declarations(), program.kb_instructions())
-    result = []
-    for spec in specs:
-        try:
-            result.append(sim_faults.parse_fault(spec, list(program.kinds), sizes, parts))
-        except sim_faults.FaultSpecError as e:
-            raise FaultSpecError(str(e)) from None
-    return result
+    return [sim_faults.parse_fault(spec, list(program.kinds), sizes, parts) for spec in specs]
 
 
 @dataclass

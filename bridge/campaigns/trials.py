@@ -39,15 +39,14 @@ from typing import Any
 
 import numpy as np
 
-from bridge.errors import CampaignError, FaultSpecError, ProgramError
-from bridge.executor import Executor, Limits
-from bridge.kb import KnowledgeBase, Verdict
-from bridge.language import Declaration, Program, layout_of, parse_program
-from bridge.monitor import MONITOR_MODES, rule_outcome
-from bridge.worker import Picture, RunJob
-from sim import faults as sim_faults
-from sim.faults import FAULT_TYPES, SLOT, SMALLEST_PART, Key, parse_fault, plain_number
-from sim.world import HAND_MAX_OPENING
+from reprise.bridge.engines.executor import Executor, Limits
+from reprise.bridge.engines.worker import Picture, RunJob
+from reprise.bridge.errors import CampaignError, FaultSpecError, ProgramError
+from reprise.bridge.knowledge.kb import KnowledgeBase, Verdict
+from reprise.bridge.knowledge.language import Declaration, Program, layout_of, parse_program
+from reprise.bridge.runtime.monitor import MONITOR_MODES, rule_outcome
+from reprise.sim.faults import FAULT_TYPES, SLOT, SMALLEST_PART, Key, parse_fault, plain_number
+from reprise.sim.world import HAND_MAX_OPENING
 
 OUTCOMES = ("placed", "halted", "failed", "silent")
 MAX_TRIALS = 100_000
@@ -316,7 +315,7 @@ def _draw_fault(
     )
     try:
         parse_fault(spec, list(program.kinds), sizes)  # as the run will read it
-    except sim_faults.FaultSpecError as e:
+    except FaultSpecError as e:
         raise CampaignError(f"faults {choice.text()}: drew {spec}, refused: {e}") from None
     return spec
 

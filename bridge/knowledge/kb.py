@@ -19,10 +19,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from bridge.errors import ConflictError, KnowledgeError, RuleError
-from bridge.text import unrepresentable
+from reprise.bridge.errors import ConflictError, KnowledgeError, RuleError
+from reprise.bridge.knowledge.text import unrepresentable
 
-KB_DIR = Path(__file__).resolve().parent.parent / "kb"
+KB_DIR = Path(__file__).resolve().parents[2] / "kb"
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from bridge.campaign import OUTCOMES
+from reprise.bridge.campaigns.trials import OUTCOMES
 
 PLOTS = ("success_by_fault", "detection_latency")
 LISTED = 50  # silent failures report.md lists by mode (report.json has them all)

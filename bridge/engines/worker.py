@@ -44,13 +44,13 @@ import traceback
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
-from bridge.errors import RepriseError
-from bridge.kb import KnowledgeBase
-from sim import camera
-from sim.world import TIME_STEP, World
+from reprise.bridge.errors import RepriseError
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.sim import camera
+from reprise.sim.world import TIME_STEP, World
 
 if TYPE_CHECKING:
-    from bridge.monitor import Monitor
+    from reprise.bridge.runtime.monitor import Monitor
 
 BEAT_SECONDS = 1.0  # a busy worker says it is alive at least this often
 # A run's models change at nearly every look (sensor noise), and putting them in words
@@ -362,8 +362,8 @@ class _Scene:
 def serve(channel: Channel) -> None:
     """The worker's life: load the knowledge base, then carry out what comes, one job
     at a time, until Stop (or the channel closes)."""
-    from bridge.language import parse_program
-    from bridge.monitor import Monitor
+    from reprise.bridge.knowledge.language import parse_program
+    from reprise.bridge.runtime.monitor import Monitor
 
     with contextlib.suppress(OSError):
         os.nice(5)  # the coordinator answers first on a busy machine

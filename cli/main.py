@@ -24,12 +24,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-from bridge import campaign, report
-from bridge.cell_check import load_program
-from bridge.errors import RepriseError
-from bridge.kb import KnowledgeBase
-from bridge.language import Program
-from bridge.monitor import MONITOR_MODES, Monitor
+from reprise.bridge.campaigns import report
+from reprise.bridge.campaigns import trials as campaign
+from reprise.bridge.errors import RepriseError
+from reprise.bridge.knowledge.cell_check import load_program
+from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.knowledge.language import Program
+from reprise.bridge.runtime.monitor import MONITOR_MODES, Monitor
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
@@ -183,8 +184,8 @@ def _add_rules(path: Path, kb: KnowledgeBase) -> None:
 
 
 def _serve(args: argparse.Namespace) -> int:
-    from server.main import serve  # the service is only imported when asked for
-    from server.settings import Settings
+    from reprise.server.main import serve  # the service is only imported when asked for
+    from reprise.server.settings import Settings
 
     given = {
         "host": args.host,
@@ -388,7 +389,3 @@ def _print_event(event: dict[str, Any]) -> None:
     detail = {k: v for k, v in event.items() if k not in ("seq", "type", "t", "proof")}
     text = ", ".join(f"{k}={v}" for k, v in detail.items())
     print(f"{event['t']:7.3f}s  {kind:<20} {text}")
-
-
-if __name__ == "__main__":
-    sys.exit(main())
