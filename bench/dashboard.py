@@ -34,7 +34,7 @@ import uvicorn
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from reprise.bridge.engines import executor as executor_module
-from reprise.bridge.engines.worker import EventMsg
+from reprise.bridge.engines.messages import EventMsg
 from reprise.server.main import create_app
 from reprise.server.settings import Settings
 from tests.server.conftest import free_port

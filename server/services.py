@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from reprise.bridge.engines.executor import Executor, Limits
-from reprise.bridge.engines.worker import Picture, QueryJob, RuleChange, RunJob
+from reprise.bridge.engines.messages import Picture, QueryJob, RuleChange, RunJob
 from reprise.bridge.errors import (
     BusyError,
     ConflictError,
@@ -47,7 +47,8 @@ from reprise.bridge.errors import (
 from reprise.bridge.knowledge import cell_check
 from reprise.bridge.knowledge.kb import KnowledgeBase
 from reprise.bridge.knowledge.language import Program, parse_program
-from reprise.bridge.runtime.monitor import Event, parse_faults, rule_outcome
+from reprise.bridge.runtime.events import Event, rule_outcome
+from reprise.bridge.runtime.monitor import parse_faults
 from reprise.server.settings import Settings
 from reprise.server.store import Store
 

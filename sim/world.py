@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -364,6 +365,33 @@ class World:
             ):
                 return fixture
         return None
+
+    def ground_truth(self, tolerance: float) -> dict[str, Any]:
+        """The world as it is, read from the physics: each part's position, tilt, the
+        fixture it rests on (``tolerance`` from its centre) and whether it fell; what each
+        fixture holds, the hand, the arm, the opening. What a run is judged by."""
+        parts = {}
+        for name in sorted(self.parts):
+            (x, y, z), tilt = self.part_pose(name)
+            parts[name] = {
+                "position": [round(x, 4), round(y, 4), round(z, 4)],
+                "tilt": round(tilt, 1),
+                "on_fixture": self.on_fixture(name, tolerance),
+                "on_floor": self.on_floor(name),
+            }
+        return {
+            "parts": parts,
+            "on_fixture": [n for n, p in parts.items() if p["on_fixture"]],
+            "on_floor": [n for n, p in parts.items() if p["on_floor"]],
+            "fixtures": {
+                f: [n for n, p in parts.items() if p["on_fixture"] == f]
+                for f, _ in self.layout.fixtures
+            },
+            "held": self.holding(),
+            "arm": [round(v, 4) for v in self.grasp_position()],
+            "gripper_width": round(self.gripper_width(), 4),
+            "fixture_tolerance": tolerance,
+        }
 
     # -- internals ------------------------------------------------------
 

@@ -8,7 +8,7 @@ from typing import Any
 import pytest
 
 from reprise.bridge.engines.executor import Executor
-from reprise.bridge.engines.worker import RuleChange, RunJob
+from reprise.bridge.engines.messages import RuleChange, RunJob
 from tests.conftest import EXAMPLE
 
 REOPEN = (

@@ -40,11 +40,12 @@ from typing import Any
 import numpy as np
 
 from reprise.bridge.engines.executor import Executor, Limits
-from reprise.bridge.engines.worker import Picture, RunJob
+from reprise.bridge.engines.messages import Picture, RunJob
 from reprise.bridge.errors import CampaignError, FaultSpecError, ProgramError
 from reprise.bridge.knowledge.kb import KnowledgeBase, Verdict
 from reprise.bridge.knowledge.language import Declaration, Program, layout_of, parse_program
-from reprise.bridge.runtime.monitor import MONITOR_MODES, rule_outcome
+from reprise.bridge.runtime.events import rule_outcome
+from reprise.bridge.runtime.monitor import MONITOR_MODES
 from reprise.sim.faults import FAULT_TYPES, SLOT, SMALLEST_PART, Key, parse_fault, plain_number
 from reprise.sim.world import HAND_MAX_OPENING
 

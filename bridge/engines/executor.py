@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-from reprise.bridge.engines.worker import (
+from reprise.bridge.engines.messages import (
     Alive,
     Answer,
     Cancel,
@@ -66,8 +66,8 @@ from reprise.bridge.engines.worker import (
     RunJob,
     Stop,
     Watch,
-    serve,
 )
+from reprise.bridge.engines.worker import serve
 from reprise.bridge.errors import KnowledgeError, RepriseError
 
 log = logging.getLogger("reprise")

@@ -30,7 +30,6 @@ keyed by its run id, so many can run in one process.
 from __future__ import annotations
 
 import itertools
-import json
 import threading
 import uuid
 from collections.abc import Callable, Iterable, Iterator
@@ -40,9 +39,10 @@ from typing import Any
 import numpy as np
 
 from reprise.bridge.errors import KnowledgeError, RepriseError
-from reprise.bridge.knowledge.kb import LOOK_SAME, WATCH_STALE, KnowledgeBase, Meter, Observation
+from reprise.bridge.knowledge.kb import LOOK_SAME, WATCH_STALE, KnowledgeBase, Observation
 from reprise.bridge.knowledge.language import Program, layout_of
-from reprise.bridge.knowledge.text import shrunk
+from reprise.bridge.runtime.budget import OverBudget, RunBudget
+from reprise.bridge.runtime.events import MAX_TRACE_CHARS, Event, EventSink, EventType, Trace
 from reprise.bridge.runtime.watch import Guards
 from reprise.sim import faults as sim_faults
 from reprise.sim.sensors import SENSORS, Noise, Sensors
@@ -53,16 +53,6 @@ END_REST = 1.0  # s the world is watched at rest after the program's last step, 
 # A run stops after this much simulated time: the paper's program takes 10 s, a long one of a
 # few hundred instructions a few minutes; longer is a program (or a fault) that never ends.
 MAX_SIMULATED_SECONDS = 900.0
-# What a run's trace holds at most, as JSON: one event (its lists of facts and texts are cut
-# short past it: a model's facts are at most max_model_size), and all of them (past it the
-# run stops: a long program makes a few hundred kB; the store keeps every run's trace).
-MAX_EVENT_CHARS = 65_536
-MAX_TRACE_CHARS = 8 * 2**20
-
-Event = dict[str, Any]
-EventSink = Callable[[Event], None]
-# What ends a run's trace (recorded past MAX_TRACE_CHARS too: a trace always says how it ended).
-ENDINGS = ("completed", "halted", "rule_cut_off", "fault_missed")
 
 
 @dataclass
@@ -88,84 +78,6 @@ class RunResult:
             "final_world": self.final_world,
             "costs": self.costs,
         }
-
-
-@dataclass(frozen=True)
-class RunBudget:
-    """What a run may spend in the knowledge base, for its simulated time: an allowance,
-    so much more per simulated second, and a look's share for each sensor rule its full
-    interpretations went through (many cheap rules make a run slower, never stop it; the
-    per-step looks of a watch add nothing), in inferences (the same
-    run again spends the same, but for a few in a fresh worker: it stops where it stopped,
-    on any machine) and in wall seconds (the backstop: costs that are not inferences, or a
-    machine too slow for the rules). Named in kb/settings.pl."""
-
-    inference_allowance: int
-    inferences_per_second: int
-    inferences_per_rule: int
-    seconds_allowance: float
-    seconds_per_second: float
-    seconds_per_rule: float
-
-    @classmethod
-    def of(cls, kb: KnowledgeBase) -> RunBudget:
-        return cls(
-            int(kb.setting("run_inference_allowance")),
-            int(kb.setting("max_inferences_per_run_second")),
-            int(kb.setting("max_inferences_per_look_rule")),
-            float(kb.setting("run_seconds_allowance")),
-            float(kb.setting("max_knowledge_seconds_per_run_second")),
-            float(kb.setting("max_seconds_per_look_rule")),
-        )
-
-    def overrun(self, meter: Meter, simulated: float) -> _OverBudget | None:
-        """Why the run has spent more than it may after ``simulated`` seconds of simulated
-        time, or None."""
-        applied = meter.rules_applied
-        inferences = (
-            self.inference_allowance
-            + self.inferences_per_second * simulated
-            + self.inferences_per_rule * applied
-        )
-        if meter.inferences > inferences:
-            return _OverBudget(
-                "run_inferences",
-                f"monitoring too slow: the run spent {meter.inferences:,} inferences in the "
-                f"knowledge base in {simulated:.1f} s of simulated time, past its budget of "
-                f"{int(inferences):,} (run_inference_allowance, max_inferences_per_run_second; "
-                f"max_inferences_per_look_rule for each of the {applied:,} sensor rules its full "
-                "interpretations went through)",
-                meter.inferences,
-                int(inferences),
-            )
-        seconds = (
-            self.seconds_allowance
-            + self.seconds_per_second * simulated
-            + self.seconds_per_rule * applied
-        )
-        if meter.seconds > seconds:
-            return _OverBudget(
-                "run_time",
-                f"monitoring too slow: the run spent {meter.seconds:.1f} s in the knowledge "
-                f"base in {simulated:.1f} s of simulated time, past its budget of "
-                f"{seconds:.1f} s (run_seconds_allowance, max_knowledge_seconds_per_run_second; "
-                f"max_seconds_per_look_rule for each of the {applied:,} sensor rules its full "
-                "interpretations went through)",
-                round(meter.seconds, 3),
-                round(seconds, 3),
-            )
-        return None
-
-
-class _OverBudget(Exception):
-    """The run spent more in the knowledge base than its budget allows: ``spent`` against
-    ``budget`` (inferences, or seconds) as it was found."""
-
-    def __init__(self, limit: str, reason: str, spent: float, budget: float) -> None:
-        super().__init__(reason)
-        self.limit = limit
-        self.spent = spent
-        self.budget = budget
 
 
 @dataclass(frozen=True)
@@ -223,18 +135,6 @@ def _resume_kind(plan: dict[str, Any], phase: str) -> str:
     if resume == "retry" or (resume == "default" and phase in ("during", "before")):
         return "retry"
     return "next"
-
-
-def rule_outcome(
-    events: Iterable[Event], costs: dict[str, Any] | None
-) -> tuple[list[str], str | None, str | None]:
-    """What a run says of the rules users added: those that ran in it (their ids, from
-    its ``costs``), and the one it cut off, if any, with why (its ``rule_cut_off`` event)."""
-    ran = list(dict.fromkeys(str(c["id"]) for c in (costs or {}).get("rules", [])))
-    cut = next((e for e in reversed(list(events)) if e["type"] == "rule_cut_off"), None)
-    if cut is None or "id" not in cut:
-        return ran, None, None
-    return ran, str(cut["id"]), str(cut.get("reason", ""))
 
 
 def parse_faults(
@@ -305,7 +205,8 @@ class Monitor:
         self._meant: dict[str, Any] | None = None  # what the program means to leave
         self._unjudged: str | None = None  # why that is not known, when it is not
         self._told_missed: set[int] = set()  # the faults said to have missed (their ids)
-        self._trace_chars = 0  # of the events so far, as JSON
+        self._trace = Trace(TIME_STEP, self.on_event)
+        self.events = self._trace.events
 
     # -- the run --------------------------------------------------------
 
@@ -360,7 +261,7 @@ class Monitor:
                     )
                 self._report_missed_faults()
                 self._emit("halted", reason=reason)
-            except _OverBudget as over:
+            except OverBudget as over:
                 status, reason = "failed", str(over)
                 world.hold()
                 costs = self.kb.rule_costs(self.run_id)
@@ -735,29 +636,14 @@ class Monitor:
                     reason=fault.missed or f"the run never carried out {where}",
                 )
 
-    def _emit(self, type_: str, **data: Any) -> None:
+    def _emit(self, type_: EventType, **data: Any) -> None:
         self._record(type_, self.world.steps if self.world is not None else 0, data)
 
-    def _record(self, type_: str, steps: int, data: dict[str, Any]) -> None:
+    def _record(self, type_: EventType, steps: int, data: dict[str, Any]) -> None:
         """Record an event that happened at physics step ``steps``."""
-        event: Event = {
-            "seq": len(self.events) + 1,
-            "type": type_,
-            "t": round(steps * TIME_STEP, 3),
-        }
-        event.update(data)
-        size = len(json.dumps(event))
-        if size > MAX_EVENT_CHARS:
-            head = {k: event[k] for k in ("seq", "type", "t")}
-            event = head | shrunk(data, MAX_EVENT_CHARS - 200) | {"cut_short": True}
-            size = len(json.dumps(event))
-        self._trace_chars += size
-        self.events.append(event)
-        if self.on_event is not None:
-            self.on_event(event)
-        if self._trace_chars > MAX_TRACE_CHARS and type_ not in ENDINGS:
+        if not self._trace.record(type_, steps, data):
             raise _Halt(
-                f"the run's trace holds {self._trace_chars:,} characters, past "
+                f"the run's trace holds {self._trace.chars:,} characters, past "
                 f"{MAX_TRACE_CHARS:,} (MAX_TRACE_CHARS): stopped"
             )
 
@@ -773,28 +659,10 @@ class Monitor:
             return None
 
     def _final_world(self) -> dict[str, Any]:
+        """The ground truth at the end, with what the program meant (or why that is not
+        known): what the knowledge base judges the run by (``KnowledgeBase.verdict``)."""
         assert self.world is not None
-        world = self.world
-        tolerance = float(self.kb.setting("fixture_tolerance"))
-        parts = {}
-        for name in sorted(world.parts):
-            (x, y, z), tilt = world.part_pose(name)
-            parts[name] = {
-                "position": [round(x, 4), round(y, 4), round(z, 4)],
-                "tilt": round(tilt, 1),
-                "on_fixture": world.on_fixture(name, tolerance),
-                "on_floor": world.on_floor(name),
-            }
-        return {
-            "parts": parts,
-            "on_fixture": [n for n, p in parts.items() if p["on_fixture"]],
-            "on_floor": [n for n, p in parts.items() if p["on_floor"]],
-            "fixtures": {
-                f: [n for n, p in parts.items() if p["on_fixture"] == f]
-                for f, _ in world.layout.fixtures
-            },
-            "held": world.holding(),
-            "arm": [round(v, 4) for v in world.grasp_position()],
-            "gripper_width": round(world.gripper_width(), 4),
-            "fixture_tolerance": tolerance,
-        } | ({"meant": self._meant} if self._unjudged is None else {"unjudged": self._unjudged})
+        world = self.world.ground_truth(float(self.kb.setting("fixture_tolerance")))
+        return world | (
+            {"meant": self._meant} if self._unjudged is None else {"unjudged": self._unjudged}
+        )

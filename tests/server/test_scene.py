@@ -142,7 +142,7 @@ def test_a_paced_run_keeps_to_its_pace_and_an_unpaced_one_never_waits(
     from types import SimpleNamespace
 
     from reprise.bridge.engines import worker
-    from reprise.bridge.engines.worker import RunJob
+    from reprise.bridge.engines.messages import RunJob
     from reprise.sim.world import CONTROL_STEPS, TIME_STEP
 
     for pace in (None, 0.5, 2.0):
