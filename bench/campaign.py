@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from reprise.bridge.campaigns import draws
 from reprise.bridge.campaigns import trials as campaign
 from reprise.bridge.knowledge.kb import KnowledgeBase
 from reprise.bridge.knowledge.language import parse_program
@@ -31,7 +32,7 @@ EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "feeder_pick_pla
 
 
 def once(
-    engine: str, workers: int, trials: list[campaign.Trial], kb: KnowledgeBase
+    engine: str, workers: int, trials: list[draws.Trial], kb: KnowledgeBase
 ) -> tuple[float, list[Any]]:
     """Seconds for the trials on a fresh executor (after a warm-up run per worker), and
     what each came to."""
@@ -54,7 +55,7 @@ def main() -> None:
     kb = KnowledgeBase()
     kb.setup()
     program = parse_program(EXAMPLE.read_text(), kb)
-    trials = campaign.plan(program, kb, args.trials, campaign.parse_fault_choices([]), 1, False)
+    trials = draws.plan(program, kb, args.trials, draws.parse_fault_choices([]), 1, False)
     setups = [("local", 1), ("local", 2)] + ([] if args.no_ray else [("ray", 1), ("ray", 2)])
     seconds: dict[str, list[float]] = {f"{e}_{w}": [] for e, w in setups}
     outcomes: dict[str, list[Any]] = {}

@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from reprise.bridge.campaigns import report
+from reprise.bridge.campaigns import draws, report
 from reprise.bridge.campaigns import trials as campaign
 from reprise.bridge.errors import RepriseError
 from reprise.bridge.knowledge.cell_check import load_program
@@ -211,7 +211,7 @@ def _check(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> int
     if not args.coverage:
         print(json.dumps({"ok": True, "summary": summary}) if args.json else f"{summary}: ok")
         return EXIT_OK
-    rows = campaign.coverage(program, kb)
+    rows = draws.coverage(program, kb)
     if args.campaign is not None:
         rows = _measured(rows, args.campaign)
     if args.json:
@@ -272,9 +272,9 @@ def _campaign(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> 
         raise RepriseError(f"--out {out}: cannot make the directory: {e.strerror}") from None
     if not os.access(out, os.W_OK | os.X_OK):
         raise RepriseError(f"--out {out}: the directory cannot be written")
-    choices = campaign.parse_fault_choices(_fault_choices(args.faults))
-    trials = campaign.plan(program, kb, args.trials, choices, args.seed, args.vary == "cell")
-    static = campaign.coverage(program, kb)  # before any run: nothing to fail after them
+    choices = draws.parse_fault_choices(_fault_choices(args.faults))
+    trials = draws.plan(program, kb, args.trials, choices, args.seed, args.vary == "cell")
+    static = draws.coverage(program, kb)  # before any run: nothing to fail after them
     rules = [(f"file:{p}", _read(p, "rule file")) for p in args.rules]
     program_path = str(args.program)
     if args.vary:

@@ -19,7 +19,7 @@ from collections import Counter, OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
-from reprise.bridge.campaigns import report
+from reprise.bridge.campaigns import draws, report
 from reprise.bridge.campaigns import trials as campaign
 from reprise.bridge.errors import (
     BusyError,
@@ -89,13 +89,13 @@ class CampaignManager:
         if stored is None:
             raise NotFoundError(f"no program {request['program_id']}")
         program = self.runs.parse(str(stored["source"]))
-        choices = campaign.parse_fault_choices(request["faults"])
+        choices = draws.parse_fault_choices(request["faults"])
         if request["trials"] > self.settings.max_campaign_trials:
             raise CampaignError(
                 f"trials {request['trials']}: at most {self.settings.max_campaign_trials} "
                 "(max_campaign_trials)"
             )
-        campaign.plan(program, self.kb, 1, choices, request["seed"], request["vary"] == "cell")
+        draws.plan(program, self.kb, 1, choices, request["seed"], request["vary"] == "cell")
         modes = _modes(request["monitor"])
         request = request | {"rules_version": self.rules.version()}
         with self._lock:
@@ -123,7 +123,7 @@ class CampaignManager:
         self,
         cid: str,
         program: Program,
-        choices: list[campaign.FaultChoice],
+        choices: list[draws.FaultChoice],
         request: dict[str, Any],
     ) -> None:
         going = self._going[cid]
@@ -131,7 +131,7 @@ class CampaignManager:
         assert stored is not None
         entries: list[dict[str, Any]] = []
         try:
-            trials = campaign.plan(
+            trials = draws.plan(
                 program,
                 self.kb,
                 request["trials"],
@@ -209,7 +209,7 @@ class CampaignManager:
         request = stored["request"]
         meta = campaign.describe(
             f"program {stored['program_id']}",
-            campaign.parse_fault_choices(request["faults"]),
+            draws.parse_fault_choices(request["faults"]),
             request["trials"],
             request["seed"],
             request["vary"] == "cell",
@@ -223,7 +223,7 @@ class CampaignManager:
         meta["interrupted"] = status == "interrupted"
         meta["fixtures_meant"] = meant
         try:  # the program may no longer load (a rule it needs was removed meanwhile)
-            coverage = campaign.coverage(self._program(stored["program_id"]), self.kb)
+            coverage = draws.coverage(self._program(stored["program_id"]), self.kb)
         except RepriseError as e:
             coverage = None
             meta["coverage_missing"] = f"the program no longer loads: {e}"
@@ -321,16 +321,16 @@ class CampaignManager:
         program = self._program(stored["program_id"])
         if request["vary"] != "cell":
             return program.source
-        parts = campaign.part_kinds(program, self.kb)
-        choices = campaign.parse_fault_choices(request["faults"])
-        usable = campaign.strikable(program, choices, parts)
-        trial = campaign.draw(program, self.kb, number, usable, request["seed"], True, parts=parts)
+        parts = draws.part_kinds(program, self.kb)
+        choices = draws.parse_fault_choices(request["faults"])
+        usable = draws.strikable(program, choices, parts)
+        trial = draws.draw(program, self.kb, number, usable, request["seed"], True, parts=parts)
         return trial.source
 
     def coverage(self, program_id: str) -> dict[str, Any]:
         """The program's coverage by the knowledge, with what its latest campaign measured."""
         program = self._program(program_id)
-        rows = campaign.coverage(program, self.kb)
+        rows = draws.coverage(program, self.kb)
         latest = self.store.latest_campaign(program_id)
         if latest is None:
             return {"program_id": program_id, "campaign": None, "coverage": rows}
@@ -356,7 +356,7 @@ def _out(stored: dict[str, Any]) -> dict[str, Any]:
     } | {"request": stored["request"]}
 
 
-def _reproduce(entry: dict[str, Any], trial: campaign.Trial, cid: str, program_id: str) -> None:
+def _reproduce(entry: dict[str, Any], trial: draws.Trial, cid: str, program_id: str) -> None:
     """How to run the trial again: the command, with its program saved as ``program.rp``
     (``program``: where to GET it, the stored program or the trial's varied cell), and
     the body of POST /runs (with ``program_id``, or ``source`` that program)."""

@@ -10,6 +10,7 @@ from typing import Any
 
 import pytest
 
+from reprise.bridge.campaigns import draws, variants
 from reprise.bridge.campaigns import trials as campaign
 from reprise.bridge.errors import CampaignError, FaultSpecError
 from reprise.bridge.knowledge.kb import KnowledgeBase
@@ -31,7 +32,7 @@ CLEAR_AGAIN = "recovery_rule(clear_again, to_obtain [clear_hand] when [] do [ope
 
 
 def plan(program: Program, kb: KnowledgeBase, n: int, seed: int, *faults: str, vary: bool = False):  # type: ignore[no-untyped-def]
-    return campaign.plan(program, kb, n, campaign.parse_fault_choices(list(faults)), seed, vary)
+    return draws.plan(program, kb, n, draws.parse_fault_choices(list(faults)), seed, vary)
 
 
 def test_trials_are_drawn_from_the_seed(kb: KnowledgeBase, program: Program) -> None:
@@ -51,7 +52,7 @@ def test_trials_are_drawn_from_the_seed(kb: KnowledgeBase, program: Program) -> 
 
 
 def test_narrowed_ranges_are_kept(kb: KnowledgeBase, program: Program) -> None:
-    (choice,) = campaign.parse_fault_choices(["arm_offset:dx=-0.01..0.01;dy=0,dz=0..0.002"])
+    (choice,) = draws.parse_fault_choices(["arm_offset:dx=-0.01..0.01;dy=0,dz=0..0.002"])
     assert choice.text() == "arm_offset:dx=-0.01..0.01;dy=0..0;dz=0..0.002"  # as --faults reads
     trials = plan(program, kb, 60, 2, "arm_offset:dx=-0.01..0.01,dy=0,dz=0..0.002")
     for t in trials:
@@ -80,7 +81,7 @@ def test_narrowed_ranges_are_kept(kb: KnowledgeBase, program: Program) -> None:
 )
 def test_bad_fault_choices_are_refused_by_name(choice: str, says: str) -> None:
     with pytest.raises(FaultSpecError, match=r"^faults ") as e:
-        campaign.parse_fault_choices([choice])
+        draws.parse_fault_choices([choice])
     assert says in str(e.value)
 
 
@@ -105,7 +106,7 @@ def test_detection_counts_from_the_fault(program: Program) -> None:
     from reprise.bridge.knowledge.kb import Verdict
 
     # a discrepancy before the fault (a varied part's size, say) is not its detection
-    trial = campaign.Trial(1, 7, ("slip@6",), None, program.source)
+    trial = draws.Trial(1, 7, ("slip@6",), None, program.source)
     events = [
         {"seq": 1, "type": "error_detected", "t": 1.0, "instruction": 4, "missing": ["x"]},
         {"seq": 2, "type": "fault_injected", "t": 3.0, "instruction": 6, "effect": "e"},
@@ -137,7 +138,7 @@ def test_two_campaigns_share_an_executor(kb: KnowledgeBase, program: Program) ->
     got: dict[str, list[dict[str, Any]]] = {}
     with campaign.executor("local", 2, []) as pool:
 
-        def go(name: str, trials: list[campaign.Trial]) -> None:
+        def go(name: str, trials: list[draws.Trial]) -> None:
             got[name] = campaign.run_trials(trials, ["full"], pool, 1, kb)
 
         threads = [threading.Thread(target=go, args=a) for a in (("a", first), ("b", second))]
@@ -152,7 +153,7 @@ def test_two_campaigns_share_an_executor(kb: KnowledgeBase, program: Program) ->
 def test_cell_variants_stay_within_bounds_and_pass_the_checks(
     kb: KnowledgeBase, program: Program
 ) -> None:
-    bounds = campaign.CELL
+    bounds = variants.CELL
     trials = plan(program, kb, 40, 3, vary=True)
     assert len({t.source for t in trials}) == len(trials)
     for t in trials:
@@ -296,7 +297,7 @@ def test_coverage_gaps_appear_and_disappear_with_a_rule(tmp_path: Path) -> None:
 
 
 def test_static_coverage_follows_the_program(kb: KnowledgeBase, program: Program) -> None:
-    rows = campaign.coverage(program, kb)
+    rows = draws.coverage(program, kb)
     assert [r["index"] for r in rows] == list(range(1, 11))
     faults = {r["index"]: {f["fault"]: f for f in r["faults"]} for r in rows}
     assert "slip" not in faults[4] and "over_close" not in faults[6]  # kinds

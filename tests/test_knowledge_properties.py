@@ -28,7 +28,7 @@ from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from reprise.bridge.campaigns import trials as campaign
+from reprise.bridge.campaigns import draws
 from reprise.bridge.errors import ProgramError, RepriseError
 from reprise.bridge.knowledge.cell_check import load_program
 from reprise.bridge.knowledge.kb import KnowledgeBase
@@ -326,16 +326,16 @@ def test_knowledge_is_refused_or_every_reader_takes_it(kb: KnowledgeBase, text: 
         return
     try:
         program = load_program(EXAMPLE.read_text(), kb)  # nobody's program breaks
-        campaign.coverage(program, kb)
-        campaign.part_kinds(program, kb)
-        campaign.plan(program, kb, 2, campaign.parse_fault_choices([]), 1, False)
+        draws.coverage(program, kb)
+        draws.part_kinds(program, kb)
+        draws.plan(program, kb, 2, draws.parse_fault_choices([]), 1, False)
         for line in a_line_of([r for r in kb.syntax() if r not in syntax]):
             try:
                 own = load_program(EXAMPLE.read_text() + line + "\n", kb)
             except ProgramError as e:
                 assert all(p.line >= 1 and p.column >= 1 for p in e.problems)
             else:
-                campaign.coverage(own, kb)
+                draws.coverage(own, kb)
         kb.rules()
     except RepriseError:
         pass  # said in words, as every reader may: what matters is that none raised its own

@@ -6,8 +6,8 @@ import pytest
 
 from reprise.bridge.errors import ProgramError
 from reprise.bridge.knowledge.kb import KnowledgeBase
-from reprise.bridge.knowledge.language import parse_program
-from tests.conftest import EXAMPLE
+from reprise.bridge.knowledge.language import declaration_text, parse_program
+from tests.conftest import EXAMPLE, ROOT
 
 HEAD = "FRAME park AT (0.3, 0, 0.4)\n"  # line 1 of every bad program below
 
@@ -131,3 +131,23 @@ def test_the_parser_imports_no_physics() -> None:
     code = "import sys, reprise.bridge.knowledge.language, reprise.bridge.knowledge.kb; print('pybullet' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False", out.stderr
+
+
+def test_declarations_are_printed_as_the_parser_reads_them(kb: KnowledgeBase) -> None:
+    """The printer a campaign's cell variants are written with is the parser's inverse:
+    every declaration of every example (and numbers a float prints oddly) reads back the same."""
+    sources = [p.read_text() for p in [EXAMPLE, *sorted((ROOT / "examples/layouts").glob("*.rp"))]]
+    sources.append(
+        "PART odd SIZE 0.030000000000000002\nFEEDER f OF odd AT (1e-05, -0.2, 0.025) "
+        "PITCH (0.1, 0, 0) COUNT 2\nFIXTURE x AT (0.45, 0.25, 1)\nFRAME a AT x + (0, 0, 0.15)\n"
+        "MOVE ARM TO a"
+    )
+    seen = set()
+    for source in sources:
+        program = parse_program(source, kb)
+        printed = "\n".join(declaration_text(d) for d in program.declarations)
+        again = parse_program(printed + "\nMOVE ARM TO " + program.declarations[-1].name, kb)
+        for d, e in zip(program.declarations, again.declarations, strict=True):
+            assert (e.kind, e.name, e.fields) == (d.kind, d.name, d.fields)
+            seen.add(d.kind if d.kind != "frame" else ("frame", "relative_to" in d.fields))
+    assert seen >= {"part", "feeder", "fixture", ("frame", True), ("frame", False)}

@@ -148,7 +148,7 @@ def _safe_stops(entries: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
 def measured_coverage(
     static: list[dict[str, Any]], entries: list[dict[str, Any]]
 ) -> list[dict[str, Any]]:
-    """The static coverage (``bridge.campaign.coverage``), each fault of each instruction
+    """The static coverage (``bridge.draws.coverage``), each fault of each instruction
     with what the trials that struck there did: ``measured`` (trials, outcomes, the
     rules that recovered) and ``verdict``: ``holds`` (every trial placed its parts,
     and in some the fault was noticed), ``fails`` (some trial halted, failed or was

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -378,6 +379,33 @@ def _declaration(line: _Line) -> Declaration:
         fields = {"part": part, "at": at, "pitch": pitch, "count": int(count)}
     line.done(f"the {word} declaration")
     return Declaration(word.lower(), name, line.line_no, fields)
+
+
+def declaration_text(d: Declaration) -> str:
+    """The declaration as a program writes it: what :func:`parse_program` reads back as
+    ``d`` (its kind, name and fields; the line is the caller's)."""
+    f = d.fields
+    if d.kind == "frame":
+        if "relative_to" in f:
+            return f"FRAME {d.name} AT {f['relative_to']} + {vector_text(f['offset'])}"
+        return f"FRAME {d.name} AT {vector_text(f['at'])}"
+    if d.kind == "part":
+        return f"PART {d.name} SIZE {number_text(f['size'])}"
+    if d.kind == "fixture":
+        return f"FIXTURE {d.name} AT {vector_text(f['at'])}"
+    return (
+        f"FEEDER {d.name} OF {f['part']} AT {vector_text(f['at'])} "
+        f"PITCH {vector_text(f['pitch'])} COUNT {int(f['count'])}"
+    )
+
+
+def number_text(v: float) -> str:
+    """A number as the language reads it back exactly (whole numbers without a point)."""
+    return str(int(v)) if v == int(v) else repr(float(v))
+
+
+def vector_text(v: Sequence[float]) -> str:
+    return "(" + ", ".join(number_text(c) for c in v) + ")"
 
 
 def _instruction(line: _Line, syntax: list[dict[str, Any]], source: str) -> Instruction:
