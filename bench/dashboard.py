@@ -33,7 +33,7 @@ import httpx
 import uvicorn
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from reprise.bridge.engines import executor as executor_module
+from reprise.bridge.engines.local import LocalWorker
 from reprise.bridge.engines.messages import EventMsg
 from reprise.server.main import create_app
 from reprise.server.settings import Settings
@@ -49,7 +49,7 @@ sent: dict[tuple[str, int], float] = {}  # (run, seq): the worker's clock as it 
 def _note_sent() -> None:
     """Keep the time on each event message the executor takes from a worker (this
     process's executor: the service runs here)."""
-    recv = executor_module._Process.recv
+    recv = LocalWorker.recv
 
     def noted(self: Any, timeout: float) -> Any:
         message = recv(self, timeout)
@@ -57,7 +57,7 @@ def _note_sent() -> None:
             sent[(message.run_id, int(message.event["seq"]))] = message.sent
         return message
 
-    executor_module._Process.recv = noted  # type: ignore[method-assign]
+    LocalWorker.recv = noted  # type: ignore[method-assign]
 
 
 def _serve(data_dir: Path) -> tuple[uvicorn.Server, str]:

@@ -7,6 +7,7 @@ from typing import Annotated, Any, Literal
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validator
 
 from reprise.bridge.knowledge.text import representable
+from reprise.bridge.runtime.events import FIELDS, EventType
 from reprise.bridge.runtime.monitor import MONITOR_MODES
 
 MonitorMode = Literal["full", "pre", "none"]
@@ -145,10 +146,34 @@ class FactsOut(BaseModel):
     facts: list[str] = Field(description="Facts in Prolog syntax, e.g. `arm = pickup`.")
 
 
-class TraceOut(BaseModel):
-    events: list[dict[str, Any]] = Field(
-        description="Each with seq, type and t (simulated seconds)."
+def _event_fields() -> str:
+    return "; ".join(
+        f"`{kind}`: "
+        + (", ".join(f"{name} ({said})" for name, said in fields.items()) or "nothing more")
+        for kind, fields in FIELDS.items()
     )
+
+
+class EventOut(BaseModel):
+    """One event of a run's trace (bridge/runtime/events.py)."""
+
+    model_config = ConfigDict(
+        extra="allow",
+        json_schema_extra={
+            "description": (
+                "An event of a run's trace: seq, type and t, and what its type carries ("
+                + _event_fields()
+                + "); cut_short when its lists and texts were cut short."
+            )
+        },
+    )
+    seq: int = Field(description="1, 2, ... in the run.")
+    type: EventType
+    t: float = Field(description="Simulated seconds since the start.")
+
+
+class TraceOut(BaseModel):
+    events: list[EventOut]
 
 
 class Differences(BaseModel):
@@ -158,7 +183,7 @@ class Differences(BaseModel):
 
 class MomentOut(BaseModel):
     seq: int = Field(description="The event of the trace this moment is.")
-    type: str | None = Field(description="That event's type.")
+    type: EventType | None = Field(description="That event's type.")
     t: float = Field(description="Simulated seconds since the start.")
     picture: str = Field(description="Where its picture is (PNG).")
     models: ModelsOut

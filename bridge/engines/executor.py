@@ -2,14 +2,14 @@
 
 One interface (:class:`Executor`), two engines that start workers:
 
-- ``local`` (the default): processes of this machine, started with
+- ``local`` (the default, ``engines/local.py``): processes of this machine, started with
   multiprocessing (``spawn``: each a fresh interpreter with its own
   SWI-Prolog and PyBullet), each linked by a pipe;
-- ``ray``: Ray actors, on a local Ray started here or on an existing
-  cluster (``address``), each linked by two Ray queues.
+- ``ray`` (``engines/ray_engine.py``): Ray actors, on a local Ray started here or on an
+  existing cluster (``address``), each linked by two Ray queues.
 
-Either way a worker runs ``bridge.worker.serve`` and speaks only the
-messages of ``bridge/worker.py``. The executor keeps ``run_workers`` runs
+Either way a worker runs ``engines/worker.py``'s ``serve`` and speaks only the
+messages of ``engines/messages.py``. The executor keeps ``run_workers`` runs
 going at once (more wait, in order); queries go to ``query_workers``
 processes of this machine. Every worker gets every rule change, in version
 order; one started later first gets the whole rule set.
@@ -39,18 +39,15 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import multiprocessing
-import os
 import queue
-import signal
 import threading
 import time
 from collections import deque
 from concurrent.futures import Future
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Protocol
 
+from reprise.bridge.engines.local import LocalWorker
 from reprise.bridge.engines.messages import (
     Alive,
     Answer,
@@ -66,16 +63,15 @@ from reprise.bridge.engines.messages import (
     RunJob,
     Stop,
     Watch,
+    Worker,
+    WorkerGone,
 )
-from reprise.bridge.engines.worker import serve
+from reprise.bridge.engines.ray_engine import RayEngine, RayWorker
 from reprise.bridge.errors import KnowledgeError, RepriseError
 
 log = logging.getLogger("reprise")
 
 ENGINES = ("local", "ray")
-ROOT = Path(__file__).resolve().parents[2]
-# what the code sent to a Ray cluster leaves out: environments, data, history
-NOT_SHIPPED = [".venv", ".deps", ".git", "data", "**/__pycache__", ".mypy_cache", ".ruff_cache"]
 FRESH_WORKERS_PER_RUN = 2  # a run that two fresh workers in a row end before it begins fails
 RAY_START_SECONDS = 30.0  # at least: a Ray actor may wait for the cluster to have room for it
 POLL_SECONDS = 0.1  # how often a waiting slot looks at its worker's health and deadlines
@@ -102,208 +98,6 @@ class Listener(Protocol):
         *,
         costs: dict[str, Any] | None = None,
     ) -> None: ...
-
-
-class WorkerGone(Exception):
-    """The worker ended; the message says how."""
-
-
-class Worker(Protocol):
-    """A started worker, as an engine gives it."""
-
-    name: str
-
-    def send(self, message: Any) -> None:
-        """Send a message; never waits on the worker (may raise WorkerGone)."""
-
-    def recv(self, timeout: float) -> Any:
-        """The next message, or None when none came within ``timeout``.
-
-        Raises:
-            WorkerGone: the worker has ended (the text says how).
-        """
-
-    def alive(self) -> bool: ...
-
-    def kill(self) -> None: ...
-
-
-# -- the local engine -----------------------------------------------------
-
-
-def _exit_text(code: int | None) -> str:
-    if code is None:
-        return "it stopped answering"
-    if code < 0:
-        with contextlib.suppress(ValueError):
-            return f"killed by {signal.Signals(-code).name}"
-        return f"killed by signal {-code}"
-    return f"it exited with status {code}"
-
-
-class _Process:
-    """A worker process of this machine, linked by a pipe.
-
-    What is sent goes through a queue and a thread of its own: a worker that
-    does not read (stopped, or hung in C) never holds up the one who sends.
-    """
-
-    _context = multiprocessing.get_context("spawn")
-
-    def __init__(self, kind: str, number: int) -> None:
-        parent, child = self._context.Pipe(duplex=True)
-        self._conn = parent
-        self._proc = self._context.Process(
-            target=serve, args=(child,), name=f"reprise-{kind}-{number}", daemon=True
-        )
-        self._proc.start()
-        child.close()
-        self.pid = self._proc.pid
-        self.name = f"local {kind} worker {number} (pid {self.pid})"
-        self._outbox: queue.SimpleQueue[Any] = queue.SimpleQueue()
-        threading.Thread(
-            target=self._send_all, name=f"reprise-send-{self.pid}", daemon=True
-        ).start()
-
-    def send(self, message: Any) -> None:
-        self._outbox.put(message)
-
-    def _send_all(self) -> None:
-        while (message := self._outbox.get()) is not None:
-            try:
-                self._conn.send(message)
-            except OSError:
-                return  # the worker is gone: recv says how
-
-    def recv(self, timeout: float) -> Any:
-        try:
-            if not self._conn.poll(timeout):
-                return None
-            return self._conn.recv()
-        except (EOFError, OSError):
-            raise WorkerGone(self._gone()) from None
-
-    def alive(self) -> bool:
-        return self._proc.is_alive()
-
-    def _gone(self) -> str:
-        self._proc.join(timeout=5)
-        return _exit_text(self._proc.exitcode)
-
-    def kill(self) -> None:
-        with contextlib.suppress(OSError):
-            self._proc.kill()
-        self._proc.join(timeout=10)
-        self._outbox.put(None)
-        self._conn.close()
-
-
-# -- the Ray engine -------------------------------------------------------
-
-
-class _RayEngine:
-    """Workers as Ray actors; ``ray`` is imported only when this engine is asked for."""
-
-    def __init__(self, address: str | None) -> None:
-        try:
-            import ray
-        except ImportError:
-            raise RepriseError(
-                "the ray executor needs Ray: scripts/setup.sh installs it (pip install 'ray')"
-            ) from None
-        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")  # no reports to anyone
-        self._started_here = not ray.is_initialized()
-        on_sigterm = signal.getsignal(signal.SIGTERM)  # ray.init puts its own in place
-        if self._started_here:
-            if address is None:  # a Ray of this machine only (its servers listen on every
-                # interface whatever node address is asked for: see the README)
-                ray.init(
-                    include_dashboard=False,
-                    logging_level=logging.WARNING,
-                    log_to_driver=False,
-                )
-            else:  # a cluster: its nodes have what scripts/setup.sh installs; the code goes along
-                ray.init(
-                    address=address,
-                    logging_level=logging.WARNING,
-                    runtime_env={"working_dir": str(ROOT), "excludes": NOT_SHIPPED},
-                )
-        if threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGTERM, on_sigterm)  # the service stops as it always does
-        self._ray = ray
-
-        @ray.remote(num_cpus=1, max_restarts=0)
-        class RayWorker:
-            def serve(self, inbox: Any, outbox: Any) -> None:
-                serve(_QueuePair(inbox, outbox))
-
-        self._actor_class = RayWorker
-
-    def start(self, number: int) -> _RayWorker:
-        return _RayWorker(self, number)
-
-    def shutdown(self) -> None:
-        """Leave Ray (and stop it, if it was started here)."""
-        if self._started_here:
-            self._ray.shutdown()
-
-
-class _QueuePair:
-    """The worker's end of two Ray queues, as a Channel."""
-
-    def __init__(self, inbox: Any, outbox: Any) -> None:
-        self.inbox = inbox
-        self.outbox = outbox
-
-    def send(self, message: Any) -> None:
-        self.outbox.put(message)
-
-    def recv(self) -> Any:
-        try:
-            return self.inbox.get()
-        except Exception as e:  # the queue's actor is gone
-            raise EOFError(str(e)) from e
-
-
-class _RayWorker:
-    def __init__(self, engine: _RayEngine, number: int) -> None:
-        from ray.util.queue import Empty, Queue
-
-        self._ray = engine._ray
-        self._empty = Empty
-        self.inbox = Queue()
-        self.outbox = Queue()
-        self.actor = engine._actor_class.remote()  # type: ignore[attr-defined]
-        self._done = self.actor.serve.remote(self.inbox, self.outbox)
-        self.name = f"ray run worker {number}"
-
-    def send(self, message: Any) -> None:
-        try:
-            self.inbox.put(message)  # Ray's queue is an actor of its own: it takes it
-        except self._ray.exceptions.RayError as e:
-            raise WorkerGone(f"its queue is gone ({type(e).__name__})") from None
-
-    def recv(self, timeout: float) -> Any:
-        try:
-            return self.outbox.get(timeout=timeout)
-        except self._empty:
-            ready, _ = self._ray.wait([self._done], timeout=0)
-            if ready:
-                try:
-                    self._ray.get(self._done)
-                    raise WorkerGone("it ended") from None
-                except self._ray.exceptions.RayError as e:
-                    raise WorkerGone(f"it died ({type(e).__name__})") from None
-            return None
-
-    def alive(self) -> bool:
-        ready, _ = self._ray.wait([self._done], timeout=0)
-        return not ready
-
-    def kill(self) -> None:
-        for handle in (self.actor, self.inbox.actor, self.outbox.actor):
-            with contextlib.suppress(Exception):
-                self._ray.kill(handle)
 
 
 # -- the executor ---------------------------------------------------------
@@ -363,7 +157,7 @@ class Executor:
             raise RepriseError(f"executor {engine!r}: expected one of {', '.join(ENGINES)}")
         self.engine = engine
         self.limits = limits or Limits()
-        self._ray = _RayEngine(address) if engine == "ray" else None
+        self._ray = RayEngine(address) if engine == "ray" else None
         self._rules = dict(rules)  # in the order they were added
         self._rules_version = rules_version
         self._listener = listener
@@ -563,7 +357,7 @@ class Executor:
             if self._ray is not None and slot.kind == "run":
                 worker = self._ray.start(slot.number)
             else:
-                worker = _Process(slot.kind, slot.number)
+                worker = LocalWorker(slot.kind, slot.number)
             version = self._rules_version
             for rule_id, text in self._rules.items():
                 worker.send(RuleChange("add", rule_id, version, text))
@@ -572,7 +366,7 @@ class Executor:
         # a fresh local worker is ready in half a second (loading many rules, it says it
         # is alive meanwhile); one silent as long as a busy worker may be has hung
         limit = self.limits.silence_seconds
-        if isinstance(worker, _RayWorker):
+        if isinstance(worker, RayWorker):
             limit = max(limit, RAY_START_SECONDS)
         heard = time.monotonic()
         while time.monotonic() - heard < limit:

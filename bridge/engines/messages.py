@@ -174,3 +174,30 @@ class Channel(Protocol):
     def send(self, message: Any) -> None: ...
 
     def recv(self) -> Any: ...
+
+
+# -- the sender's end of a link to a worker, as an engine gives it -------
+
+
+class WorkerGone(Exception):
+    """The worker ended; the message says how."""
+
+
+class Worker(Protocol):
+    """A started worker, as an engine gives it."""
+
+    name: str
+
+    def send(self, message: Any) -> None:
+        """Send a message; never waits on the worker (may raise WorkerGone)."""
+
+    def recv(self, timeout: float) -> Any:
+        """The next message, or None when none came within ``timeout``.
+
+        Raises:
+            WorkerGone: the worker has ended (the text says how).
+        """
+
+    def alive(self) -> bool: ...
+
+    def kill(self) -> None: ...

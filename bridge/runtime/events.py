@@ -109,17 +109,15 @@ MAX_TRACE_CHARS = 8 * 2**20
 
 class Trace:
     """A run's events as they are recorded: numbered, timed, each cut short past
-    MAX_EVENT_CHARS, and handed to ``sink`` (the worker, which sends them on)."""
+    MAX_EVENT_CHARS."""
 
-    def __init__(self, time_step: float, sink: EventSink | None = None) -> None:
+    def __init__(self, time_step: float) -> None:
         self.events: list[Event] = []
         self.chars = 0
         self._time_step = time_step
-        self._sink = sink
 
-    def record(self, type_: EventType, steps: int, data: dict[str, Any]) -> bool:
-        """Record an event that happened at physics step ``steps``; False when the trace
-        has grown past MAX_TRACE_CHARS and the run must stop (an ending is kept anyway)."""
+    def record(self, type_: EventType, steps: int, data: dict[str, Any]) -> Event:
+        """Record an event that happened at physics step ``steps``."""
         event: Event = {"seq": len(self.events) + 1, "type": type_}
         event["t"] = round(steps * self._time_step, 3)
         event.update(data)
@@ -130,9 +128,12 @@ class Trace:
             size = len(json.dumps(event))
         self.chars += size
         self.events.append(event)
-        if self._sink is not None:
-            self._sink(event)
-        return self.chars <= MAX_TRACE_CHARS or type_ in ENDINGS
+        return event
+
+    def full(self) -> bool:
+        """Whether the trace has grown past MAX_TRACE_CHARS: the run must stop (its
+        ending is recorded anyway)."""
+        return self.chars > MAX_TRACE_CHARS
 
 
 def rule_outcome(

@@ -42,7 +42,14 @@ from reprise.bridge.errors import KnowledgeError, RepriseError
 from reprise.bridge.knowledge.kb import LOOK_SAME, WATCH_STALE, KnowledgeBase, Observation
 from reprise.bridge.knowledge.language import Program, layout_of
 from reprise.bridge.runtime.budget import OverBudget, RunBudget
-from reprise.bridge.runtime.events import MAX_TRACE_CHARS, Event, EventSink, EventType, Trace
+from reprise.bridge.runtime.events import (
+    ENDINGS,
+    MAX_TRACE_CHARS,
+    Event,
+    EventSink,
+    EventType,
+    Trace,
+)
 from reprise.bridge.runtime.watch import Guards
 from reprise.sim import faults as sim_faults
 from reprise.sim.sensors import SENSORS, Noise, Sensors
@@ -205,7 +212,7 @@ class Monitor:
         self._meant: dict[str, Any] | None = None  # what the program means to leave
         self._unjudged: str | None = None  # why that is not known, when it is not
         self._told_missed: set[int] = set()  # the faults said to have missed (their ids)
-        self._trace = Trace(TIME_STEP, self.on_event)
+        self._trace = Trace(TIME_STEP)
         self.events = self._trace.events
 
     # -- the run --------------------------------------------------------
@@ -641,7 +648,10 @@ class Monitor:
 
     def _record(self, type_: EventType, steps: int, data: dict[str, Any]) -> None:
         """Record an event that happened at physics step ``steps``."""
-        if not self._trace.record(type_, steps, data):
+        event = self._trace.record(type_, steps, data)
+        if self.on_event is not None:
+            self.on_event(event)
+        if self._trace.full() and type_ not in ENDINGS:
             raise _Halt(
                 f"the run's trace holds {self._trace.chars:,} characters, past "
                 f"{MAX_TRACE_CHARS:,} (MAX_TRACE_CHARS): stopped"
