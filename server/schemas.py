@@ -197,7 +197,9 @@ class MomentsOut(BaseModel):
 class FaultKeyOut(BaseModel):
     default: float
     low: float
-    high: float
+    high: float | None = Field(
+        description="None: as many as the program has feeder slots (GET /programs/{id})."
+    )
     unit: str
     whole: bool = Field(description="Takes whole numbers only.")
 

@@ -52,12 +52,19 @@ class Key:
 
     default: float
     low: float
-    high: float
+    high: float | None  # None: as many as the program has feeder slots
     unit: str = ""
     whole: bool = False  # a whole number
 
+    def range(self, slots: int | None) -> tuple[float, float]:
+        """The values the key takes in a program with ``slots`` feeder slots (None: not
+        known yet, so no upper bound where it depends on them)."""
+        if self.high is not None:
+            return self.low, self.high
+        return self.low, float(slots) if slots is not None else math.inf
 
-SLOT = Key(1, 1, 1, "(a feeder slot of the program)", whole=True)  # high: the program's slots
+
+SLOT = Key(1, 1, None, "(a feeder slot of the program)", whole=True)
 LENGTH = 0.2  # m: faults move things by at most this (the cell is about a metre across)
 SMALLEST_PART = 0.01  # m: a part smaller than this is not a part the hand can hold
 
@@ -412,10 +419,10 @@ def _value(spec: str, key: str, text: str, k: Key) -> float:
 
 
 def _in_range(spec: str, key: str, value: float, k: Key, slots: int) -> None:
-    if k is SLOT and slots == 0:
+    if k.high is None and slots == 0:
         raise FaultSpecError(f"fault {spec!r}: the program has no feeder, so no {key}")
-    high = slots if k is SLOT else k.high
-    if not k.low <= value <= high:
+    low, high = k.range(slots)
+    if not low <= value <= high:
         unit = f" {k.unit}" if k.unit else ""
         raise FaultSpecError(
             f"fault {spec!r}: {key}={_num(value)} is out of range: from {_num(k.low)} to "

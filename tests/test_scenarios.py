@@ -14,6 +14,7 @@ import pytest
 
 from reprise.bridge.knowledge.kb import KnowledgeBase
 from reprise.bridge.knowledge.language import Program
+from reprise.bridge.runtime.events import ENDINGS, EVENT_TYPES, FIELDS
 from reprise.bridge.runtime.monitor import Monitor, RunResult
 from tests.conftest import RunFn, of_type
 
@@ -364,3 +365,20 @@ def test_a_run_whose_meaning_cannot_be_worked_out_says_it_is_not_judged(
     verdict = kb.verdict(r.status, r.final_world)
     assert verdict.outcome == "failed" and verdict.silent_failure is None  # nothing claimed
     assert verdict.why == ("not judged: " + r.final_world["unjudged"],)
+
+
+@pytest.mark.parametrize(
+    "faults",
+    [("slip@6",), ("gripper_jam",), ("missing_part@1:slot=1", "over_close@2"), ("obstacle",)],
+)
+def test_every_event_is_of_a_type_of_the_schema_with_its_fields(
+    run: RunFn, faults: tuple[str, ...]
+) -> None:
+    """The trace the service stores and the dashboard reads holds only what
+    bridge/runtime/events.py says (and the OpenAPI document shows)."""
+    r = run(*faults)
+    assert r.events[-1]["type"] in ENDINGS
+    for e in r.events:
+        assert e["type"] in EVENT_TYPES
+        assert set(e) - {"seq", "type", "t", "cut_short"} <= set(FIELDS[e["type"]]), e
+    assert [e["seq"] for e in r.events] == list(range(1, len(r.events) + 1))

@@ -20,7 +20,7 @@ from reprise.bridge.campaigns.variants import CELL, VARIANT_DRAWS, CellBounds, v
 from reprise.bridge.errors import CampaignError, FaultSpecError
 from reprise.bridge.knowledge.kb import KnowledgeBase
 from reprise.bridge.knowledge.language import Program, layout_of, number_text
-from reprise.sim.faults import FAULT_TYPES, SLOT, SMALLEST_PART, Key, parse_fault, plain_number
+from reprise.sim.faults import FAULT_TYPES, SMALLEST_PART, Key, parse_fault, plain_number
 from reprise.sim.world import HAND_MAX_OPENING
 
 MAX_TRIALS = 100_000
@@ -89,12 +89,12 @@ def parse_fault_choices(texts: Sequence[str]) -> list[FaultChoice]:
             if lo is None or hi is None:
                 raise FaultSpecError(f"faults {text!r}: {item!r} is not a number or a range")
             k = ftype.keys[key]
-            top = k.high if k is not SLOT else float("inf")  # the program's slots: checked later
-            within = f"{k.low:g}..{k.high:g}" if k is not SLOT else "1 and the program's slots"
+            top = k.range(None)[1]  # the program's slots: checked later
+            within = f"{k.low:g}..{k.high:g}" if k.high is not None else "1 and the program's slots"
             if not (np.isfinite(lo) and np.isfinite(hi) and k.low <= lo <= hi <= top):
                 raise FaultSpecError(
                     f"faults {text!r}: {key} must be within {within}"
-                    + (f" {k.unit}" if k.unit and k is not SLOT else "")
+                    + (f" {k.unit}" if k.unit and k.high is not None else "")
                     + ", from low to high"
                 )
             if k.whole and np.ceil(lo) > np.floor(hi):
@@ -206,7 +206,7 @@ def _positions(program: Program, fault_type: str, parts: Sequence[Sequence[str]]
     fault needs (as far as the parts are known before a run: ``parts``)."""
     needs = FAULT_TYPES[fault_type].needs
     slots = len(_feeder_slots(program))
-    if any(k is SLOT for k in FAULT_TYPES[fault_type].keys.values()) and slots == 0:
+    if any(k.high is None for k in FAULT_TYPES[fault_type].keys.values()) and slots == 0:
         return []
     where = []
     for i, kind in enumerate(program.kinds, start=1):
@@ -289,15 +289,12 @@ def key_range(
     """
     k = FAULT_TYPES[choice.type].keys[key]
     given = key in choice.ranges
-    lo, hi = choice.ranges.get(key, (k.low, k.high))
+    lo, hi = choice.ranges.get(key, k.range(len(sizes)))
     what = f"faults {choice.text()}: {key}"
-    if k is SLOT:
-        if not given:
-            hi = len(sizes)
-        elif hi > len(sizes):
-            raise CampaignError(
-                f"{what}={lo:g}..{hi:g}, but the program's feeders have {len(sizes)} slots"
-            )
+    if k.high is None and given and hi > len(sizes):
+        raise CampaignError(
+            f"{what}={lo:g}..{hi:g}, but the program's feeders have {len(sizes)} slots"
+        )
     if key == "ds":  # the part stays one the hand can hold
         size = sizes[int(params["slot"]) - 1]
         lo, hi = max(lo, SMALLEST_PART - size), min(hi, HAND_MAX_OPENING - size)

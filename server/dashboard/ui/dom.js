@@ -1,0 +1,69 @@
+// The page's own helpers: elements made (h), never HTML parsed; what the pages write
+// the same way (times, statuses, errors); a program's text shown with its line numbers.
+
+export const $ = (sel, root = document) => root.querySelector(sel);
+
+/** An element: h("td", {class: "x", onclick: f}, "text", child, ...). */
+export function h(tag, attrs = {}, ...children) {
+  const el = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs)) {
+    if (v === undefined || v === null || v === false) continue;
+    if (k.startsWith("on")) el.addEventListener(k.slice(2), v);
+    else if (k === "dataset") Object.assign(el.dataset, v);
+    else el.setAttribute(k, v === true ? "" : String(v));
+  }
+  for (const c of children.flat()) {
+    if (c === undefined || c === null || c === false) continue;
+    el.append(c instanceof Node ? c : document.createTextNode(String(c)));
+  }
+  return el;
+}
+
+export const plural = (n, word) => `${n} ${word}${n === 1 ? "" : "s"}`;
+export const seconds = (t) => (t === undefined || t === null ? "" : `${Number(t).toFixed(2)} s`);
+export const when = (epoch) => (epoch ? new Date(epoch * 1000).toLocaleTimeString() : "");
+export const statusPill = (s) => h("span", { class: `status ${s}` }, s);
+export const ACTIVE = ["pending", "running", "recovering"];
+
+export function errorBox(err) {
+  return h("div", { class: "error", role: "alert" }, err instanceof Error ? err.message : String(err));
+}
+
+/** A text's lines, cut where the parser cuts them (Python's str.splitlines), so that line
+ *  numbers here are the ones its errors give. */
+const LINE_BREAK = /\r\n|[\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029]/;
+export const linesOf = (text) => {
+  const lines = text.split(LINE_BREAK);
+  return lines.length > 1 && lines[lines.length - 1] === "" ? lines.slice(0, -1) : lines;
+};
+
+/** A caret under column `column` of `line` (its tabs kept, so that it lines up). */
+export function caret(line, column) {
+  return `${[...line.slice(0, Math.max(0, column - 1))].map((c) => (c === "\t" ? "\t" : " ")).join("")}^`;
+}
+
+/** A program's text with line numbers; `marks` maps a line to a class, `notes` a line to
+ *  messages shown under it (the parser's errors, at their column). */
+export function sourceView(text, marks = {}, notes = {}) {
+  const box = h("div", { class: "source" });
+  linesOf(text).forEach((line, i) => {
+    const n = i + 1;
+    box.append(h("div", { class: marks[n] || "", dataset: { line: n } }, h("span", { class: "n" }, n), h("span", { class: "t" }, line || " ")));
+    for (const note of notes[n] || []) box.append(h("div", { class: "problem" }, note));
+  });
+  return box;
+}
+
+/** The line of each instruction of a program, in order: as the parser reads a program,
+ *  every line that is not blank, a comment or a declaration is one instruction. */
+const DECLARATIONS = new Set(["FRAME", "PART", "FEEDER", "FIXTURE", "LABEL"]);
+export function instructionLines(source) {
+  const lines = [];
+  linesOf(source).forEach((raw, i) => {
+    const text = raw.split("#")[0].trim();
+    if (!text) return;
+    const first = text.split(/\s+/)[0]; // declarations are upper case, as the parser reads them
+    if (!DECLARATIONS.has(first)) lines.push(i + 1);
+  });
+  return lines;
+}
