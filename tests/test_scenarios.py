@@ -369,7 +369,7 @@ def test_a_run_whose_meaning_cannot_be_worked_out_says_it_is_not_judged(
 
 @pytest.mark.parametrize(
     "faults",
-    [("slip@6",), ("gripper_jam",), ("missing_part@1:slot=1", "over_close@2"), ("obstacle",)],
+    [("slip@6",), ("gripper_jam",), ("missing_part@1:slot=1", "over_close@2"), ("obstacle@10",)],
 )
 def test_every_event_is_of_a_type_of_the_schema_with_its_fields(
     run: RunFn, faults: tuple[str, ...]
