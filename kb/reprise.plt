@@ -18,10 +18,6 @@ start(Run) :-
     readings([], 0.08, 0.08, [0.45, -0.2, 0.025], R),
     start_run(Run, D, I, R, _).
 
-test(check_reports_kinds) :-
-    init_kb, decls(D), instrs(I), check(D, I, C),
-    C.errors == [],
-    C.kinds == [move, hand, move].
 test(initial_model_from_sensors, [setup(start(r_api)), cleanup(end_run(r_api))]) :-
     models(r_api, M),
     M.current == ["arm = pickup", "hand_opening = 0.08", "clear_hand"],
@@ -109,23 +105,5 @@ test(runs_are_isolated, [setup((start(r_one), start(r_two))), cleanup((end_run(r
     memberchk("clear_hand", M2.current).
 test(unknown_instruction_index, [setup(start(r_api)), cleanup(end_run(r_api)), throws(error(existence_error(instruction, 9), _))]) :-
     expect(r_api, program, 9, _).
-test(coverage_names_the_gaps) :-
-    init_kb, decls(D), instrs(I),
-    coverage(D, I, [[], [], []], [_, Close, _]),
-    memberchk("object_size = 0.05", Close.unrecoverable),
-    \+ memberchk("object_held", Close.unrecoverable).
-% A fault's goals are at risk only where what it needs is expected: a slip
-% threatens the part held after the grasp, not before it; each at risk names
-% the rules that could obtain it again, none for a gap.
-test(coverage_follows_what_is_expected) :-
-    init_kb, decls(D), instrs(I),
-    Slip = _{fault: "slip", threatens: [_{goal: "object_held", when: "object_held"}]},
-    Stuck = _{fault: "stuck", threatens: [_{goal: "clear_hand", when: "true"}]},
-    coverage(D, I, [[Slip], [], [Slip, Stuck]], [Before, _, After]),
-    Before.faults = [_{fault: slip, threatens: []}],
-    After.faults = [_{fault: slip, threatens: [T]}, _{fault: stuck, threatens: [G]}],
-    T.fact == "object_held", memberchk(regrasp_next, T.rules),
-    G = _{fact: "clear_hand", rules: []},
-    After.gaps == ["clear_hand"].
 
 :- end_tests(reprise).

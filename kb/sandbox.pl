@@ -15,12 +15,19 @@
 :- use_module(library(yall), [(>>)/3, (>>)/4, (>>)/5]).
 :- use_module(library(error), [domain_error/2, existence_error/2]).
 :- use_module(settings, [kb_setting/2]).
-:- use_module(vocabulary, [compile_body/2, forget_rules/0, meter_off/0, book_spent/1]).
+:- use_module(vocabulary, [compile_body/2, forget_rules/0]).
+:- use_module(rule_stack, [rule_stack/1, rules_seen_running/1, note_error_rules/1,
+                           error_rules/2]).
+:- use_module(rule_meter, [meter_off/0, book_spent/1, costliest_in_call/1]).
 :- use_module(world, [with_model/3]).
 :- use_module(models, [model/3, fact_text/2]).
 :- use_module(ops, [op(_, _, _)]).
 
 :- meta_predicate limited(0), limited(+, 0, -), limited(+, 0, +, -).
+:- multifile sandbox:safe_primitive/1,
+             prolog:prolog_exception_hook/5.
+:- dynamic prolog:prolog_exception_hook/5.
+:- thread_local limits_set/0.
 
 /** <module> Rules and queries from users are untrusted code
 
@@ -44,7 +51,7 @@ vocabulary has no way to catch the exceptions that cut a call off
 a bounded amount of work in one step, so the limits are checked at the
 next inference whatever the goal does. When a limit cuts a call off, the
 error names the user rules that were running, innermost first (see
-kb_vocabulary:enter_rule/2).
+kb_rule_stack:enter_rule/2).
 
     ?- checked_body((holds(arm = P), position(P, _)), B).
     B = (kb_world:holds(arm=P), kb_world:position(P, _)).
@@ -67,7 +74,6 @@ checked_body(Body, Compiled) :-
 % variables: the vocabulary's model and world words are declared safe, as
 % what they are (they read the model being reasoned about, the run's world
 % and the settings). kb_sandbox.plt checks that every word passes.
-:- multifile sandbox:safe_primitive/1.
 sandbox:safe_primitive(kb_rules:knowing_that(_)).
 sandbox:safe_primitive(kb_models:in_model(_, _)).
 sandbox:safe_primitive(kb_world:holds(_)).
@@ -121,8 +127,7 @@ read_query(Text, Goal, VNs) :-
 no_nul(Term, Line) :-
     (   sub_term(S, Term), ( atom(S) ; string(S) ),
         atom_codes(S, Codes), memberchk(0, Codes)
-    ->  format(string(M), "line ~d: a text holds code 0 (NUL), which no text outside Prolog can hold", [Line]),
-        domain_error(representable_code, M)
+    ->  throw(error(domain_error(representable_code, 0), line(Line)))
     ;   true
     ).
 
@@ -143,7 +148,7 @@ limited(Goal) :-
 %   (max_inferences_per_look and max_seconds_per_look, and
 %   max_inferences_per_look_rule and max_seconds_per_look_rule for each
 %   sensor rule in force), `apply`, a rule change the service
-%   has checked, applied by a worker (ten calls' inferences,
+%   has checked, applied by a worker (rule_change_calls calls' inferences,
 %   max_seconds_per_rule_change), or check(N), following a program of N
 %   instructions before it runs (a look's inferences and
 %   max_inferences_per_check_step for each, max_seconds_per_call); Spent
@@ -163,7 +168,7 @@ limited(Budget, Goal, Spent) :-
 %!  limited(+Budget, :Goal, +Account, -Spent) is semidet.
 %
 %   As limited/3, what the added rules cost booked to Account (a run's id;
-%   `none`: to nobody), kb_vocabulary:rule_spent/3, whether Goal succeeds,
+%   `none`: to nobody), kb_rule_meter:rule_spent/3, whether Goal succeeds,
 %   fails or is cut off.
 limited(Budget, Goal, Account, Spent) :-
     setup_call_cleanup(true, limited_(Budget, Goal, Spent), book_spent(Account)).
@@ -204,7 +209,8 @@ budget(look, Inferences, Seconds) :-
     Seconds is Base + PerRule * Rules.
 budget(apply, Inferences, Seconds) :-
     inference_limit(max_inferences_per_call, max_inferences_per_rule, Call),
-    Inferences is 10 * Call,
+    kb_setting(rule_change_calls, Calls),
+    Inferences is Calls * Call,
     kb_setting(max_seconds_per_rule_change, Seconds).
 budget(check(Steps), Inferences, Seconds) :-
     integer(Steps), Steps >= 0,
@@ -231,12 +237,12 @@ inference_limit(BaseSetting, PerRuleSetting, Inferences) :-
     Inferences is Base + PerRule * Rules.
 
 % The stacks overflowed: the rules running where they did are named (the
-% stack of rules has unwound by now; kb_vocabulary keeps a copy that does
+% stack of rules has unwound by now; kb_rule_stack keeps a copy that does
 % not unwind).
 stack_cut_off(Stack, _) :-
     memberchk(Stack, [stack, global_stack, local_stack, trail_stack]), !,
     kb_setting(max_stack_bytes_per_call, Bytes),
-    kb_vocabulary:rules_seen_running(Rules),
+    rules_seen_running(Rules),
     throw(error(resource_error(stack), cut_off(Bytes, Rules))).
 stack_cut_off(Other, Context) :-
     throw(error(resource_error(Other), Context)).
@@ -244,7 +250,7 @@ stack_cut_off(Other, Context) :-
 % An error a rule raised names the rules (a limit names them already).
 in_rules(Formal, Context) :-
     (   Formal \= resource_error(_),
-        kb_vocabulary:error_rules(Formal, Rules)
+        error_rules(Formal, Rules)
     ->  throw(error(Formal, in_rules(Rules, Context)))
     ;   throw(error(Formal, Context))
     ).
@@ -255,7 +261,7 @@ cut_off(Budget, Kind, Rules0, Seconds, Inferences) :-
     meter_off,
     % the added rule that cost this call the most is the one to blame (many cheap rules
     % together: the text with the most of them), else the rule that was running
-    (   kb_vocabulary:costliest_in_call(Id) -> Rules = [Id|Rules0] ; Rules = Rules0 ),
+    (   costliest_in_call(Id) -> Rules = [Id|Rules0] ; Rules = Rules0 ),
     (   Kind == time -> Limit = Seconds ; Limit = Inferences ),
     (   Budget == call -> Resource = Kind
     ;   functor(Budget, Name, _), atomic_list_concat([Name, Kind], '_', Resource)
@@ -265,11 +271,9 @@ cut_off(Budget, Kind, Rules0, Seconds, Inferences) :-
 % The alarm's handler runs in the thread it interrupts, where the rule
 % stack is as it was at that moment.
 time_up :-
-    kb_vocabulary:rule_stack(Rules),
+    rule_stack(Rules),
     throw(cut_off(time, Rules)).
 
-:- multifile prolog:prolog_exception_hook/5.
-:- dynamic prolog:prolog_exception_hook/5.
 % The inference limit is an exception raised where the goal is; before it
 % unwinds the stack, note which user rules were running.
 % Any other error: note the rules running where it is thrown (the hook
@@ -277,13 +281,11 @@ time_up :-
 prolog:prolog_exception_hook(error(Formal, _), _, _, _, _) :-
     nb_current(reprise_limited, true),
     Formal \= resource_error(_),
-    kb_vocabulary:note_error_rules(Formal),
+    note_error_rules(Formal),
     fail.
 prolog:prolog_exception_hook(inference_limit_exceeded, cut_off(inferences, Rules), _, _, _) :-
     nb_current(reprise_limited, true),
-    kb_vocabulary:rule_stack(Rules).
-
-:- thread_local limits_set/0.
+    rule_stack(Rules).
 
 % Stack and integer limits are per thread: set them once in each.
 thread_limits :-

@@ -133,15 +133,19 @@ Lengths are in metres.
            'Recovery rules a halt explains at most (why each does not apply): a reason a person reads.').
 
 :- setting(max_recovery_depth, nonneg, 3,
-           'How many times a recovery action''s failed precondition may become a new goal, one inside the other.').
+           'How deep the recovery planner searches (kb/recovery.pl): a recovery action''s failed precondition pursued as a new goal, or a compound action inside another in a plan, goes one level deeper. Every level multiplies the rules tried, so it stays small; a program''s own compound instructions are bounded apart, by max_compound_depth.').
 :- setting(max_recovery_attempts, nonneg, 4,
            'Recovery plans tried for one discrepancy before the run stops safely.').
 :- setting(max_recoveries_per_run, nonneg, 8,
            'Discrepancies one run may recover from before it stops safely: a fault that comes back after every recovery must not loop for ever.').
 :- setting(max_compound_depth, nonneg, 8,
-           'How deep compound actions (instructions made of others) may nest when a run carries one out or follows the program ahead: past it, one expands to nothing.').
+           'How deep compound actions (instructions made of others) may nest when a run carries one out or follows the program ahead (kb/compound.pl): an instruction fewer than this many compound actions down is reached; past it, one expands to nothing. An expansion searches nothing (one definition at each level), so it may go deeper than the planner''s search, max_recovery_depth.').
 :- setting(max_plan_steps, nonneg, 40,
            'A recovery plan longer than this is refused (a rule that expands without end).').
+
+% Limits of the rule book (kb/rulebase.pl, kb/sandbox.pl).
+:- setting(rule_change_calls, nonneg, 10,
+           'A worker applying a rule change the service has checked (kb_sandbox budget apply) may take the inferences of this many calls (max_inferences_per_call and max_inferences_per_rule): the service checked it within one, and a worker refusing a change the service accepted would run programs that need it and fail them.').
 
 %!  kb_setting(+Name:atom, -Value) is det.
 %

@@ -3,36 +3,42 @@
             vocabulary_goal/2,      % +Goal, -Implementation
             compile_body/2,         % +Body, -Compiled
             goal_reads/2,           % +Goal, -Reads:list
-            enter_rule/2,           % +RuleId, -Outer
-            leave_rule/1,           % +Outer
-            rule_stack/1,           % -RuleIds:list
-            rules_seen_running/1,   % -RuleIds:list
-            note_error_rules/1,     % +Formal
-            error_rules/2,          % +Formal, -RuleIds:list
+            enter_rule/2,           % +RuleId, -Outer (kb_rule_stack)
+            leave_rule/1,           % +Outer (kb_rule_stack)
+            rule_stack/1,           % -RuleIds:list (kb_rule_stack)
+            rules_seen_running/1,   % -RuleIds:list (kb_rule_stack)
+            note_error_rules/1,     % +Formal (kb_rule_stack)
+            error_rules/2,          % +Formal, -RuleIds:list (kb_rule_stack)
             forget_rules/0,
-            enter_user_rule/2,      % +RuleId, -Outer
-            leave_user_rule/1,      % +Outer
-            failed_user_rule/1,     % +Outer
-            meter_rules/1,          % +Stack:list
-            meter_off/0,
-            user_rule/1,            % ?RuleId
-            rule_spent/3,           % ?Account, ?RuleId, ?Inferences
-            book_spent/1,           % +Account
-            costliest_in_call/1,    % -RuleId
-            forget_spent/1,         % +Account
-            text_size/2,            % +Term, -Size
-            depth_within/2          % +Term, +Max
+            enter_user_rule/2,      % +RuleId, -Outer (kb_rule_meter)
+            leave_user_rule/1,      % +Outer (kb_rule_meter)
+            failed_user_rule/1,     % +Outer (kb_rule_meter)
+            meter_rules/1,          % +Stack:list (kb_rule_meter)
+            meter_off/0,            % (kb_rule_meter)
+            user_rule/1,            % ?RuleId (kb_rule_meter)
+            rule_spent/3,           % ?Account, ?RuleId, ?Inferences (kb_rule_meter)
+            book_spent/1,           % +Account (kb_rule_meter)
+            costliest_in_call/1,    % -RuleId (kb_rule_meter)
+            forget_spent/1,         % +Account (kb_rule_meter)
+            text_size/2,            % +Term, -Size (kb_bounded)
+            depth_within/2          % +Term, +Max (kb_bounded)
           ]).
-:- dynamic user_rule/1.             % RuleId: a clause a user added (kb_rulebase notes it)
-:- thread_local call_spent/2.       % RuleId, the inferences spent in it in this call
-:- dynamic rule_spent/3.            % Account, RuleId, the inferences spent in it (a run's)
-:- use_module(library(error), [permission_error/3, instantiation_error/1, must_be/2]).
-:- use_module(library(lists), [list_to_set/2, numlist/3, append/3, member/2, max_member/2]).
-:- use_module(library(apply), [foldl/4]).
-:- use_module(library(pairs), [group_pairs_by_key/2]).
-:- use_module(library(yall), [(>>)/5]).
-:- use_module(settings, [kb_setting/2]).
+:- use_module(library(error), [permission_error/3, instantiation_error/1]).
 :- use_module(ops, [op(_, _, _)]).
+:- reexport(rule_stack, [enter_rule/2, leave_rule/1, rule_stack/1, rules_seen_running/1,
+                         note_error_rules/1, error_rules/2]).
+:- use_module(rule_stack, [forget_rule_stack/0]).
+:- reexport(rule_meter, [enter_user_rule/2, leave_user_rule/1, failed_user_rule/1,
+                         meter_rules/1, meter_off/0, user_rule/1, rule_spent/3, book_spent/1,
+                         costliest_in_call/1, forget_spent/1]).
+:- use_module(rule_meter, [forget_meter/0]).
+:- reexport(bounded, [text_size/2, depth_within/2]).
+% The bounded words, which the table below names as this module's (so a
+% stored rule calls kb_vocabulary:bounded_length/2, ...).
+:- use_module(bounded, [bounded_length/2, bounded_numlist/3, bounded_functor/3, bounded_univ/2,
+                        bounded_msort/2, bounded_sort/2, bounded_sort/4, bounded_list_to_set/2,
+                        bounded_text/2, text_char_code/2, stepwise_memberchk/2,
+                        stepwise_subtract/3, forget_text_made/0]).
 
 /** <module> The rule vocabulary: the only predicates user knowledge and queries may call
 
@@ -60,9 +66,9 @@ all, so a stored rule calls exactly what this table names.
 Every predicate here does a bounded amount of work in one step: those that
 would build a list, an atom or a sorted list of any length in one C call
 (length/2, numlist/3, msort/2, atom_concat/3, ...) are replaced by versions
-that refuse inputs longer than max_list_length or max_text_length, so a
-goal always reaches the next inference, where the time and inference
-limits are checked.
+that refuse inputs longer than max_list_length or max_text_length
+(kb_bounded), so a goal always reaches the next inference, where the time
+and inference limits are checked.
 
     ?- compile_body((holds(arm = F), position(F, P)), B).
     B = (kb_world:holds(arm=F), kb_world:position(F, P)).
@@ -70,9 +76,13 @@ limits are checked.
     E = error(permission_error(call, vocabulary, shell(ls)), _).
 
 While a clause added by a user runs, its rule id is on a stack
-(enter_rule/2, leave_rule/1, both backtrackable), so that a limit that
-cuts a call off can name the rule that was running (rule_stack/1), and
-an error one raises can name it too (note_error_rules/1, error_rules/2).
+(kb_rule_stack: enter_rule/2, leave_rule/1, both backtrackable), so that
+a limit that cuts a call off can name the rule that was running
+(rule_stack/1), and an error one raises can name it too
+(note_error_rules/1, error_rules/2); and what it costs is metered
+(kb_rule_meter). This module exports those too, as it always has: it is
+what the rest of the knowledge base knows of the rules users add, what
+they may call and what they do while they run.
 */
 
 %!  word(?Head, -Implementation, ?Category, ?Summary) is nondet.
@@ -296,8 +306,8 @@ aggregate_spec(Spec) :-
 %   What a compiled body reads of the model being reasoned about, as
 %   pos(Fact) and neg(Fact) (read under negation, or as a whole: findall
 %   and forall need every fact there is); knowing_that(K) items stand for
-%   the knowledge K (kb_rulebase follows them). Used to order sensor rules
-%   in strata.
+%   the knowledge K (kb_models:condition_reads/2 follows them). Used to
+%   order sensor rules in strata.
 goal_reads(G, Reads) :-
     phrase(reads(G, pos), Reads).
 
@@ -332,464 +342,10 @@ world_reads(part_expected_at(_), [grasp_missed_at = _, not(object_held)]).
 world_reads(part_near(_, _), [not(part_seen(_, _))]).     % nearest first: all of them
 world_reads(part_seen_at(_), [part_seen(_, _)]).
 
-% ---------------------------------------------------------------------
-% Which user rule is running (for the limits to name it)
-% ---------------------------------------------------------------------
-
-%!  enter_rule(+RuleId, -Outer) is det.
-%
-%   The clause of RuleId starts: it goes on top of the rule stack (a
-%   backtrackable global variable, so the stack is right after failure
-%   and on backtracking into the clause). Outer is the stack before.
-enter_rule(Id, Outer) :-
-    (   nb_current(reprise_rule_stack, Outer) -> true ; Outer = [] ),
-    b_setval(reprise_rule_stack, [Id|Outer]),
-    (   Outer = [Id|_]                  % the same rule again, deeper: what names it stays
-    ->  true
-    ;   nb_setval(reprise_last_rule, Id),
-        innermost([Id|Outer], 8, Top),
-        nb_setval(reprise_rules_seen, Top)
-    ).
-
-%!  leave_rule(+Outer) is det.
-%
-%   The clause ended: the stack is Outer again.
-leave_rule(Outer) :-
-    b_setval(reprise_rule_stack, Outer),
-    (   Outer = [Id|_], nb_current(reprise_rules_seen, [Id|_])
-    ->  true                            % back in the same rule, less deep
-    ;   innermost(Outer, 8, Top),
-        nb_setval(reprise_rules_seen, Top)
-    ).
-
-%!  rule_stack(-RuleIds:list) is det.
-%
-%   The ids of the rules running now, innermost first, and last the rule
-%   that was entered last (a limit may strike just after a rule's last
-%   step failed, when the stack no longer holds it).
-rule_stack(Ids) :-
-    (   nb_current(reprise_rule_stack, Ids0), is_list(Ids0) -> true ; Ids0 = [] ),
-    innermost(Ids0, 8, Top),    % a rule recursing a million deep is a million entries
-    (   nb_current(reprise_last_rule, Last), atom(Last) -> append(Top, [Last], Ids) ; Ids = Top ).
-
-innermost([], _, []) :- !.
-innermost(_, 0, []) :- !.
-innermost([Id|Ids], N, [Id|Top]) :- N1 is N - 1, innermost(Ids, N1, Top).
-
-%!  rules_seen_running(-RuleIds:list) is det.
-%
-%   The innermost rules running as last seen entering or leaving, then the
-%   rule entered last: a copy of the stack that backtracking and exceptions
-%   do not unwind (for a stack overflow, named once the stacks are free).
-rules_seen_running(Ids) :-
-    (   nb_current(reprise_rules_seen, Seen), is_list(Seen) -> true ; Seen = [] ),
-    (   nb_current(reprise_last_rule, Last), atom(Last) -> append(Seen, [Last], Ids) ; Ids = Seen ).
-
-%!  note_error_rules(+Formal) is det.
-%
-%   An error(Formal, _) is being thrown: when rules are running, note which
-%   (innermost first) and a small key of Formal, so that the error can name
-%   them once the stack has unwound (error_rules/2). An error thrown with no
-%   rule running notes nothing: it may be one rethrown on its way out.
-note_error_rules(Formal) :-
-    (   nb_current(reprise_rule_stack, Stack), Stack = [_|_]
-    ->  innermost(Stack, 8, Top),
-        error_key(Formal, Key),
-        nb_setval(reprise_error_rules, thrown(Key, Top))
-    ;   true
-    ).
-
-%!  error_rules(+Formal, -RuleIds:list) is semidet.
-%
-%   The rules running when error(Formal, _) was thrown, innermost first.
-error_rules(Formal, Rules) :-
-    nb_current(reprise_error_rules, thrown(Key, Rules)),
-    error_key(Formal, Key).
-
-% Formal's name and, for each argument, its name and arity (or the atomic
-% value itself): enough to tell errors apart, small to copy.
-error_key(Formal, Key) :-
-    (   compound(Formal)
-    ->  compound_name_arguments(Formal, Name, Args),
-        maplist(argument_key, Args, Keys),
-        compound_name_arguments(Key, Name, Keys)
-    ;   Key = Formal
-    ).
-
-argument_key(A, K) :-
-    (   var(A) -> K = '_'
-    ;   ( atom(A) ; string(A) ), atom_length(A, L), L > 64 -> K = text(L)   % not copied
-    ;   atomic(A) -> K = A
-    ;   functor(A, N, Ar), K = N/Ar
-    ).
-
 %!  forget_rules is det.
 %
 %   A call starts: no rule has run, no text was made, nothing is metered.
 forget_rules :-
-    b_setval(reprise_rule_stack, []),
-    nb_setval(reprise_last_rule, none),
-    nb_setval(reprise_rules_seen, []),
-    nb_setval(reprise_error_rules, none),
-    nb_setval(reprise_text_made, 0),
-    nb_setval(reprise_meter, meter(none, 0)),
-    retractall(call_spent(_, _)).
-
-% ---------------------------------------------------------------------
-% What each user rule costs (for a run's budget to name the rules that took it)
-% ---------------------------------------------------------------------
-
-%   The meter charges the inferences of a call to the innermost added rule
-%   running (call_spent/2, in the engine the call runs in); as the call ends
-%   they are booked to the account it was made for, a run (rule_spent/3,
-%   kept until forget_spent/1; an engine may serve other threads between
-%   calls, so nothing is kept in it from one call to the next). The built-in
-%   knowledge is not
-%   metered: it costs nothing to follow. The meter moves when an added
-%   clause starts and ends (enter_user_rule/2, leave_user_rule/1, which its
-%   stored body calls) and where sensor and recovery rules are applied
-%   (meter_rules/1); a rule that fails leaves the meter on it until the
-%   next of those, a few inferences of whoever comes next at most.
-
-%!  enter_user_rule(+RuleId, -Outer) is det.
-enter_user_rule(Id, Outer) :-
-    enter_rule(Id, Outer),
-    meter_to(Id).
-
-%!  leave_user_rule(+Outer) is det.
-leave_user_rule(Outer) :-
-    leave_rule(Outer),
-    (   Outer = [Id|_], nb_current(reprise_meter, meter(Id, _))
-    ->  true                            % back in the rule being metered
-    ;   meter_rules(Outer)
-    ).
-
-%!  failed_user_rule(+Outer) is failure.
-%
-%   The clause has no more answers: the meter goes back to the rule it was
-%   called from, and the clause fails.
-failed_user_rule(Outer) :-
-    meter_rules(Outer),
-    fail.
-
-%!  meter_rules(+Stack:list) is det.
-%
-%   From now on the inferences go to the innermost added rule of Stack (rule
-%   ids, innermost first), or to none.
-meter_rules(Stack) :-
-    (   member(Id, Stack), user_rule(Id) -> meter_to(Id) ; meter_to(none) ), !.
-
-%!  meter_off is det.
-%
-%   What has run is charged; nothing more is metered (the call ends).
-meter_off :-
-    meter_to(none).
-
-meter_to(To) :-
-    (   nb_current(reprise_meter, meter(At, Since))
-    ->  (   At == To
-        ->  true
-        ;   statistics(inferences, Now),
-            charge(At, Now - Since),
-            nb_setval(reprise_meter, meter(To, Now))
-        )
-    ;   statistics(inferences, Now),
-        nb_setval(reprise_meter, meter(To, Now))
-    ).
-
-charge(none, _) :- !.
-charge(Id, N) :-
-    (   retract(call_spent(Id, N0)) -> N1 is N0 + N ; N1 is N ),
-    assertz(call_spent(Id, N1)).
-
-%!  book_spent(+Account) is det.
-%
-%   The call ends: what its rules cost goes to Account (`none`: to nobody).
-book_spent(Account) :-
-    (   call_spent(_, _)
-    ->  forall(retract(call_spent(Id, N)),
-               (   Account == none
-               ->  true
-               ;   (   retract(rule_spent(Account, Id, N0)) -> N1 is N0 + N ; N1 = N ),
-                   assertz(rule_spent(Account, Id, N1))
-               ))
-    ;   true
-    ).
-
-%!  costliest_in_call(-RuleId) is semidet.
-%
-%   RuleId is the costliest clause, in this call so far, of the added text
-%   that has cost it the most (its clauses together); fails when no added
-%   rule has cost anything.
-costliest_in_call(Id) :-
-    findall(Origin-(N-I),
-            ( call_spent(I, N), N > 0, kb_rulebase:rule_record(I, _, _, Origin, _) ),
-            Pairs),
-    Pairs \== [],
-    msort(Pairs, Sorted),
-    group_pairs_by_key(Sorted, ByText),
-    findall(Sum-Top,
-            ( member(_-Costs, ByText), sum_costs(Costs, 0, Sum),
-              max_member(_-Top, Costs) ),
-            Totals),
-    max_member(_-Id, Totals).
-
-sum_costs([], S, S).
-sum_costs([N-_|T], S0, S) :- S1 is S0 + N, sum_costs(T, S1, S).
-
-%!  forget_spent(+Account) is det.
-%
-%   A run starts (or ends): no rule has cost it anything.
-forget_spent(Account) :-
-    retractall(rule_spent(Account, _, _)).
-
-% ---------------------------------------------------------------------
-% Bounded versions of the predicates that build in one step
-% ---------------------------------------------------------------------
-
-max_list_length(N) :- kb_setting(max_list_length, N).
-max_text_length(N) :- kb_setting(max_text_length, N).
-
-% Setting is max_list_length or max_text_length; Limit its value.
-too_long(Setting, Limit) :-
-    throw(error(resource_error(Setting), bounded(Limit))).
-
-check_count(N, Setting) :-
-    (   integer(N), kb_setting(Setting, Max), N > Max
-    ->  too_long(Setting, Max)
-    ;   true
-    ).
-
-% The length of a list, or of its proper part; fails for a partial list.
-list_length(L, N) :-
-    '$skip_list'(N, L, Tail),
-    Tail == [].
-
-check_list(L) :-
-    (   '$skip_list'(N, L, _), max_list_length(Max), N > Max
-    ->  too_long(max_list_length, Max)
-    ;   true
-    ).
-
-bounded_length(L, N) :-
-    check_count(N, max_list_length),
-    length(L, N).
-
-bounded_numlist(L, H, R) :-
-    must_be(integer, L),
-    must_be(integer, H),
-    Count is H - L + 1,
-    check_count(Count, max_list_length),
-    numlist(L, H, R).
-
-bounded_functor(T, N, A) :-
-    check_count(A, max_list_length),
-    not_a_sensor_number(N),
-    functor(T, N, A).
-
-bounded_univ(T, L) :-
-    (   nonvar(L) -> check_list(L), ( L = [N|_] -> not_a_sensor_number(N) ; true ) ; true ),
-    T =.. L.
-
-% '$v'/N stands for a sensor's number inside the monitor (kb/watch.pl): no rule
-% writes it (kb_rulebase), and none makes it.
-not_a_sensor_number(N) :-
-    (   N == '$v'
-    ->  domain_error(rule_without_reserved_terms,
-                     "'$v'/N stands for a sensor's number inside the monitor (kb/watch.pl): no rule may make it")
-    ;   true
-    ).
-
-% Sorting compares elements in C: the list's length bounds the number of
-% comparisons, the size of its elements (shared parts counted each time
-% they occur) what each costs.
-bounded_msort(L, S) :- check_sort(L), msort(L, S).
-bounded_sort(L, S) :- check_sort(L), sort(L, S).
-bounded_sort(K, O, L, S) :- check_sort(L), sort(K, O, L, S).
-bounded_list_to_set(L, S) :- check_sort(L), list_to_set(L, S).
-
-check_sort(L) :-
-    check_list(L),
-    kb_setting(max_sort_size, Max),
-    (   flat_size(L, 0, Size) -> Size =< Max   % numbers, names and pairs of them
-    ;   term_size_within(L, Max)
-    ->  true
-    ;   too_long(max_sort_size, Max)
-    ).
-
-% The size of a list of numbers, atoms and Key-Value pairs of them, as
-% term_size_within/2 counts it (3 for each cell and each pair, 1 and its
-% length for each atom): what most sorts sort (distances to places).
-flat_size([], S0, S) :- S is S0 + 1.
-flat_size([E|Es], S0, S) :-
-    (   E = K-V -> atomic_size(K, SK), atomic_size(V, SV), S1 is S0 + 8 + SK + SV
-    ;   atomic_size(E, SE), S1 is S0 + 4 + SE
-    ),
-    flat_size(Es, S1, S).
-
-atomic_size(X, 0) :- float(X), !.
-atomic_size(X, N) :- integer(X), !, N is msb(abs(X) + 1) // 3.
-atomic_size(X, N) :- atom(X), atom_length(X, N).
-
-% Term has at most Max nodes and characters of text, shared parts counted
-% as often as they occur (so a term with shared parts is as large as the
-% tree it stands for): what comparing it costs at most.
-term_size_within(Term, Max) :-
-    size_left(Term, Max, Left),
-    Left >= 0.
-
-size_left(_, Left, Left) :- Left < 0, !.
-size_left(T, Left0, Left) :- var(T), !, Left is Left0 - 1.
-size_left(T, Left0, Left) :- float(T), !, Left is Left0 - 1.      % one word, however printed
-size_left(T, Left0, Left) :- integer(T), !, Left is Left0 - 1 - msb(abs(T) + 1) // 3.  % >= digits
-size_left(T, Left0, Left) :- atomic(T), !, atom_length(T, N), Left is Left0 - 1 - N.
-size_left(T, Left0, Left) :-
-    compound_name_arity(T, _, A),
-    Left1 is Left0 - 1 - A,
-    size_args(1, A, T, Left1, Left).
-
-size_args(I, A, _, Left, Left) :- ( I > A ; Left < 0 ), !.
-size_args(I, A, T, Left0, Left) :-
-    arg(I, T, X),
-    size_left(X, Left0, Left1),
-    I1 is I + 1,
-    size_args(I1, A, T, Left1, Left).
-
-%!  depth_within(+Term, +Max) is semidet.
-%
-%   Term is nested at most Max deep (the elements of a list one deeper than
-%   the list, however long it is). A term deeper than that is refused where
-%   a rule makes a fact of it: SWI-Prolog's C code (assert, printing) goes
-%   into such a term recursively, and a C stack has no limit to catch.
-depth_within(T, _) :- \+ compound(T), !.
-depth_within(_, 0) :- !, fail.
-depth_within(T, D) :-
-    D1 is D - 1,
-    (   T = [_|_]
-    ->  elements_within(T, D1)
-    ;   compound_name_arity(T, _, A),
-        args_within(1, A, T, D1)
-    ).
-
-elements_within(L, D) :-
-    (   L = [H|T] -> depth_within(H, D), elements_within(T, D)
-    ;   depth_within(L, D)
-    ).
-
-args_within(I, A, T, D) :-
-    (   I > A
-    ->  true
-    ;   arg(I, T, X), depth_within(X, D),
-        I1 is I + 1, args_within(I1, A, T, D)
-    ).
-
-%!  text_size(+Term, -Size) is det.
-%
-%   About how much text Term is: a node counts one, a text its length
-%   (shared parts counted as often as they occur). Counting stops past
-%   max_model_size: a Size above it only says so.
-text_size(Term, Size) :-
-    kb_setting(max_model_size, Max),
-    Cap is Max + 1,
-    size_left(Term, Cap, Left),
-    Size is Cap - max(Left, 0).
-
-% memberchk/2 and subtract/3 go through the list one inference per element
-% (in C, a list of long texts would be one step of any length).
-stepwise_memberchk(X, L) :-
-    once(lists:member(X, L)).
-
-stepwise_subtract([], _, []).
-stepwise_subtract([E|T], D, R) :-
-    (   once(lists:member(E, D)) -> R = R1 ; R = [E|R1] ),
-    stepwise_subtract(T, D, R1).
-
-% The characters of a text argument: an atom, string or number, or a
-% list of characters, codes or texts (as atomic_list_concat/2 takes them),
-% each element at least one. A list longer than max_text_length is that
-% long at least, and is not gone through.
-text_length(T, N) :-
-    (   atomic(T) -> atom_length(T, N)
-    ;   list_length(T, Len)
-    ->  (   max_text_length(Max), Len > Max
-        ->  N = Len
-        ;   foldl(element_length, T, 0, N)
-        )
-    ;   N = 0
-    ).
-
-% A code counts as one character (a code is at most 7 digits as text).
-element_length(E, N0, N) :-
-    (   integer(E), E >= 0, E =< 0x10FFFF -> N is N0 + 1
-    ;   atomic(E) -> atom_length(E, L), N is N0 + max(1, L)
-    ;   N is N0 + 1
-    ).
-
-% All the text a call of Pred on Args touches: the texts of its arguments,
-% and a separator as often as it joins (atomic_list_concat/3).
-texts_length(atomic_list_concat, [L, Sep, A], N) :- !,
-    texts_length(any, [L, A], N0),
-    text_length(Sep, NS),
-    (   list_length(L, Len) -> Joins is max(0, Len - 1) ; Joins = 0 ),
-    N is N0 + NS * max(1, Joins).
-texts_length(_, Args, N) :-
-    foldl([A, N0, N1]>>(text_length(A, L), N1 is N0 + L), Args, 0, N).
-
-%   bounded_text(+Pred, +Args) calls Pred(Args...), a predicate on texts,
-%   when all its texts together are at most max_text_length characters
-%   (so that one step, a search in a text say, is short), and counts the
-%   text each solution makes against max_text_per_call (atoms live outside
-%   the stacks max_stack_bytes_per_call limits, and an enumeration such as
-%   sub_atom/5 makes many).
-bounded_text(Pred, Args) :-
-    texts_length(Pred, Args, Total),
-    max_text_length(Max),
-    (   Total > Max -> too_long(max_text_length, Max) ; true ),
-    codes_representable(Pred, Args),
-    Goal =.. [Pred|Args],
-    call(Goal),
-    texts_length(Pred, Args, Made),
-    text_made(Made).
-
-% Text is made of codes only here (and by char_code/2): none may be one that
-% no text outside Prolog can hold, NUL or half of a UTF-16 pair (U+D800 to
-% U+DFFF), which JSON, the database and every reader would refuse or mangle.
-codes_representable(Pred, [_, Codes]) :-
-    memberchk(Pred, [atom_codes, string_codes]),
-    is_list(Codes), !,
-    forall(member(C, Codes), representable_code(C)).
-codes_representable(_, _).
-
-text_char_code(C, N) :-
-    (   var(C), integer(N) -> representable_code(N) ; true ),
-    char_code(C, N).
-
-representable_code(C) :-
-    (   integer(C), ( C =:= 0 ; C >= 0xD800, C =< 0xDFFF )
-    ->  format(string(M), "code ~d (U+~|~`0t~16r~4+) cannot be written as text (NUL, or half of a UTF-16 pair): no text may hold it", [C, C]),
-        domain_error(representable_code, M)
-    ;   true
-    ).
-
-text_made(N) :-
-    (   nb_current(reprise_text_made, N0) -> true ; N0 = 0 ),
-    N1 is N0 + N,
-    nb_setval(reprise_text_made, N1),
-    kb_setting(max_text_per_call, Max),
-    (   N1 > Max -> too_long(max_text_per_call, Max) ; true ).
-
-:- multifile sandbox:safe_primitive/1.
-% The bounded versions are as safe as what they bound (library(sandbox) is
-% the second wall: see kb_sandbox).
-sandbox:safe_primitive(kb_vocabulary:bounded_length(_, _)).
-sandbox:safe_primitive(kb_vocabulary:bounded_numlist(_, _, _)).
-sandbox:safe_primitive(kb_vocabulary:bounded_functor(_, _, _)).
-sandbox:safe_primitive(kb_vocabulary:bounded_univ(_, _)).
-sandbox:safe_primitive(kb_vocabulary:bounded_msort(_, _)).
-sandbox:safe_primitive(kb_vocabulary:bounded_sort(_, _)).
-sandbox:safe_primitive(kb_vocabulary:bounded_sort(_, _, _, _)).
-sandbox:safe_primitive(kb_vocabulary:bounded_list_to_set(_, _)).
-sandbox:safe_primitive(kb_vocabulary:bounded_text(_, _)).
-sandbox:safe_primitive(kb_vocabulary:text_char_code(_, _)).
-sandbox:safe_primitive(kb_vocabulary:stepwise_memberchk(_, _)).
-sandbox:safe_primitive(kb_vocabulary:stepwise_subtract(_, _, _)).
+    forget_rule_stack,
+    forget_text_made,
+    forget_meter.

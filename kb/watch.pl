@@ -2,18 +2,21 @@
           [ guards/6                % +Run, +Plan, +Watched, +Readings:dict, +Remembered, -Guards
           ]).
 :- use_module(ops, [op(_, _, _)]).
-:- use_module(library(lists), [member/2, append/3]).
-:- use_module(library(apply), [foldl/4, maplist/3, maplist/4]).
+:- use_module(library(lists), [member/2, append/2, append/3]).
+:- use_module(library(apply), [foldl/4, maplist/2, maplist/3, maplist/4]).
 :- use_module(library(occurs), [sub_term/2]).
-:- use_module(library(yall), [(>>)/3]).
+:- use_module(library(yall), [(>>)/3, (>>)/4]).
 :- use_module(library(pairs), [pairs_values/2, pairs_keys_values/3]).
 :- use_module(library(solution_sequences), [limit/2]).
 :- use_module(world, [with_model/3]).
 :- use_module(sensing, [apply_strata/4]).
 :- use_module(models, [comparison/4, compare_values/3, knowledge/1, fact_attribute/2]).
 :- use_module(vocabulary, [vocabulary_goal/2, goal_reads/2]).
+:- use_module(bounded, [bounded_msort/2]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(rules, []).
+
+:- thread_local noted/1.            % Guard: a comparison noted (note/1)
 
 /** <module> The per-step test as tests of numbers
 
@@ -49,6 +52,24 @@ gripper_width]`, `[r, arm_position, 0]`, `[r, parts, cube1, 1]`: the
 part's x; 1-4 are x, y, z and tilt) or `[Op|Args]` with Op one of
 + - * / ** sqrt abs min max (and - with one argument).
 */
+
+%   knowledge_depth(-N): knowledge is followed clause by clause at most N
+%   deep (a knowing_that that asks another, and so on): the built-in
+%   knowledge goes two deep; a chain deeper than this is most likely a
+%   recursion, which the guards could follow only at length: past it the
+%   per-step test stays in Prolog.
+knowledge_depth(16).
+
+%   exact_integers(-N): integers up to N in magnitude are floats exactly
+%   (2^53, IEEE double precision): a number beside a sensor's is compared
+%   and computed with as a float, in Prolog as in bridge.watch.
+exact_integers(9007199254740992).
+
+% (Both are put in where they are used as the clauses are compiled: the
+% guards of a look are made within max_guard_inferences, and a look's
+% inferences are metered.)
+goal_expansion(knowledge_depth(N), N = V) :- knowledge_depth(V).
+goal_expansion(exact_integers(N), N = V) :- exact_integers(V).
 
 %!  guards(+Run, +Plan, +Watched:list, +Readings:dict, +Remembered:list, -Guards) is det.
 %
@@ -302,7 +323,7 @@ eval([A, B], Op, F, V) :-
 % A number beside a sensor's is compared and computed with as a float (as
 % SWI-Prolog and Python both do): an integer past 2^53 is not one exactly.
 exact_as_float(E) :-
-    (   integer(E), abs(E) > 9007199254740992 -> throw(not_compilable(E)) ; true ).
+    (   integer(E), exact_integers(Max), abs(E) > Max -> throw(not_compilable(E)) ; true ).
 
 value_of('$v'(_, X), X) :- !.
 value_of(X, X).
@@ -325,7 +346,6 @@ test(Op, A, B) :-
 
 % Noted where backtracking does not undo it: the guards of the paths not
 % taken count too.
-:- thread_local noted/1.
 note(Guard) :-
     Guard = [_, Left, Right, _],
     kb_setting(max_guard_size, Max),
@@ -374,7 +394,7 @@ dist(P1, P2, D) :-
 % ---------------------------------------------------------------------
 
 knowing_that(_, Depth) :-
-    Depth > 16, !,
+    knowledge_depth(Max), Depth > Max, !,
     throw(not_compilable(depth)).
 knowing_that(K, Depth) :-
     D1 is Depth + 1,
@@ -436,7 +456,7 @@ msort_values(L, Sorted) :-
     must_be_list(L),
     maplist(sort_key, L, Keyed),
     pairs_keys_values(Keyed, Keys, _),
-    kb_vocabulary:bounded_msort(Keys, _),        % the same limits
+    bounded_msort(Keys, _),                      % the same limits
     msort(Keyed, SortedKeyed),
     pairs_values(SortedKeyed, Sorted),
     order_guards(Sorted).

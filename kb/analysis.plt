@@ -1,0 +1,55 @@
+:- begin_tests(kb_analysis).
+:- use_module(reprise, [init_kb/0]).
+:- use_module(analysis).
+:- use_module(world, [world_declaration/2]).
+
+decls([_{line: 1, kind: "frame", name: "park", at: [0.3, 0.0, 0.4]},
+       _{line: 2, kind: "part", name: "cube", size: 0.05},
+       _{line: 3, kind: "feeder", name: "pickup", part: "cube", at: [0.45, -0.2, 0.025],
+         pitch: [0.1, 0, 0], count: 3},
+       _{line: 4, kind: "frame", name: "up", relative_to: "pickup", offset: [0, 0, 0.15]}]).
+instrs([_{line: 5, name: "move_directly", args: ["pickup"]},
+        _{line: 6, name: "close_hand", args: [0.05]},
+        _{line: 7, name: "move", args: ["park"]}]).
+
+test(check_reports_kinds) :-
+    init_kb, decls(D), instrs(I), check(D, I, C),
+    C.errors == [],
+    C.kinds == [move, hand, move].
+test(coverage_names_the_gaps) :-
+    init_kb, decls(D), instrs(I),
+    coverage(D, I, [[], [], []], [_, Close, _]),
+    memberchk("object_size = 0.05", Close.unrecoverable),
+    \+ memberchk("object_held", Close.unrecoverable).
+% A fault's goals are at risk only where what it needs is expected: a slip
+% threatens the part held after the grasp, not before it; each at risk names
+% the rules that could obtain it again, none for a gap.
+test(coverage_follows_what_is_expected) :-
+    init_kb, decls(D), instrs(I),
+    Slip = _{fault: "slip", threatens: [_{goal: "object_held", when: "object_held"}]},
+    Stuck = _{fault: "stuck", threatens: [_{goal: "clear_hand", when: "true"}]},
+    coverage(D, I, [[Slip], [], [Slip, Stuck]], [Before, _, After]),
+    Before.faults = [_{fault: slip, threatens: []}],
+    After.faults = [_{fault: slip, threatens: [T]}, _{fault: stuck, threatens: [G]}],
+    T.fact == "object_held", memberchk(regrasp_next, T.rules),
+    G = _{fact: "clear_hand", rules: []},
+    After.gaps == ["clear_hand"].
+test(places_of_frames_and_feeder_slots) :-
+    init_kb, decls(D),
+    places(D, Places),
+    memberchk(_{kind: frame, name: park, line: 1, at: [0.3, 0.0, 0.4]}, Places),
+    findall(K, member(_{kind: feeder_slot, name: pickup, slot: K, size: 0.05, line: 3, at: _}, Places), Ks),
+    Ks == [1, 2, 3].
+% Each works in a world of its own, forgotten when it is done (or fails).
+test(scratch_worlds_are_forgotten) :-
+    init_kb, decls(D), instrs(I),
+    coverage(D, I, [[], [], []], _),
+    part_kinds(D, I, Kinds),
+    Kinds == [[], [], []],
+    places(D, _),
+    catch(coverage(D, I, [[not_a_strike], [], []], _), error(_, _), true),  % an error inside
+    thread_self(Me),
+    forall(member(Kind, [coverage, parts, places]),
+           ( format(atom(Run), "~w-~w", [Kind, Me]), \+ world_declaration(Run, _) )).
+
+:- end_tests(kb_analysis).

@@ -1,0 +1,262 @@
+:- module(kb_session,
+          [ plan/2,                 % +Run, -Result:dict
+            plan_failed/1,          % +Run
+            revise/2,               % +Run, +Index
+            verify/3                % +Run, +Resume, -Result:dict
+          ]).
+:- use_module(ops, [op(_, _, _)]).
+:- use_module(library(lists), [member/2, append/3]).
+:- use_module(library(apply), [maplist/3, exclude/3, include/3]).
+:- use_module(library(error), [domain_error/2]).
+:- use_module(library(debug), [debug/3]).
+:- use_module(settings, [kb_setting/2]).
+:- use_module(models, [set_model/3, model/3, fact_attribute/2, touched_attributes/2,
+                       compare_models/5, update_fact/3, fact_text/2, fact_words/2]).
+:- use_module(rulebase, [rule_record/5, rule_set_version/1]).
+:- use_module(vocabulary, [depth_within/2]).
+:- use_module(shapes, [fact_fits/2]).
+:- use_module(recovery, [plan_recovery/5, goal_holds/3, why_not/5]).
+:- use_module(rules, []).
+:- use_module(monitoring, [about_one_of/2, discrepancy_goals/3]).
+:- use_module(run_state, [step/4, run_instruction/3, run_goals/2, run_suspended/5,
+                          run_plan/2, run_tried/2, run_failed/2, run_part/3, run_compound/2,
+                          run_plan_start/2, run_broken/2]).
+
+/** <module> The recovery session: from the goals of a discrepancy to the program resumed
+
+When the monitoring cycle (kb_monitoring) finds a discrepancy, the program
+is suspended and the goals of a recovery are set (kb_run_state:new_goals/3).
+The session then goes:
+
+    plan(Run, R)                         % R.found: a plan, its rule and proof
+    expect(Run, plan, 1, R), ...         % its steps carried out and monitored
+    revise(Run, K)                       % a step that corrects the models
+    verify(Run, retry, R)                % after the plan was carried out
+    plan_failed(Run)                     % when it did not work: the next plan
+
+The planning itself is kb_recovery's; this module keeps what a session
+knows between calls: the goals still to obtain, the plan under way, the
+plans that failed, and what the program expects where it resumes.
+
+Debug topics: `reprise(planner)` says each plan found, or why none was,
+and each plan given up; `reprise(monitor)` each verification's result.
+*/
+
+%!  plan(+Run, -Result:dict) is det.
+%
+%   Plans a recovery for Run's goals in its CurrentModel. Result.found is
+%   true with `rule`, `goal`, `bindings`, `proof`, `steps` (texts),
+%   `kinds` (of each step: `instruction`, `revise` or `stop`), `resume`
+%   (`default`, `retry`, `next`, or `at` a program `label`); or false
+%   with `reason`. Either way `rules_version` is the rule set searched.
+plan(Run, Result0) :-
+    rule_set_version(Version),
+    plan_(Run, Result),
+    Result0 = Result.put(rules_version, Version).
+
+plan_(Run, Result) :-
+    (   run_goals(Run, Goals) -> true ; Goals = [] ),
+    model(Run, current, Current),
+    findall(S, run_tried(Run, S), Tried),
+    retractall(run_plan(Run, _)),
+    (   Goals == []
+    ->  Result = _{found: @(false), reason: "nothing to recover", goals: [], rules_tried: []}
+    ;   plan_recovery(Run, Goals, Current, Tried, Plan)
+    ->  Plan = plan(Goal, _, Resume, Proof),
+        plan_in_bounds(Plan),
+        assertz(run_plan(Run, Plan)),
+        retractall(run_plan_start(Run, _)),
+        retractall(run_broken(Run, _)),
+        assertz(run_plan_start(Run, Current)),
+        fact_text(Goal, GoalText),
+        (   Resume = at(Label) -> ResumeText = at ; ResumeText = Resume, Label = "" ),
+        Plan = plan(_, Steps, _, _),
+        maplist(step_kind, Steps, Kinds),
+        Result = _{found: @(true), rule: Proof.rule, goal: GoalText,
+                   bindings: Proof.bindings, proof: Proof,
+                   steps: Proof.steps, kinds: Kinds, resume: ResumeText,
+                   label: Label},
+        debug(reprise(planner), "~w: plan for ~w by rule ~w: ~q, resume ~w",
+              [Run, GoalText, Result.rule, Result.steps, Resume])
+    ;   why_not(Run, Goals, Current, Tried, Why),
+        maplist(fact_text, Goals, GTs),
+        Result = _{found: @(false), reason: Reason, goals: GTs, rules_tried: Why},
+        (   run_failed(Run, Failed) -> true ; Failed = 0 ),
+        no_plan_reason(Goals, Why, Failed, Reason),
+        debug(reprise(planner), "~w: no plan: ~w", [Run, Reason])
+    ).
+
+% A plan holds what its rule made (a reason, a revised fact): nested more than
+% max_fact_depth, it would be asserted with C code that no limit guards.
+plan_in_bounds(plan(_, Steps, _, Proof)) :-
+    kb_setting(max_fact_depth, Depth),
+    get_dict(rule, Proof, Name),
+    (   rule_record(Id, recovery_rule, Name, _, _) -> Rules = [Id] ; Rules = [] ),
+    (   \+ depth_within(Steps, Depth)
+    ->  format(string(M), "recovery rule ~w made a plan step nested more than ~D deep (max_fact_depth)",
+               [Name, Depth]),
+        throw(error(domain_error(fact_depth, M), in_rules(Rules, _)))
+    ;   member(S, Steps), ( S = revise(F) ; S = forget(F) ),
+        fact_fits(F, Problem), Problem \== none
+    ->  format(string(M), "recovery rule ~w would have the model say ~w", [Name, Problem]),
+        throw(error(domain_error(fact_form, M), in_rules(Rules, _)))
+    ;   true
+    ).
+
+% Why nothing can be done, in words: what should be so, and why each rule
+% that could have brought it about does not apply.
+no_plan_reason(Goals, Why, Failed, Reason) :-
+    maplist(fact_words, Goals, GoalWords),
+    atomic_list_concat(GoalWords, ' and ', Wanted),
+    (   Why == []
+    ->  Rules = "no recovery rule is about that"
+    ;   findall(T, ( member(W, Why), format(string(T), "~w: ~w", [W.rule, W.reason]) ), Ts),
+        atomic_list_concat(Ts, '; ', Each),
+        format(string(Rules), "no recovery rule applies (~w)", [Each])
+    ),
+    (   Failed =:= 0
+    ->  After = ""
+    ;   format(string(After), ", after ~d plan(s) that did not work", [Failed])
+    ),
+    format(string(Reason), "it should be that ~w, and ~w~w", [Wanted, Rules, After]).
+
+step_kind(revise(_), revise) :- !.
+step_kind(forget(_), revise) :- !.
+step_kind(stop(_), stop) :- !.
+step_kind(_, instruction).
+
+%!  plan_failed(+Run) is det.
+%
+%   The plan under way did not work: it is not tried again until a goal is
+%   met, and what one of its steps found lost that held when it began (the
+%   part it held) joins the goals of the next plan.
+plan_failed(Run) :-
+    (   retract(run_plan(Run, plan(_, Steps, _, _)))
+    ->  assertz(run_tried(Run, Steps)),
+        (   retract(run_failed(Run, N0)) -> N is N0 + 1 ; N = 1 ),
+        assertz(run_failed(Run, N)),
+        debug(reprise(planner), "~w: plan ~q given up (~d so far)", [Run, Steps, N])
+    ;   true
+    ),
+    (   retract(run_broken(Run, Broken)), Broken \== [],
+        retract(run_goals(Run, Goals0))
+    ->  exclude(among(Goals0), Broken, New),
+        append(Goals0, New, Goals),
+        assertz(run_goals(Run, Goals))
+    ;   true
+    ).
+
+among(Goals, G) :-
+    member(B, Goals), B =@= G, !.
+
+%!  revise(+Run, +Index) is det.
+%
+%   Carries out plan step Index, `revise(Fact)`: Fact replaces what
+%   ExpectedModel and CurrentModel had about its attribute; or
+%   `forget(Fact)`: both models drop Fact. What the program expected where
+%   it resumes (run_suspended/5) is corrected the same way. Whether that
+%   settles a goal, verify/3 says, once the sensors have been read again.
+revise(Run, K) :-
+    step(Run, plan, K, Step),
+    (   Step = revise(F)
+    ->  Correct = update_fact(F)
+    ;   Step = forget(F)
+    ->  Correct = exclude(==(F))
+    ;   domain_error(model_correction, Step)
+    ),
+    forall(member(W, [expected, current]),
+           ( model(Run, W, M0), call(Correct, M0, M), set_model(Run, W, M) )),
+    % what the program expected where it resumes is corrected the same way
+    (   retract(run_suspended(Run, Source, Index, Before0, After0))
+    ->  call(Correct, Before0, Before), call(Correct, After0, After),
+        assertz(run_suspended(Run, Source, Index, Before, After))
+    ;   true
+    ).
+
+goal_about(A, G) :-
+    (   G = (not F) -> true ; F = G ),
+    fact_attribute(F, A).
+
+%!  verify(+Run, +Resume, -Result:dict) is det.
+%
+%   After the plan was carried out: `succeeded` is true when every goal
+%   holds in CurrentModel and the world is as the program expects where it
+%   would resume (Resume: retry the suspended step, go on at the next, or
+%   goto a label; see unlike_resumption/4); `goal_met` says whether the goal
+%   the plan was for holds; `remaining` lists the goals still to obtain (the
+%   goals of the next plan). When the goal was met, a plan that failed before
+%   may be tried again: the world is not as it was when it failed (the
+%   monitor bounds the attempts).
+verify(Run, Resume, _{succeeded: Succeeded, goal_met: GoalMet, remaining: Texts}) :-
+    run_plan(Run, plan(Goal, _, _, _)),
+    run_goals(Run, Goals),
+    model(Run, current, Current),
+    (   settled(Run, Current, Goal)
+    ->  GoalMet = @(true),
+        exclude(settled(Run, Current), Goals, Remaining0),
+        (   Remaining0 == []
+        ->  unlike_resumption(Run, Resume, Current, Remaining)
+        ;   Remaining = Remaining0
+        ),
+        retractall(run_goals(Run, _)),
+        assertz(run_goals(Run, Remaining)),
+        retractall(run_tried(Run, _)),
+        ( Remaining == [] -> Succeeded = @(true) ; Succeeded = @(false) )
+    ;   GoalMet = @(false),
+        Remaining = Goals,
+        Succeeded = @(false)
+    ),
+    maplist(fact_text, Remaining, Texts),
+    debug(reprise(monitor), "~w: verify (~w): goal met ~w, succeeded ~w, remaining ~q",
+          [Run, Resume, GoalMet, Succeeded, Texts]).
+
+% resumed_step(+Run, +Source, +Index, -Step): the step at Index, the program
+% instruction after a compound one past its last part, or `none` (the end).
+resumed_step(Run, Source, Index, Step) :-
+    (   Source == program, run_instruction(Run, Index, S) -> Step = S
+    ;   Source == part, run_part(Run, Index, S) -> Step = S
+    ;   Source == part, run_compound(Run, C), Next is C + 1, run_instruction(Run, Next, S)
+    ->  Step = S
+    ;   Step = none
+    ).
+
+% What still keeps the program from going on where it would resume (Resume:
+% retry, next or goto): the facts the program expects before that step,
+% about what is watched while a step runs (watched_during/1: the hand's
+% opening is not, a wider one is no trouble) and the step does not itself
+% change, and that CurrentModel does not bear out. A recovery that obtained
+% its goals but left the world elsewhere (the part it went to put back still
+% in the hand) is not done: what differs becomes the goals. A jump to a
+% label is the rule's own say.
+unlike_resumption(Run, Resume, Current, Goals) :-
+    (   Resume \== goto,
+        run_suspended(Run, Source, Index, Before, After)
+    ->  (   Resume == retry
+        ->  Expected = Before, resumed_step(Run, Source, Index, Step)
+        ;   Expected = After, Next is Index + 1, resumed_step(Run, Source, Next, Step)
+        ),
+        (   Step == none
+        ->  Touched = []                          % the end: all must be as expected
+        ;   touched_attributes(Step, Touched)
+        ),
+        findall(A, ( kb_rules:watched_during(A), \+ memberchk(A, Touched) ), Kept),
+        include(about_one_of(Kept), Expected, Meant),
+        include(about_one_of(Kept), Current, Compared),
+        compare_models(Run, Meant, Compared, Missing, Unexpected),
+        discrepancy_goals(Missing, Unexpected, Goals)
+    ;   Goals = []
+    ).
+
+% A goal holds in CurrentModel, or the plan settled it by revising the
+% model, as CurrentModel bears out once the sensors are read again: a
+% revision the sensors contradict (the hand holds a part, when they find it
+% empty) settles nothing, and the goal stays for the next rule.
+settled(Run, Current, Goal) :-
+    (   goal_holds(Run, Current, Goal) -> true ; revised_goal(Run, Current, Goal) ).
+
+revised_goal(Run, Current, Goal) :-
+    run_plan(Run, plan(_, Steps, _, _)),
+    member(revise(F), Steps),
+    fact_attribute(F, A),
+    goal_about(A, Goal),
+    goal_holds(Run, Current, F), !.
