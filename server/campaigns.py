@@ -32,7 +32,9 @@ from reprise.bridge.errors import (
 from reprise.bridge.knowledge.kb import KnowledgeBase
 from reprise.bridge.knowledge.language import Program
 from reprise.bridge.runtime.monitor import MONITOR_MODES
-from reprise.server.services import RuleBook, RunManager, new_id
+from reprise.server.ids import new_id
+from reprise.server.rulebook import RuleBook
+from reprise.server.runs import RunManager
 from reprise.server.settings import Settings
 from reprise.server.store import Store
 

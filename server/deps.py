@@ -12,7 +12,8 @@ from typing import Annotated
 
 from fastapi import Depends, Query, Request
 
-from reprise.server.services import RuleBook, RunManager
+from reprise.server.rulebook import RuleBook
+from reprise.server.runs import RunManager
 from reprise.server.settings import Settings
 
 

@@ -33,7 +33,8 @@ from reprise.server import schemas
 from reprise.server.campaigns import CampaignManager
 from reprise.server.guards import FRAME_POLICY, NOT_FRAMED, GuardedH11, RequestGuard
 from reprise.server.routes import campaigns, faults, programs, rules, runs
-from reprise.server.services import RuleBook, RunManager
+from reprise.server.rulebook import RuleBook
+from reprise.server.runs import RunManager
 from reprise.server.settings import Settings
 from reprise.server.store import Store
 

@@ -10,7 +10,8 @@ from reprise.server import schemas
 from reprise.server.bodies import body_doc, json_or_text
 from reprise.server.campaigns import CampaignManager
 from reprise.server.deps import Config, Page, Runs
-from reprise.server.services import RunManager, new_id
+from reprise.server.ids import new_id
+from reprise.server.runs import RunManager
 from reprise.server.settings import Settings
 
 router = APIRouter(prefix="/programs", tags=["programs"])

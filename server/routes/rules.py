@@ -11,7 +11,7 @@ from reprise.bridge.errors import RuleError
 from reprise.server import schemas
 from reprise.server.bodies import body_doc, json_or_text
 from reprise.server.deps import Config, Page, Rules
-from reprise.server.services import RuleBook
+from reprise.server.rulebook import RuleBook
 from reprise.server.settings import Settings
 
 router = APIRouter(prefix="/rules", tags=["rules"])

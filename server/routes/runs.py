@@ -14,7 +14,7 @@ from reprise.bridge.errors import NotFoundError, Problem, ProgramError
 from reprise.server import schemas
 from reprise.server.deps import MAX_PAGE, Config, Runs
 from reprise.server.routes.programs import check_length
-from reprise.server.services import RunManager
+from reprise.server.runs import RunManager
 
 router = APIRouter(prefix="/runs", tags=["runs"])
 MAX_SEQ_DIGITS = 9  # a run has far fewer events than a billion

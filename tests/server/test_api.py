@@ -11,8 +11,9 @@ from fastapi.testclient import TestClient
 
 from reprise.bridge.errors import BusyError
 from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.server.gate import Gate
 from reprise.server.main import create_app
-from reprise.server.services import Gate, RuleBook
+from reprise.server.rulebook import RuleBook
 from reprise.server.store import Store
 from reprise.sim.faults import FAULT_TYPES
 from tests.conftest import EXAMPLE, TWO_FIXTURES
