@@ -65,7 +65,7 @@ preconditions(Run, Source, Index, _{missing: Texts, rules_version: Version}) :-
     (   Missing \== [], Source \== plan
     ->  debug(reprise(monitor), "~w: ~w step ~w: preconditions missing ~q", [Run, Source, Index, Texts]),
         model(Run, expected, Before),         % the step has not begun: as the last left it
-        new_goals(Run, suspended(Source, Index, Before, Before), Missing)
+        new_goals(Run, suspended(Source, Index, before, Before, Before), Missing)
     ;   true
     ).
 
@@ -165,7 +165,7 @@ observe(Run, Source, Index, Phase, Readings,
         discrepancy_goals(Missing, Unexpected, Goals),
         (   Source \== plan
         ->  model(Run, expected, Meant),
-            new_goals(Run, suspended(Source, Index, Initial, Meant), Goals)
+            new_goals(Run, suspended(Source, Index, Phase, Initial, Meant), Goals)
         ;   plan_broke(Run, Goals)
         )
     ).

@@ -22,7 +22,7 @@
             plan/2,                 % +Run, -Result:dict
             plan_failed/1,          % +Run
             revise/2,               % +Run, +Index
-            verify/3,               % +Run, +Resume, -Result:dict
+            verify/2,               % +Run, -Result:dict
             models/2,               % +Run, -Models:dict
             models_since/3,         % +Run, +Generation, -Result
             differences/2,          % +Run, -Result:dict
@@ -49,7 +49,7 @@
 :- reexport(monitoring, [preconditions/4, expect/4, sense/2, observe/6, watch/2, look/3,
                          differences/2]).
 :- reexport(compound, [expand/3]).
-:- reexport(session, [plan/2, plan_failed/1, revise/2, verify/3]).
+:- reexport(session, [plan/2, plan_failed/1, revise/2, verify/2]).
 :- reexport(analysis, [check/3, intended/2, meant/2, walk/4, coverage/4, part_kinds/3,
                        places/2]).
 :- reexport(verdict, [verdict/3]).
@@ -87,12 +87,12 @@ for the parts of a compound instruction, see expand/3):
     observe(Run, program, 3, during, Readings, R)   % while it moves
     observe(Run, program, 3, after, Readings, R)    % R.missing, R.unexpected
     plan(Run, R)                         % when something is missing
-    verify(Run, retry, R)                % after the plan was carried out
+    verify(Run, R)                       % after the plan was carried out
 
     ?- init_kb, syntax(Rows), length(Rows, N).
     N = 4.
 
 Debug topics (`?- debug(reprise(monitor)).`): `reprise(monitor)`, the
-discrepancies the monitoring cycle finds and what verify/3 says;
+discrepancies the monitoring cycle finds and what verify/2 says;
 `reprise(planner)`, the plans found, why none was, the plans given up.
 */

@@ -58,7 +58,7 @@ test(lost_while_moving_is_recovered, [setup(start(r_api)), cleanup(end_run(r_api
     % carry the plan out as the robot would, ending with the part held
     readings([left, right], 0.0509, 0.04, [0.55, -0.2, 0.145], R3),
     sense(r_api, R3),
-    verify(r_api, retry, V),
+    verify(r_api, V),
     V.succeeded == @(true).
 test(what_a_plan_step_loses_joins_the_goals, [setup(start(r_api)), cleanup(end_run(r_api))]) :-
     % carrying the part, the arm is far off its way; the move back to it loses the part

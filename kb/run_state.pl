@@ -9,7 +9,7 @@
             run_model/3,            % +Run, +Which, -Facts:list
             run_instruction/3,      % ?Run, ?Index, ?Instruction
             run_goals/2,            % ?Run, ?Goals
-            run_suspended/5,        % ?Run, ?Source, ?Index, ?Before, ?After
+            run_suspended/6,        % ?Run, ?Source, ?Index, ?Phase, ?Before, ?After
             run_plan/2,             % ?Run, ?Plan
             run_tried/2,            % ?Run, ?Steps
             run_failed/2,           % ?Run, ?N
@@ -34,8 +34,10 @@
 
 :- dynamic run_instruction/3,        % Run, Index, Instruction
            run_goals/2,              % Run, Goals: what recovery must obtain
-           run_suspended/5,          % Run, Source, Index, Before, After: what the program
-                                     %   expected before and after the step it suspended
+           run_suspended/6,          % Run, Source, Index, Phase, Before, After: the step it
+                                     %   suspended, whether the discrepancy was found
+                                     %   before, during or after it, and what the program
+                                     %   expected before and after it
            run_plan/2,               % Run, plan(Goal, Steps, Resume, Proof)
            run_tried/2,              % Run, Steps of a plan that failed
            run_failed/2,             % Run, N: plans that did not work for these goals
@@ -101,7 +103,7 @@ end_run(Run) :-
     forget_models(Run),
     retractall(run_instruction(Run, _, _)),
     retractall(run_goals(Run, _)),
-    retractall(run_suspended(Run, _, _, _, _)),
+    retractall(run_suspended(Run, _, _, _, _, _)),
     retractall(run_plan(Run, _)),
     retractall(run_tried(Run, _)),
     retractall(run_failed(Run, _)),
@@ -136,12 +138,13 @@ step(Run, part, K, Step) :-
 %!  new_goals(+Run, +Suspended, +Goals:list) is det.
 %
 %   The program is suspended at a step, Suspended
-%   `suspended(Source, Index, Before, After)` with what it expected before
-%   and after that step, and Goals are what recovery must obtain: a new
+%   `suspended(Source, Index, Phase, Before, After)`: the discrepancy found
+%   `before` it began (a precondition), `during` or `after` it, with what the
+%   program expected before and after that step; and Goals are what recovery must obtain: a new
 %   recovery begins, the plans of the last one forgotten.
-new_goals(Run, suspended(Source, Index, Before, After), Goals) :-
-    retractall(run_suspended(Run, _, _, _, _)),
-    assertz(run_suspended(Run, Source, Index, Before, After)),
+new_goals(Run, suspended(Source, Index, Phase, Before, After), Goals) :-
+    retractall(run_suspended(Run, _, _, _, _, _)),
+    assertz(run_suspended(Run, Source, Index, Phase, Before, After)),
     retractall(run_goals(Run, _)),
     retractall(run_plan(Run, _)),
     retractall(run_tried(Run, _)),

@@ -2,7 +2,7 @@
           [ plan/2,                 % +Run, -Result:dict
             plan_failed/1,          % +Run
             revise/2,               % +Run, +Index
-            verify/3                % +Run, +Resume, -Result:dict
+            verify/2                % +Run, -Result:dict
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, append/3]).
@@ -18,7 +18,7 @@
 :- use_module(recovery, [plan_recovery/5, goal_holds/3, why_not/5]).
 :- use_module(rules, []).
 :- use_module(monitoring, [about_one_of/2, discrepancy_goals/3]).
-:- use_module(run_state, [step/4, run_instruction/3, run_goals/2, run_suspended/5,
+:- use_module(run_state, [step/4, run_instruction/3, run_goals/2, run_suspended/6,
                           run_plan/2, run_tried/2, run_failed/2, run_part/3, run_compound/2,
                           run_plan_start/2, run_broken/2]).
 
@@ -47,7 +47,8 @@ and each plan given up; `reprise(monitor)` each verification's result.
 %   Plans a recovery for Run's goals in its CurrentModel. Result.found is
 %   true with `rule`, `goal`, `bindings`, `proof`, `steps` (texts),
 %   `kinds` (of each step: `instruction`, `revise` or `stop`), `resume`
-%   (`default`, `retry`, `next`, or `at` a program `label`); or false
+%   (where the program goes on, resumption/3: `retry`, `next`, or `goto` the
+%   program's `label`); or false
 %   with `reason`. Either way `rules_version` is the rule set searched.
 plan(Run, Result0) :-
     rule_set_version(Version),
@@ -69,12 +70,13 @@ plan_(Run, Result) :-
         retractall(run_broken(Run, _)),
         assertz(run_plan_start(Run, Current)),
         fact_text(Goal, GoalText),
-        (   Resume = at(Label) -> ResumeText = at ; ResumeText = Resume, Label = "" ),
+        resumption(Run, Resume, Kind),
+        (   Resume = at(Label) -> true ; Label = "" ),
         Plan = plan(_, Steps, _, _),
         maplist(step_kind, Steps, Kinds),
         Result = _{found: @(true), rule: Proof.rule, goal: GoalText,
                    bindings: Proof.bindings, proof: Proof,
-                   steps: Proof.steps, kinds: Kinds, resume: ResumeText,
+                   steps: Proof.steps, kinds: Kinds, resume: Kind,
                    label: Label},
         debug(reprise(planner), "~w: plan for ~w by rule ~w: ~q, resume ~w",
               [Run, GoalText, Result.rule, Result.steps, Resume])
@@ -155,7 +157,7 @@ among(Goals, G) :-
 %   ExpectedModel and CurrentModel had about its attribute; or
 %   `forget(Fact)`: both models drop Fact. What the program expected where
 %   it resumes (run_suspended/5) is corrected the same way. Whether that
-%   settles a goal, verify/3 says, once the sensors have been read again.
+%   settles a goal, verify/2 says, once the sensors have been read again.
 revise(Run, K) :-
     step(Run, plan, K, Step),
     (   Step = revise(F)
@@ -167,9 +169,9 @@ revise(Run, K) :-
     forall(member(W, [expected, current]),
            ( model(Run, W, M0), call(Correct, M0, M), set_model(Run, W, M) )),
     % what the program expected where it resumes is corrected the same way
-    (   retract(run_suspended(Run, Source, Index, Before0, After0))
+    (   retract(run_suspended(Run, Source, Index, Phase, Before0, After0))
     ->  call(Correct, Before0, Before), call(Correct, After0, After),
-        assertz(run_suspended(Run, Source, Index, Before, After))
+        assertz(run_suspended(Run, Source, Index, Phase, Before, After))
     ;   true
     ).
 
@@ -177,18 +179,18 @@ goal_about(A, G) :-
     (   G = (not F) -> true ; F = G ),
     fact_attribute(F, A).
 
-%!  verify(+Run, +Resume, -Result:dict) is det.
+%!  verify(+Run, -Result:dict) is det.
 %
 %   After the plan was carried out: `succeeded` is true when every goal
 %   holds in CurrentModel and the world is as the program expects where it
-%   would resume (Resume: retry the suspended step, go on at the next, or
-%   goto a label; see unlike_resumption/4); `goal_met` says whether the goal
+%   resumes (resumption/3; see unlike_resumption/4); `goal_met` says whether the goal
 %   the plan was for holds; `remaining` lists the goals still to obtain (the
 %   goals of the next plan). When the goal was met, a plan that failed before
 %   may be tried again: the world is not as it was when it failed (the
 %   monitor bounds the attempts).
-verify(Run, Resume, _{succeeded: Succeeded, goal_met: GoalMet, remaining: Texts}) :-
-    run_plan(Run, plan(Goal, _, _, _)),
+verify(Run, _{succeeded: Succeeded, goal_met: GoalMet, remaining: Texts}) :-
+    run_plan(Run, plan(Goal, _, Resume0, _)),
+    resumption(Run, Resume0, Resume),
     run_goals(Run, Goals),
     model(Run, current, Current),
     (   settled(Run, Current, Goal)
@@ -210,6 +212,19 @@ verify(Run, Resume, _{succeeded: Succeeded, goal_met: GoalMet, remaining: Texts}
     debug(reprise(monitor), "~w: verify (~w): goal met ~w, succeeded ~w, remaining ~q",
           [Run, Resume, GoalMet, Succeeded, Texts]).
 
+%!  resumption(+Run, +Resume, -Kind) is det.
+%
+%   Where the program goes on after a plan whose rule says Resume: `retry`
+%   the suspended step, go on at the `next`, or `goto` a label (at(Label));
+%   by default (a rule that says nothing) a step the discrepancy was found
+%   before or during is done again, one it was found after is followed by
+%   the next.
+resumption(_, at(_), goto) :- !.
+resumption(_, retry, retry) :- !.
+resumption(_, next, next) :- !.
+resumption(Run, default, Kind) :-
+    (   run_suspended(Run, _, _, after, _, _) -> Kind = next ; Kind = retry ).
+
 % resumed_step(+Run, +Source, +Index, -Step): the step at Index, the program
 % instruction after a compound one past its last part, or `none` (the end).
 resumed_step(Run, Source, Index, Step) :-
@@ -220,8 +235,8 @@ resumed_step(Run, Source, Index, Step) :-
     ;   Step = none
     ).
 
-% What still keeps the program from going on where it would resume (Resume:
-% retry, next or goto): the facts the program expects before that step,
+% What still keeps the program from going on where it resumes (Resume:
+% retry, next or goto, resumption/3): the facts the program expects before that step,
 % about what is watched while a step runs (watched_during/1: the hand's
 % opening is not, a wider one is no trouble) and the step does not itself
 % change, and that CurrentModel does not bear out. A recovery that obtained
@@ -230,7 +245,7 @@ resumed_step(Run, Source, Index, Step) :-
 % label is the rule's own say.
 unlike_resumption(Run, Resume, Current, Goals) :-
     (   Resume \== goto,
-        run_suspended(Run, Source, Index, Before, After)
+        run_suspended(Run, Source, Index, _, Before, After)
     ->  (   Resume == retry
         ->  Expected = Before, resumed_step(Run, Source, Index, Step)
         ;   Expected = After, Next is Index + 1, resumed_step(Run, Source, Next, Step)

@@ -317,10 +317,10 @@ class KnowledgeBase:
     def revise(self, run: str, index: int) -> None:
         self._call("revise(Run, K)", Run=run, K=index)
 
-    def verify(self, run: str, resume: str) -> dict[str, Any]:
+    def verify(self, run: str) -> dict[str, Any]:
         """After a plan: whether its goals hold, and the world is as the program expects
-        where it resumes (``resume``: retry, next or goto)."""
-        result: dict[str, Any] = self._call("verify(Run, Res, R)", Run=run, Res=resume)["R"]
+        where it resumes (as the plan's ``resume`` says: the knowledge base decides)."""
+        result: dict[str, Any] = self._call("verify(Run, R)", Run=run)["R"]
         return result
 
     def models(self, run: str) -> dict[str, list[str]]:

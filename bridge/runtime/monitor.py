@@ -133,17 +133,6 @@ def _go_on(how: tuple[str, int], i: int) -> int:
     return {"next": i + 1, "retry": i, "goto": target}[kind]
 
 
-def _resume_kind(plan: dict[str, Any], phase: str) -> str:
-    """How the program goes on after the plan (see Monitor._resume_point): retry, next
-    or goto."""
-    resume = plan["resume"]
-    if resume == "at":
-        return "goto"
-    if resume == "retry" or (resume == "default" and phase in ("during", "before")):
-        return "retry"
-    return "next"
-
-
 def parse_faults(
     specs: list[str], program: Program, kb: KnowledgeBase | None = None
 ) -> list[sim_faults.Fault]:
@@ -326,7 +315,7 @@ class Monitor:
                     missing=check.missing,
                     rules_in_force=check.rules_version,
                 )
-                return _go_on(self._recover(i, "before"), i)
+                return _go_on(self._recover(i), i)
         parts = self.kb.expand(self.run_id, i)
         self._parts = len(parts)
         self._emit("instruction_started", instruction=i, text=self._text(i), parts=parts)
@@ -362,7 +351,7 @@ class Monitor:
                     missing=check.missing,
                     rules_in_force=check.rules_version,
                 )
-                return self._recover(instruction, "before", part)
+                return self._recover(instruction, part)
         last = instruction == len(self.program.instructions) and part in (None, self._parts)
         trouble = self._execute(source, index, at, rest=END_REST if last else 0.0)
         if trouble is None or trouble.phase == "after":  # not cut short
@@ -380,7 +369,7 @@ class Monitor:
                 "rules_in_force": trouble.rules_version,
             },
         )
-        return self._recover(instruction, trouble.phase, part)
+        return self._recover(instruction, part)
 
     # -- one instruction ------------------------------------------------
 
@@ -480,7 +469,7 @@ class Monitor:
 
     # -- recovery -------------------------------------------------------
 
-    def _recover(self, index: int, phase: str, part: int | None = None) -> tuple[str, int]:
+    def _recover(self, index: int, part: int | None = None) -> tuple[str, int]:
         """Recover from the discrepancy found at program instruction ``index`` (its ``part``).
 
         Returns:
@@ -524,10 +513,10 @@ class Monitor:
             )
             failure = self._perform(plan)
             if failure is None:
-                verdict = self.kb.verify(self.run_id, _resume_kind(plan, phase))
+                verdict = self.kb.verify(self.run_id)
                 if verdict["succeeded"]:
                     self._emit("recovery_succeeded", instruction=index, rule=plan["rule"])
-                    how = self._resume_point(plan, phase)
+                    how = self._resume_point(plan)
                     self._resumed(how, index, part)
                     return how
                 if verdict["goal_met"]:
@@ -562,13 +551,10 @@ class Monitor:
                 return f"{text}: {'; '.join(said)} ({trouble.phase} the action)"
         return None
 
-    def _resume_point(self, plan: dict[str, Any], phase: str) -> tuple[str, int]:
-        """Where the program goes on: as the rule says, else where it was suspended.
-
-        By default an instruction interrupted (or not yet begun) is done
-        again, and one that had finished is followed by the next.
-        """
-        kind = _resume_kind(plan, phase)
+    def _resume_point(self, plan: dict[str, Any]) -> tuple[str, int]:
+        """Where the program goes on: as the knowledge base says (the plan's ``resume``:
+        ``retry``, ``next``, or ``goto`` its ``label``; kb/session.pl resumption/3)."""
+        kind = str(plan["resume"])
         if kind == "goto":
             label = str(plan["label"])
             if label not in self.program.labels:
