@@ -45,7 +45,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from reprise.bridge.errors import KnowledgeError
 from reprise.bridge.knowledge.kb import KnowledgeBase
-from reprise.bridge.knowledge.language import Program, layout_of, parse_program
+from reprise.bridge.knowledge.language import Program, parse_program
 from reprise.bridge.runtime.monitor import Monitor, RunResult
 from reprise.sim.world import CONTROL_STEPS, World
 
@@ -152,7 +152,7 @@ def interpretations(kb: KnowledgeBase, program: Program, runs: int) -> dict[str,
 
 def physics_step_us(program: Program) -> float:
     """One physics step of the example's cell, p50: the unit the per-step test is paid in."""
-    world = World(layout_of(program))
+    world = World(program.layout)
     world.setup()
     try:
         seconds = []

@@ -9,10 +9,11 @@
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, append/3, reverse/2, list_to_set/2]).
+:- use_module(library(aggregate), [aggregate_all/3]).
 :- use_module(library(apply), [maplist/2, maplist/3, exclude/3, include/3, foldl/4]).
 :- use_module(library(pairs), [pairs_values/2]).
 :- use_module(library(error), [must_be/2]).
-:- use_module(world, [declare_world/2, forget_world/1, with_model/3, position/2]).
+:- use_module(world, [declare_world/2, forget_world/1, with_model/3, position/2, part_name/3]).
 :- use_module(models, [model/3, apply_postcondition/5, fact_text/2, effect_fact/3]).
 :- use_module(rulebase, [recovery_rule_for/5]).
 :- use_module(language, [program_terms/4, check_program/3, instruction_text/2]).
@@ -40,11 +41,38 @@ scratch_world/4), forgotten when done.
 %   Result has `errors` (each with `line` and `message`), `instructions`,
 %   the program as the knowledge base reads it, and `kinds`, what each
 %   instruction does (`move`, `hand`, or `compound`).
-check(DeclDicts, InstrDicts, _{errors: Errors, instructions: Texts, kinds: Kinds}) :-
+check(DeclDicts, InstrDicts,
+      _{errors: Errors, instructions: Texts, kinds: Kinds, places: Places}) :-
     program_terms(DeclDicts, InstrDicts, Decls, Instrs),
-    check_program(Decls, Instrs, Errors),
+    check_program(Decls, Instrs, Errors0),
+    findall(E, ( member(Line-D, Decls), once(name_clash(Decls, Line, D, E)) ), Clashes),
+    append(Clashes, Errors0, Errors1),
+    sort(line, @=<, Errors1, Errors),
     findall(T, ( member(_-I, Instrs), instruction_text(I, T) ), Texts),
-    findall(K, ( member(_-I, Instrs), instruction_kind(I, K) ), Kinds).
+    findall(K, ( member(_-I, Instrs), instruction_kind(I, K) ), Kinds),
+    (   Errors == [] -> places(DeclDicts, Places) ; Places = [] ).
+
+% name_clash(+Decls, +Line, +Decl, -Error): a name that would stand for two
+% things (part_name/3 names the parts in the feeders): a place named as a
+% part the feeders hold is, or a PART named as another's parts are (PART c
+% with PART c1: a c11 of each). Error has `name`, to be shown at.
+name_clash(Decls, Line, part(Name, _), _{line: Line, name: Name, message: M}) :-
+    member(_-part(Other, _), Decls),
+    Other \== Name,
+    part_name(Other, _, Name),
+    format(string(M), "part ~w: the parts of PART ~w are named so (~w1, ~w2, ...); choose another name",
+           [Name, Other, Other, Other]).
+name_clash(Decls, Line, D, _{line: Line, name: Name, message: M}) :-
+    \+ D = part(_, _),
+    arg(1, D, Name),
+    member(_-feeder(_, Part, _, _, _), Decls),
+    part_name(Part, N, Name),
+    N >= 1,
+    aggregate_all(sum(C), member(_-feeder(_, Part, _, _, C), Decls), Count),
+    N =< Count,
+    functor(D, Kind, _),
+    format(string(M), "~w ~w: a part in the feeders is ~w (PART ~w: ~w1, ~w2, ...); choose another name",
+           [Kind, Name, Name, Part, Part, Part]).
 
 % scratch_run(+Kind, -Run): the id of a run of its own for this thread, so
 % that calls may run at once.
@@ -314,19 +342,23 @@ static_part_kinds(Run, I, Kinds) :-
 %
 %   Every place the declarations name, where it is: each FRAME (`kind`
 %   frame), each slot of each FEEDER (feeder_slot, with `slot` from 1 and
-%   the `size` of its part) and each FIXTURE's top (fixture), with `name`,
-%   `line` and `at` ([X, Y, Z]).
+%   the `size` of its part and the `part` there, named by part_name/3) and
+%   each FIXTURE's top (fixture), with `name`, `line` and `at` ([X, Y, Z]).
 places(DeclDicts, Places) :-
     program_terms(DeclDicts, [], Decls0, _),
-    pairs_values(Decls0, Decls),
     scratch_world(places, Decls0, Run,
-                  findall(P, ( member(Line-D, Decls0), place(Run, Decls, Line, D, P) ), Places)).
+                  findall(P, ( member(Line-D, Decls0), place(Run, Decls0, Line, D, P) ), Places)).
 
 place(Run, _, Line, frame(Name, _), _{kind: frame, name: Name, line: Line, at: [X, Y, Z]}) :-
     with_model(Run, [], position(Name, xyz(X, Y, Z))).
 place(_, Decls, Line, feeder(Name, Part, xyz(X0, Y0, Z0), xyz(DX, DY, DZ), Count),
-      _{kind: feeder_slot, name: Name, slot: K, size: Size, line: Line, at: [X, Y, Z]}) :-
-    (   memberchk(part(Part, Size), Decls) -> true ; Size = 0 ),
+      _{kind: feeder_slot, name: Name, slot: K, size: Size, part: PartName, line: Line,
+        at: [X, Y, Z]}) :-
+    (   memberchk(_-part(Part, Size), Decls) -> true ; Size = 0 ),
+    % the parts of Part in the feeders declared before this one come first
+    aggregate_all(sum(C), ( member(L-feeder(_, Part, _, _, C), Decls), L < Line ), Before),
     between(1, Count, K),
+    N is Before + K,
+    part_name(Part, N, PartName),
     X is X0 + (K - 1) * DX, Y is Y0 + (K - 1) * DY, Z is Z0 + (K - 1) * DZ.
 place(_, _, Line, fixture(Name, xyz(X, Y, Z)), _{kind: fixture, name: Name, line: Line, at: [X, Y, Z]}).

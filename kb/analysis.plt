@@ -38,8 +38,23 @@ test(places_of_frames_and_feeder_slots) :-
     init_kb, decls(D),
     places(D, Places),
     memberchk(_{kind: frame, name: park, line: 1, at: [0.3, 0.0, 0.4]}, Places),
-    findall(K, member(_{kind: feeder_slot, name: pickup, slot: K, size: 0.05, line: 3, at: _}, Places), Ks),
-    Ks == [1, 2, 3].
+    findall(K-P, member(_{kind: feeder_slot, name: pickup, slot: K, size: 0.05, part: P, line: 3, at: _},
+                        Places), Slots),
+    Slots == [1-cube1, 2-cube2, 3-cube3].
+% The parts of one PART are numbered across the feeders, in the order they are
+% declared; a name that would stand for two things is refused where it is.
+test(parts_are_named_across_the_feeders) :-
+    init_kb,
+    D = [_{kind: part, name: cube, line: 1, size: 0.05},
+         _{kind: feeder, name: f1, line: 2, part: cube, at: [0.5, -0.2, 0.025], pitch: [0.1, 0, 0], count: 2},
+         _{kind: feeder, name: f2, line: 3, part: cube, at: [0.5, 0.2, 0.025], pitch: [0.1, 0, 0], count: 2}],
+    places(D, Places),
+    findall(F-K-P, member(_{kind: feeder_slot, name: F, slot: K, part: P, size: _, line: _, at: _}, Places), Slots),
+    Slots == [f1-1-cube1, f1-2-cube2, f2-1-cube3, f2-2-cube4],
+    check([_{kind: frame, name: cube4, line: 4, at: [0.3, 0, 0.4]}, _{kind: part, name: cube7, line: 5, size: 0.04}|D],
+          [], R),
+    findall(L-N, member(_{line: L, name: N, message: _}, R.errors), Clashes),
+    Clashes == [4-cube4, 5-cube7].
 % Each works in a world of its own, forgotten when it is done (or fails).
 test(scratch_worlds_are_forgotten) :-
     init_kb, decls(D), instrs(I),

@@ -16,6 +16,7 @@
             feeder_slot/1,          % +Place
             feeder_part_size/1,     % -Size
             part_size/2,            % +Part, -Size
+            part_name/3,            % ?Part, ?N, ?Name
             part_expected_at/1,     % +Place
             part_near/2,            % +Place, -Position
             part_seen_at/1,         % +Place
@@ -227,8 +228,26 @@ part_size(Part, Size) :-
     atom(Part),
     current_run(Run),
     world_declaration(Run, part(Name, Size)),
-    atom_concat(Name, Digits, Part),
-    atom_number(Digits, N), integer(N), N >= 1, !.
+    part_name(Name, N, Part), N >= 1, !.
+
+%!  part_name(+Part, ?N, ?Name) is semidet.
+%
+%   Name is the N-th part of PART Part that the feeders hold (numbered from
+%   1 across the feeders, in the order they are declared): Part followed by
+%   N (cube1, cube2, ...). The one place that names parts: the simulator
+%   builds them so (places/2 says each feeder slot's), the camera's
+%   readings name them so. With Name given: whether it is Part followed by
+%   digits, and the number they spell.
+part_name(Part, N, Name) :-
+    (   var(Name)
+    ->  format(atom(Name), "~w~d", [Part, N])
+    ;   atom(Name),
+        atom_concat(Part, Digits, Name),
+        atom_codes(Digits, Codes),
+        Codes \== [],
+        forall(member(C, Codes), code_type(C, digit)),
+        number_codes(N, Codes)
+    ).
 
 %!  part_expected_at(+Place) is semidet.
 %

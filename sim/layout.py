@@ -18,3 +18,8 @@ class Layout:
 
     parts: tuple[tuple[str, tuple[float, float, float], float, int | None], ...]
     fixtures: tuple[tuple[str, tuple[float, float, float]], ...] = ()
+
+    @property
+    def slot_sizes(self) -> list[float]:
+        """The size of the part in each feeder slot, slot 1 first."""
+        return [size for _, _, size, slot in self.parts if slot is not None]

@@ -19,7 +19,7 @@ import numpy as np
 from reprise.bridge.campaigns.variants import CELL, VARIANT_DRAWS, CellBounds, vary_cell
 from reprise.bridge.errors import CampaignError, FaultSpecError
 from reprise.bridge.knowledge.kb import KnowledgeBase
-from reprise.bridge.knowledge.language import Program, layout_of, number_text
+from reprise.bridge.knowledge.language import Program, number_text
 from reprise.sim.faults import FAULT_TYPES, SMALLEST_PART, Key, parse_fault, plain_number
 from reprise.sim.world import HAND_MAX_OPENING
 
@@ -138,7 +138,7 @@ def plan(
             "none of the fault types asked for can strike this program: "
             + ", ".join(c.type for c in choices)
         )
-    sizes = _feeder_slots(program)
+    sizes = program.layout.slot_sizes
     for choice in usable:  # every range leaves something to draw, in the program as written
         keys = FAULT_TYPES[choice.type].keys
         if "slot" in keys:
@@ -205,7 +205,7 @@ def _positions(program: Program, fault_type: str, parts: Sequence[Sequence[str]]
     of instruction K when K is defined by others and its part P is of the kind the
     fault needs (as far as the parts are known before a run: ``parts``)."""
     needs = FAULT_TYPES[fault_type].needs
-    slots = len(_feeder_slots(program))
+    slots = len(program.layout.slot_sizes)
     if any(k.high is None for k in FAULT_TYPES[fault_type].keys.values()) and slots == 0:
         return []
     where = []
@@ -249,10 +249,6 @@ def coverage(program: Program, kb: KnowledgeBase) -> list[dict[str, Any]]:
     return rows
 
 
-def _feeder_slots(program: Program) -> list[float]:
-    return [size for _, _, size, slot in layout_of(program).parts if slot is not None]
-
-
 def _draw_fault(
     program: Program,
     choice: FaultChoice,
@@ -262,7 +258,7 @@ def _draw_fault(
     ftype = FAULT_TYPES[choice.type]
     positions = _positions(program, choice.type, parts)
     index = positions[int(rng.integers(len(positions)))]
-    sizes = _feeder_slots(program)
+    sizes = program.layout.slot_sizes
     params: dict[str, float] = {}
     for key, k in ftype.keys.items():
         lo, hi = key_range(choice, key, sizes, params)

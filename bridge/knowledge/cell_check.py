@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from reprise.bridge.errors import KnowledgeError, Problem, ProgramError
 from reprise.bridge.knowledge.kb import KnowledgeBase
-from reprise.bridge.knowledge.language import Program, layout_of, parse_program
+from reprise.bridge.knowledge.language import Program, parse_program
 from reprise.sim.cell import Feeder, Place, cell_problems, park_position, step_problems
 from reprise.sim.sensors import readings_at_rest
 from reprise.sim.world import HAND_MAX_OPENING
@@ -35,7 +35,7 @@ def check_cell(program: Program, kb: KnowledgeBase) -> None:
     cell its declarations make."""
     places = [
         Place(p["kind"], p["name"], p["line"], tuple(p["at"]), p.get("slot"), p.get("size"))
-        for p in kb.places(program.kb_declarations())
+        for p in program.places
     ]
     misfits = cell_problems(places) or _step_problems(program, places, kb)
     if misfits:
@@ -47,7 +47,7 @@ def _step_problems(
 ) -> list[tuple[int, str]]:
     """What the program does that cannot work in the cell, followed step by step by the
     knowledge base from the cell at rest as declared (sim.cell.step_problems)."""
-    layout = layout_of(program)
+    layout = program.layout
     readings = readings_at_rest(
         ((name, centre) for name, centre, _, _ in layout.parts), park_position(), HAND_MAX_OPENING
     )

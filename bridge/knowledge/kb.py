@@ -384,11 +384,6 @@ class KnowledgeBase:
         kinds: list[list[str]] = self._call("part_kinds(D, I, R)", D=decls, I=instrs)["R"]
         return kinds
 
-    def places(self, decls: list[dict[str, Any]]) -> list[dict[str, Any]]:
-        """Every frame, feeder slot and fixture the declarations name, and where it is."""
-        places: list[dict[str, Any]] = self._call("places(D, R)", D=decls)["R"]
-        return places
-
     def setting(self, name: str) -> Any:
         return self._call("setting(N, R)", N=name)["R"]
 

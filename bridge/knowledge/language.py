@@ -105,6 +105,25 @@ class Program:
     kinds: tuple[str, ...] = ()  # what each does: move, hand, compound
     labels: dict[str, int] = field(default_factory=dict)  # label -> 1-based instruction
     source: str = field(default="", repr=False)
+    # every place the declarations name, where the knowledge base puts it (places/2):
+    # frames, each feeder slot with its part's name and size, fixtures
+    places: tuple[dict[str, Any], ...] = field(default=(), repr=False)
+
+    @property
+    def layout(self) -> Layout:
+        """What the declarations put on the table, as the knowledge base places and
+        names it: the parts in the feeder slots (slot 1, 2, ... across the feeders, in the
+        order they are declared) and the fixtures."""
+        slots = [p for p in self.places if p["kind"] == "feeder_slot"]
+        return Layout(
+            parts=tuple(
+                (str(p["part"]), _xyz(p["at"]), float(p["size"]), slot)
+                for slot, p in enumerate(slots, start=1)
+            ),
+            fixtures=tuple(
+                (str(p["name"]), _xyz(p["at"])) for p in self.places if p["kind"] == "fixture"
+            ),
+        )
 
     def kb_declarations(self) -> list[dict[str, Any]]:
         return [d.as_kb() for d in self.declarations]
@@ -114,6 +133,11 @@ class Program:
 
     def declared(self, kind: str) -> list[Declaration]:
         return [d for d in self.declarations if d.kind == kind]
+
+
+def _xyz(v: Any) -> tuple[float, float, float]:
+    x, y, z = (float(c) for c in v)
+    return (x, y, z)
 
 
 class _Line:
@@ -249,7 +273,6 @@ def parse_program(source: str, kb: KnowledgeBase) -> Program:
                 instrs.append(_instruction(line, syntax, raw.strip()))
         except ProgramError as e:
             problems.extend(e.problems)
-    problems += _name_problems(decls, lines)
     if not problems and not instrs:
         problems.append(Problem(max(1, len(lines)), 1, "the program has no instructions"))
     for name, index in labels.items():
@@ -270,6 +293,8 @@ def parse_program(source: str, kb: KnowledgeBase) -> Program:
         by_line = {i.line: i for i in instrs}
 
         def column(error: dict[str, Any]) -> int:
+            if "name" in error:  # a declaration's name, where it is written
+                return max(1, lines[error["line"] - 1].find(str(error["name"])) + 1)
             instr = by_line.get(error["line"])
             if instr is None:
                 return 1
@@ -284,57 +309,8 @@ def parse_program(source: str, kb: KnowledgeBase) -> Program:
         tuple(result["kinds"]),
         labels,
         source,
+        tuple(result["places"]),
     )
-
-
-def layout_of(program: Program) -> Layout:
-    """The parts and fixture the program's declarations put on the table."""
-    sizes = {d.name: float(d.fields["size"]) for d in program.declared("part")}
-    parts = []
-    slot = 0
-    numbered: dict[str, int] = {}
-    for feeder in program.declared("feeder"):
-        part = feeder.fields["part"]
-        x, y, z = feeder.fields["at"]
-        dx, dy, dz = feeder.fields["pitch"]
-        size = sizes[part]
-        for k in range(int(feeder.fields["count"])):
-            slot += 1
-            numbered[part] = numbered.get(part, 0) + 1
-            centre = (x + k * dx, y + k * dy, z + k * dz)
-            parts.append((f"{part}{numbered[part]}", centre, size, slot))
-    fixtures = tuple((f.name, tuple(f.fields["at"])) for f in program.declared("fixture"))
-    return Layout(parts=tuple(parts), fixtures=fixtures)
-
-
-def _name_problems(decls: list[Declaration], lines: list[str]) -> list[Problem]:
-    """Names that would stand for two things. The parts in the feeders are named after
-    their PART and numbered across the feeders (PART cube: cube1, cube2, ...): a place
-    may not take one of those names, and a PART may not be named as another's parts are
-    (PART c with PART c1: a c11 of each)."""
-    parts = [d.name for d in decls if d.kind == "part"]
-    counts: dict[str, int] = {}
-    for feeder in (d for d in decls if d.kind == "feeder"):
-        part = str(feeder.fields["part"])
-        counts[part] = counts.get(part, 0) + int(feeder.fields["count"])
-    taken = {f"{part}{k}": part for part, n in counts.items() for k in range(1, n + 1)}
-    problems = []
-    for d in decls:
-        if d.kind == "part":
-            clash = next(
-                (p for p in parts if p != d.name and re.fullmatch(re.escape(p) + "[0-9]+", d.name)),
-                None,
-            )
-            said = f"the parts of PART {clash} are named so ({clash}1, {clash}2, ...)"
-        else:
-            clash = taken.get(d.name)
-            said = f"a part in the feeders is {d.name} (PART {clash}: {clash}1, {clash}2, ...)"
-        if clash is not None:
-            column = lines[d.line - 1].find(d.name) + 1
-            problems.append(
-                Problem(d.line, max(column, 1), f"{d.kind} {d.name}: {said}; choose another name")
-            )
-    return problems
 
 
 def _check_characters(source: str) -> None:

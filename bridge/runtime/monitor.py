@@ -40,7 +40,7 @@ import numpy as np
 
 from reprise.bridge.errors import KnowledgeError, RepriseError
 from reprise.bridge.knowledge.kb import LOOK_SAME, WATCH_STALE, KnowledgeBase, Observation
-from reprise.bridge.knowledge.language import Program, layout_of
+from reprise.bridge.knowledge.language import Program
 from reprise.bridge.runtime.budget import OverBudget, RunBudget
 from reprise.bridge.runtime.events import (
     ENDINGS,
@@ -143,7 +143,7 @@ def parse_faults(
     Raises:
         FaultSpecError: naming the spec, the key and what is wrong.
     """
-    sizes = [size for _, _, size, slot in layout_of(program).parts if slot is not None]
+    sizes = program.layout.slot_sizes
     parts = None
     if kb is not None and "compound" in program.kinds:
         parts = kb.part_kinds(program.kb_declarations(), program.kb_instructions())
@@ -208,7 +208,7 @@ class Monitor:
 
     def run(self) -> RunResult:
         """Run the program to its end or to a safe stop."""
-        world = World(layout_of(self.program))
+        world = World(self.program.layout)
         self.world = world
         self._sensors = Sensors(world, self._faults, self._noise)
         status, reason = "completed", None
