@@ -28,9 +28,10 @@ test: setup lint plunit pytest
 check: setup lint plunit
 	$(PY) -m pytest -q -n auto -m "not slow"
 
-# plunit: the .plt file beside each module of kb/.
+# plunit: the .plt file beside each module of kb/, after scripts/kb_hygiene.pl has loaded the
+# knowledge base and found no predicate undefined or left to the autoloader.
 plunit:
-	$(SWIPL) -q -g "use_module(kb/reprise), init_kb, load_test_files([]), (run_tests -> halt(0) ; halt(1))" -t "halt(1)"
+	$(SWIPL) -q -g "use_module(scripts/kb_hygiene), kb_hygiene, load_test_files([]), (run_tests -> halt(0) ; halt(1))" -t "halt(1)"
 
 # Every test: the rest on every core, then those whose budgets are wall-clock, alone.
 pytest:

@@ -8,8 +8,9 @@
             declaration_word/1,     % ?Word
             slot_type/1             % ?Type
           ]).
-:- use_module(library(lists), [member/2, nth1/3, append/3, sum_list/2, last/2]).
-:- use_module(library(apply), [maplist/3, foldl/4]).
+:- use_module(library(lists), [member/2, nth1/3, append/2, append/3, reverse/2, sum_list/2,
+                                last/2]).
+:- use_module(library(apply), [maplist/3, maplist/4, foldl/4]).
 :- use_module(world, [with_model/3, normal_place/2, value/2, round4/2]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(rules, []).

@@ -29,7 +29,7 @@
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, append/3]).
-:- use_module(library(apply), [exclude/3, include/3, maplist/3]).
+:- use_module(library(apply), [exclude/3, include/3, maplist/2, maplist/3]).
 :- use_module(library(error), [must_be/2]).
 :- use_module(world, [with_model/3, holds/1, value/2, dist/3, normal_place/2, current_run/1,
                       round4/2]).

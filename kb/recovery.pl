@@ -5,7 +5,7 @@
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, append/3]).
-:- use_module(library(apply), [maplist/3, exclude/3]).
+:- use_module(library(apply), [maplist/2, maplist/3, exclude/3]).
 :- use_module(library(yall), [(>>)/3, (>>)/4]).
 :- use_module(library(solution_sequences), [limit/2]).
 :- use_module(library(error), [domain_error/2]).

@@ -33,7 +33,7 @@
             coverage/4,             % +Decls, +Instrs, +Strikes, -Report:list(dict)
             part_kinds/3,           % +Decls, +Instrs, -Kinds:list(list)
             places/2,               % +Decls, -Places:list(dict)
-            setting/2,              % +Name, -Value
+            kb_setting/2,           % +Name, -Value
             query/4,                % +Run, +Text, +MaxAnswers, -Result:dict
             rules/1,                % -Rules:list(dict)
             rules/2,                % +Origin, -Rules:list(dict)
@@ -53,7 +53,7 @@
 :- reexport(analysis, [check/3, intended/2, meant/2, walk/4, coverage/4, part_kinds/3,
                        places/2]).
 :- reexport(verdict, [verdict/3]).
-:- reexport(settings, [kb_setting/2 as setting]).
+:- reexport(settings, [kb_setting/2]).
 :- reexport(sandbox, [run_query/4 as query, limited/1, limited/4]).
 
 /** <module> The knowledge base as the monitor sees it
@@ -75,7 +75,7 @@ module:
     from the knowledge alone (intended/2, and before any run)
 
 and kb_language (syntax/1 is its syntax_table/1), kb_rulebase (the rule
-set's version), kb_verdict, kb_settings (setting/2 is kb_setting/2) and
+set's version), kb_verdict, kb_settings (kb_setting/2) and
 kb_sandbox (query/4 is run_query/4; the budgets of limited/1,4).
 
 A monitoring cycle for one instruction (Source `program`, Index its

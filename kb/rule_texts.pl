@@ -18,7 +18,7 @@
                          rule_record/5, rule_text/2, remove_origin/3, rule_public_id/2,
                          rule_label/3]).
 :- use_module(vocabulary, [vocabulary/4, rule_spent/3]).
-:- use_module(sensing, [sensor_strata/1 as strata]).
+:- use_module(sensing, [strata_in_force/1]).
 
 :- dynamic kb_loaded/0.
 
@@ -138,5 +138,5 @@ vocabulary(Words) :-
 %   The names of the sensor rules, stratum by stratum, in the order they
 %   are applied.
 sensor_strata(Strata) :-
-    strata(S0),
+    strata_in_force(S0),
     maplist([stratum(_, Names), Names]>>true, S0, Strata).

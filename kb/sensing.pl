@@ -5,7 +5,7 @@
             add_sensor_rules/1,     % +Rules:list
             remove_sensor_rules/1,  % +Ids:list
             sensor_produces/2,      % ?Name/Arity, ?Position
-            sensor_strata/1,        % -Strata:list
+            strata_in_force/1,      % -Strata:list
             sensor_rule_count/1,    % -N
             rules_applied/1,        % -N
             sensor_watch/5,         % +Run, +Attributes:list, +Remembered:list, -Plan, -Sensors:list
@@ -16,8 +16,9 @@
           ]).
 :- meta_predicate apply_strata(3, +, +, -).
 :- use_module(ops, [op(_, _, _)]).
-:- use_module(library(lists), [member/2, append/3, nth1/3, last/2, max_list/2]).
-:- use_module(library(apply), [foldl/4, maplist/3]).
+:- use_module(library(lists), [member/2, append/2, append/3, nth1/3, last/2,
+                                max_list/2]).
+:- use_module(library(apply), [foldl/4, include/3, maplist/3]).
 :- use_module(library(pairs), [pairs_values/2, pairs_keys_values/3, group_pairs_by_key/2]).
 :- use_module(library(ordsets), [ord_subtract/3, ord_union/3, ord_memberchk/2]).
 :- use_module(library(aggregate), [aggregate_all/3]).
@@ -402,11 +403,11 @@ can_apply(Run-Remembered, P) :-
     sensor_requires(P, Required),
     forall(member(F, Required), \+ \+ memberchk(F, Remembered)).
 
-%!  sensor_strata(-Strata:list) is det.
+%!  strata_in_force(-Strata:list) is det.
 %
 %   The strata in force, each stratum(Recursive, Names): the names of its
 %   rules in the order they are applied.
-sensor_strata(Strata) :-
+strata_in_force(Strata) :-
     findall(P, sensor_rule_at(P, _, _), Ps),
     plan_of(Ps, Plan),
     maplist([stratum(R, Rs), stratum(R, Ns)]>>maplist([rule(_, N, _, _, _, _), N]>>true, Rs, Ns),

@@ -44,7 +44,7 @@ test(fallen_part_is_not_offered, [setup(setup), cleanup(cleanup)]) :-
     \+ memberchk(part_seen(cube2, _), Facts).
 
 test(strata_put_producers_first, [nondet]) :-
-    sensor_strata(Strata),
+    strata_in_force(Strata),
     nth1(I, Strata, stratum(_, S1)), memberchk(touch_held, S1),
     nth1(J, Strata, stratum(_, S2)), memberchk(clear_hand, S2),
     I < J.
@@ -66,7 +66,7 @@ test(knowledge_counts_as_what_it_reads,
     kb_rulebase:add_rules_text("knowing_that(t_empty_handed) :- \\+ holds(object_held).
                                 sensor_rule(t_free, if [t_empty_handed] then t_free_hand).",
                                t_know, 0, _, none),
-    sensor_strata(Strata),
+    strata_in_force(Strata),
     nth1(I, Strata, stratum(_, S1)), memberchk(width_held, S1),
     nth1(J, Strata, stratum(_, S2)), memberchk(t_free, S2),
     I < J,
@@ -85,23 +85,23 @@ test(a_rule_nothing_reads_is_put_where_ordering_all_would_put_it,
      [setup(setup), cleanup((cleanup, kb_rulebase:remove_origin(t_sink, 0, _)))]) :-
     kb_rulebase:add_rules_text("sensor_rule(t_wide, if [not object_held, gripper_width(W), W > 0.07] then t_wide_open).",
                                t_sink, 0, _, none),
-    sensor_strata(Added),
+    strata_in_force(Added),
     kb_rule_checks:order_sensor_rules,          % every rule ordered again
-    sensor_strata(Ordered),
+    strata_in_force(Ordered),
     Added == Ordered,
     readings([], 0.08, 0.08, [0.3, 0, 0.4], Facts),
     memberchk(t_wide_open, Facts).
 test(a_rule_nothing_reads_is_taken_out_leaving_the_rest_as_ordering_all_would,
      [setup(setup), cleanup(cleanup)]) :-
-    sensor_strata(Before),
+    strata_in_force(Before),
     kb_rulebase:add_rules_text("sensor_rule(t_out1, if [not object_held, gripper_width(W), W > 0.07] then t_open_wide).
                                 sensor_rule(t_out2, if [t_open_wide] then t_very_open).",
                                t_out, 0, _, none),
     kb_rulebase:remove_origin(t_out, 0, none),
-    sensor_strata(After),
+    strata_in_force(After),
     After == Before,
     kb_rule_checks:order_sensor_rules,
-    sensor_strata(Ordered),
+    strata_in_force(Ordered),
     Ordered == Before,
     readings([], 0.08, 0.08, [0.3, 0, 0.4], Facts),
     \+ memberchk(t_open_wide, Facts).

@@ -7,7 +7,7 @@
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, subtract/3, nth1/3]).
-:- use_module(library(apply), [maplist/2, include/3]).
+:- use_module(library(apply), [maplist/2, maplist/3, include/3]).
 :- use_module(library(error), [domain_error/2]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(vocabulary, [vocabulary_goal/2]).

@@ -385,7 +385,7 @@ class KnowledgeBase:
         return kinds
 
     def setting(self, name: str) -> Any:
-        return self._call("setting(N, R)", N=name)["R"]
+        return self._call("kb_setting(N, R)", N=name)["R"]
 
     def query(self, run: str, text: str, max_answers: int) -> dict[str, Any]:
         """A read-only, sandboxed query of a run's models: ``answers``, ``truncated``."""
