@@ -65,6 +65,7 @@ ADDED_COLUMNS = (
     ("programs", "source_hash", "TEXT"),  # its text in sources (each text is stored once)
     ("runs", "source_hash", "TEXT"),
     ("rules", "text_hash", "TEXT"),  # its text in sources: one added and removed again is kept once
+    ("programs", "kinds", "TEXT"),  # what each instruction does (move, hand, compound)
 )
 
 

@@ -55,6 +55,16 @@ class ProgramOut(BaseModel):
     instructions: list[str] = Field(
         description="The instructions as the knowledge base reads them."
     )
+    kinds: list[Literal["move", "hand", "compound"]] | None = Field(
+        description="What each instruction does: moves the arm, works the hand, or is made of "
+        "others (None for a program stored before this was kept)."
+    )
+    lines: list[int] = Field(description="The line of each instruction in the text, in order.")
+    slots: int = Field(description="How many feeder slots its FEEDER declarations make.")
+    fault_ranges: dict[str, dict[str, tuple[float, float]]] = Field(
+        description="For each fault type (GET /faults), the values each of its keys takes in "
+        "this program, [low, high] (a slot: from 1 to its slots)."
+    )
     created: float
 
 
@@ -128,6 +138,7 @@ class RunOut(BaseModel):
 
 class RunDetailOut(RunOut):
     source: str = Field(description="The program the run carries out, as it was posted.")
+    lines: list[int] = Field(description="The line of each of its instructions, in order.")
     costs: dict[str, Any] | None = Field(
         default=None,
         description="What the run spent in the knowledge base, once it has ended: `inferences`, "

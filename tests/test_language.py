@@ -6,7 +6,7 @@ import pytest
 
 from reprise.bridge.errors import ProgramError
 from reprise.bridge.knowledge.kb import KnowledgeBase
-from reprise.bridge.knowledge.language import declaration_text, parse_program
+from reprise.bridge.knowledge.language import declaration_text, outline, parse_program
 from tests.conftest import EXAMPLE, ROOT
 
 HEAD = "FRAME park AT (0.3, 0, 0.4)\n"  # line 1 of every bad program below
@@ -151,3 +151,14 @@ def test_declarations_are_printed_as_the_parser_reads_them(kb: KnowledgeBase) ->
             assert (e.kind, e.name, e.fields) == (d.kind, d.name, d.fields)
             seen.add(d.kind if d.kind != "frame" else ("frame", "relative_to" in d.fields))
     assert seen >= {"part", "feeder", "fixture", ("frame", True), ("frame", False)}
+
+
+def test_the_outline_of_a_program_is_what_the_parser_reads(kb: KnowledgeBase) -> None:
+    """The lines and feeder slots the API gives the dashboard, read without the knowledge
+    base, are those of the parsed program (its instructions' lines, its layout's slots)."""
+    for path in [EXAMPLE, *sorted((ROOT / "examples/layouts").glob("*.rp"))]:
+        source = "LABEL top  # a label is no instruction\n" + path.read_text()
+        program = parse_program(source, kb)
+        shape = outline(source)
+        assert list(shape.lines) == [i.line for i in program.instructions], path
+        assert shape.slots == len(program.layout.slot_sizes) > 0, path

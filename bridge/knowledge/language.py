@@ -36,6 +36,7 @@ one :class:`ProgramError`.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import re
 from collections.abc import Sequence
@@ -254,20 +255,20 @@ def parse_program(source: str, kb: KnowledgeBase) -> Program:
     instrs: list[Instruction] = []
     labels: dict[str, int] = {}
     for number, raw in enumerate(lines, start=1):
-        text = raw.split("#", 1)[0]
         try:
-            line = _Line(number, text, keywords)
-            if not line.tokens:
+            line = _Line(number, raw.split("#", 1)[0], keywords)
+            kind = _kind(line)
+            if kind is None:
                 continue
             first = line.tokens[0]
-            if first.kind == "name" and first.text == "LABEL":
+            if kind == "label":
                 line.pos = 1
                 name = line.name("a name for the label", "LABEL")
                 line.done("the LABEL declaration")
                 if name in labels:
                     raise line.error(first.column, f"label {name} is declared twice")
                 labels[name] = len(instrs) + 1
-            elif first.kind == "name" and first.text in DECLARATION_WORDS:
+            elif kind == "declaration":
                 decls.append(_declaration(line))
             else:
                 instrs.append(_instruction(line, syntax, raw.strip()))
@@ -355,6 +356,49 @@ def _declaration(line: _Line) -> Declaration:
         fields = {"part": part, "at": at, "pitch": pitch, "count": int(count)}
     line.done(f"the {word} declaration")
     return Declaration(word.lower(), name, line.line_no, fields)
+
+
+def _kind(line: _Line) -> str | None:
+    """What a line is: a ``label``, a ``declaration``, an ``instruction``, or None (blank,
+    or a comment): the one reading of it, the parser's and :func:`outline`'s."""
+    if not line.tokens:
+        return None
+    first = line.tokens[0]
+    if first.kind == "name" and first.text == "LABEL":
+        return "label"
+    if first.kind == "name" and first.text in DECLARATION_WORDS:
+        return "declaration"
+    return "instruction"
+
+
+@dataclass(frozen=True)
+class Outline:
+    """What a program's text says without the knowledge base: the line of each
+    instruction (1 is the first line), and how many feeder slots its FEEDER
+    declarations make."""
+
+    lines: tuple[int, ...]
+    slots: int
+
+
+def outline(source: str) -> Outline:
+    """The outline of a program as the parser reads it (a line it cannot read counts as
+    an instruction's, as the parser would try it: the outline of a checked program is
+    exact)."""
+    lines, slots = [], 0
+    for number, raw in enumerate(source.splitlines(), start=1):
+        try:
+            line = _Line(number, raw.split("#", 1)[0], _DECLARATION_KEYWORDS)
+        except ProgramError:
+            lines.append(number)
+            continue
+        kind = _kind(line)
+        if kind == "instruction":
+            lines.append(number)
+        elif kind == "declaration" and line.tokens[0].text == "FEEDER":
+            with contextlib.suppress(ProgramError):
+                slots += int(_declaration(line).fields["count"])
+    return Outline(tuple(lines), slots)
 
 
 def declaration_text(d: Declaration) -> str:

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import anyio
 from fastapi import APIRouter, Request
 
 from reprise.bridge.errors import NotFoundError, Problem, ProgramError
+from reprise.bridge.knowledge.language import outline
 from reprise.server import schemas
 from reprise.server.bodies import body_doc, json_or_text
 from reprise.server.campaigns import CampaignManager
@@ -13,6 +16,7 @@ from reprise.server.deps import Config, Page, Runs
 from reprise.server.ids import new_id
 from reprise.server.runs import RunManager
 from reprise.server.settings import Settings
+from reprise.sim.faults import FAULT_TYPES
 
 router = APIRouter(prefix="/programs", tags=["programs"])
 
@@ -38,17 +42,19 @@ async def post_program(request: Request, runs: Runs, config: Config) -> dict[str
 def store_program(body: schemas.ProgramIn, runs: RunManager, config: Settings) -> dict[str, object]:
     check_length(body.source, config.max_program_chars)
     program = runs.parse(body.source)
-    pid = runs.store.add_program(new_id("prog"), body.name, body.source, list(program.texts))
+    pid = runs.store.add_program(
+        new_id("prog"), body.name, body.source, list(program.texts), list(program.kinds)
+    )
     stored = runs.store.program(pid)
     assert stored is not None
-    return stored
+    return described(stored)
 
 
 @router.get("", response_model=list[schemas.ProgramOut])
 def list_programs(runs: Runs, page: Page) -> list[dict[str, object]]:
     """The programs in the order they were stored, a page at a time: ``limit`` of them,
     after the program ``after`` (the last of the page before)."""
-    return runs.store.programs(page.limit, page.after)
+    return [described(p) for p in runs.store.programs(page.limit, page.after)]
 
 
 @router.get(
@@ -58,7 +64,18 @@ def get_program(program_id: str, runs: Runs) -> dict[str, object]:
     program = runs.store.program(program_id)
     if program is None:
         raise NotFoundError(f"no program {program_id}")
-    return program
+    return described(program)
+
+
+def described(program: dict[str, Any]) -> dict[str, Any]:
+    """A stored program as ProgramOut says it: with the line of each instruction, its
+    feeder slots, and the range of each fault key in it (what a form of faults needs)."""
+    shape = outline(str(program["source"]))
+    ranges = {
+        t.name: {key: k.range(shape.slots) for key, k in t.keys.items()}
+        for t in FAULT_TYPES.values()
+    }
+    return program | {"lines": list(shape.lines), "slots": shape.slots, "fault_ranges": ranges}
 
 
 @router.get(

@@ -11,6 +11,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response, StreamingResponse
 
 from reprise.bridge.errors import NotFoundError, Problem, ProgramError
+from reprise.bridge.knowledge.language import outline
 from reprise.server import schemas
 from reprise.server.deps import MAX_PAGE, Config, Runs
 from reprise.server.routes.programs import check_length
@@ -93,7 +94,8 @@ def list_runs(
 
 @router.get("/{run_id}", response_model=schemas.RunDetailOut, responses=NOT_FOUND)
 def get_run(run_id: str, runs: Runs) -> dict[str, Any]:
-    return runs.run(run_id)
+    run = runs.run(run_id)
+    return run | {"lines": list(outline(str(run["source"])).lines)}
 
 
 @router.post(

@@ -38,6 +38,27 @@ def test_post_program_returns_its_instructions(client: TestClient) -> None:
     assert [p["id"] for p in client.get("/programs").json()] == [body["id"]]
 
 
+def test_a_program_says_what_a_form_of_faults_needs(client: TestClient) -> None:
+    """Each instruction's line and kind, the feeder slots and each fault key's range in
+    the program: the dashboard derives none of them."""
+    source = "# a comment\nPART cube SIZE 0.05\n" + EXAMPLE.read_text().replace(
+        "PART cube SIZE 0.05", "LABEL start"
+    )
+    r = client.post("/programs", json={"name": "outlined", "source": source})
+    assert r.status_code == 201, r.text
+    listed = client.get("/programs").json()[0]
+    for body in (r.json(), client.get(f"/programs/{r.json()['id']}").json(), listed):
+        lines = source.splitlines()
+        assert [lines[n - 1].split()[0] for n in body["lines"]] == [
+            t.split()[0] for t in body["instructions"]
+        ]
+        assert len(body["lines"]) == len(body["instructions"]) == len(body["kinds"]) == 10
+        assert body["kinds"][:3] == ["move", "hand", "move"]
+        assert body["slots"] == 3
+        assert body["fault_ranges"]["missing_part"]["slot"] == [1, 3]
+        assert body["fault_ranges"]["slip"]["force"] == [0, 20]  # the hand's force
+
+
 def test_bad_program_is_422_with_line_and_column(client: TestClient) -> None:
     r = client.post(
         "/programs", json={"name": "bad", "source": "FRAME a AT (0, 0, 0.3)\nMOVE ARM TO b"}
@@ -101,6 +122,7 @@ def test_run_with_a_slip_recovers_and_keeps_its_trace(client: TestClient, progra
     run = client.get(f"/runs/{run_id}").json()
     assert run["status"] == "completed"
     assert run["final_world"]["on_fixture"] == ["cube2"]
+    assert run["lines"] == client.get(f"/programs/{program_id}").json()["lines"]
     trace = client.get(f"/runs/{run_id}/trace").json()["events"]
     assert trace == streamed
     planned = [e for e in trace if e["type"] == "recovery_planned"]

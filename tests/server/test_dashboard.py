@@ -316,9 +316,11 @@ def test_a_fault_out_of_range_is_refused_as_the_api_would(page: Page, site: Serv
     expect(page.locator("#run-result .error")).to_contain_text("dx must be from -0.2 to 0.2 m")
     page.fill(".fault-keys input[name=dx]", "")
     page.select_option(".fault-type", "missing_part")
-    page.fill(".fault-keys input[name=slot]", "7")  # the program has 3 slots: the API says so
+    page.fill(".fault-keys input[name=slot]", "7")  # the program has 3 slots: GET /programs says so
     page.click("#start")
-    expect(page.locator("#run-result .error")).to_contain_text("slot")
+    expect(page.locator("#run-result .error")).to_contain_text(
+        "slot must be a whole number from 1 to 3"
+    )
     expect(page).to_have_url(re.compile(r"#/runs$"))
 
 

@@ -53,17 +53,3 @@ export function sourceView(text, marks = {}, notes = {}) {
   });
   return box;
 }
-
-/** The line of each instruction of a program, in order: as the parser reads a program,
- *  every line that is not blank, a comment or a declaration is one instruction. */
-const DECLARATIONS = new Set(["FRAME", "PART", "FEEDER", "FIXTURE", "LABEL"]);
-export function instructionLines(source) {
-  const lines = [];
-  linesOf(source).forEach((raw, i) => {
-    const text = raw.split("#")[0].trim();
-    if (!text) return;
-    const first = text.split(/\s+/)[0]; // declarations are upper case, as the parser reads them
-    if (!DECLARATIONS.has(first)) lines.push(i + 1);
-  });
-  return lines;
-}

@@ -1,6 +1,6 @@
 // One run's page (#/runs/ID), live over its event stream: the story, the program, the
 // scene, the timeline and the world models.
-import { h, seconds, statusPill, ACTIVE, errorBox, sourceView, instructionLines } from "./dom.js";
+import { h, seconds, statusPill, ACTIVE, errorBox, sourceView } from "./dom.js";
 import { api, pictures, pictureUrl, readStream, programs, pollHealth } from "./api.js";
 import { every } from "./scope.js";
 import { SUMMARY, storyLine, groundTruth } from "./run-words.js";
@@ -10,7 +10,7 @@ export async function runPage(main, scope, runId) {
   const run = await api("GET", `/runs/${encodeURIComponent(runId)}`);
   const progs = await programs();
   const prog = progs.find((p) => p.id === run.program_id);
-  const lines = instructionLines(run.source);
+  const lines = run.lines; // each instruction's line, as the service read the program
   const state = { run, events: [], moments: new Map(), selected: null, current: null, part: null, parts: [], suspended: null };
   const controller = new AbortController();
 

@@ -54,10 +54,17 @@ async function startRunForm() {
     const p = chosen();
     const opts = [h("option", { value: "" }, type.default_index ? `default (${type.default_index})` : "choose…")];
     (p ? p.instructions : []).forEach((text, i) => {
-      const kind = /^MOVE\b/i.test(text) ? "move" : /^(OPEN|CLOSE)\s+HAND\b/i.test(text) ? "hand" : "compound";
+      const kind = p.kinds ? p.kinds[i] : "compound"; // the service says; a program stored before it did: any
       if (!type.needs || type.needs === kind || kind === "compound") opts.push(h("option", { value: i + 1, dataset: { kind } }, `${i + 1}: ${text}`));
     });
     return opts;
+  }
+
+  /** The values a key takes in the chosen program, as the service says ([low, high]). */
+  function range(type, key) {
+    const p = chosen();
+    const spec = byType[type].keys[key];
+    return p ? p.fault_ranges[type][key] : [spec.low, spec.high ?? spec.low];
   }
 
   function addFault() {
@@ -72,9 +79,11 @@ async function startRunForm() {
       const t = byType[typeSel.value];
       where.replaceChildren(...instructionOptions(t));
       part.hidden = true;
-      keys.replaceChildren(...Object.entries(t.keys).map(([k, spec]) =>
-        h("label", { title: `${spec.low} … ${spec.high} ${spec.unit}` }, `${k} `,
-          h("input", { name: k, type: "number", step: spec.whole ? 1 : "any", min: spec.low, max: k === "slot" ? undefined : spec.high, placeholder: spec.default, style: "width:5.5rem" }))));
+      keys.replaceChildren(...Object.entries(t.keys).map(([k, spec]) => {
+        const [low, high] = range(t.type, k);
+        return h("label", { title: `${low} … ${high} ${spec.unit}` }, `${k} `,
+          h("input", { name: k, type: "number", step: spec.whole ? 1 : "any", min: low, max: high, placeholder: spec.default, style: "width:5.5rem" }));
+      }));
     };
     typeSel.addEventListener("change", fill);
     program.addEventListener("change", fill);
@@ -92,9 +101,10 @@ async function startRunForm() {
       const where = at && !part.hidden && part.value !== "" ? `${at}.${part.value}` : at;
       const keys = [...row.querySelectorAll(".fault-keys input")].filter((i) => i.value !== "").map((i) => {
         const spec = t.keys[i.name];
+        const [low, high] = range(t.type, i.name);
         const v = Number(i.value);
-        if (!Number.isFinite(v) || v < spec.low || (i.name !== "slot" && v > spec.high) || (spec.whole && !Number.isInteger(v)))
-          throw new Error(`fault ${n + 1} (${t.type}): ${i.name} must be ${spec.whole ? "a whole number " : ""}from ${spec.low} to ${i.name === "slot" ? "the program's slots" : spec.high} ${spec.unit}`);
+        if (!Number.isFinite(v) || v < low || v > high || (spec.whole && !Number.isInteger(v)))
+          throw new Error(`fault ${n + 1} (${t.type}): ${i.name} must be ${spec.whole ? "a whole number " : ""}from ${low} to ${high} ${spec.unit}`);
         return `${i.name}=${i.value}`;
       });
       return `${t.type}${where ? `@${where}` : ""}${keys.length ? `:${keys.join(",")}` : ""}`;
