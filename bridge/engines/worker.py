@@ -327,7 +327,7 @@ def _answer(kb: KnowledgeBase, job: QueryJob) -> Answer:
     scratch = f"query-{job.query_id}"
     try:
         kb.load_models(scratch, job.declarations, job.models)
-        return Answer(job.query_id, kb.query(scratch, job.goal, job.max_answers))
+        return Answer(job.query_id, dict(kb.query(scratch, job.goal, job.max_answers)))
     except RepriseError as e:
         return Answer(job.query_id, None, str(e))
     finally:

@@ -17,7 +17,7 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Required, TypedDict
 
 from reprise.bridge.errors import ConflictError, KnowledgeError, RuleError
 from reprise.bridge.knowledge.text import unrepresentable
@@ -102,6 +102,74 @@ def _janus() -> Any:
     import janus_swi  # imported here: importing bridge must not start Prolog
 
     return janus_swi
+
+
+# What the knowledge base answers, as the Prolog dicts come back (kb/*.pl says each).
+
+
+class Checked(TypedDict):
+    """check/3 (kb/analysis.pl): a program's errors (each ``line``, ``message``, and
+    ``arg`` or ``name`` to show it at), each instruction as the KB writes it and its kind,
+    and every place its declarations name (places/2; none when it has errors)."""
+
+    errors: list[dict[str, Any]]
+    instructions: list[str]
+    kinds: list[str]
+    places: list[dict[str, Any]]
+
+
+class Expectation(TypedDict):
+    """expect/4 (kb/monitoring.pl): the step in words, what the robot does, and the
+    sensors it is watched through while it runs."""
+
+    text: str
+    command: dict[str, Any]
+    watch: list[str]
+
+
+class Plan(TypedDict, total=False):
+    """plan/2 (kb/session.pl): ``found``; with a plan its rule, goal, bindings, proof,
+    steps (texts) and their kinds, where the program resumes (``retry``, ``next`` or
+    ``goto`` its ``label``); without one the ``reason``, the ``goals`` and why each rule
+    tried did not apply; always the rule set searched."""
+
+    found: Required[bool]
+    rules_version: Required[int]
+    rule: str
+    goal: str
+    bindings: dict[str, str]
+    proof: dict[str, Any]
+    steps: list[str]
+    kinds: list[str]
+    resume: str
+    label: str
+    reason: str
+    goals: list[str]
+    rules_tried: list[dict[str, Any]]
+
+
+class Verification(TypedDict):
+    """verify/2 (kb/session.pl): whether the recovery is done, whether the plan's own goal
+    holds, and the goals still to obtain."""
+
+    succeeded: bool
+    goal_met: bool
+    remaining: list[str]
+
+
+class Meant(TypedDict):
+    """meant/3 (kb/verdict.pl): the fixtures the program fills, and whether its hand
+    ends holding a part."""
+
+    fixtures: list[str]
+    held: bool
+
+
+class Answers(TypedDict):
+    """run_query/4 (kb/sandbox.pl): each answer's bindings, and whether there were more."""
+
+    answers: list[dict[str, str]]
+    truncated: bool
 
 
 class KnowledgeBase:
@@ -230,9 +298,9 @@ class KnowledgeBase:
         rows: list[dict[str, Any]] = self._call("syntax(R)")["R"]
         return rows
 
-    def check(self, decls: list[dict[str, Any]], instrs: list[dict[str, Any]]) -> dict[str, Any]:
-        """Check a parsed program: ``errors`` (line, message), ``instructions``, ``kinds``."""
-        result: dict[str, Any] = self._call("check(D, I, R)", D=decls, I=instrs)["R"]
+    def check(self, decls: list[dict[str, Any]], instrs: list[dict[str, Any]]) -> Checked:
+        """Check a parsed program (see :class:`Checked`)."""
+        result: Checked = self._call("check(D, I, R)", D=decls, I=instrs)["R"]
         return result
 
     def start_run(
@@ -255,10 +323,10 @@ class KnowledgeBase:
         r = self._call("preconditions(Run, Src, K, R)", Run=run, Src=source, K=index)["R"]
         return Observation(list(r["missing"]), [], int(r["rules_version"]))
 
-    def expect(self, run: str, source: str, index: int) -> dict[str, Any]:
+    def expect(self, run: str, source: str, index: int) -> Expectation:
         """Set InitialModel and ExpectedModel for a step; returns ``text``, ``command``
         and ``watch`` (the sensors to read while it runs, for :meth:`look`)."""
-        result: dict[str, Any] = self._call("expect(Run, Src, K, R)", Run=run, Src=source, K=index)[
+        result: Expectation = self._call("expect(Run, Src, K, R)", Run=run, Src=source, K=index)[
             "R"
         ]
         return result
@@ -307,8 +375,9 @@ class KnowledgeBase:
         change shows here before the next call sees it in Prolog)."""
         return _rule_changes
 
-    def plan(self, run: str) -> dict[str, Any]:
-        result: dict[str, Any] = self._call("plan(Run, R)", Run=run)["R"]
+    def plan(self, run: str) -> Plan:
+        """A recovery plan for the run's goals, or why there is none (:class:`Plan`)."""
+        result: Plan = self._call("plan(Run, R)", Run=run)["R"]
         return result
 
     def plan_failed(self, run: str) -> None:
@@ -317,10 +386,10 @@ class KnowledgeBase:
     def revise(self, run: str, index: int) -> None:
         self._call("revise(Run, K)", Run=run, K=index)
 
-    def verify(self, run: str) -> dict[str, Any]:
+    def verify(self, run: str) -> Verification:
         """After a plan: whether its goals hold, and the world is as the program expects
         where it resumes (as the plan's ``resume`` says: the knowledge base decides)."""
-        result: dict[str, Any] = self._call("verify(Run, R)", Run=run)["R"]
+        result: Verification = self._call("verify(Run, R)", Run=run)["R"]
         return result
 
     def models(self, run: str) -> dict[str, list[str]]:
@@ -333,12 +402,12 @@ class KnowledgeBase:
         found: dict[str, list[str]] = self._call("differences(Run, R)", Run=run)["R"]
         return found
 
-    def meant(self, run: str) -> dict[str, Any]:
+    def meant(self, run: str) -> Meant:
         """What the program means to leave behind when every instruction does what it
         should, followed from InitialModel (call it as the run starts), for
         :meth:`verdict`: ``fixtures``, those it fills, and ``held``, whether the hand ends
         holding a part (``kb/verdict.pl``)."""
-        meant: dict[str, Any] = self._call("meant(Run, R)", Run=run)["R"]
+        meant: Meant = self._call("meant(Run, R)", Run=run)["R"]
         return meant
 
     def verdict(self, status: str, final_world: dict[str, Any] | None) -> Verdict:
@@ -387,15 +456,13 @@ class KnowledgeBase:
     def setting(self, name: str) -> Any:
         return self._call("kb_setting(N, R)", N=name)["R"]
 
-    def query(self, run: str, text: str, max_answers: int) -> dict[str, Any]:
+    def query(self, run: str, text: str, max_answers: int) -> Answers:
         """A read-only, sandboxed query of a run's models: ``answers``, ``truncated``."""
         found = unrepresentable(text)
         if found is not None:  # janus cannot take it
             line, column, said = found
             raise KnowledgeError(f"the query: line {line}, column {column}: {said}")
-        result: dict[str, Any] = self._call(
-            "query(Run, T, Max, R)", Run=run, T=text, Max=max_answers
-        )["R"]
+        result: Answers = self._call("query(Run, T, Max, R)", Run=run, T=text, Max=max_answers)["R"]
         return result
 
     def load_models(

@@ -39,7 +39,14 @@ from typing import Any
 import numpy as np
 
 from reprise.bridge.errors import KnowledgeError, RepriseError
-from reprise.bridge.knowledge.kb import LOOK_SAME, WATCH_STALE, KnowledgeBase, Observation
+from reprise.bridge.knowledge.kb import (
+    LOOK_SAME,
+    WATCH_STALE,
+    KnowledgeBase,
+    Meant,
+    Observation,
+    Plan,
+)
 from reprise.bridge.knowledge.language import Program
 from reprise.bridge.runtime.budget import OverBudget, RunBudget
 from reprise.bridge.runtime.events import (
@@ -198,7 +205,7 @@ class Monitor:
         self._recoveries = 0
         self._parts = 0  # parts of the compound instruction under way
         self._resume_when_finished = False  # a recovery went past a compound's last part
-        self._meant: dict[str, Any] | None = None  # what the program means to leave
+        self._meant: Meant | None = None  # what the program means to leave
         self._unjudged: str | None = None  # why that is not known, when it is not
         self._told_missed: set[int] = set()  # the faults said to have missed (their ids)
         self._trace = Trace(TIME_STEP)
@@ -525,7 +532,7 @@ class Monitor:
             self._emit("recovery_failed", instruction=index, rule=plan["rule"], reason=failure)
             self.kb.plan_failed(self.run_id)
 
-    def _perform(self, plan: dict[str, Any]) -> str | None:
+    def _perform(self, plan: Plan) -> str | None:
         """Carry out a plan's steps; returns why it failed, or None."""
         for k, (text, kind) in enumerate(zip(plan["steps"], plan["kinds"], strict=True), start=1):
             if kind == "stop":
@@ -551,7 +558,7 @@ class Monitor:
                 return f"{text}: {'; '.join(said)} ({trouble.phase} the action)"
         return None
 
-    def _resume_point(self, plan: dict[str, Any]) -> tuple[str, int]:
+    def _resume_point(self, plan: Plan) -> tuple[str, int]:
         """Where the program goes on: as the knowledge base says (the plan's ``resume``:
         ``retry``, ``next``, or ``goto`` its ``label``; kb/session.pl resumption/3)."""
         kind = str(plan["resume"])
@@ -643,7 +650,7 @@ class Monitor:
                 f"{MAX_TRACE_CHARS:,} (MAX_TRACE_CHARS): stopped"
             )
 
-    def _work_out_meant(self) -> dict[str, Any] | None:
+    def _work_out_meant(self) -> Meant | None:
         """What the program means to leave behind, as the knowledge base anticipates it
         from InitialModel (``KnowledgeBase.meant``), or None when it cannot follow the
         program (a rule errs on the way: the run finds out for itself whether that
