@@ -99,7 +99,7 @@ def _weight(page: Any, address: str, wait_for: str) -> dict[str, int]:
         n = int(s["responseBodySize"]) + int(s["responseHeadersSize"])
         sizes["all"] += n
         path = request.url.split("://", 1)[1].split("/", 1)[1]
-        if path in ("", "ui/app.js", "ui/app.css"):
+        if path == "" or path.startswith("ui/"):
             sizes["own_files"] += n
     return sizes
 
@@ -166,7 +166,7 @@ def main() -> None:
         return
     own = first["own_files"]
     print(f"first load of /: {first['all']:,} bytes in {first['requests']} requests")
-    print(f"  the page's own files (/, app.js, app.css): {own:,} bytes")
+    print(f"  the page's own files (/ and ui/: its modules and style): {own:,} bytes")
     print(f"a finished run's page: {run_page['all']:,} bytes in {run_page['requests']} requests")
     for name in ("event_to_page_ms", "event_to_http_client_ms"):
         q = figures[name]

@@ -12,7 +12,7 @@ from typing import Any
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.docs import get_swagger_ui_html
-from fastapi.responses import FileResponse, HTMLResponse, JSONResponse
+from fastapi.responses import FileResponse, HTMLResponse, JSONResponse, Response
 from fastapi.staticfiles import StaticFiles
 from swagger_ui_bundle import swagger_ui_path
 
@@ -60,6 +60,16 @@ STATUS = {  # the one place bridge errors become HTTP codes
     QuotaError: 507,  # before StorageError, which it is one of
     StorageError: 503,
 }
+
+
+class _Revalidated(StaticFiles):
+    """The dashboard's modules, each asked for again at every load (a 304 when it is the
+    same, by its ETag): after an upgrade no browser mixes new modules with old ones."""
+
+    def file_response(self, *args: Any, **kwargs: Any) -> Response:
+        response = super().file_response(*args, **kwargs)
+        response.headers["Cache-Control"] = "no-cache"
+        return response
 
 
 def create_app(settings: Settings | None = None, store: Store | None = None) -> FastAPI:
@@ -119,7 +129,7 @@ def create_app(settings: Settings | None = None, store: Store | None = None) -> 
     app.add_middleware(RequestGuard, settings=config)
     app.mount(DOCS_ASSETS, StaticFiles(directory=swagger_ui_path), name="docs-assets")
     # its script and style only: the page itself is served at / alone, with its policy
-    app.mount(DASHBOARD_ASSETS, StaticFiles(directory=DASHBOARD / "ui"), name="dashboard-assets")
+    app.mount(DASHBOARD_ASSETS, _Revalidated(directory=DASHBOARD / "ui"), name="dashboard-assets")
 
     @app.get("/", include_in_schema=False)
     async def dashboard() -> FileResponse:

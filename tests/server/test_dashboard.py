@@ -441,7 +441,8 @@ def test_the_page_works_without_a_token_and_loads_nothing_from_elsewhere(
 
 def weight(site: Server) -> dict[str, Any]:
     """What a first load of the page costs: each file the page itself needs."""
-    files = ["/", "/ui/app.css", "/ui/app.js"]
+    ui = sorted((ROOT / "server/dashboard/ui").glob("*.*"))
+    files = ["/", *(f"/ui/{p.name}" for p in ui)]
     return {f: len(httpx.get(site.url + f).content) for f in files}
 
 

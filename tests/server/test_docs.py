@@ -9,6 +9,7 @@ from pathlib import Path
 from fastapi.testclient import TestClient
 
 from reprise.server.main import create_app
+from tests.conftest import ROOT
 from tests.server.conftest import settings_for
 
 OUTSIDE = re.compile(
@@ -58,7 +59,20 @@ def test_the_dashboard_and_its_files_come_from_the_app(client: TestClient) -> No
     for text in (page.text, client.get("/ui/app.css").text, client.get("/ui/app.js").text):
         assert not OUTSIDE.search(text), "the dashboard refers to another host"
         assert not re.search(r"https?://", text), "the dashboard names another host"
-    assert client.get("/ui/app.js").headers["content-type"].startswith("text/javascript")
+    # app.js and every module it imports, each asked for again at every load (an upgrade
+    # mixes no new module with an old one)
+    modules, seen = ["app.js"], set()
+    while modules:
+        name = modules.pop()
+        seen.add(name)
+        r = client.get(f"/ui/{name}")
+        assert r.status_code == 200, name
+        assert r.headers["content-type"].startswith("text/javascript"), name
+        assert r.headers["cache-control"] == "no-cache", name
+        assert not OUTSIDE.search(r.text) and not re.search(r"https?://", r.text), name
+        modules += [m for m in re.findall(r'from "\./([\w-]+\.js)"', r.text) if m not in seen]
+    on_disk = {p.name for p in (ROOT / "server/dashboard/ui").glob("*.js")}
+    assert seen == on_disk  # every module is reached, none is left over
     assert client.get("/ui/app.css").headers["content-type"].startswith("text/css")
     assert client.get("/ui/nothing.js").status_code == 404
     assert client.get("/ui/index.html").status_code == 404  # the page only at /, with its policy

@@ -18,7 +18,7 @@ export async function route() {
   $("#page").replaceChildren(main);
   const pages = { runs: id ? runPage : runsPage, rules: rulesPage, campaigns: id ? campaignPage : campaignsPage };
   try {
-    await (pages[page] || runsPage)(main, scope, id && decodeURIComponent(id));
+    await (Object.hasOwn(pages, page) ? pages[page] : runsPage)(main, scope, id && decodeURIComponent(id)); // #/toString too
   } catch (e) {
     if (scope.alive) main.append(errorBox(e));
   }
