@@ -134,9 +134,9 @@ class Followers:
     @staticmethod
     def _since(active: _Active, seq: int) -> tuple[list[SentEvent], bool]:
         with active.lock:
-            return active.texts[seq:], active.done
+            return active.texts[seq:], active.recorded
 
     @staticmethod
     def _pending(active: _Active, seq: int) -> bool:
         with active.lock:
-            return len(active.events) > seq or active.done
+            return len(active.events) > seq or active.recorded

@@ -65,6 +65,9 @@ class _Active:
     live_picture: bytes | None = None  # the latest while someone watches
     watched_until: float = 0.0  # when the worker stops taking live pictures
     done: bool = False
+    # its end is recorded (in the store, or kept here): its followers may stop, and GET
+    # /runs/{id} says how it ended
+    recorded: bool = False
     subscribers: int = 0  # touched only on the event loop
     waiters: set[asyncio.Future[None]] = field(default_factory=set)  # ditto
 
@@ -299,23 +302,27 @@ class RunManager(Followers):
             active.done = True
             active.status = status
             events = list(active.events)
-        silent = self.kb.verdict(status, world).silent_failure  # judged once, as it ends
         try:
-            self.store.finish_run(rid, status, reason, models, world, silent, costs)
-            self.store.rule_outcomes(rid, *rule_outcome(events, costs))
-        except StorageError as e:
-            log.error("run %s ended %s but the store cannot record it: %s", rid, status, e)
-            self._unsaved[rid] = {
-                "status": status,
-                "reason": f"{reason} (not stored: {e})" if reason else f"not stored: {e}",
-                "final_models": models,
-                "final_world": world,
-                "silent_failure": silent,
-                "finished": time.time(),
-            }
-        self._wake(active)
-        with self._lock:
-            del self._active[rid]
+            silent = self.kb.verdict(status, world).silent_failure  # judged once, as it ends
+            try:
+                self.store.finish_run(rid, status, reason, models, world, silent, costs)
+                self.store.rule_outcomes(rid, *rule_outcome(events, costs))
+            except StorageError as e:
+                log.error("run %s ended %s but the store cannot record it: %s", rid, status, e)
+                self._unsaved[rid] = {
+                    "status": status,
+                    "reason": f"{reason} (not stored: {e})" if reason else f"not stored: {e}",
+                    "final_models": models,
+                    "final_world": world,
+                    "silent_failure": silent,
+                    "finished": time.time(),
+                }
+        finally:  # its followers stop once GET /runs/{id} says how it ended, never before
+            with active.lock:
+                active.recorded = True
+            self._wake(active)
+            with self._lock:
+                del self._active[rid]
 
     # -- reading runs ---------------------------------------------------
 

@@ -169,6 +169,29 @@ def test_run_from_source_without_monitor(client: TestClient) -> None:
     assert run["final_world"]["on_fixture"] == []  # type: ignore[index]
 
 
+def test_a_run_s_stream_ends_only_once_the_run_says_how_it_ended(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A follower told the run ended reads its end at once: the judge, however slow (here
+    half a second, while the follower looks every tenth of one), has recorded it before
+    the stream stops (it stopped as the end began to be recorded, and a GET said
+    ``running``: the attackers' corpus caught it under load)."""
+    with TestClient(create_app(settings_for(tmp_path, keepalive_seconds=0.1))) as client:
+        runs = client.app.state.runs  # type: ignore[attr-defined]
+        judge = runs.kb.verdict
+
+        def slow_judge(*args: object) -> object:
+            time.sleep(0.5)
+            return judge(*args)
+
+        monkeypatch.setattr(runs.kb, "verdict", slow_judge)
+        pid = client.post("/programs", json={"name": "p", "source": EXAMPLE.read_text()}).json()
+        run_id = client.post("/runs", json={"program_id": pid["id"]}).json()["id"]
+        assert follow(client, run_id)[-1]["type"] == "completed"
+        run = client.get(f"/runs/{run_id}").json()
+        assert run["status"] == "completed" and run["finished"] is not None
+
+
 def test_uncovered_fault_ends_halted_with_the_reason(client: TestClient, program_id: str) -> None:
     r = client.post("/runs", json={"program_id": program_id, "faults": ["gripper_jam@8"]})
     run = finished(client, r.json()["id"])
