@@ -13,7 +13,8 @@
 :- use_module(library(apply), [maplist/2, maplist/3, exclude/3, include/3, foldl/4]).
 :- use_module(library(pairs), [pairs_values/2]).
 :- use_module(library(error), [must_be/2]).
-:- use_module(world, [declare_world/2, forget_world/1, with_model/3, position/2, part_name/3]).
+:- use_module(world, [declare_world/2, forget_world/1, with_model/3, position/2, part_name/3,
+                       slot_position/3]).
 :- use_module(models, [model/3, apply_postcondition/5, fact_text/2, effect_fact/3]).
 :- use_module(rulebase, [recovery_rule_for/5]).
 :- use_module(language, [program_terms/4, check_program/3, instruction_text/2]).
@@ -351,14 +352,14 @@ places(DeclDicts, Places) :-
 
 place(Run, _, Line, frame(Name, _), _{kind: frame, name: Name, line: Line, at: [X, Y, Z]}) :-
     with_model(Run, [], position(Name, xyz(X, Y, Z))).
-place(_, Decls, Line, feeder(Name, Part, xyz(X0, Y0, Z0), xyz(DX, DY, DZ), Count),
+place(_, Decls, Line, Feeder,
       _{kind: feeder_slot, name: Name, slot: K, size: Size, part: PartName, line: Line,
         at: [X, Y, Z]}) :-
+    Feeder = feeder(Name, Part, _, _, _),
     (   memberchk(_-part(Part, Size), Decls) -> true ; Size = 0 ),
     % the parts of Part in the feeders declared before this one come first
     aggregate_all(sum(C), ( member(L-feeder(_, Part, _, _, C), Decls), L < Line ), Before),
-    between(1, Count, K),
+    slot_position(Feeder, K, xyz(X, Y, Z)),
     N is Before + K,
-    part_name(Part, N, PartName),
-    X is X0 + (K - 1) * DX, Y is Y0 + (K - 1) * DY, Z is Z0 + (K - 1) * DZ.
+    part_name(Part, N, PartName).
 place(_, _, Line, fixture(Name, xyz(X, Y, Z)), _{kind: fixture, name: Name, line: Line, at: [X, Y, Z]}).

@@ -51,10 +51,11 @@ test(parts_are_named_across_the_feeders) :-
     places(D, Places),
     findall(F-K-P, member(_{kind: feeder_slot, name: F, slot: K, part: P, size: _, line: _, at: _}, Places), Slots),
     Slots == [f1-1-cube1, f1-2-cube2, f2-1-cube3, f2-2-cube4],
-    check([_{kind: frame, name: cube4, line: 4, at: [0.3, 0, 0.4]}, _{kind: part, name: cube7, line: 5, size: 0.04}|D],
+    check([_{kind: frame, name: cube4, line: 4, at: [0.3, 0, 0.4]}, _{kind: part, name: cube7, line: 5, size: 0.04},
+           _{kind: frame, name: cube01, line: 6, at: [0.3, 0, 0.4]}, _{kind: frame, name: cube5, line: 7, at: [0.3, 0, 0.4]}|D],
           [], R),
     findall(L-N, member(_{line: L, name: N, message: _}, R.errors), Clashes),
-    Clashes == [4-cube4, 5-cube7].
+    Clashes == [4-cube4, 5-cube7].   % cube01 is no part's name, nor cube5 (four parts)
 % Each works in a world of its own, forgotten when it is done (or fails).
 test(scratch_worlds_are_forgotten) :-
     init_kb, decls(D), instrs(I),

@@ -36,7 +36,7 @@ hand can open to.
 
 %!  declaration_word(?Word) is nondet.
 %
-%   Word starts a declaration of a program (bridge/language.py reads them
+%   Word starts a declaration of a program (bridge/knowledge/language.py reads them
 %   so): no instruction starts with it.
 declaration_word('FRAME').
 declaration_word('PART').

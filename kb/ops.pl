@@ -5,8 +5,7 @@
             op(990, fx,  if),          % if Data then Conclusion  /  if C then A else B
             op(980, xfx, then),
             op(970, xfx, else),
-            op(900, fy,  not),         % not FingerTouchSensorTriggered
-            kb_operators/1             % -Ops:list
+            op(900, fy,  not)          % not FingerTouchSensorTriggered
           ]).
 
 /** <module> The operators of Reprise's rule language
@@ -26,14 +25,6 @@ Prolog terms:
 
 All priorities are below 999, so a whole rule fits as one argument of
 recovery_rule/2 or sensor_rule/2. Rule text from users is read with these
-operators and no others (see kb_rulebase).
+operators and no others (see kb_rulebase): read and written with
+`module(kb_ops)`.
 */
-
-%!  kb_operators(-Ops:list) is det.
-%
-%   The operators above as op/3 terms, for read_term/3's `module` option
-%   and for printing terms back as they were written.
-kb_operators([ op(990, fx,  to_obtain), op(980, xfx, when), op(970, xfx, do),
-               op(990, fx,  if), op(980, xfx, then), op(970, xfx, else),
-               op(900, fy, not)
-             ]).

@@ -31,7 +31,7 @@ The session then goes:
     plan(Run, R)                         % R.found: a plan, its rule and proof
     expect(Run, plan, 1, R), ...         % its steps carried out and monitored
     revise(Run, K)                       % a step that corrects the models
-    verify(Run, retry, R)                % after the plan was carried out
+    verify(Run, R)                       % after the plan was carried out
     plan_failed(Run)                     % when it did not work: the next plan
 
 The planning itself is kb_recovery's; this module keeps what a session
@@ -156,7 +156,7 @@ among(Goals, G) :-
 %   Carries out plan step Index, `revise(Fact)`: Fact replaces what
 %   ExpectedModel and CurrentModel had about its attribute; or
 %   `forget(Fact)`: both models drop Fact. What the program expected where
-%   it resumes (run_suspended/5) is corrected the same way. Whether that
+%   it resumes (run_suspended/6) is corrected the same way. Whether that
 %   settles a goal, verify/2 says, once the sensors have been read again.
 revise(Run, K) :-
     step(Run, plan, K, Step),

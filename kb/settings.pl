@@ -3,6 +3,11 @@
           ]).
 :- use_module(library(settings), [setting/4, setting/2]).
 
+% Settings are fixed once loaded (nothing sets them): each is looked up
+% in library(settings) once, and kept here (that lookup costs as much as a
+% sensor rule, and the monitor reads a dozen settings at every look).
+:- dynamic setting_value/2.
+
 /** <module> Named tolerances and limits of the knowledge base
 
 Every number the reasoning depends on is declared here once, with why it
@@ -160,7 +165,3 @@ kb_setting(Name, Value) :-
         Value = V
     ).
 
-% Settings are fixed once loaded (nothing sets them): each is looked up
-% in library(settings) once, and kept here (that lookup costs as much as a
-% sensor rule, and the monitor reads a dozen settings at every look).
-:- dynamic setting_value/2.

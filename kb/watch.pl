@@ -31,7 +31,7 @@ its outcome now. While each guard keeps its outcome and the readings
 that are not numbers (which fingers touch, which parts the camera sees)
 stay as they were, the rules take the same path through their
 conditions and knowledge, and so conclude the same facts: the monitor
-tests the guards at every step (bridge.watch), and asks Prolog again
+tests the guards at every step (bridge/runtime/watch.py), and asks Prolog again
 (reprise:look/3) only when one flips.
 
 guards/6 applies the rules as kb_sensing:interpret/5 does (in the same
@@ -62,7 +62,7 @@ knowledge_depth(16).
 
 %   exact_integers(-N): integers up to N in magnitude are floats exactly
 %   (2^53, IEEE double precision): a number beside a sensor's is compared
-%   and computed with as a float, in Prolog as in bridge.watch.
+%   and computed with as a float, in Prolog as in bridge/runtime/watch.py.
 exact_integers(9007199254740992).
 
 % (Both are put in where they are used as the clauses are compiled: the
@@ -292,7 +292,7 @@ arith(E, V) :-                  % any other evaluable, of no sensor number (pi, 
 arith(E, _) :-
     throw(not_compilable(E)).
 
-% The operations bridge.watch evaluates the same way.
+% The operations bridge/runtime/watch.py evaluates the same way.
 operation(+, 2). operation(-, 2). operation(*, 2). operation(/, 2).
 operation(**, 2). operation(min, 2). operation(max, 2).
 operation(-, 1). operation(abs, 1). operation(sqrt, 1).

@@ -16,7 +16,8 @@
             feeder_slot/1,          % +Place
             feeder_part_size/1,     % -Size
             part_size/2,            % +Part, -Size
-            part_name/3,            % ?Part, ?N, ?Name
+            part_name/3,            % +Part, ?N, ?Name
+            slot_position/3,        % +Feeder, ?K, -Position
             part_expected_at/1,     % +Place
             part_near/2,            % +Place, -Position
             part_seen_at/1,         % +Place
@@ -204,13 +205,22 @@ feeder_slot(Place) :-
 
 feeder_slot(Place, Part) :-
     current_run(Run),
-    world_declaration(Run, feeder(_, Part, xyz(X0, Y0, Z0), xyz(DX, DY, DZ), Count)),
+    world_declaration(Run, Feeder),
+    Feeder = feeder(_, Part, _, _, _),
     kb_setting(feeder_slot_tolerance, Tol),
     position(Place, P),
-    between(0, Count, I), I < Count,
-    X is X0 + I*DX, Y is Y0 + I*DY, Z is Z0 + I*DZ,
-    dist(P, xyz(X, Y, Z), D),
+    slot_position(Feeder, _, Slot),
+    dist(P, Slot, D),
     D =< Tol, !.
+
+%!  slot_position(+Feeder, ?K, -Position) is nondet.
+%
+%   Position is where slot K (from 1) of the FEEDER declaration Feeder is:
+%   its first slot's position, moved K - 1 pitches. The one place slots are
+%   placed (feeder_slot/2 here, places/2 for the cell and the simulator).
+slot_position(feeder(_, _, xyz(X0, Y0, Z0), xyz(DX, DY, DZ), Count), K, xyz(X, Y, Z)) :-
+    between(1, Count, K),
+    X is X0 + (K - 1) * DX, Y is Y0 + (K - 1) * DY, Z is Z0 + (K - 1) * DZ.
 
 %!  feeder_part_size(-Size) is semidet.
 %
@@ -237,16 +247,16 @@ part_size(Part, Size) :-
 %   N (cube1, cube2, ...). The one place that names parts: the simulator
 %   builds them so (places/2 says each feeder slot's), the camera's
 %   readings name them so. With Name given: whether it is Part followed by
-%   digits, and the number they spell.
+%   the digits of a whole number from 1 (no leading zero), and that number.
 part_name(Part, N, Name) :-
     (   var(Name)
     ->  format(atom(Name), "~w~d", [Part, N])
     ;   atom(Name),
         atom_concat(Part, Digits, Name),
-        atom_codes(Digits, Codes),
-        Codes \== [],
-        forall(member(C, Codes), code_type(C, digit)),
-        number_codes(N, Codes)
+        atom_codes(Digits, [D|Ds]),
+        D \== 0'0,                              % cube1, never cube01
+        forall(member(C, [D|Ds]), code_type(C, digit)),
+        number_codes(N, [D|Ds])
     ).
 
 %!  part_expected_at(+Place) is semidet.

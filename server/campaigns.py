@@ -3,7 +3,7 @@
 A campaign's runs go to the same executor as users' runs, a few at a time
 (``max_concurrent_runs``), so a run posted meanwhile waits for one trial,
 not for the campaign. Each trial's outcome is stored as it ends; the report
-(``bridge/report.py``) is stored when the campaign ends. A campaign the
+(``bridge/campaigns/report.py``) is stored when the campaign ends. A campaign the
 server was in the middle of when it stopped is ``interrupted`` when it
 starts again, its report made from the trials it had done.
 """

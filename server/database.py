@@ -66,6 +66,8 @@ ADDED_COLUMNS = (
     ("runs", "source_hash", "TEXT"),
     ("rules", "text_hash", "TEXT"),  # its text in sources: one added and removed again is kept once
     ("programs", "kinds", "TEXT"),  # what each instruction does (move, hand, compound)
+    ("programs", "lines", "TEXT"),  # the line of each instruction in the text
+    ("programs", "slots", "INTEGER"),  # how many feeder slots the declarations make
 )
 
 

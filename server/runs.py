@@ -1,7 +1,7 @@
 """Runs in the background: programs run by worker processes, every event recorded.
 
 :class:`RunManager` has programs run by worker processes
-(``bridge/executor.py``: each worker its own SWI-Prolog and PyBullet),
+(``bridge/engines/executor.py``: each worker its own SWI-Prolog and PyBullet),
 records every event as it arrives, keeps each live run's latest models,
 and lets request handlers follow a run live (its :class:`Followers` part,
 ``server/followers.py``). The service's own knowledge base only checks
@@ -27,6 +27,7 @@ from reprise.bridge.errors import (
     BusyError,
     ConflictError,
     NotFoundError,
+    RepriseError,
     StorageError,
 )
 from reprise.bridge.knowledge import cell_check
@@ -41,7 +42,6 @@ from reprise.server.rulebook import RuleBook
 from reprise.server.settings import Settings
 from reprise.server.store import Store
 
-FINISHED = ("completed", "halted", "failed", "interrupted")
 REMEMBERED_MODELS = 64  # ended runs whose models are kept in memory, the latest read
 WATCH_SECONDS = 2.0  # a look at a live run's scene keeps live pictures coming this long
 
@@ -119,9 +119,10 @@ class RunManager(Followers):
         )
 
     def parse(self, source: str, check_cell: bool = True) -> Program:
-        """A program checked (bridge.language.parse_program), and against the cell
-        (bridge.cell_check) unless ``check_cell`` is False (it ran: it is read again), a few
-        at a time: each takes a core for as long as its text and the knowledge make it take.
+        """A program checked (bridge.knowledge.language.parse_program), and against the
+        cell (bridge.knowledge.cell_check) unless ``check_cell`` is False (it ran: it is read
+        again), a few at a time: each takes a core for as long as its text and the knowledge
+        make it take.
 
         Raises:
             ProgramError; BusyError when as many are being checked and waiting already.
@@ -303,7 +304,12 @@ class RunManager(Followers):
             active.status = status
             events = list(active.events)
         try:
-            silent = self.kb.verdict(status, world).silent_failure  # judged once, as it ends
+            try:
+                silent = self.kb.verdict(status, world).silent_failure  # judged once, as it ends
+            except RepriseError as e:  # the judge could not: the run says so, unjudged
+                log.error("run %s ended %s but could not be judged: %s", rid, status, e)
+                silent = None
+                reason = f"{reason}; not judged: {e}" if reason else f"not judged: {e}"
             try:
                 self.store.finish_run(rid, status, reason, models, world, silent, costs)
                 self.store.rule_outcomes(rid, *rule_outcome(events, costs))

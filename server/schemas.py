@@ -26,7 +26,7 @@ EXAMPLE_SOURCE = (
 
 def unicode_text(value: str) -> str:
     """Text that can be written everywhere: no lone surrogate (which JSON can carry, as
-    \\ud800), no NUL (bridge.text)."""
+    \\ud800), no NUL (bridge.knowledge.text)."""
     return representable(value, "not text")
 
 

@@ -1,6 +1,6 @@
 """A campaign's report: figures from its trials, ``report.json``, ``report.md`` and plots.
 
-:func:`build` turns the trials' entries (``bridge.campaign.summary``) into the
+:func:`build` turns the trials' entries (``bridge.campaigns.trials.summary``) into the
 report; :func:`write` puts it in a directory; :func:`plot` draws one of
 :data:`PLOTS` as PNG bytes (matplotlib, no display needed).
 """
@@ -148,7 +148,7 @@ def _safe_stops(entries: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
 def measured_coverage(
     static: list[dict[str, Any]], entries: list[dict[str, Any]]
 ) -> list[dict[str, Any]]:
-    """The static coverage (``bridge.draws.coverage``), each fault of each instruction
+    """The static coverage (``bridge.campaigns.draws.coverage``), each fault of each instruction
     with what the trials that struck there did: ``measured`` (trials, outcomes, the
     rules that recovered) and ``verdict``: ``holds`` (every trial placed its parts,
     and in some the fault was noticed), ``fails`` (some trial halted, failed or was

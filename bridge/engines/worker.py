@@ -34,6 +34,7 @@ from reprise.bridge.engines.messages import (
 )
 from reprise.bridge.errors import RepriseError
 from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.runtime.events import EventType
 from reprise.sim import camera
 from reprise.sim.world import TIME_STEP, World
 
@@ -48,7 +49,7 @@ BEAT_SECONDS = 1.0  # a busy worker says it is alive at least this often
 MODELS_EVERY_SECONDS = 0.05
 # The scene's key moments: the start (a run's first event), and these events. A live run
 # (one the service shows) sends a picture of each, with its models and how they differ.
-KEY_MOMENTS = (
+KEY_MOMENTS: tuple[EventType, ...] = (
     "fault_injected",
     "precondition_failed",
     "error_detected",

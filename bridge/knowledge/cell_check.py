@@ -1,6 +1,6 @@
 """Whether a program fits the cell it is to run in, checked before it runs.
 
-The parser (``bridge.language``) checks a program's words and meaning;
+The parser (``bridge.knowledge.language``) checks a program's words and meaning;
 this checks its places against the cell (``sim.cell``: reachable by the
 arm's inverse kinematics, on the table, clear of the robot, parts apart)
 and, followed step by step by the knowledge base from the cell at rest as

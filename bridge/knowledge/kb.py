@@ -158,8 +158,8 @@ class Verification(TypedDict):
 
 
 class Meant(TypedDict):
-    """meant/3 (kb/verdict.pl): the fixtures the program fills, and whether its hand
-    ends holding a part."""
+    """meant/2 (kb/analysis.pl, by the judge's meant/3 of kb/verdict.pl): the fixtures
+    the program fills, and whether its hand ends holding a part."""
 
     fixtures: list[str]
     held: bool
@@ -364,7 +364,7 @@ class KnowledgeBase:
         """The per-step test: :data:`LOOK_SAME` while the watched facts are as the
         step must keep them, :data:`LOOK_CHANGED` when they are not (:meth:`observe`
         says how), :data:`WATCH_STALE` when the rules changed since the watch was made;
-        with LOOK_SAME, the guards that say when that may change (bridge.watch), or None.
+        with LOOK_SAME, the guards that say when that may change (bridge.runtime.watch), or None.
         """
         r = self._call("look(Run, S, R)", budget="look", Run=run, S=readings)["R"]
         guards = r["guards"]
@@ -425,7 +425,7 @@ class KnowledgeBase:
     ) -> list[dict[str, Any]]:
         """What the program does to the parts, step by step, when every instruction does
         what it should, from the InitialModel ``readings`` give (the cell at rest as
-        declared): see walk/4 in kb/reprise.pl."""
+        declared): see walk/4 in kb/analysis.pl."""
         steps: list[dict[str, Any]] = self._call(
             "walk(D, I, S, R)", budget=f"check({len(instrs)})", D=decls, I=instrs, S=readings
         )["R"]
@@ -439,7 +439,7 @@ class KnowledgeBase:
     ) -> list[dict[str, Any]]:
         """Each instruction's facts and the faults that can strike it (``strikes``, one
         list per instruction), with the recovery rules that could obtain each again:
-        see coverage/4 in kb/reprise.pl."""
+        see coverage/4 in kb/analysis.pl."""
         report: list[dict[str, Any]] = self._call(
             "coverage(D, I, S, R)", D=decls, I=instrs, S=strikes
         )["R"]

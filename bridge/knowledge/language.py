@@ -29,7 +29,7 @@ own (FRAME, PART, FEEDER, FIXTURE, LABEL, AT, SIZE, OF, PITCH, COUNT): an
 instruction's keyword is told apart by where it stands. Parsing
 checks the words; the knowledge base then checks the meaning (every
 instruction has semantics, every frame is declared). Whether the places
-fit the cell is checked apart (``bridge.cell_check``: this module imports
+fit the cell is checked apart (``bridge.knowledge.cell_check``: this module imports
 no physics). Every kind of problem is reported with line and column in
 one :class:`ProgramError`.
 """
@@ -221,7 +221,7 @@ _DECLARATION_KEYWORDS = frozenset(DECLARATION_WORDS) | {"AT", "SIZE", "OF", "PIT
 
 
 def parse_program(source: str, kb: KnowledgeBase) -> Program:
-    """Parse a program and check its meaning (not the cell: ``bridge.cell_check``).
+    """Parse a program and check its meaning (not the cell: ``bridge.knowledge.cell_check``).
 
     Args:
         source: The program text.

@@ -42,9 +42,7 @@ async def post_program(request: Request, runs: Runs, config: Config) -> dict[str
 def store_program(body: schemas.ProgramIn, runs: RunManager, config: Settings) -> dict[str, object]:
     check_length(body.source, config.max_program_chars)
     program = runs.parse(body.source)
-    pid = runs.store.add_program(
-        new_id("prog"), body.name, body.source, list(program.texts), list(program.kinds)
-    )
+    pid = runs.store.add_program(new_id("prog"), body.name, body.source, program)
     stored = runs.store.program(pid)
     assert stored is not None
     return described(stored)
@@ -69,13 +67,17 @@ def get_program(program_id: str, runs: Runs) -> dict[str, object]:
 
 def described(program: dict[str, Any]) -> dict[str, Any]:
     """A stored program as ProgramOut says it: with the line of each instruction, its
-    feeder slots, and the range of each fault key in it (what a form of faults needs)."""
-    shape = outline(str(program["source"]))
+    feeder slots (kept as it was posted; read again, by the parser, for a program stored
+    before they were kept), and the range of each fault key in it (what a form of faults
+    needs)."""
+    if program.get("lines") is None:
+        shape = outline(str(program["source"]))
+        program = program | {"lines": list(shape.lines), "slots": shape.slots}
+    slots = int(program["slots"])
     ranges = {
-        t.name: {key: k.range(shape.slots) for key, k in t.keys.items()}
-        for t in FAULT_TYPES.values()
+        t.name: {key: k.range(slots) for key, k in t.keys.items()} for t in FAULT_TYPES.values()
     }
-    return program | {"lines": list(shape.lines), "slots": shape.slots, "fault_ranges": ranges}
+    return program | {"fault_ranges": ranges}
 
 
 @router.get(

@@ -326,3 +326,32 @@ def test_listings_come_a_page_at_a_time(tmp_path: Path) -> None:
         trace = c.get(f"/runs/{runs[0]}/trace").json()["events"]
         page = c.get(f"/runs/{runs[0]}/trace?after=2&limit=3").json()["events"]
         assert page == trace[2:5]
+
+
+def test_a_program_stored_before_its_lines_were_kept_is_described_from_its_text(
+    tmp_path: Path,
+) -> None:
+    """A database from before programs kept their kinds, lines and slots: its programs
+    are listed and shown with lines and slots the parser reads from their text (the same
+    as a program posted now has)."""
+    db = sqlite3.connect(tmp_path / "reprise.sqlite3")
+    db.execute(
+        "CREATE TABLE programs (id TEXT PRIMARY KEY, name TEXT NOT NULL, source TEXT NOT NULL,"
+        " instructions TEXT NOT NULL, created REAL NOT NULL)"
+    )
+    db.execute(
+        "INSERT INTO programs VALUES ('prog-old', 'old', ?, '[]', 1.0)", (EXAMPLE.read_text(),)
+    )
+    db.commit()
+    db.close()
+    with TestClient(create_app(settings_for(tmp_path))) as c:
+        new = c.post("/programs", json={"name": "new", "source": EXAMPLE.read_text()}).json()
+        listed = {p["id"]: p for p in c.get("/programs").json()}
+        old = c.get("/programs/prog-old").json()
+    assert old["kinds"] is None  # not kept then: the page offers every instruction
+    for said in (old, listed["prog-old"]):
+        assert (said["lines"], said["slots"]) == (new["lines"], new["slots"]) == (
+            listed[new["id"]]["lines"],
+            3,
+        )
+        assert said["fault_ranges"]["missing_part"]["slot"] == [1, 3]
