@@ -350,8 +350,12 @@ def test_a_program_stored_before_its_lines_were_kept_is_described_from_its_text(
         old = c.get("/programs/prog-old").json()
     assert old["kinds"] is None  # not kept then: the page offers every instruction
     for said in (old, listed["prog-old"]):
-        assert (said["lines"], said["slots"]) == (new["lines"], new["slots"]) == (
-            listed[new["id"]]["lines"],
-            3,
+        assert (
+            (said["lines"], said["slots"])
+            == (new["lines"], new["slots"])
+            == (
+                listed[new["id"]]["lines"],
+                3,
+            )
         )
         assert said["fault_ranges"]["missing_part"]["slot"] == [1, 3]
