@@ -1,6 +1,7 @@
 :- module(kb_compound,
           [ expand/3,               % +Run, +Index, -Texts:list
             primitive_parts/4,      % +Run, +Model:list, +Actions:list, -Parts:list
+            compound_step/4,        % +Run, +Model:list, +Action, -Sub:list
             instruction_kind/2,     % +Instruction, -Kind
             in_rule_of/2            % +Instruction, :Goal
           ]).
@@ -70,15 +71,25 @@ primitive_parts(Run, M, Actions, Parts) :-
 primitive_parts_([], _, _, [], _, _).
 primitive_parts_([A|As], Run, M, Parts, Depth, Max) :-
     Depth < Max,
-    (   with_model(Run, M, kb_rules:compound_action(A, Sub))
-    ->  in_rule_of(A, steps_shape(A, Sub)),
-        D1 is Depth + 1,
+    (   compound_step(Run, M, A, Sub)
+    ->  D1 is Depth + 1,
         primitive_parts_(Sub, Run, M, P1, D1, Max)
     ;   in_rule_of(A, normal_instruction(Run, A, N)),
         P1 = [N]
     ),
     primitive_parts_(As, Run, M, P2, Depth, Max),
     append(P1, P2, Parts).
+
+%!  compound_step(+Run, +Model:list, +Action, -Sub:list) is semidet.
+%
+%   Action is made of others in Model: Sub, the actions its knowledge
+%   (compound_action/2) gives, checked to be a list of steps (an error of a
+%   wrong shape names the text that defines it). The one reading of a
+%   compound action, in a program (primitive_parts/4) and in a recovery plan
+%   (kb_recovery), each with its own bound of how deep they nest.
+compound_step(Run, M, A, Sub) :-
+    with_model(Run, M, kb_rules:compound_action(A, Sub)), !,
+    in_rule_of(A, steps_shape(A, Sub)).
 
 %!  instruction_kind(+Instruction, -Kind) is det.
 %

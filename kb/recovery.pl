@@ -19,6 +19,7 @@
 :- use_module(vocabulary, [enter_rule/2, leave_rule/1, meter_rules/1,
                             depth_within/2]).
 :- use_module(rules, []).
+:- use_module(compound, [compound_step/4]).
 
 /** <module> The recovery inference: from a discrepancy to a plan and its proof
 
@@ -129,7 +130,7 @@ action(resume(Where), _, M, M, L, L, [], _, Where, [], []) :- !,
 action(stop(Reason), _, M, M, L0, L, [stop(Reason)], R, R, [], []) :- !,
     step_taken(L0, L).
 action(A, search(Run, D, Stack), M0, M, L0, L, Steps, R0, R, C, P) :-
-    with_model(Run, M0, kb_rules:compound_action(A, Sub)), !,
+    compound_step(Run, M0, A, Sub), !,
     D > 0,                                % a compound action inside itself ends here
     D1 is D - 1,
     actions(Sub, search(Run, D1, Stack), M0, M, L0, L, Steps, R0, R, C, P).

@@ -142,6 +142,23 @@ def test_a_rule_that_would_say_against_the_sensors_is_passed_over(
     assert r.status == "completed" and r.final_world["fixtures"] == {"fixture": ["cube2"]}
 
 
+def test_a_compound_action_of_a_wrong_shape_is_named_in_a_plan_as_in_a_program(
+    kb: KnowledgeBase, added: Added
+) -> None:
+    """One reading of a compound action (kb_compound:compound_step/4): one whose steps
+    are not a list is an error naming its text in a recovery plan too (the planner passed
+    over it in silence, and the run went on with another rule)."""
+    origin = added(
+        "compound_action(bad_combo(F), S) :- S = F.\n"
+        "recovery_rule(r_bad, to_obtain [object_held] when [clear_hand] do [bad_combo(pickup)])."
+    )
+    r = Monitor(kb, parse_program(EXAMPLE.read_text(), kb), faults=["slip@6"]).run()
+    assert r.status == "failed"
+    assert "compound action bad_combo(pickup) gave the steps pickup" in (r.reason or "")
+    assert f"in rule {origin} (compound_action bad_combo/1)" in (r.reason or "")
+    assert of_type(r, "recovery_planned") == []
+
+
 def test_a_recovery_after_the_last_part_resumes_once_the_instruction_has_finished(
     kb: KnowledgeBase, added: Added
 ) -> None:
