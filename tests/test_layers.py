@@ -61,6 +61,18 @@ def test_the_core_imports_no_face(folder: str) -> None:
     assert wrong == []
 
 
+def test_the_service_does_not_import_the_command_line() -> None:
+    """The command line starts the service (``reprise serve``); the service never reaches
+    back into the command line."""
+    wrong = [
+        f"{p.relative_to(ROOT)}:{line}: {name}"
+        for p in _sources("server")
+        for line, name in _imports(p)
+        if name.startswith("reprise.cli")
+    ]
+    assert wrong == []
+
+
 def test_only_reprise_is_installed() -> None:
     setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     assert all(p.startswith("reprise.") for p in setuptools["packages"])
