@@ -38,6 +38,7 @@
             rules/1,                % -Rules:list(dict)
             rules/2,                % +Origin, -Rules:list(dict)
             rule_costs/2,           % +Run, -Costs:list(dict)
+            rules_applied/1,        % -N: sensor rules this thread's interpretations went through
             limited/1,              % :Goal
             limited/4               % +Budget, :Goal, +Account, -Spent
           ]).
@@ -49,6 +50,7 @@
 :- reexport(monitoring, [preconditions/4, expect/4, sense/2, observe/6, watch/2, look/3,
                          differences/2]).
 :- reexport(compound, [expand/3]).
+:- reexport(sensing, [rules_applied/1]).
 :- reexport(session, [plan/2, plan_failed/1, revise/2, verify/2]).
 :- reexport(analysis, [check/3, intended/2, meant/2, walk/4, coverage/4, part_kinds/3,
                        places/2]).

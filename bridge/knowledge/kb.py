@@ -206,7 +206,7 @@ class KnowledgeBase:
             f"catch((reprise:limited({budget}, reprise:{goal}, {account}, Spent),"
             " Err = none, Rule = none),"
             " _E, (reprise:error_info(_E, Err, Rule), Spent = 0)), (var(R) -> R = none ; true),"
-            " kb_sensing:rules_applied(Applied),"
+            " reprise:rules_applied(Applied),"
             # a cyclic answer would crash the process as janus converts it (a rule can make
             # one): it is no answer
             " acyclic_term(R)"
