@@ -68,6 +68,7 @@ ADDED_COLUMNS = (
     ("programs", "kinds", "TEXT"),  # what each instruction does (move, hand, compound)
     ("programs", "lines", "TEXT"),  # the line of each instruction in the text
     ("programs", "slots", "INTEGER"),  # how many feeder slots the declarations make
+    ("programs", "positions", "TEXT"),  # where each fault type can strike it
 )
 
 

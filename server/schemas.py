@@ -61,6 +61,10 @@ class ProgramOut(BaseModel):
     )
     lines: list[int] = Field(description="The line of each instruction in the text, in order.")
     slots: int = Field(description="How many feeder slots its FEEDER declarations make.")
+    fault_positions: dict[str, list[str]] = Field(
+        description="For each fault type, every INDEX a spec may name in this program: `K` "
+        "(instruction K) or `K.P` (part P of an instruction made of others)."
+    )
     fault_ranges: dict[str, dict[str, tuple[float, float]]] = Field(
         description="For each fault type (GET /faults), the values each of its keys takes in "
         "this program, [low, high] (a slot: from 1 to its slots)."

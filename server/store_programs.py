@@ -19,17 +19,19 @@ PROGRAM_SOURCE = (
 )
 # What a program is said with (ProgramOut); a listing reads a text only for a program stored
 # before its lines were kept.
-DESCRIBED = "instructions, kinds, lines, slots, created"
+DESCRIBED = "instructions, kinds, lines, slots, positions, created"
 
 
 class ProgramRecords(Database):
     """The ``programs`` table."""
 
-    def add_program(self, pid: str, name: str, source: str, program: Program) -> str:
+    def add_program(
+        self, pid: str, name: str, source: str, program: Program, positions: dict[str, list[str]]
+    ) -> str:
         """Store a program (its instructions as the knowledge base reads them, what each
-        does and its line, its feeder slots), its text kept once however often it is
-        posted; the id of the program: ``pid``, or that of the same program (name and
-        text) stored before."""
+        does and its line, its feeder slots, where each fault type can strike it), its
+        text kept once however often it is posted; the id of the program: ``pid``, or that
+        of the same program (name and text) stored before."""
         digest = _digest(source)
         same = self._exec(
             "SELECT id FROM programs WHERE name = ? AND source_hash = ? LIMIT 1", (name, digest)
@@ -41,7 +43,8 @@ class ProgramRecords(Database):
                 ("INSERT OR IGNORE INTO sources VALUES (?, ?)", (digest, source)),
                 (
                     "INSERT INTO programs (id, name, source, instructions, created,"
-                    " source_hash, kinds, lines, slots) VALUES (?, ?, '', ?, ?, ?, ?, ?, ?)",
+                    " source_hash, kinds, lines, slots, positions)"
+                    " VALUES (?, ?, '', ?, ?, ?, ?, ?, ?, ?)",
                     (
                         pid,
                         name,
@@ -51,6 +54,7 @@ class ProgramRecords(Database):
                         json.dumps(list(program.kinds)),
                         json.dumps([i.line for i in program.instructions]),
                         len(program.layout.slot_sizes),
+                        json.dumps(positions),
                     ),
                 ),
             ]
@@ -80,4 +84,4 @@ def _program(row: sqlite3.Row) -> dict[str, Any]:
     def loaded(column: str) -> Any:
         return json.loads(row[column]) if row[column] is not None else None
 
-    return dict(row) | {c: loaded(c) for c in ("instructions", "kinds", "lines")}
+    return dict(row) | {c: loaded(c) for c in ("instructions", "kinds", "lines", "positions")}

@@ -80,6 +80,30 @@ class FaultType:
     # must be expected as it strikes for it to threaten that ("true": always)
     threatens: tuple[tuple[str, str], ...] = ()
 
+    def positions(
+        self, kinds: Sequence[str], part_kinds: Sequence[Sequence[str]], slots: int
+    ) -> list[str]:
+        """Every INDEX a spec of this type may name in a program (what parse_fault
+        accepts; a test holds the two together): ``K``, instruction K, when it is of the
+        kind the fault needs (any, for a fault that needs none), and ``K.P``, part P of
+        an instruction defined by others, when that part is (as far as the parts are known
+        before a run: ``part_kinds``, [] for an instruction whose parts are not known).
+        None where a key is a feeder slot and the program has no feeder."""
+        if slots == 0 and any(k.high is None for k in self.keys.values()):
+            return []
+        where = []
+        for i, kind in enumerate(kinds, start=1):
+            if self.needs is None or kind == self.needs:
+                where.append(str(i))
+            if kind == "compound":
+                parts = part_kinds[i - 1] if i <= len(part_kinds) else []
+                where += [
+                    f"{i}.{p}"
+                    for p, pk in enumerate(parts, start=1)
+                    if self.needs is None or pk == self.needs
+                ]
+        return where
+
 
 FAULT_TYPES: dict[str, FaultType] = {
     t.name: t

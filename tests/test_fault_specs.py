@@ -139,3 +139,31 @@ def test_compound_instructions_and_no_feeder(spec: str, error: str) -> None:
     with pytest.raises(FaultSpecError) as caught:
         parse_fault(spec, COMPOUND, [])
     assert str(caught.value) == error
+
+
+@pytest.mark.parametrize("name", sorted(FAULT_TYPES))
+@pytest.mark.parametrize(
+    ("kinds", "parts", "slots"),
+    [
+        (KINDS, [[]] * len(KINDS), SLOTS),
+        (COMPOUND, [[], ["hand", "move", "hand", "move"], []], SLOTS),
+        (COMPOUND, [[], ["move", "hand"], []], []),  # no feeder: no slot to take a part from
+    ],
+)
+def test_where_a_fault_can_strike_is_what_a_spec_may_name(
+    name: str, kinds: list[str], parts: list[list[str]], slots: list[float]
+) -> None:
+    """The positions the API offers and a campaign draws from (FaultType.positions) are
+    exactly the instructions and parts parse_fault accepts."""
+    ftype = FAULT_TYPES[name]
+    offered = set(ftype.positions(kinds, parts, len(slots)))
+    every = {str(i) for i in range(1, len(kinds) + 1)} | {
+        f"{i}.{p}" for i, ps in enumerate(parts, start=1) for p in range(1, len(ps) + 1)
+    }
+    for at in sorted(every):
+        try:
+            parse_fault(f"{name}@{at}", kinds, slots, parts)
+            accepted = True
+        except FaultSpecError:
+            accepted = False
+        assert accepted == (at in offered), at

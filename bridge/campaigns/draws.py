@@ -201,20 +201,8 @@ def strikable(
 
 
 def _positions(program: Program, fault_type: str, parts: Sequence[Sequence[str]]) -> list[str]:
-    """Where a fault of this type can strike: ``K``, instruction K, or ``K.P``, part P
-    of instruction K when K is defined by others and its part P is of the kind the
-    fault needs (as far as the parts are known before a run: ``parts``)."""
-    needs = FAULT_TYPES[fault_type].needs
-    slots = len(program.layout.slot_sizes)
-    if any(k.high is None for k in FAULT_TYPES[fault_type].keys.values()) and slots == 0:
-        return []
-    where = []
-    for i, kind in enumerate(program.kinds, start=1):
-        if needs is None or kind == needs:
-            where.append(str(i))
-        elif kind == "compound":
-            where += [f"{i}.{p}" for p, pk in enumerate(parts[i - 1], start=1) if pk == needs]
-    return where
+    """Where a fault of this type can strike in the program (FaultType.positions)."""
+    return FAULT_TYPES[fault_type].positions(program.kinds, parts, len(program.layout.slot_sizes))
 
 
 def coverage(program: Program, kb: KnowledgeBase) -> list[dict[str, Any]]:

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 from typing import Any
 
 import anyio
 from fastapi import APIRouter, Request
 
-from reprise.bridge.errors import NotFoundError, Problem, ProgramError
-from reprise.bridge.knowledge.language import outline
+from reprise.bridge.errors import KnowledgeError, NotFoundError, Problem, ProgramError
+from reprise.bridge.knowledge.language import Program, outline
 from reprise.server import schemas
 from reprise.server.bodies import body_doc, json_or_text
 from reprise.server.campaigns import CampaignManager
@@ -42,7 +43,9 @@ async def post_program(request: Request, runs: Runs, config: Config) -> dict[str
 def store_program(body: schemas.ProgramIn, runs: RunManager, config: Settings) -> dict[str, object]:
     check_length(body.source, config.max_program_chars)
     program = runs.parse(body.source)
-    pid = runs.store.add_program(new_id("prog"), body.name, body.source, program)
+    pid = runs.store.add_program(
+        new_id("prog"), body.name, body.source, program, fault_positions(program, runs)
+    )
     stored = runs.store.program(pid)
     assert stored is not None
     return described(stored)
@@ -65,19 +68,36 @@ def get_program(program_id: str, runs: Runs) -> dict[str, object]:
     return described(program)
 
 
+def fault_positions(program: Program, runs: RunManager) -> dict[str, list[str]]:
+    """Where each fault type can strike the program (FaultType.positions), a part of an
+    instruction made of others included where the knowledge base can tell its kind before
+    a run (a rule that errs on the way: none of its parts)."""
+    parts: list[list[str]] = [[] for _ in program.kinds]
+    if "compound" in program.kinds:
+        with contextlib.suppress(KnowledgeError):
+            parts = runs.kb.part_kinds(program.kb_declarations(), program.kb_instructions())
+    slots = len(program.layout.slot_sizes)
+    return {t.name: t.positions(program.kinds, parts, slots) for t in FAULT_TYPES.values()}
+
+
 def described(program: dict[str, Any]) -> dict[str, Any]:
     """A stored program as ProgramOut says it: with the line of each instruction, its
     feeder slots (kept as it was posted; read again, by the parser, for a program stored
     before they were kept), and the range of each fault key in it (what a form of faults
     needs)."""
-    if program.get("lines") is None:
+    if program.get("lines") is None:  # stored before they were kept: every instruction
         shape = outline(str(program["source"]))
-        program = program | {"lines": list(shape.lines), "slots": shape.slots}
+        everywhere = [str(k) for k in range(1, len(shape.lines) + 1)]
+        program = program | {
+            "lines": list(shape.lines),
+            "slots": shape.slots,
+            "positions": {t: everywhere for t in FAULT_TYPES},
+        }
     slots = int(program["slots"])
     ranges = {
         t.name: {key: k.range(slots) for key, k in t.keys.items()} for t in FAULT_TYPES.values()
     }
-    return program | {"fault_ranges": ranges}
+    return program | {"fault_ranges": ranges, "fault_positions": program["positions"]}
 
 
 @router.get(

@@ -57,6 +57,9 @@ def test_a_program_says_what_a_form_of_faults_needs(client: TestClient) -> None:
         assert body["slots"] == 3
         assert body["fault_ranges"]["missing_part"]["slot"] == [1, 3]
         assert body["fault_ranges"]["slip"]["force"] == [0, 20]  # the hand's force
+        moves = [str(i + 1) for i, k in enumerate(body["kinds"]) if k == "move"]
+        assert body["fault_positions"]["slip"] == moves  # during a move, and only then
+        assert body["fault_positions"]["missing_part"] == [str(i) for i in range(1, 11)]
 
 
 def test_bad_program_is_422_with_line_and_column(client: TestClient) -> None:

@@ -402,9 +402,12 @@ def test_a_fault_can_be_aimed_at_a_part_of_an_instruction_made_of_others(
         page.uncheck("#run-paced")
         page.click("#add-fault")
         page.select_option(".fault-type", "arm_offset")
-        expect(page.locator(".fault-part")).to_be_hidden()
-        page.select_option(".fault-at", "2")  # PICK UP AT pickup
-        page.fill(".fault-part", "2")  # its move down onto the part
+        # where the service says it can strike: instruction 2 (PICK UP AT pickup) only by
+        # its parts that move the arm, its move down onto the part among them
+        options = page.locator(".fault-at option").all_inner_texts()
+        assert "2.2: part 2 of PICK UP AT pickup" in options
+        assert not any(o.startswith("2: ") for o in options)
+        page.select_option(".fault-at", "2.2")
         page.fill(".fault-keys input[name=dx]", "0.008")
         page.click("#start")
         page.wait_for_url(re.compile(r"#/runs/run-"))

@@ -50,13 +50,16 @@ async function startRunForm() {
   const paced = h("input", { id: "run-paced", type: "checkbox", checked: true });
   const chosen = () => progs.find((p) => p.id === program.value);
 
+  /** Where a fault of this type can strike the chosen program, as the service says:
+   *  `K`, instruction K, or `K.P`, part P of one made of others. */
   function instructionOptions(type) {
     const p = chosen();
     const opts = [h("option", { value: "" }, type.default_index ? `default (${type.default_index})` : "choose…")];
-    (p ? p.instructions : []).forEach((text, i) => {
-      const kind = p.kinds ? p.kinds[i] : "compound"; // the service says; a program stored before it did: any
-      if (!type.needs || type.needs === kind || kind === "compound") opts.push(h("option", { value: i + 1, dataset: { kind } }, `${i + 1}: ${text}`));
-    });
+    for (const at of p ? p.fault_positions[type.type] : []) {
+      const [k, part] = at.split(".");
+      const text = p.instructions[Number(k) - 1];
+      opts.push(h("option", { value: at }, part ? `${at}: part ${part} of ${text}` : `${at}: ${text}`));
+    }
     return opts;
   }
 
@@ -70,15 +73,12 @@ async function startRunForm() {
   function addFault() {
     const typeSel = h("select", { class: "fault-type" }, types.map((t) => h("option", { value: t.type }, t.type)));
     const where = h("select", { class: "fault-at" });
-    const part = h("input", { class: "fault-part", type: "number", min: 1, step: 1, placeholder: "part", title: "the part of the instruction (it is made of others): @K.P", style: "width:4.5rem", hidden: true });
-    where.addEventListener("change", () => { part.hidden = where.selectedOptions[0]?.dataset.kind !== "compound"; });
     const keys = h("span", { class: "fault-keys" });
-    const row = h("div", { class: "row fault" }, typeSel, "during", where, part, keys,
+    const row = h("div", { class: "row fault" }, typeSel, "during", where, keys,
       h("button", { type: "button", class: "plain", onclick: () => row.remove() }, "remove"));
     const fill = () => {
       const t = byType[typeSel.value];
       where.replaceChildren(...instructionOptions(t));
-      part.hidden = true;
       keys.replaceChildren(...Object.entries(t.keys).map(([k, spec]) => {
         const [low, high] = range(t.type, k);
         return h("label", { title: `${low} … ${high} ${spec.unit}` }, `${k} `,
@@ -97,8 +97,6 @@ async function startRunForm() {
       const t = byType[$(".fault-type", row).value];
       const at = $(".fault-at", row).value;
       if (!at && !t.default_index) throw new Error(`fault ${n + 1} (${t.type}): choose the instruction it happens during`);
-      const part = $(".fault-part", row);
-      const where = at && !part.hidden && part.value !== "" ? `${at}.${part.value}` : at;
       const keys = [...row.querySelectorAll(".fault-keys input")].filter((i) => i.value !== "").map((i) => {
         const spec = t.keys[i.name];
         const [low, high] = range(t.type, i.name);
@@ -107,7 +105,7 @@ async function startRunForm() {
           throw new Error(`fault ${n + 1} (${t.type}): ${i.name} must be ${spec.whole ? "a whole number " : ""}from ${low} to ${high} ${spec.unit}`);
         return `${i.name}=${i.value}`;
       });
-      return `${t.type}${where ? `@${where}` : ""}${keys.length ? `:${keys.join(",")}` : ""}`;
+      return `${t.type}${at ? `@${at}` : ""}${keys.length ? `:${keys.join(",")}` : ""}`;
     });
   }
 
