@@ -1,2 +1,3 @@
-"""Campaigns: many runs of one program with faults drawn at random, judged by the knowledge
-base (``trials``), and their report (``report``)."""
+"""Campaigns: many runs of one program with faults drawn at random (``draws``), in varied
+cells (``variants``), run and judged by the knowledge base (``trials``), and their report
+(``report``)."""

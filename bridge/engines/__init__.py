@@ -1,2 +1,3 @@
-"""The execution engines: worker processes, local or on Ray (``executor``), what runs in a
-worker (``worker``), and the messages between them (``messages``)."""
+"""The execution engines: the executor (``executor``) starting workers on the local engine
+(``local``) or on Ray (``ray_engine``), what runs in a worker (``worker``), and the messages
+between them (``messages``)."""

@@ -45,7 +45,6 @@ from reprise.bridge.knowledge.kb import (
     KnowledgeBase,
     Meant,
     Observation,
-    Plan,
 )
 from reprise.bridge.knowledge.language import Program
 from reprise.bridge.runtime.budget import OverBudget, RunBudget
@@ -57,6 +56,7 @@ from reprise.bridge.runtime.events import (
     EventType,
     Trace,
 )
+from reprise.bridge.runtime.recovery import Discrepancy, Halt, RecoverySession
 from reprise.bridge.runtime.watch import Guards
 from reprise.sim import faults as sim_faults
 from reprise.sim.sensors import SENSORS, Noise, Sensors
@@ -92,24 +92,6 @@ class RunResult:
             "final_world": self.final_world,
             "costs": self.costs,
         }
-
-
-@dataclass(frozen=True)
-class _Discrepancy:
-    phase: str  # during, after
-    missing: list[str]
-    unexpected: list[str]
-    rules_version: int
-    steps: int  # the physics step it was seen at (before the robot was held)
-
-
-class _Halt(Exception):
-    """The run stops safely: the robot is held still, the reason is reported (and
-    ``details`` go into the ``halted`` event's data)."""
-
-    def __init__(self, reason: str, **details: Any) -> None:
-        super().__init__(reason)
-        self.details = details
 
 
 @dataclass
@@ -158,7 +140,7 @@ def parse_faults(
 
 
 @dataclass
-class Monitor:
+class Monitor(RecoverySession):
     """Runs one program once, monitored.
 
     Args:
@@ -238,7 +220,7 @@ class Monitor:
                 self._run_program()
                 self._report_missed_faults()
                 self._emit("completed")
-            except _Halt as halt:
+            except Halt as halt:
                 status, reason = "halted", str(halt)
                 world.hold()
                 self._report_missed_faults()
@@ -382,7 +364,7 @@ class Monitor:
 
     def _execute(
         self, source: str, index: int, at: dict[str, int] | None = None, rest: float = 0.0
-    ) -> _Discrepancy | None:
+    ) -> Discrepancy | None:
         """Carry out one step, watching it: a program instruction or a part of one
         (``at`` says which, for the events and the faults), or a plan step. The last
         step of the program is watched ``rest`` seconds more, the robot still: nothing
@@ -409,9 +391,9 @@ class Monitor:
         try:
             for steps, progress in enumerate(motion, start=1):
                 if self.cancel.is_set():
-                    raise _Halt(self.cancel_reason)
+                    raise Halt(self.cancel_reason)
                 if world.steps * TIME_STEP > MAX_SIMULATED_SECONDS:
-                    raise _Halt(
+                    raise Halt(
                         f"the run has taken {MAX_SIMULATED_SECONDS:.0f} s of simulated time "
                         "(MAX_SIMULATED_SECONDS): stopped"
                     )
@@ -425,7 +407,7 @@ class Monitor:
                     continue
                 seen = self._look(source, index, watch)
                 if seen is not None and (seen.missing or seen.unexpected):
-                    trouble = _Discrepancy(
+                    trouble = Discrepancy(
                         "during", seen.missing, seen.unexpected, seen.rules_version, world.steps
                     )
                     # recovery starts from a robot at rest, and a model of where it rests
@@ -441,7 +423,7 @@ class Monitor:
         if self.mode == "full":
             seen = self.kb.observe(self.run_id, source, index, "after", readings)
             if seen.missing or seen.unexpected:
-                return _Discrepancy(
+                return Discrepancy(
                     "after", seen.missing, seen.unexpected, seen.rules_version, world.steps
                 )
         else:
@@ -473,120 +455,6 @@ class Monitor:
         # the readings the look made, and the others of the same moment
         readings |= self._readings(s for s in SENSORS if s not in readings)
         return self.kb.observe(self.run_id, source, index, "during", readings)
-
-    # -- recovery -------------------------------------------------------
-
-    def _recover(self, index: int, part: int | None = None) -> tuple[str, int]:
-        """Recover from the discrepancy found at program instruction ``index`` (its ``part``).
-
-        Returns:
-            How to go on (see :meth:`_monitored`).
-
-        Raises:
-            _Halt: when no rule applies or the bounded attempts run out.
-        """
-        self._recoveries += 1
-        if self._recoveries > self._limits["max_recoveries_per_run"]:
-            raise _Halt(
-                f"instruction {index}: {self._limits['max_recoveries_per_run']} recoveries in this "
-                "run already; the fault keeps coming back"
-            )
-        attempts = 0
-        while True:
-            self._within_budget()
-            plan = self.kb.plan(self.run_id)
-            if not plan["found"]:
-                raise _Halt(
-                    f"instruction {index} ({self._text(index)}): {plan['reason']}",
-                    goals=plan["goals"],
-                    rules_tried=plan["rules_tried"],
-                )
-            if attempts >= self._limits["max_recovery_attempts"]:
-                raise _Halt(
-                    f"instruction {index}: recovery gave up after {attempts} plans "
-                    f"(max_recovery_attempts)"
-                )
-            attempts += 1
-            self._emit(
-                "recovery_planned",
-                instruction=index,
-                rule=plan["rule"],
-                goal=plan["goal"],
-                bindings=plan["bindings"],
-                proof=plan["proof"],
-                steps=plan["steps"],
-                attempt=attempts,
-                rules_in_force=plan["rules_version"],
-            )
-            failure = self._perform(plan)
-            if failure is None:
-                verdict = self.kb.verify(self.run_id)
-                if verdict["succeeded"]:
-                    self._emit("recovery_succeeded", instruction=index, rule=plan["rule"])
-                    how = self._resume_point(plan)
-                    self._resumed(how, index, part)
-                    return how
-                if verdict["goal_met"]:
-                    continue  # the rule did its part; other goals remain
-                failure = f"{plan['goal']} still does not hold"
-            self._emit("recovery_failed", instruction=index, rule=plan["rule"], reason=failure)
-            self.kb.plan_failed(self.run_id)
-
-    def _perform(self, plan: Plan) -> str | None:
-        """Carry out a plan's steps; returns why it failed, or None."""
-        for k, (text, kind) in enumerate(zip(plan["steps"], plan["kinds"], strict=True), start=1):
-            if kind == "stop":
-                raise _Halt(f"rule {plan['rule']} says stop: {text}")
-            if kind == "revise":
-                self.kb.revise(self.run_id, k)
-                # what the sensors conclude may follow from what was corrected
-                self.kb.sense(self.run_id, self._readings())
-                self._emit("recovery_action", step=k, text=text)
-                continue
-            if self.mode != "none":
-                missing = self.kb.preconditions(self.run_id, "plan", k).missing
-                if missing:
-                    return f"{text}: precondition {', '.join(missing)} does not hold"
-            self._emit("recovery_action", step=k, text=text)
-            trouble = self._execute("plan", k)
-            if trouble is not None:
-                said = []
-                if trouble.missing:
-                    said.append(f"{', '.join(trouble.missing)} expected but not found")
-                if trouble.unexpected:
-                    said.append(f"{', '.join(trouble.unexpected)} found, not expected")
-                return f"{text}: {'; '.join(said)} ({trouble.phase} the action)"
-        return None
-
-    def _resume_point(self, plan: Plan) -> tuple[str, int]:
-        """Where the program goes on: as the knowledge base says (the plan's ``resume``:
-        ``retry``, ``next``, or ``goto`` its ``label``; kb/session.pl resumption/3)."""
-        kind = str(plan["resume"])
-        if kind == "goto":
-            label = str(plan["label"])
-            if label not in self.program.labels:
-                raise _Halt(
-                    f"rule {plan['rule']} resumes at label {label}, which the program lacks"
-                )
-            return ("goto", self.program.labels[label])
-        return (kind, 0)
-
-    def _resumed(self, how: tuple[str, int], index: int, part: int | None) -> None:
-        kind, target = how
-        if kind == "goto":
-            self._emit("resumed", at=target, text=self._text(target))
-        elif part is None:
-            at = index if kind == "retry" else index + 1
-            self._emit("resumed", at=at, text=self._text(at))
-        elif kind == "retry" or part < self._parts:
-            self._emit(
-                "resumed",
-                at=index,
-                part=part if kind == "retry" else part + 1,
-                text=self._text(index),
-            )
-        else:  # after the last part: said once the instruction is said to have finished
-            self._resume_when_finished = True
 
     # -- helpers --------------------------------------------------------
 
@@ -645,7 +513,7 @@ class Monitor:
         if self.on_event is not None:
             self.on_event(event)
         if self._trace.full() and type_ not in ENDINGS:
-            raise _Halt(
+            raise Halt(
                 f"the run's trace holds {self._trace.chars:,} characters, past "
                 f"{MAX_TRACE_CHARS:,} (MAX_TRACE_CHARS): stopped"
             )
