@@ -40,7 +40,9 @@ post(open_hand(D),
        then [add(clear_hand), del(object_held), del(object_size = _),
              del(object_picked_up_at = _),
              if held_part = P
-             then [add(part_placed(P, Arm)), del(held_part = _)]
+             then [add(part_placed(P, Arm)), del(held_part = _),
+                   if object_size = S               % as measured, when it was
+                   then [del(part_measured(P, _)), add(part_measured(P, S))]]
              else [add(part_placed(a_part, Arm))]],   % one the camera did not tell
        upd(hand_opening = D)
      ]) :-
@@ -131,9 +133,16 @@ sensor_rule(touch,
 sensor_rule(touch_held,
     if [touch_sensor_triggered, gripper_width(W), W < max_hand_opening - stall_margin]
     then object_held).
-% The touch sensors may fail: stalled fingers alone also mean a held object.
+% The touch sensors may fail: stalled fingers alone also mean a held object,
+% unless the camera sees the part the hand held away from the hand (the grip
+% gave way: fingers with no force stop wherever they are).
 sensor_rule(width_held,
-    if [fingers_stalled, not touch_sensor_triggered] then object_held).
+    if [fingers_stalled, not touch_sensor_triggered, not held_part_away] then object_held).
+sensor_rule(held_part_away,
+    if [fingers_stalled, not touch_sensor_triggered,
+        held_part = Part, part_pose(Part, At, _), arm_position(Arm),
+        dist(Arm, At) > part_search_radius]
+    then held_part_away).
 sensor_rule(touch_sensor_suspect,
     if [fingers_stalled, not touch_sensor_triggered] then touch_sensor_suspect).
 % if not FingerTouchSensorTriggered then ClearHand
@@ -144,6 +153,10 @@ sensor_rule(clear_hand,
 % part standing upright is one the hand can grasp.
 sensor_rule(part_seen,
     if [part_pose(Part, P, Tilt), Tilt < part_upright_tilt] then part_seen(Part, P)).
+% One lying on its side, or tilted against something: it cannot be grasped,
+% but it is there.
+sensor_rule(part_lying,
+    if [part_pose(Part, P, Tilt), Tilt >= part_upright_tilt] then part_lying(Part, P)).
 
 % A part the program put somewhere is seen resting there, upright: or it is
 % misplaced (it slid in the hand, dropped beside the place, was pushed
@@ -191,13 +204,16 @@ recovery_rule(regrasp_next,
 recovery_rule(place_again,
     to_obtain [not part_misplaced(Part)]
     when [clear_hand, part_placed(Part, At), part_seen(Part, Seen)]
-    do [compute(part_size(Part, S)), grab_object(Seen, S), put_object(At)]).
+    do [compute(size_of(Part, S)), grab_object(Seen, S), put_object(At)]).
 
 % It cannot be seen (fallen over, knocked out of reach, gone): forget it,
-% take the next part in the feeder and put that there instead.
+% take the next part in the feeder and put that there instead; not on a
+% place where the camera sees a part, standing or not (the part fell over
+% where it was put: another would land on it).
 recovery_rule(place_next,
     to_obtain [not part_misplaced(Part)]
-    when [clear_hand, part_placed(Part, At), not part_seen(Part, _)]
+    when [clear_hand, part_placed(Part, At), not part_seen(Part, _),
+          not knowing_that(place_taken(At))]
     do [compute(next_part(Other, Next)), compute(part_size(Other, S)),
         forget(part_placed(Part, At)), grab_object(Next, S), put_object(At)]).
 
@@ -249,6 +265,22 @@ knowing_that(seen_resting(Part, At)) :-
     value(part_place_tolerance, Tol),
     sqrt((X - AX) ** 2 + (Y - AY) ** 2) =< Tol,
     Z =< AZ + Tol.
+
+% A place is taken when the camera sees a part there, standing or lying,
+% nearer to it than a part's size (part_search_radius).
+knowing_that(place_taken(At)) :-
+    value(part_search_radius, R),
+    (   holds(part_seen(_, P)) ; holds(part_lying(_, P)) ),
+    dist(At, P, D),
+    D =< R, !.
+
+% The size of a part: as the hand measured it when it last held it, or as
+% declared (a part a little bigger than declared is grasped again so).
+knowing_that(size_of(Part, S)) :-
+    (   holds(part_measured(Part, S))
+    ->  true
+    ;   part_size(Part, S)
+    ).
 
 % The part the hand closes on: the one the camera saw nearest the hand.
 knowing_that(part_at_hand(Arm, Part)) :-
@@ -339,6 +371,8 @@ fact_form(held_part = name).
 fact_form(part_placed(name, place)).
 fact_form(part_seen(name, place)).
 fact_form(part_misplaced(name)).
+fact_form(part_lying(name, place)).
+fact_form(part_measured(name, number)).
 
 % ---------------------------------------------------------------------
 % How facts are said to a user (why a run stopped, in words).
@@ -367,5 +401,11 @@ wording(part_misplaced(P), ["", P, " is not where the program put it"]).
 wording(not part_misplaced(a_part), ["the part the program put down is where it put it"]).
 wording(not part_misplaced(P), ["", P, " is where the program put it"]).
 wording(held_part = P, ["the hand holds ", P]).
+wording(held_part_away, ["the camera sees the part the hand held away from the hand"]).
+wording(part_lying(P, At), ["the camera sees ", P, " lying at ", At]).
+wording(part_measured(P, S), ["", P, " measured ", S, " m in the hand"]).
+wording(knowing_that(place_taken(At)), ["a part is already at ", At]).
+wording(not knowing_that(place_taken(At)), ["no part is at ", At, " already"]).
+wording(size_of(P, _), ["the size of ", P, " is known"]).
 wording(next_part(_, _), ["there is a next part standing in the feeder"]).
 wording(part_size(P, _), ["the size of ", P, " is known"]).

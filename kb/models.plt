@@ -32,7 +32,8 @@ test(open_hand_releases_what_it_held, [setup(setup), cleanup(cleanup)]) :-
                          hand_opening = 0.05, held_part = cube1],
                         anticipate, M),
     msort(M, Sorted),
-    Sorted == [clear_hand, arm = park, hand_opening = 0.08, part_placed(cube1, park)].
+    Sorted == [clear_hand, arm = park, hand_opening = 0.08, part_measured(cube1, 0.05),
+               part_placed(cube1, park)].
 test(closing_on_a_part_takes_it_from_where_it_was_put, [setup(setup), cleanup(cleanup)]) :-
     apply_postcondition(r_models, close_hand(0.05),
                         [arm = pickup, clear_hand, part_placed(cube1, pickup), part_misplaced(cube1),

@@ -134,4 +134,26 @@ test(a_part_gone_is_replaced_by_the_next_one, [setup(setup), cleanup(cleanup)]) 
     memberchk(move_directly(xyz(0.55, -0.2, 0.025)), Steps),
     memberchk(move_directly(place), Steps).
 
+test(a_fixture_a_part_lies_on_is_not_a_free_place, [setup(setup), cleanup(cleanup)]) :-
+    % cube1 fell over on its fixture (not seen standing): another part put there
+    % would land on it
+    why_not(r_rec, [not part_misplaced(cube1)],
+            [arm = place, clear_hand, hand_opening = 0.08, part_placed(cube1, place),
+             part_misplaced(cube1), part_lying(cube1, xyz(0.4604, 0.25, 0.03)),
+             part_seen(cube2, xyz(0.55, -0.2, 0.025))], [], Reasons),
+    \+ plan([not part_misplaced(cube1)],
+            [arm = place, clear_hand, hand_opening = 0.08, part_placed(cube1, place),
+             part_misplaced(cube1), part_lying(cube1, xyz(0.4604, 0.25, 0.03)),
+             part_seen(cube2, xyz(0.55, -0.2, 0.025))], place_next, _, _),
+    member(R, Reasons), R.rule == place_next,
+    sub_string(R.reason, _, _, _, "no part is at place already"), !.
+test(a_part_grasped_again_is_grasped_at_its_measured_size, [setup(setup), cleanup(cleanup)]) :-
+    % cube1 measured 0.0567 in the hand (part_size_varies): the hand closes to that
+    plan([not part_misplaced(cube1)],
+         [arm = place, clear_hand, hand_opening = 0.08, part_placed(cube1, place),
+          part_measured(cube1, 0.0567), part_misplaced(cube1),
+          part_seen(cube1, xyz(0.48, 0.25, 0.035))], Rule, Steps, _),
+    Rule == place_again,
+    memberchk(close_hand(0.0567), Steps).
+
 :- end_tests(kb_recovery).

@@ -42,25 +42,39 @@ strata(Rules0, Strata, Deps1) :-
     group_levels(ByLevel, Groups),
     maplist(stratum(Deps1), Groups, Strata).
 
-% Conclusions by name and arity, to find who can conclude a fact.
+% Conclusions by name and arity, to find who can conclude a fact; an
+% attribute's value (`arm = Place`) by its attribute too, so that a rule that
+% reads `held_part = P` does not read every rule that concludes some `A = V`.
 % (A read of a variable, holds(F), reads what every rule concludes.)
 producers(Rules, Producers) :-
-    findall(F/A-Pos, ( member(rule(Pos, _, _, _, C), Rules), functor(C, F, A) ), Pairs),
+    findall(Key-Pos, ( member(rule(Pos, _, _, _, C), Rules), conclusion_key(C, Key) ), Pairs),
     findall(Pos, member(rule(Pos, _, _, _, _), Rules), All),
     msort(Pairs, Sorted),
     group_pairs_by_key(Sorted, Grouped),
     list_to_assoc(['$any'-All|Grouped], Producers).
 
+conclusion_key(C, Key) :-
+    functor(C, F, A),
+    (   Key = F/A
+    ;   C = (Attribute = _),
+        (   atom(Attribute) -> Key = attribute(Attribute) ; Key = '$any_attribute' )
+    ).
+
+% The rules that may conclude what a read of F reads.
+producer(Producers, F, P) :-
+    (   var(F) -> Key = '$any'
+    ;   F = (Attribute = _), atom(Attribute)
+    ->  ( Key = attribute(Attribute) ; Key = '$any_attribute' )
+    ;   callable(F) -> functor(F, Name, Arity), Key = Name/Arity
+    ),
+    get_assoc(Key, Producers, Ps),
+    member(P, Ps).
+
 rule_deps(Producers, rule(_, _, _, Data, _), Deps) :-
     condition_reads(Data, Reads),
     % by name and arity: a conclusion is a pattern (part_seen(Part, P))
     findall(dep(Sign, P),
-            ( member(Read, Reads), Read =.. [Sign, F],
-              (   var(F) -> Key = '$any'
-              ;   callable(F) -> functor(F, Name, Arity), Key = Name/Arity
-              ),
-              get_assoc(Key, Producers, Ps),
-              member(P, Ps) ),
+            ( member(Read, Reads), Read =.. [Sign, F], producer(Producers, F, P) ),
             Deps0),
     sort(Deps0, Deps).
 

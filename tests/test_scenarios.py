@@ -12,11 +12,12 @@ import threading
 
 import pytest
 
+from reprise.bridge.knowledge.cell_check import load_program
 from reprise.bridge.knowledge.kb import KnowledgeBase
 from reprise.bridge.knowledge.language import Program
 from reprise.bridge.runtime.events import ENDINGS, EVENT_TYPES, FIELDS
 from reprise.bridge.runtime.monitor import Monitor, RunResult
-from tests.conftest import RunFn, of_type
+from tests.conftest import TWO_FIXTURES, RunFn, of_type
 
 
 def rules(result: RunResult) -> list[object]:
@@ -215,7 +216,9 @@ def test_a_part_that_flies_off_the_table_is_said_to_lie_on_the_floor(run: RunFn)
     r = run("slip@6:force=0,friction=0")
     assert r.final_world["on_floor"] == ["cube1"]
     part = r.final_world["parts"]["cube1"]
-    assert part["on_floor"] and part["position"][2] == pytest.approx(-0.725, abs=0.01)
+    # below the table top (0): an oily part (friction 0) slides on across the floor and
+    # off its edge as the run goes on
+    assert part["on_floor"] and part["position"][2] < -0.7
 
 
 def test_a_recovery_that_leaves_the_part_in_the_hand_does_not_resume(
@@ -306,6 +309,31 @@ CLOSE HAND TO 0.05
 MOVE ARM TO above_pickup DIRECTLY
 MOVE ARM TO park
 """
+
+
+def test_a_grip_that_gives_way_entirely_is_seen_as_an_empty_hand(run: RunFn) -> None:
+    # No grip force at all: the fingers stop wherever they are, short of their target, as
+    # if on a part. The camera sees the part the hand held far from the hand, so the
+    # stalled fingers do not mean a part held, and the next part is taken.
+    r = run("slip@6:force=0,friction=0")
+    assert r.status == "completed", r.reason
+    assert rules(r) == ["regrasp_next"]
+    assert placed(r) == ["cube2"]
+
+
+def test_a_part_bigger_than_declared_is_grasped_again_at_its_measured_size(
+    kb: KnowledgeBase,
+) -> None:
+    # cube1 is 6 mm bigger than declared; the hand measures it (part_size_varies), and
+    # when it slides off its fixture as the hand lets go, the hand grasps it again at
+    # what it measured, not at the declared 0.05 (which halted this trial)
+    program = load_program(TWO_FIXTURES.read_text(), kb)
+    spec = "size_variation@1:slot=1,ds=0.006"
+    r = Monitor(kb, program, faults=[spec], seed=1757292585).run()
+    assert r.status == "completed", r.reason
+    (again,) = [e for e in of_type(r, "recovery_planned") if e["rule"] == "place_again"]
+    assert again["bindings"]["S"] == "0.0566"
+    assert sorted(placed(r)) == ["cube1", "cube2"]
 
 
 def test_a_slip_as_the_last_move_ends_is_seen_while_the_robot_rests(kb: KnowledgeBase) -> None:

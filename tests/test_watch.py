@@ -215,20 +215,21 @@ def test_a_slip_is_seen_in_the_same_instruction_and_no_later_than_at_30_hz(
 def test_a_sensor_rule_added_mid_motion_is_watched_from_then_on(
     kb: KnowledgeBase, program: Program
 ) -> None:
-    # a keep-out zone the carry passes through: nothing the built-in watch reads
-    rule = "sensor_rule(t_keep_out, if [arm_position(xyz(_, Y, _)), Y > 0.1] then part_misplaced(zone))."
+    # a keep-out zone the hand comes down into at the pickup: the built-in watch of that
+    # move (an open hand, nothing held) reads no arm position
+    rule = "sensor_rule(t_keep_out, if [arm_position(xyz(_, _, Z)), Z < 0.1] then part_misplaced(zone))."
     sensors: list[tuple[int, list[str]]] = []
 
     class AddingMidway(Monitor):
-        looks_in_6 = 0
+        looks_in_3 = 0
 
         def _look(self, source: str, index: int, watch: _Watch) -> Any:
-            if source == "program" and index == 6:
-                self.looks_in_6 += 1
-                if self.looks_in_6 == 20:  # the carry is under way
+            if source == "program" and index == 3:
+                self.looks_in_3 += 1
+                if self.looks_in_3 == 20:  # the hand is on its way down
                     version = self.kb.rule_set_version() + 1
                     self.kb.add_rules(rule, "t-keep-out", version)
-                sensors.append((self.looks_in_6, list(watch.sensors)))
+                sensors.append((self.looks_in_3, list(watch.sensors)))
             return super()._look(source, index, watch)
 
     try:
@@ -238,11 +239,11 @@ def test_a_sensor_rule_added_mid_motion_is_watched_from_then_on(
     assert all("arm_position" not in s for n, s in sensors if n <= 20)
     assert any("arm_position" in s for n, s in sensors if n > 20)
     (error, *_) = [e for e in r.events if e["type"] == "error_detected"]
-    assert (error["instruction"], error["phase"]) == (6, "during")
+    assert (error["instruction"], error["phase"]) == (3, "during")
     assert "part_misplaced(zone)" in error["unexpected"]
     assert error["rules_in_force"] > 0
     started = next(
-        e for e in r.events if e["type"] == "instruction_started" and e["instruction"] == 6
+        e for e in r.events if e["type"] == "instruction_started" and e["instruction"] == 3
     )
     assert error["t"] > started["t"] + 20 / 240  # seen after the rule came, before the move ended
 
