@@ -6,17 +6,22 @@
     reprise campaign PROGRAM --trials N [--faults T,...] [--vary cell] [--seed S]
                 [--monitor full|pre|none|all] [--rules FILE]... [--executor local|ray]
                 [--address A] [--workers W] [--out DIR] [--json]
+    reprise discover PROGRAM --faults T,... [--trials N] [--budget MINUTES] [--rules FILE]...
+                [--vary cell] [--seed S] [--held-out N] [--regression N]
+                [--executor local|ray] [--address A] [--workers W] [--out DIR] [--json]
     reprise serve [--host H] [--port P]      (the HTTP service, ``server/``)
 
 Exit codes: 0 the run completed (recovered or not needed), 3 it stopped
 safely with no recovery, 2 bad input (program, fault spec, arguments). A
-campaign exits 0 when no trial was a silent failure, 4 when one was.
+campaign exits 0 when no trial was a silent failure, 4 when one was; a
+discovery 0 when it ran (whether or not it found a rule).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import re
 import sys
@@ -24,6 +29,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from reprise.bridge.campaigns import discover as discovery
 from reprise.bridge.campaigns import draws, report
 from reprise.bridge.campaigns import trials as campaign
 from reprise.bridge.errors import RepriseError
@@ -98,6 +104,39 @@ def _parser() -> argparse.ArgumentParser:
     )
     campaign.add_argument("--out", type=Path, default=Path("campaign"), help="default ./campaign")
     campaign.add_argument("--json", action="store_true", help="print the report as JSON")
+    discover = sub.add_parser(
+        "discover",
+        help="find recovery rules for the trials a campaign halts on, proven in simulation",
+    )
+    discover.add_argument("program", type=Path)
+    discover.add_argument(
+        "--faults",
+        required=True,
+        metavar="T,...",
+        help="the fault types to find rules for (as for campaign); every other type is the "
+        "regression campaign a rule must not harm",
+    )
+    discover.add_argument("--trials", type=_count, default=60, help="the campaign (default 60)")
+    discover.add_argument(
+        "--budget", type=float, default=10.0, metavar="MINUTES", help="default 10"
+    )
+    discover.add_argument(
+        "--held-out", type=_count, default=30, help="fresh trials of each type (default 30)"
+    )
+    discover.add_argument(
+        "--regression",
+        type=_count,
+        default=40,
+        help="trials of every fault type, with and without a rule (default 40)",
+    )
+    discover.add_argument("--vary", choices=("cell",), default=None)
+    discover.add_argument("--seed", type=_natural, default=0)
+    _rules_option(discover)
+    discover.add_argument("--executor", choices=("local", "ray"), default="local")
+    discover.add_argument("--address", default=None)
+    discover.add_argument("--workers", type=_positive, default=None)
+    discover.add_argument("--out", type=Path, default=Path("discovery"), help="default ./discovery")
+    discover.add_argument("--json", action="store_true", help="print the report as JSON")
     serve = sub.add_parser("serve", help="the HTTP service (settings also from REPRISE_*)")
     serve.add_argument("--host", default=None, help="default 127.0.0.1")
     serve.add_argument("--port", type=int, default=None, help="default 8000")
@@ -159,6 +198,8 @@ def main(argv: list[str] | None = None) -> int:
             return _check(program, kb, args)
         if args.command == "campaign":
             return _campaign(program, kb, args)
+        if args.command == "discover":
+            return _discover(program, kb, args)
         return _run(program, kb, args)
     except RepriseError as e:
         print(f"reprise: {where}: {e}", file=sys.stderr)
@@ -266,12 +307,7 @@ def _measured(rows: list[dict[str, Any]], path: Path) -> list[dict[str, Any]]:
 def _campaign(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> int:
     modes = list(MONITOR_MODES) if args.monitor == "all" else [args.monitor]
     out: Path = args.out
-    try:  # before any run: a campaign's results are not lost for want of a place
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise RepriseError(f"--out {out}: cannot make the directory: {e.strerror}") from None
-    if not os.access(out, os.W_OK | os.X_OK):
-        raise RepriseError(f"--out {out}: the directory cannot be written")
+    _writable(out)
     choices = draws.parse_fault_choices(_fault_choices(args.faults))
     trials = draws.plan(program, kb, args.trials, choices, args.seed, args.vary == "cell")
     static = draws.coverage(program, kb)  # before any run: nothing to fail after them
@@ -323,6 +359,62 @@ def _campaign(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> 
     return (
         EXIT_SILENT if any(f["outcomes"]["silent"] for f in result["by_mode"].values()) else EXIT_OK
     )
+
+
+def _writable(out: Path) -> None:
+    """Make ``out`` before any run: a campaign's results are not lost for want of a place."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise RepriseError(f"--out {out}: cannot make the directory: {e.strerror}") from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise RepriseError(f"--out {out}: the directory cannot be written")
+
+
+def _discover(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> int:
+    _writable(args.out)
+    if not math.isfinite(args.budget) or not 0 < args.budget <= 24 * 60:
+        raise RepriseError(f"--budget {args.budget}: expected minutes, more than 0, at most a day")
+    choices = draws.parse_fault_choices(_fault_choices(args.faults))
+    rules = [(f"file:{p}", _read(p, "rule file")) for p in args.rules]
+    search = discovery.Search(
+        program=program,
+        program_path=str(args.program),
+        choices=choices,
+        every=draws.parse_fault_choices([]),
+        trials=args.trials,
+        seed=args.seed,
+        vary=args.vary == "cell",
+        budget_seconds=args.budget * 60,
+        held_out=args.held_out,
+        regression=args.regression,
+        rules=[str(p) for p in args.rules],
+    )
+    workers = args.workers or os.cpu_count() or 1
+    say = (lambda text: print(text, file=sys.stderr)) if sys.stderr.isatty() else (lambda t: None)
+    with campaign.executor(args.executor, workers, rules, args.address) as pool:
+        campaign.baseline(program, pool, kb)  # a program that places nothing has nothing to learn
+        result = discovery.discover(search, kb, pool, 2 * workers, say=say)
+    written = discovery.write(result, args.out)
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return EXIT_OK
+    for p in result["proposals"]:
+        h = p["held_out"]
+        print(
+            f"{'accepted' if p['accepted'] else 'refused'}: {p['rule']}\n"
+            f"    {p['fault_type']}: fixed {p['fixed']['placed']} of {p['fixed']['of']}; held out "
+            f"{h['before']['placed']}/{h['before']['trials']} -> "
+            f"{h['after']['placed']}/{h['after']['trials']}"
+            + (f"; {'; '.join(p['harm'])}" if p["harm"] else "")
+        )
+    for u in result["unfixed"]:
+        print(f"not recovered: {u['fault_type']} {u['goals']} ({u['trials']} trials): {u['why']}")
+        if u["stop"]:
+            said = "accepted" if u["stop"]["accepted"] else "refused"
+            print(f"    stop rule ({said}): {u['stop']['rule']}")
+    print("report: " + ", ".join(str(p) for p in written))
+    return EXIT_OK
 
 
 def _fault_choices(text: str) -> list[str]:

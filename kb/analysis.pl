@@ -5,7 +5,8 @@
             walk/4,                 % +Decls, +Instrs, +Readings:dict, -Steps:list(dict)
             coverage/4,             % +Decls, +Instrs, +Strikes, -Report:list(dict)
             part_kinds/3,           % +Decls, +Instrs, -Kinds:list(list)
-            places/2                % +Decls, -Places:list(dict)
+            places/2,               % +Decls, -Places:list(dict)
+            scratch_world/4         % +Kind, +Decls, -Run, :Goal
           ]).
 :- use_module(ops, [op(_, _, _)]).
 :- use_module(library(lists), [member/2, append/3, reverse/2, list_to_set/2]).

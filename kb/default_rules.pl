@@ -127,22 +127,27 @@ sensor_rule(fingers_stalled,
     if [gripper_width(W), gripper_target(T), W > T + stall_margin] then fingers_stalled).
 sensor_rule(touch,
     if [finger_touch(left), finger_touch(right)] then touch_sensor_triggered).
+% The fingers stopped farther from where they were driven than a part in the
+% hand stops them (finger_jam_margin): they do not move as commanded.
+sensor_rule(fingers_jammed,
+    if [gripper_width(W), gripper_target(T), abs(W - T) > finger_jam_margin]
+    then fingers_jammed).
 
 % if FingerTouchSensorTriggered then ObjectHeld  (unless the hand is wide
 % open: then nothing can be between the fingers, whatever they report)
 sensor_rule(touch_held,
     if [touch_sensor_triggered, gripper_width(W), W < max_hand_opening - stall_margin]
     then object_held).
-% The touch sensors may fail: stalled fingers alone also mean a held object,
-% unless the camera sees the part the hand held away from the hand (the grip
-% gave way: fingers with no force stop wherever they are).
+% The touch sensors may fail: stalled fingers also mean a held object when the
+% camera sees a part between them, unless they do not move at all (jammed).
+% (A grip gone to 0 N leaves the fingers wherever they stopped, the part gone.)
 sensor_rule(width_held,
-    if [fingers_stalled, not touch_sensor_triggered, not held_part_away] then object_held).
-sensor_rule(held_part_away,
-    if [fingers_stalled, not touch_sensor_triggered,
-        held_part = Part, part_pose(Part, At, _), arm_position(Arm),
-        dist(Arm, At) > part_search_radius]
-    then held_part_away).
+    if [fingers_stalled, not touch_sensor_triggered, not fingers_jammed, part_between_fingers]
+    then object_held).
+sensor_rule(part_between_fingers,
+    if [fingers_stalled, not touch_sensor_triggered, part_pose(_, At, _), arm_position(Arm),
+        dist(Arm, At) =< part_search_radius]
+    then part_between_fingers).
 sensor_rule(touch_sensor_suspect,
     if [fingers_stalled, not touch_sensor_triggered] then touch_sensor_suspect).
 % if not FingerTouchSensorTriggered then ClearHand
@@ -390,6 +395,7 @@ wording(grasp_missed_at = P, ["a grasp found nothing at ", P]).
 wording(fingers_stalled, ["the fingers stopped short of closing"]).
 wording(touch_sensor_triggered, ["both touch sensors feel something"]).
 wording(touch_sensor_suspect, ["the touch sensors disagree with the fingers"]).
+wording(fingers_jammed, ["the fingers do not move as commanded"]).
 wording(part_seen(P, At), ["the camera sees ", P, " at ", At]).
 wording(next_pickup(_), ["there is a next part to pick up in the feeder"]).
 wording(object_size(_), ["the size of the part is known"]).
@@ -401,7 +407,7 @@ wording(part_misplaced(P), ["", P, " is not where the program put it"]).
 wording(not part_misplaced(a_part), ["the part the program put down is where it put it"]).
 wording(not part_misplaced(P), ["", P, " is where the program put it"]).
 wording(held_part = P, ["the hand holds ", P]).
-wording(held_part_away, ["the camera sees the part the hand held away from the hand"]).
+wording(part_between_fingers, ["the camera sees a part between the fingers"]).
 wording(part_lying(P, At), ["the camera sees ", P, " lying at ", At]).
 wording(part_measured(P, S), ["", P, " measured ", S, " m in the hand"]).
 wording(knowing_that(place_taken(At)), ["a part is already at ", At]).

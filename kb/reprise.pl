@@ -33,6 +33,7 @@
             coverage/4,             % +Decls, +Instrs, +Strikes, -Report:list(dict)
             part_kinds/3,           % +Decls, +Instrs, -Kinds:list(list)
             places/2,               % +Decls, -Places:list(dict)
+            candidates/5,           % +Decls, +Instrs, +Goals, +Facts, -Candidates:list(dict)
             kb_setting/2,           % +Name, -Value
             query/4,                % +Run, +Text, +MaxAnswers, -Result:dict
             rules/1,                % -Rules:list(dict)
@@ -55,6 +56,7 @@
 :- reexport(analysis, [check/3, intended/2, meant/2, walk/4, coverage/4, part_kinds/3,
                        places/2]).
 :- reexport(verdict, [verdict/3]).
+:- reexport(discovery, [candidates/5]).
 :- reexport(settings, [kb_setting/2]).
 :- reexport(sandbox, [run_query/4 as query, limited/1, limited/4]).
 

@@ -110,8 +110,9 @@ test(the_watch_leaves_out_rules_that_need_a_fact_not_there, [setup(setup), clean
     Nothing == [],
     sensor_watch(r_sense, [part_misplaced], [part_placed(cube1, pickup)], _, Sensors),
     Sensors == [parts],
+    % the hand: the fingers, and the camera and the arm for a part between them
     sensor_watch(r_sense, [object_held, clear_hand], [], _, Hand),
-    Hand == [gripper_target, gripper_width, touching].
+    Hand == [arm_position, gripper_target, gripper_width, parts, touching].
 test(a_rule_is_applied_only_to_readings_it_can_use,
      [setup(setup), cleanup((cleanup, kb_rulebase:remove_origin(t_inert, 0, _)))]) :-
     kb_rulebase:add_rules_text("sensor_rule(t_inert, if [finger_touch(t_nowhere)] then t_never).",

@@ -27,6 +27,8 @@ Lengths are in metres.
            'Gripper widths closer than this are the same opening (finger pads compress, the width sensor reads to 0.1 mm).').
 :- setting(stall_margin, float, 0.003,
            'Fingers stopped this far short of their target are blocked by something: an object is between them.').
+:- setting(finger_jam_margin, float, 0.025,
+           'How far the fingers may stop from where they were driven and still be stopped by a part in the hand: one bigger than declared by part_size_tolerance, squeezed (the hand drives 1 cm past a part), with stall_margin to spare. Farther, they do not move as commanded (fingers_jammed).').
 :- setting(feeder_slot_tolerance, float, 0.01,
            'A position within this of a feeder slot is that slot; a part seen within this of a place is at that place.').
 :- setting(part_search_radius, float, 0.06,
@@ -134,6 +136,8 @@ Lengths are in metres.
 :- setting(max_added_clauses, nonneg, 200000,
            'Clauses users may add in all: every check of a new text looks over the knowledge base, and 200,000 keep it within max_seconds_per_call.').
 
+:- setting(max_discovery_candidates, nonneg, 24,
+           'Recovery rules kb/discovery.pl proposes for one halt, shortest first: each is then tried in physics on the trials it is to fix (bridge/campaigns/discover.py).').
 :- setting(max_rules_explained, nonneg, 12,
            'Recovery rules a halt explains at most (why each does not apply): a reason a person reads.').
 

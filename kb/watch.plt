@@ -22,14 +22,16 @@ holding(Run) :-
     readings([left, right], 0.0509, [0.45, -0.2, 0.025], R1),
     observe(Run, program, 1, after, R1, O), O.missing == [], O.unexpected == [].
 
-test(carrying_is_watched_through_two_comparisons_of_the_gripper_width,
+test(carrying_is_watched_through_three_comparisons_of_the_gripper_width,
      [setup(holding(w_carry)), cleanup(end_run(w_carry))]) :-
     expect(w_carry, program, 2, E),
-    E.watch == [gripper_target, gripper_width, touching],
-    look(w_carry, _{touching: ["left", "right"], gripper_width: 0.05, gripper_target: 0.04}, L),
+    E.watch == [arm_position, gripper_target, gripper_width, parts, touching],
+    look(w_carry, _{touching: ["left", "right"], gripper_width: 0.05, gripper_target: 0.04,
+                    arm_position: [0.45, -0.2, 0.1], parts: []}, L),
     L.verdict == 0,
     L.guards.touching == ["left", "right"],
     L.guards.guards == [[<, [r, gripper_width], 0.077, 1],
+                        [>, [abs, [-, [r, gripper_width], [r, gripper_target]]], 0.025, 0],
                         [>, [r, gripper_width], [+, [r, gripper_target], 0.003], 1]].
 
 test(a_lost_part_is_no_guard_but_a_verdict,
@@ -56,8 +58,9 @@ test(a_reading_unified_with_a_constant_has_no_guards,
     add_rules_text("sensor_rule(w_exact, if [gripper_width(0.05)] then object_held).",
                    w_const, 0, _, none),
     expect(w_const, program, 2, E),
-    E.watch == [gripper_target, gripper_width, touching],
-    look(w_const, _{touching: ["left", "right"], gripper_width: 0.05, gripper_target: 0.04}, L),
+    E.watch == [arm_position, gripper_target, gripper_width, parts, touching],
+    look(w_const, _{touching: ["left", "right"], gripper_width: 0.05, gripper_target: 0.04,
+                    arm_position: [0.45, -0.2, 0.1], parts: []}, L),
     L.verdict == 0, L.guards == none.
 
 % kb_watch follows the rules clause by clause as kb_models:condition/1 and

@@ -121,7 +121,7 @@ class Sensors:
         return round(self.world.gripper_width() + self._draw(WIDTH, WIDTH_NOISE), 5)
 
     def _gripper_target(self) -> float:
-        return round(self.world.hand_target, 5)
+        return round(self.world.hand_command, 5)
 
     def _arm_position(self) -> list[float]:
         x, y, z = self.world.grasp_position()

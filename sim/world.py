@@ -93,7 +93,10 @@ class World:
     parts: dict[str, Part] = field(default_factory=dict)
     fixtures: dict[str, int] = field(default_factory=dict)  # name: body
     steps: int = 0
-    hand_target: float = HAND_MAX_OPENING
+    hand_target: float = HAND_MAX_OPENING  # where the finger motors drive the fingers
+    # where the hand was last told to go (the gripper's setpoint, as its controller reports
+    # it): hand_target but when the fingers are jammed, which then do not follow it
+    hand_command: float = HAND_MAX_OPENING
     finger_force: float = FINGER_FORCE
     arm_target: tuple[float, ...] = PARK_JOINTS
     # Faults (sim.faults) act through these:
@@ -239,9 +242,10 @@ class World:
         stall on it. Yields each control period until the fingers stop.
         """
         self.finger_force = FINGER_FORCE
+        target = (width - GRIP_SQUEEZE if grip else width) + self.hand_offset
+        self.hand_command = min(max(target, 0.0), HAND_MAX_OPENING)
         if not self.hand_jammed:
-            target = (width - GRIP_SQUEEZE if grip else width) + self.hand_offset
-            self.hand_target = min(max(target, 0.0), HAND_MAX_OPENING)
+            self.hand_target = self.hand_command
         self._drive_hand()
         limit = self.steps + int(HAND_TIMEOUT / TIME_STEP)
         still = 0

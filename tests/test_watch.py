@@ -215,10 +215,9 @@ def test_a_slip_is_seen_in_the_same_instruction_and_no_later_than_at_30_hz(
 def test_a_sensor_rule_added_mid_motion_is_watched_from_then_on(
     kb: KnowledgeBase, program: Program
 ) -> None:
-    # a keep-out zone the hand comes down into at the pickup: the built-in watch of that
-    # move (an open hand, nothing held) reads no arm position
+    # a keep-out zone the hand comes down into at the pickup: seen while the hand comes
+    # down (phase during), after the rule came, so the watch was made again mid-motion
     rule = "sensor_rule(t_keep_out, if [arm_position(xyz(_, _, Z)), Z < 0.1] then part_misplaced(zone))."
-    sensors: list[tuple[int, list[str]]] = []
 
     class AddingMidway(Monitor):
         looks_in_3 = 0
@@ -229,15 +228,12 @@ def test_a_sensor_rule_added_mid_motion_is_watched_from_then_on(
                 if self.looks_in_3 == 20:  # the hand is on its way down
                     version = self.kb.rule_set_version() + 1
                     self.kb.add_rules(rule, "t-keep-out", version)
-                sensors.append((self.looks_in_3, list(watch.sensors)))
             return super()._look(source, index, watch)
 
     try:
         r = AddingMidway(kb, program).run()
     finally:
         kb.remove_rules("t-keep-out", kb.rule_set_version() + 1)
-    assert all("arm_position" not in s for n, s in sensors if n <= 20)
-    assert any("arm_position" in s for n, s in sensors if n > 20)
     (error, *_) = [e for e in r.events if e["type"] == "error_detected"]
     assert (error["instruction"], error["phase"]) == (3, "during")
     assert "part_misplaced(zone)" in error["unexpected"]

@@ -214,6 +214,10 @@ class _Runs:
         events = self.events.pop(run_id)
         verdict = self.kb.verdict(status, final_world)  # the single run's judge
         entry = summary(trial, mode, status, reason, events, final_world, took, verdict, costs)
+        # where it did not place its parts, CurrentModel as it ended (what discovery starts from)
+        entry["current_model"] = (
+            None if entry["outcome"] == "placed" else (final_models or {}).get("current")
+        )
         with self.lock:
             counted = self.stopping is None
         if counted and self.on_done is not None:

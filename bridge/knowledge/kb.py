@@ -445,6 +445,21 @@ class KnowledgeBase:
         )["R"]
         return report
 
+    def candidates(
+        self,
+        decls: list[dict[str, Any]],
+        instrs: list[dict[str, Any]],
+        goals: list[str],
+        facts: list[str],
+    ) -> list[dict[str, Any]]:
+        """Recovery rules a search may try where a run of the program halted, for its
+        ``goals`` with CurrentModel ``facts`` (texts): each ``text``, ``goal`` (in
+        words), ``kind``; shortest first (candidates/5 in kb/discovery.pl)."""
+        found: list[dict[str, Any]] = self._call(
+            "candidates(D, I, G, F, R)", D=decls, I=instrs, G=goals, F=facts
+        )["R"]
+        return found
+
     def part_kinds(
         self, decls: list[dict[str, Any]], instrs: list[dict[str, Any]]
     ) -> list[list[str]]:
