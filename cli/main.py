@@ -126,8 +126,8 @@ def _parser() -> argparse.ArgumentParser:
     discover.add_argument(
         "--regression",
         type=_count,
-        default=40,
-        help="trials of every fault type, with and without a rule (default 40)",
+        default=90,
+        help="trials of every fault type, with and without a rule (default 90)",
     )
     discover.add_argument("--vary", choices=("cell",), default=None)
     discover.add_argument("--seed", type=_natural, default=0)

@@ -68,12 +68,14 @@ text_term(Text, Term) :-
 
 candidate(Run, Goals, Facts, C) :-
     member(Goal0, Goals),
+    \+ with_model(Run, Facts, once(condition(Goal0))),  % what holds needs no rule
     general(Goal0, Goal),
     flags(Facts, Flags),
     (   regression(Goal, Flags, Conditions, Actions), Kind = regression
     ;   relaxed(Run, Goal0, Goal, Facts, Flags, Conditions, Actions), Kind = relaxed
     ;   stop(Flags, Conditions, Actions), Kind = stop
     ),
+    \+ ( member(X, Conditions), X == Goal ),      % a rule for what its conditions say holds
     rule_text(Goal, Conditions, Actions, Text),
     length(Actions, N),
     fact_words(Goal0, Words),                  % as it was where the run halted

@@ -39,4 +39,9 @@ test(goals_are_general, [setup(setup), cleanup(cleanup)]) :-
     texts(not part_misplaced(cube1), Texts),
     forall(member(_-T, Texts), \+ sub_string(T, _, _, _, "cube1")).
 
+test(a_goal_that_holds_needs_no_rule, [setup(setup), cleanup(cleanup)]) :-
+    % the hand holds a part: object_held is no goal, whatever the halt said
+    texts(object_held, Texts),
+    Texts == [].
+
 :- end_tests(kb_discovery).

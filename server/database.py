@@ -54,6 +54,9 @@ CREATE TABLE IF NOT EXISTS rule_health (
     last_run TEXT, last_reason TEXT);
 CREATE TABLE IF NOT EXISTS sources (
     hash TEXT PRIMARY KEY, text TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS discoveries (
+    id TEXT PRIMARY KEY, program_id TEXT NOT NULL, request TEXT NOT NULL,
+    status TEXT NOT NULL, reason TEXT, created REAL NOT NULL, finished REAL, report TEXT);
 CREATE TABLE IF NOT EXISTS campaign_trials (
     campaign_id TEXT NOT NULL, n INTEGER NOT NULL, body TEXT NOT NULL,
     PRIMARY KEY (campaign_id, n));

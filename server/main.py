@@ -31,8 +31,9 @@ from reprise.bridge.errors import (
 from reprise.bridge.knowledge.kb import KnowledgeBase
 from reprise.server import schemas
 from reprise.server.campaigns import CampaignManager
+from reprise.server.discoveries import DiscoveryManager
 from reprise.server.guards import FRAME_POLICY, NOT_FRAMED, GuardedH11, RequestGuard
-from reprise.server.routes import campaigns, faults, programs, rules, runs
+from reprise.server.routes import campaigns, discoveries, faults, programs, rules, runs
 from reprise.server.rulebook import RuleBook
 from reprise.server.runs import RunManager
 from reprise.server.settings import Settings
@@ -105,10 +106,16 @@ def create_app(settings: Settings | None = None, store: Store | None = None) -> 
         app.state.rules = book
         app.state.runs = manager
         app.state.campaigns = studies
+        searches = DiscoveryManager(manager, book, config)
+        cut = searches.interrupt_unfinished()
+        if cut:
+            log.warning("discoveries cut off when the server last stopped: %s", ", ".join(cut))
+        app.state.discoveries = searches
         app.state.store = store
         try:
             yield
         finally:
+            searches.shutdown()  # its own workers: it stops between two runs
             studies.shutdown()  # its runs end first, as cancelled; what was done is kept
             manager.shutdown()
             book.unload()
@@ -179,6 +186,7 @@ def create_app(settings: Settings | None = None, store: Store | None = None) -> 
     app.include_router(programs.router)
     app.include_router(rules.router)
     app.include_router(campaigns.router)
+    app.include_router(discoveries.router)
     app.include_router(faults.router)
 
     @app.exception_handler(RepriseError)

@@ -165,6 +165,23 @@ class RuleBook:
             self._changed(RuleChange("add", rule_id, version, text))
         return rule | {"origin": "user", "version": version}
 
+    def check(self, text: str) -> str | None:
+        """Why :meth:`add` would refuse ``text`` (its checks, the text added and taken out
+        again, the rule set's version as it was), or None: nothing changes."""
+        with self._gate.held():
+            before = self.kb.rule_set_version()
+            origin = new_id("check")
+            try:
+                self.kb.add_rules(text, origin, before + 1)
+            except RepriseError as e:
+                with contextlib.suppress(RepriseError):
+                    self.kb.remove_rules(origin, before, budget="apply")
+                return str(e)
+            finally:
+                self.kb.set_rule_set_version(before)
+            self.kb.remove_rules(origin, before, budget="apply")
+            return None
+
     def remove(self, rule_id: str) -> int:
         """Remove an added rule; returns the new version of the rule set.
 

@@ -380,6 +380,69 @@ class CampaignOut(BaseModel):
     )
 
 
+class DiscoveryIn(BaseModel):
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {"program_id": "prog-0123456789ab", "faults": ["over_close"], "trials": 60},
+                {"run_id": "run-0123456789ab"},
+            ]
+        }
+    )
+    program_id: Text | None = Field(default=None, description="A program posted before.")
+    run_id: Text | None = Field(
+        default=None,
+        description="A halted run: its program, and its fault types when faults is empty "
+        '("find a rule for this").',
+    )
+    faults: list[Text] = Field(
+        default_factory=list,
+        max_length=64,
+        description="The fault types to find rules for, as for a campaign.",
+    )
+    trials: int = Field(default=60, ge=1, le=100_000, strict=True)
+    held_out: int = Field(
+        default=30, ge=1, le=100_000, strict=True, description="Fresh trials of each type."
+    )
+    regression: int = Field(
+        default=90,
+        ge=1,
+        le=100_000,
+        strict=True,
+        description="Trials of every fault type a rule must not harm.",
+    )
+    budget_minutes: float = Field(default=10.0, gt=0, le=24 * 60)
+    vary: Literal["cell"] | None = None
+    seed: int = Field(default=0, ge=0, le=2**31 - 1, strict=True)
+
+
+class DiscoveryOut(BaseModel):
+    id: str
+    program_id: str
+    status: Literal["running", "done", "interrupted", "cancelled", "failed"]
+    reason: str | None = None
+    created: float
+    finished: float | None = None
+    request: dict[str, Any]
+    progress: list[str] = Field(
+        default_factory=list, description="What it is doing, latest last, while it runs."
+    )
+    report: dict[str, Any] | None = Field(
+        default=None,
+        description="Once it has ended: campaign, proposals (each rule with its support: "
+        "fixed, held_out before and after with 95 % intervals, regression, harm, accepted, "
+        "found_on), unfixed (with what was tried and a stop rule), before, after, "
+        "accepted_rules, runs, seconds.",
+    )
+
+
+class AcceptIn(BaseModel):
+    model_config = ConfigDict(
+        json_schema_extra={"examples": [{"rule": "discovered_0a1b2c_over_close_1"}]}
+    )
+    rule: Text = Field(description="The name of a rule the discovery proposed.")
+
+
 class CoverageOut(BaseModel):
     program_id: str
     campaign: str | None = Field(description="The campaign whose trials are measured, if any.")

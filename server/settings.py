@@ -197,6 +197,26 @@ class Settings(BaseSettings):
         description="Campaigns under way at once (their runs share the run workers); "
         "more are refused (429).",
     )
+    max_discovery_trials: int = Field(
+        default=2_000,
+        ge=1,
+        le=100_000,
+        description="Trials a discovery may ask for, in its campaign, its held-out trials "
+        "and its regression campaign each (it runs them again for every candidate).",
+    )
+    max_discovery_minutes: float = Field(
+        default=60.0,
+        gt=0,
+        le=24 * 60,
+        description="The longest budget a discovery may ask for.",
+    )
+    discovery_workers: int = Field(
+        default=2,
+        ge=1,
+        le=64,
+        description="Worker processes of a discovery's own (it tries rules in force in "
+        "them: users' runs never meet a candidate).",
+    )
     header_timeout_seconds: float = Field(
         default=10.0,
         description="A connection must send a whole request head within this of opening "

@@ -1,7 +1,7 @@
 """Persistence on an embedded SQLite database under ``REPRISE_DATA_DIR``.
 
 Programs, runs, each run's events and the pictures of its key moments, the
-rules users added, campaigns and each campaign trial's outcome are written
+rules users added, campaigns and each campaign trial's outcome, and discoveries are written
 as they happen, each in its own
 transaction (WAL journal), so that after the server is killed everything
 it had acknowledged is still there. A run or a campaign the server was in
@@ -21,15 +21,17 @@ replaced while the server runs, every later write is refused (and
 from __future__ import annotations
 
 from reprise.server.store_campaigns import CampaignRecords
+from reprise.server.store_discoveries import DiscoveryRecords
 from reprise.server.store_programs import ProgramRecords
 from reprise.server.store_rules import RuleRecords
 from reprise.server.store_runs import RunRecords
 
 
-class Store(ProgramRecords, RunRecords, CampaignRecords, RuleRecords):
+class Store(ProgramRecords, RunRecords, CampaignRecords, DiscoveryRecords, RuleRecords):
     """One SQLite database, shared by the request handlers and the run threads.
 
     Its tables, a module each: ``store_programs.py``, ``store_runs.py`` (runs, their
-    events and pictures), ``store_campaigns.py``, ``store_rules.py``; the database
-    itself (opened, locked, transactions, quota): ``database.py``.
+    events and pictures), ``store_campaigns.py``, ``store_discoveries.py``,
+    ``store_rules.py``; the database itself (opened, locked, transactions, quota):
+    ``database.py``.
     """

@@ -232,6 +232,7 @@ def test_a_campaign_reports_every_mode_side_by_side(tmp_path: Path) -> None:
     coverage = {(r["index"], f["fault"]): f for r in report["coverage"] for f in r["faults"]}
     for e in held:
         assert coverage[(e["instruction"], "slip")]["verdict"] == "holds"
+        assert coverage[(e["instruction"], "slip")]["covered"] is True
 
 
 def test_a_silent_failure_is_caught_with_a_command_that_reproduces_it(tmp_path: Path) -> None:
@@ -270,6 +271,7 @@ def test_a_silent_failure_is_caught_with_a_command_that_reproduces_it(tmp_path: 
     rows = {(r["index"], f["fault"]): f for r in report["coverage"] for f in r["faults"]}
     for at in struck:
         assert rows[at]["static"] == "covered" and rows[at]["verdict"] == "fails"
+        assert rows[at]["covered"] is False  # the knowledge believes it; the trials do not
         assert rows[at]["measured"]["silent"] >= 1
     checked = reprise(
         "check", EXAMPLE, "--coverage", "--campaign", tmp_path / "out" / "report.json"
@@ -279,6 +281,7 @@ def test_a_silent_failure_is_caught_with_a_command_that_reproduces_it(tmp_path: 
         f"believed covered, but a trial of the campaign was not placed: {len(struck)}"
         in checked.stdout
     )
+    assert "| believed covered | **fails** |" in checked.stdout
 
 
 def test_coverage_gaps_appear_and_disappear_with_a_rule(tmp_path: Path) -> None:

@@ -9,18 +9,20 @@ candidate is then proven in physics, on the executor, with the rule in force as 
 user added:
 
 1. **found**: replayed on the group's trials (the same seeds): a candidate that places
-   none, or that makes one silent failure, is dropped; the one that places most (the
-   shorter on a tie) is kept;
+   none, or that makes one silent failure, is dropped;
 2. **held out**: trials drawn afresh (another seed; another cell with ``vary``) of the
    same fault type, run without and with the rule: the placed rate before and after,
    with a 95 % Wilson interval;
-3. **regression**: a campaign over every other fault type, without and with the rule: a
-   silent failure, or a fault type whose placed rate falls below the interval of its
-   rate without the rule, rejects it, and the report says why.
+3. **regression**: a campaign over every fault type, without and with the rule.
 
-Where no candidate places a trial within the budget, the group is reported as not
-recoverable with what was tried, and its stop rule (the run ends at the first sign,
-saying in words what held) is proposed, proven harmless the same way.
+The candidates that placed most are proven so, best first (at most ``MAX_PROOFS``), until
+one is accepted: it places more held-out trials than without it, and harms nothing (no
+silent failure; no fault type that, on the same trials, loses more than it gains; no other
+type placed less often than the 95 % interval of its rate without it). An accepted rule
+stays in force for the groups after it, and the held-out and regression trials are run
+again with it. Where none is accepted within the budget, the group is reported as not
+recovered, with what was tried, and its stop rule (the run ends at the first sign, saying
+in words what held) is proposed, proven harmless the same way, last.
 
 Every rule is written as the built-in ones are (``recovery_rule(Name, to_obtain .. when
 .. do ..)``), and ``rules.pl`` of the accepted ones can be given to ``reprise campaign
@@ -31,6 +33,7 @@ budget does not cut the search short.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections import Counter, defaultdict
 from collections.abc import Callable, Sequence
@@ -46,6 +49,7 @@ from reprise.bridge.knowledge.kb import KnowledgeBase
 from reprise.bridge.knowledge.language import Program
 
 FOUND_ON = 8  # a group's trials a candidate is replayed on
+MAX_PROOFS = 3  # a group's candidates proven (held out, regression), best first
 Z95 = 1.959964  # the normal quantile of a two-sided 95 % interval
 
 Say = Callable[[str], None]
@@ -66,6 +70,7 @@ class Search:
     held_out: int  # fresh trials of a fault type, before and after
     regression: int  # trials of the other fault types, before and after
     rules: list[str] = field(default_factory=list)  # rule files in force (their paths)
+    prefix: str = "discovered"  # the rules' names begin so
 
 
 def wilson(placed: int, of: int) -> tuple[float, float] | None:
@@ -88,11 +93,14 @@ def goals_of(entry: dict[str, Any]) -> list[str]:
 class _Pool:
     """The executor, with the rule under trial in force or not."""
 
-    def __init__(self, pool: Executor, kb: KnowledgeBase, window: int) -> None:
+    def __init__(
+        self, pool: Executor, kb: KnowledgeBase, window: int, stop: threading.Event
+    ) -> None:
         self.pool = pool
+        self.stop = stop
         self.kb = kb
         self.window = window
-        self.version = 10_000  # above the rule files' versions: a change is always newer
+        self.version = pool.rules_version  # each change a version newer
         self.runs = 0
         self.kept: list[str] = []  # rules accepted: in force from then on
 
@@ -100,11 +108,16 @@ class _Pool:
         self.kept.append(text)
         self._change(RuleChange("add", f"discovery:kept:{len(self.kept)}", self.version + 1, text))
 
+    def forget(self) -> None:
+        """Take the rules kept out of force again."""
+        for n in range(1, len(self.kept) + 1):
+            self._change(RuleChange("remove", f"discovery:kept:{n}", self.version + 1))
+
     def run(self, trials: Sequence[Trial], rule: tuple[str, str] | None) -> list[dict[str, Any]]:
         if rule is not None:
             self._change(RuleChange("add", rule[0], self.version + 1, rule[1]))
         try:
-            done = run_trials(trials, ["full"], self.pool, self.window, self.kb)
+            done = run_trials(trials, ["full"], self.pool, self.window, self.kb, stop=self.stop)
         finally:
             if rule is not None:
                 self._change(RuleChange("remove", rule[0], self.version + 1))
@@ -137,6 +150,30 @@ def _by_type(entries: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     return {t: _counts(es) for t, es in sorted(groups.items())}
 
 
+def _baseline(
+    runner: _Pool, held: dict[str, list[Trial]], others: list[Trial]
+) -> tuple[dict[str, list[dict[str, Any]]], list[dict[str, Any]]]:
+    """The held-out and regression trials, run with the rules in force now."""
+    return {t: runner.run(ts, None) for t, ts in held.items()}, runner.run(others, None)
+
+
+def _paired(before: Sequence[dict[str, Any]], after: Sequence[dict[str, Any]]) -> list[str]:
+    """The fault types whose trials, run again with the rule in force, lost more than they
+    gained: on the same trials (seeds), a trial the rule does not fire in is the same, so
+    every difference is the rule's."""
+    was = {e["trial"]: e["outcome"] == "placed" for e in before}
+    net: Counter[str] = Counter()
+    for e in after:
+        now = e["outcome"] == "placed"
+        if e["trial"] in was and now != was[e["trial"]]:
+            net[e["fault_type"]] += 1 if now else -1
+    return [
+        f"{t}: {-n} more trial(s) not placed with the rule than without (the same trials)"
+        for t, n in sorted(net.items())
+        if n < 0
+    ]
+
+
 def _harm(before: dict[str, dict[str, Any]], after: dict[str, dict[str, Any]]) -> list[str]:
     """Why a rule harms: a silent failure with it, or a fault type placed less often
     than the interval of its rate without it allows."""
@@ -153,6 +190,16 @@ def _harm(before: dict[str, dict[str, Any]], after: dict[str, dict[str, Any]]) -
     return said
 
 
+def rule_name(text: str) -> str:
+    """The name of a rule text the search wrote (``recovery_rule(Name, ...)``)."""
+    return text.removeprefix("recovery_rule(").split(",", 1)[0]
+
+
+def proposed(report: dict[str, Any]) -> list[dict[str, Any]]:
+    """Every rule a report proposes, proven or refused: recovery rules, then stop rules."""
+    return list(report["proposals"]) + [u["stop"] for u in report["unfixed"] if u["stop"]]
+
+
 def _named(text: str, name: str) -> str:
     return text.replace("recovery_rule(discovered,", f"recovery_rule({name},", 1)
 
@@ -167,20 +214,42 @@ def discover(
     pool: Executor,
     window: int,
     say: Say = lambda text: None,
-    stop: Callable[[], bool] = lambda: False,
+    stop: threading.Event | None = None,
+    refused: Callable[[str], str | None] | None = None,
 ) -> dict[str, Any]:
     """Run the discovery (see the module doc); the report: ``campaign`` (the trials it
     started from), ``proposals`` (rules proven or refused, with their support), ``unfixed``
     (what no candidate recovered, with what was tried and a stop rule), ``before`` and
     ``after`` (placed by fault type on held-out trials, without and with every accepted
-    rule), ``runs`` and ``seconds``.
+    rule), ``runs`` and ``seconds``. ``say`` is told what it does as it goes; ``stop`` set
+    ends it early (the runs under way are stopped; what was found is kept); ``refused`` says why
+    POST /rules would refuse a rule text (default: this process's knowledge base, which
+    must then be used by nothing else meanwhile).
 
     Raises:
         CampaignError: as a campaign would (no fixture, a fault that cannot strike).
     """
     started = time.monotonic()
     deadline = started + search.budget_seconds
-    runner = _Pool(pool, kb, window)
+    check = refused or (lambda text: _refused(kb, text))
+    stop = stop or threading.Event()
+    runner = _Pool(pool, kb, window, stop)
+    try:
+        return _search(search, kb, runner, say, stop.is_set, check, started, deadline)
+    finally:
+        runner.forget()  # the executor as it was given
+
+
+def _search(
+    search: Search,
+    kb: KnowledgeBase,
+    runner: _Pool,
+    say: Say,
+    stop: Callable[[], bool],
+    check: Callable[[str], str | None],
+    started: float,
+    deadline: float,
+) -> dict[str, Any]:
     program = search.program
     trials = plan(program, kb, search.trials, search.choices, search.seed, search.vary)
     say(f"campaign: {len(trials)} trials")
@@ -191,16 +260,15 @@ def discover(
     for e in failing:
         groups[_group_key(e)].append(e)
     say(f"{len(failing)} trials halted or failed, in {len(groups)} groups")
-    # the held-out and regression trials, without any rule: drawn once, shared
-    held: dict[str, list[Trial]] = {}
-    held_before: dict[str, list[dict[str, Any]]] = {}
-    for choice in search.choices:
-        held[choice.type] = plan(
-            program, kb, search.held_out, [choice], search.seed + 1, search.vary
-        )
-        held_before[choice.type] = runner.run(held[choice.type], None)
+    # the held-out and regression trials: drawn once; run without any rule found, and
+    # again each time one is kept (a candidate is held against the rules in force then)
+    held = {
+        c.type: plan(program, kb, search.held_out, [c], search.seed + 1, search.vary)
+        for c in search.choices
+    }
     others = plan(program, kb, search.regression, search.every, search.seed + 2, search.vary)
-    others_before = runner.run(others, None)
+    held_before, others_before = _baseline(runner, held, others)
+    first = {t: _counts(es) for t, es in held_before.items()}
 
     proposals: list[dict[str, Any]] = []
     unfixed: list[dict[str, Any]] = []
@@ -225,71 +293,82 @@ def discover(
         found = kb.candidates(
             program.kb_declarations(), program.kb_instructions(), list(goals), model
         )
-        name = f"discovered_{fault_type}_{number}"
+        name = f"{search.prefix}_{fault_type}_{number}"
         tried = []
-        best: tuple[int, int, dict[str, Any], list[dict[str, Any]]] | None = None
-        for c in found:
+        viable: list[tuple[int, int, dict[str, Any]]] = []  # placed, order, candidate
+        for order, c in enumerate(found):
             if c["kind"] == "stop":
                 continue
             if stop() or time.monotonic() > deadline:
                 break
             text = _named(c["text"], name)
-            why = _refused(kb, text)
+            why = check(text)
             if why is not None:
                 tried.append({"rule": text, "result": f"refused: {why}"})
                 continue
-            replay = runner.run(cases, (f"discovery:{name}", text))
-            counts = _counts(replay)
+            counts = _counts(runner.run(cases, (f"discovery:{name}", text)))
             tried.append({"rule": text, "result": f"placed {counts['placed']} of {len(cases)}"})
             say(f"{fault_type} {list(goals)}: {text}: placed {counts['placed']} of {len(cases)}")
-            if counts["silent"] or not counts["placed"]:
-                continue
-            if best is None or counts["placed"] > best[0]:
-                best = (counts["placed"], len(cases), c | {"text": text}, replay)
+            if counts["placed"] and not counts["silent"]:
+                viable.append((counts["placed"], order, c | {"text": text}))
             if counts["placed"] == len(cases):
-                break
+                break  # none after it can do better, and it is the shortest that does this
         example = reproduce_command(
             search.program_path, by_number[members[0]["trial"]], "full", search.rules
         )
-        if best is None:
-            stop_rule = next((c for c in found if c["kind"] == "stop"), None)
-            unfixed.append(
-                {
-                    "fault_type": fault_type,
-                    "goals": list(goals),
-                    "trials": len(members),
-                    "why": "no candidate placed a trial"
-                    if time.monotonic() < deadline
-                    else "the budget ran out",
-                    "tried": tried,
-                    "stop": None,
-                    "example": example,
-                    "reason": members[0]["reason"],
-                    "_stop": stop_rule
-                    and stop_rule | {"text": _named(stop_rule["text"], name + "_stop")},
-                }
+        kept = False
+        for placed, _, chosen in sorted(viable, key=lambda v: (-v[0], v[1]))[:MAX_PROOFS]:
+            if stop() or time.monotonic() > deadline:
+                break
+            proposal = _prove(
+                runner,
+                chosen,
+                fault_type,
+                goals,
+                placed,
+                len(cases),
+                example,
+                search,
+                held,
+                held_before,
+                others,
+                others_before,
             )
+            proposal["tried"] = tried
+            proposals.append(proposal)
+            say(f"{rule_name(chosen['text'])}: {'accepted' if proposal['accepted'] else 'refused'}")
+            if proposal["accepted"]:
+                runner.keep(proposal["rule"])  # in force for the groups after it
+                held_before, others_before = _baseline(runner, held, others)
+                kept = True
+                break
+        if kept:
             continue
-        placed, of, chosen, _ = best
-        proposal = _prove(
-            runner,
-            chosen,
-            fault_type,
-            goals,
-            placed,
-            of,
-            example,
-            search,
-            held,
-            held_before,
-            others,
-            others_before,
+        # a stop at the first sign: what was missing then, and what held then
+        sign = members[0]["first_sign"] or {"goals": list(goals), "current": model}
+        firsts = kb.candidates(
+            program.kb_declarations(),
+            program.kb_instructions(),
+            sign["goals"] or list(goals),
+            sign["current"],
         )
-        proposal["tried"] = tried
-        proposals.append(proposal)
-        if proposal["accepted"]:
-            runner.keep(proposal["rule"])  # in force for the groups after it
-        say(f"{name}: {'accepted' if proposal['accepted'] else 'refused'}")
+        stop_rule = next((c for c in firsts if c["kind"] == "stop"), None)
+        unfixed.append(
+            {
+                "fault_type": fault_type,
+                "goals": list(goals),
+                "trials": len(members),
+                "why": "no rule tried placed a trial and harmed nothing"
+                if time.monotonic() < deadline
+                else "the budget ran out",
+                "tried": tried,
+                "stop": None,
+                "example": example,
+                "reason": members[0]["reason"],
+                "_stop": stop_rule
+                and stop_rule | {"text": _named(stop_rule["text"], name + "_stop")},
+            }
+        )
 
     # The stop rules of what was not recovered, each proven with the recovery rules found
     # in force (it comes after them); none is kept in force: each is judged alone.
@@ -312,9 +391,8 @@ def discover(
             others_before,
         )
 
-    # every fault type's held-out trials with every accepted rule in force
-    before = {t: _counts(es) for t, es in held_before.items()}
-    after = {t: _counts(runner.run(held[t], None)) for t in held} if runner.kept else before
+    # every fault type's held-out trials without and with every accepted rule in force
+    before, after = first, {t: _counts(es) for t, es in held_before.items()}
     return {
         "campaign": {
             "program": search.program_path,
@@ -329,7 +407,9 @@ def discover(
         "unfixed": unfixed,
         "before": before,
         "after": after,
-        "accepted_rules": runner.kept,
+        # the rule file's: the recovery rules kept, then the stops (which come after them)
+        "accepted_rules": runner.kept
+        + [u["stop"]["rule"] for u in unfixed if u["stop"] and u["stop"]["accepted"]],
         "runs": runner.runs,
         "seconds": round(time.monotonic() - started, 1),
     }
@@ -367,7 +447,7 @@ def _prove(
     campaign of every other, each trial run again with the rule in force (the same
     seeds: where the rule does not fire, the trial is the same)."""
     text = chosen["text"]
-    name = text.removeprefix("recovery_rule(").split(",", 1)[0]
+    name = rule_name(text)
     rule = ("discovery:proving", text)
     held_after = runner.run(held[fault_type], rule)
     before, after = _counts(held_before[fault_type]), _counts(held_after)
@@ -381,6 +461,7 @@ def _prove(
     theirs_before = [e for e in others_before if e["fault_type"] != fault_type]
     theirs_after = [e for e in others_after if e["fault_type"] != fault_type]
     harm += _harm(_by_type(theirs_before), _by_type(theirs_after))
+    harm += _paired(theirs_before, theirs_after) if chosen["kind"] != "stop" else []
     placed_before = {e["trial"] for e in theirs_before if e["outcome"] == "placed"}
     lost = [e for e in theirs_after if e["trial"] in placed_before and e["outcome"] != "placed"]
     fired = {
@@ -388,6 +469,7 @@ def _prove(
         "regression": sum(name in e["rules"] for e in theirs_after),
     }
     gained = (after["rate"] or 0) > (before["rate"] or 0)
+    harm += _paired(held_before[fault_type], held_after)
     if chosen["kind"] == "stop":
         # a stop places nothing: it must fire where it was found, and cost nothing elsewhere
         if lost:
@@ -426,14 +508,13 @@ def rules_file(report: dict[str, Any]) -> str:
     """The accepted rules as a rule file (``--rules``, ``POST /rules``), each with its
     support as a comment."""
     lines = [f"% Recovery rules discovered by reprise discover on {report['campaign']['program']}"]
-    for p in report["proposals"] + [u["stop"] for u in report["unfixed"] if u["stop"]]:
+    for p in proposed(report):
         if not p["accepted"]:
             continue
         h = p["held_out"]
         lines += [
             "",
-            f"% {p['fault_type']}: to obtain that {p['goal']}; fixed {p['fixed']['placed']} of "
-            f"{p['fixed']['of']} trials it was found on; held out: placed "
+            f"% {p['fault_type']}: to obtain that {p['goal']}; {_support(p)}; held out: placed "
             f"{h['before']['placed']} of {h['before']['trials']} without, "
             f"{h['after']['placed']} of {h['after']['trials']} with it",
             f"% found on: {p['found_on']}",
@@ -464,8 +545,7 @@ def markdown(report: dict[str, Any]) -> str:
             p["rule"],
             "```",
             "",
-            f"- fixed {p['fixed']['placed']} of {p['fixed']['of']} trials it was found on "
-            f"(`{p['found_on']}`)",
+            f"- {_support(p)} (`{p['found_on']}`)",
             f"- held out: {_rate_text(h['before'])} without, {_rate_text(h['after'])} with it",
             f"- harm: {'; '.join(p['harm']) or 'none found'}",
             "",
@@ -493,6 +573,12 @@ def markdown(report: dict[str, Any]) -> str:
     for t, b in report["before"].items():
         out.append(f"| {t} | {_rate_text(b)} | {_rate_text(report['after'][t])} |")
     return "\n".join(out) + "\n"
+
+
+def _support(p: dict[str, Any]) -> str:
+    if p["kind"] == "stop":
+        return f"a stop at the first sign: it fired in {p['fired']['held_out']} held-out trials"
+    return f"fixed {p['fixed']['placed']} of {p['fixed']['of']} trials it was found on"
 
 
 def _rate_text(c: dict[str, Any]) -> str:

@@ -154,7 +154,8 @@ def measured_coverage(
     and in some the fault was noticed), ``fails`` (some trial halted, failed or was
     silent: where ``static`` is ``covered``, a rule the knowledge believes covers it
     fails in physics), ``harmless`` (it struck, but was never noticed nor mattered)
-    or ``untried``."""
+    or ``untried``; and ``covered``: whether it is, both by the knowledge (``static``)
+    and by what the trials did (a verdict of ``holds`` or ``harmless``)."""
     struck: dict[tuple[int, str], list[dict[str, Any]]] = defaultdict(list)
     for e in entries:
         if e["fault_happened"]:  # a fault that never struck says nothing of this place
@@ -179,7 +180,8 @@ def measured_coverage(
                 **{o: outcomes[o] for o in OUTCOMES},
                 "recovered_by": dict(Counter(r for e in tried for r in e["recovered_by"])),
             }
-            faults.append(f | {"verdict": verdict, "measured": measured})
+            covered = f["static"] == "covered" and verdict in ("holds", "harmless")
+            faults.append(f | {"verdict": verdict, "measured": measured, "covered": covered})
         rows.append(row | {"faults": faults})
     return rows
 
@@ -297,7 +299,13 @@ def coverage_lines(coverage: list[dict[str, Any]]) -> list[str]:
             if m
             else "-"
         )
-        static = "**gap**" if f["static"] == "gap" else f["static"]
+        static = (
+            "**gap**"
+            if f["static"] == "gap"
+            else "believed covered"
+            if f["static"] == "covered" and f.get("verdict") == "fails"
+            else f["static"]
+        )
         verdict = "**fails**" if f.get("verdict") == "fails" else f.get("verdict", "-")
         lines.append(
             f"| {static} | {verdict} | {r['index']}: {r['instruction']} | {f['fault']} | "

@@ -218,6 +218,12 @@ class _Runs:
         entry["current_model"] = (
             None if entry["outcome"] == "placed" else (final_models or {}).get("current")
         )
+        first = next((e for e in events if e["type"] == "error_detected"), None)
+        entry["first_sign"] = (
+            None
+            if entry["outcome"] == "placed" or first is None
+            else {"goals": first["missing"], "current": first["current"]}
+        )
         with self.lock:
             counted = self.stopping is None
         if counted and self.on_done is not None:

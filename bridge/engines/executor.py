@@ -249,6 +249,11 @@ class Executor:
                 with contextlib.suppress(WorkerGone):
                     worker.send(Watch(run_id, seconds))
 
+    @property
+    def rules_version(self) -> int:
+        """The version of the rule set the workers have (or will have, in order)."""
+        return self._rules_version
+
     def rule_changed(self, change: RuleChange) -> None:
         """Send a rule change to every worker (each applies it at its next decision)."""
         with self._rules_lock:

@@ -56,6 +56,7 @@ FIELDS: dict[EventType, dict[str, str]] = {
         "phase": "during or after the instruction",
         "missing": "facts of ExpectedModel CurrentModel lacks",
         "unexpected": "facts of CurrentModel ExpectedModel lacks",
+        "current": "CurrentModel as the discrepancy was seen (every fact, remembered or sensed)",
     }
     | _RULES_IN_FORCE,
     "recovery_planned": {

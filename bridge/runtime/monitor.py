@@ -355,6 +355,7 @@ class Monitor(RecoverySession):
                 "phase": trouble.phase,
                 "missing": trouble.missing,
                 "unexpected": trouble.unexpected,
+                "current": self.kb.models(self.run_id)["current"],
                 "rules_in_force": trouble.rules_version,
             },
         )

@@ -452,3 +452,48 @@ def weight(site: Server) -> dict[str, Any]:
 def test_the_page_and_its_files_need_no_token_but_what_they_show_does(site: Server) -> None:
     assert all(size > 0 for size in weight(site).values())
     assert httpx.get(f"{site.url}/runs").status_code == 401
+
+
+def ended_run(site: Server, run_id: str) -> dict[str, Any]:
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        run: dict[str, Any] = api(site, "GET", f"/runs/{run_id}")
+        if run["status"] not in ("pending", "running", "recovering"):
+            return run
+        time.sleep(0.2)  # polling a background run, bounded by the deadline
+    raise AssertionError(f"run {run_id} did not end")
+
+
+def test_a_halted_run_starts_a_discovery_whose_rule_is_accepted_from_its_page(
+    page: Page, site: Server
+) -> None:
+    (program,) = [p["id"] for p in api(site, "GET", "/programs") if p["name"] == "feeder"]
+    body = {"program_id": program, "faults": ["over_close@8:dw=0.035"]}
+    run_id = api(site, "POST", "/runs", body)["id"]
+    assert ended_run(site, run_id)["status"] == "halted"
+    page.goto(f"{site.url}/#/runs/{run_id}")
+    page.click("#discover")  # "find a rule for this"
+    page.wait_for_url(re.compile(r"#/discoveries/disc-"))
+    expect(page.locator("#discovery-progress")).to_be_visible()
+    shot(page, "discovery-running")
+    page.click("#discovery-cancel")
+    expect(page.locator("h1 + div .status")).to_have_text("cancelled", timeout=120 * SECONDS)
+    # a small one, posted: its page shows each rule with its support, and accepts it
+    small = {"trials": 12, "held_out": 8, "regression": 9, "budget_minutes": 5, "seed": 3}
+    did = api(site, "POST", "/discoveries", {"run_id": run_id, **small})["id"]
+    page.goto(f"{site.url}/#/discoveries/{did}")
+    report = page.locator("#discovery-report")
+    expect(report).to_contain_text("Recovery rules", timeout=300 * SECONDS)
+    proposal = report.locator(".proposal").first
+    expect(proposal).to_contain_text("recovery_rule(discovered_")
+    expect(proposal).to_contain_text("held out:")
+    expect(report.locator("img")).to_be_visible()
+    assert picture_in(page, "#discovery-report img")["colours"] > 5
+    proven = report.locator(".proposal:has(.status.proven)").first
+    name = proven.get_attribute("data-rule")
+    proven.locator("button.accept").click()
+    expect(proven).to_contain_text("added: rule set version")
+    shot(page, "discovery")
+    assert name in [r["name"] for r in api(site, "GET", "/rules")]
+    page.click("header nav a[data-page=discoveries]")
+    expect(page.locator("#discoveries .status").first).to_have_text(re.compile("done|cancelled"))

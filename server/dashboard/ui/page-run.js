@@ -30,7 +30,7 @@ export async function runPage(main, scope, runId) {
   const story = h("ol", { class: "story", id: "story" });
   let after = 0; // the seq of the last event shown
   main.append(
-    h("h1", {}, "Run ", h("span", { class: "mono" }, run.id), " ", statusBox, " ", cancel),
+    h("h1", {}, "Run ", h("span", { class: "mono" }, run.id), " ", statusBox, " ", cancel, " ", discover),
     h("p", {}, `Program ${prog ? prog.name : "(source)"} · faults ${run.faults.join(" ") || "none"} · seed ${run.seed} · monitor ${run.monitor}`),
     reason,
     h("section", {}, h("h2", {}, "What happened"), story),
@@ -61,10 +61,20 @@ export async function runPage(main, scope, runId) {
     }
   }
 
+  // "find a rule for this": a discovery seeded by this run's program and fault types
+  const discover = h("button", { id: "discover", hidden: true, onclick: async () => {
+    discover.disabled = true;
+    try {
+      const d = await api("POST", "/discoveries", { run_id: run.id });
+      location.hash = `#/discoveries/${d.id}`;
+    } catch (e) { discover.disabled = false; reason.append(errorBox(e)); }
+  } }, "Find a rule for this");
+
   function drawStatus(status, why) {
     statusBox.replaceChildren(statusPill(status));
     cancel.hidden = !ACTIVE.includes(status);
     liveButton.hidden = !ACTIVE.includes(status);
+    discover.hidden = !(status === "halted" && run.program_id && run.faults.length);
     reason.textContent = why || "";
   }
 

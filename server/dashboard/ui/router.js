@@ -1,11 +1,13 @@
 // The pages, by the part of the address after #: runs, runs/ID, rules, campaigns,
-// campaigns/ID (anything else: runs); each drawn in a scope of its own.
+// campaigns/ID, discoveries, discoveries/ID (anything else: runs); each drawn in a scope
+// of its own.
 import { $, h, errorBox } from "./dom.js";
 import { Scope } from "./scope.js";
 import { runsPage } from "./page-runs.js";
 import { runPage } from "./page-run.js";
 import { rulesPage } from "./page-rules.js";
 import { campaignsPage, campaignPage } from "./page-campaigns.js";
+import { discoveriesPage, discoveryPage } from "./page-discoveries.js";
 
 let shown = new Scope();
 
@@ -16,7 +18,7 @@ export async function route() {
   for (const a of document.querySelectorAll("header nav a[data-page]")) a.classList.toggle("active", a.dataset.page === page);
   const main = h("div"); // drawn apart, shown while its scope is the one shown
   $("#page").replaceChildren(main);
-  const pages = { runs: id ? runPage : runsPage, rules: rulesPage, campaigns: id ? campaignPage : campaignsPage };
+  const pages = { runs: id ? runPage : runsPage, rules: rulesPage, campaigns: id ? campaignPage : campaignsPage, discoveries: id ? discoveryPage : discoveriesPage };
   try {
     await (Object.hasOwn(pages, page) ? pages[page] : runsPage)(main, scope, id && decodeURIComponent(id)); // #/toString too
   } catch (e) {
