@@ -479,7 +479,7 @@ def test_a_halted_run_starts_a_discovery_whose_rule_is_accepted_from_its_page(
     page.click("#discovery-cancel")
     expect(page.locator("h1 + div .status")).to_have_text("cancelled", timeout=120 * SECONDS)
     # a small one, posted: its page shows each rule with its support, and accepts it
-    small = {"trials": 12, "held_out": 8, "regression": 9, "budget_minutes": 5, "seed": 3}
+    small = {"trials": 20, "held_out": 20, "regression": 9, "budget_minutes": 5, "seed": 11}
     did = api(site, "POST", "/discoveries", {"run_id": run_id, **small})["id"]
     page.goto(f"{site.url}/#/discoveries/{did}")
     report = page.locator("#discovery-report")

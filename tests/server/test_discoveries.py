@@ -14,7 +14,7 @@ from tests.server.test_campaigns import ended, until
 # The hand is to open over the fixture and closes 3.5 cm further instead: it still holds
 # the part, and no built-in rule applies (hand_too_closed needs an empty hand).
 OVER_CLOSE = "over_close@8:dw=0.035"
-SMALL = {"trials": 12, "held_out": 8, "regression": 9, "budget_minutes": 5, "seed": 3}
+SMALL = {"trials": 20, "held_out": 20, "regression": 9, "budget_minutes": 5, "seed": 11}
 
 
 def done(client: TestClient, did: str) -> Callable[[], dict[str, Any] | None]:

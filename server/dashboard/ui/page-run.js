@@ -27,6 +27,15 @@ export async function runPage(main, scope, runId) {
   const modelsBox = h("div", { class: "models", id: "models" });
   const modelsCaption = h("span", { class: "muted", id: "models-caption" });
 
+  // "find a rule for this": a discovery seeded by this run's program and fault types
+  const discover = h("button", { id: "discover", hidden: true, onclick: async () => {
+    discover.disabled = true;
+    try {
+      const d = await api("POST", "/discoveries", { run_id: run.id });
+      location.hash = `#/discoveries/${d.id}`;
+    } catch (e) { discover.disabled = false; reason.append(errorBox(e)); }
+  } }, "Find a rule for this");
+
   const story = h("ol", { class: "story", id: "story" });
   let after = 0; // the seq of the last event shown
   main.append(
@@ -60,15 +69,6 @@ export async function runPage(main, scope, runId) {
         box.scrollTop = top - box.clientHeight / 2;
     }
   }
-
-  // "find a rule for this": a discovery seeded by this run's program and fault types
-  const discover = h("button", { id: "discover", hidden: true, onclick: async () => {
-    discover.disabled = true;
-    try {
-      const d = await api("POST", "/discoveries", { run_id: run.id });
-      location.hash = `#/discoveries/${d.id}`;
-    } catch (e) { discover.disabled = false; reason.append(errorBox(e)); }
-  } }, "Find a rule for this");
 
   function drawStatus(status, why) {
     statusBox.replaceChildren(statusPill(status));
