@@ -186,9 +186,14 @@ def test_a_paced_run_that_stalls_unwatched_keeps_its_worker(tmp_path: Path) -> N
     # seconds of wall time without a new reading: the worker must still say it is alive
     settings = settings_for(tmp_path, worker_silence_seconds=2.0)
     with TestClient(create_app(settings)) as client:
-        body = {"source": EXAMPLE.read_text(), "faults": ["obstacle@3"], "pace": 2.0}
-        run_id = client.post("/runs", json=body).json()["id"]
+        body = {"source": EXAMPLE.read_text(), "faults": ["obstacle@3"]}
+        unpaced = client.post("/runs", json=body).json()["id"]
+        follow(client, unpaced)
+        run_id = client.post("/runs", json=body | {"pace": 2.0}).json()["id"]
         events = follow(client, run_id)
         run = client.get(f"/runs/{run_id}").json()
-    assert run["status"] == "halted", run["reason"]  # as unpaced, not "failed" by the watchdog
-    assert events[-1]["type"] == "halted"
+        alone = client.get(f"/runs/{unpaced}").json()
+    # as unpaced (the arm stalls, is brought back, the part placed), not "failed" by the
+    # watchdog
+    assert run["status"] == alone["status"] == "completed", run["reason"]
+    assert events[-1]["type"] == "completed"
