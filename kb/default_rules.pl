@@ -127,10 +127,16 @@ sensor_rule(fingers_stalled,
     if [gripper_width(W), gripper_target(T), W > T + stall_margin] then fingers_stalled).
 sensor_rule(touch,
     if [finger_touch(left), finger_touch(right)] then touch_sensor_triggered).
-% The fingers stopped farther from where they were driven than a part in the
-% hand stops them (finger_jam_margin): they do not move as commanded.
+% The fingers do not move as commanded: driven open, they stopped short of it
+% by more than finger_jam_margin (nothing inside the hand stops fingers that
+% open); driven closed, they stopped farther from it than a part in the hand
+% stops them, and they touch nothing (a part much bigger than declared, felt
+% by both fingers, is not a jam).
 sensor_rule(fingers_jammed,
-    if [gripper_width(W), gripper_target(T), abs(W - T) > finger_jam_margin]
+    if [gripper_width(W), gripper_target(T), T - W > finger_jam_margin] then fingers_jammed).
+sensor_rule(fingers_jammed_closing,
+    if [gripper_width(W), gripper_target(T), W - T > finger_jam_margin,
+        not touch_sensor_triggered]
     then fingers_jammed).
 
 % if FingerTouchSensorTriggered then ObjectHeld  (unless the hand is wide

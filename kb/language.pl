@@ -5,6 +5,7 @@
             normal_instruction/3,   % +Run, +Instruction, -Normal
             instruction_text/2,     % +Instruction, -Text:string
             primitive/1,            % +Instruction
+            widths_in_range/1,      % +Instruction
             declaration_word/1,     % ?Word
             slot_type/1             % ?Type
           ]).
@@ -208,6 +209,16 @@ slot_error(width, W, _, M) :-
     kb_setting(max_hand_opening, Max),
     \+ (number(W), W >= 0, W =< Max),
     format(string(M), "hand opening ~w is out of range: the hand opens from 0 to ~w m", [W, Max]).
+
+%!  widths_in_range(+Instruction) is semidet.
+%
+%   Every width Instruction gives is one the hand can open to (as the
+%   checks of a program hold it): a recovery plans no step the robot would
+%   refuse (a hand too closed, its goal an opening wider than the hand).
+widths_in_range(I) :-
+    \+ ( kb_rules:instruction(I, syntax(Words)),
+         member(width(W), Words),
+         slot_error(width, W, [], _) ).
 
 %!  normal_instruction(+Run, +Instruction, -Normal) is semidet.
 %

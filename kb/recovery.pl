@@ -13,7 +13,8 @@
 :- use_module(models, [conditions/1, condition/1, apply_postcondition/5,
                        update_fact/3, compare_models/5, fact_text/2, fact_words/2,
                        sensed_fact/1, shrunk/3]).
-:- use_module(language, [normal_instruction/3, primitive/1, instruction_text/2]).
+:- use_module(language, [normal_instruction/3, primitive/1, instruction_text/2,
+                          widths_in_range/1]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(rulebase, [recovery_rule_for/5, rule_public_id/2, rule_set_version/1]).
 :- use_module(vocabulary, [enter_rule/2, leave_rule/1, meter_rules/1,
@@ -138,6 +139,7 @@ action(I0, Search, M0, M, L0, L, Steps, R, R, [], Proofs) :-
     Search = search(Run, _, _),
     normal_instruction(Run, I0, I), !,
     primitive(I),
+    widths_in_range(I),
     with_model(Run, M0, kb_rules:prec(I, Precs)), !,
     establish(Precs, Search, M0, M1, L0, L1, Before, Proofs),
     step_taken(L1, L),
@@ -253,6 +255,10 @@ action_why_not(forget(F), Why) :-
     sensors_decide(F), !,
     fact_text(F, T),
     format(string(Why), "it would forget ~w, which the sensors decide, not the model", [T]).
+action_why_not(A, Why) :-
+    \+ widths_in_range(A), !,
+    fact_text(A, T),
+    format(string(Why), "its action ~w asks the hand for an opening it does not have", [T]).
 action_why_not(A, Why) :-
     fact_text(A, T),
     format(string(Why), "its action ~w cannot be carried out from here (its precondition cannot be obtained)", [T]).

@@ -156,4 +156,9 @@ test(a_part_grasped_again_is_grasped_at_its_measured_size, [setup(setup), cleanu
     Rule == place_again,
     memberchk(close_hand(0.0567), Steps).
 
+test(no_step_wider_than_the_hand_is_planned, [setup(setup), cleanup(cleanup)]) :-
+    % something pushed the fingers apart past the hand's largest opening: hand_too_closed
+    % would open the hand to it, a command the robot refuses
+    \+ plan([hand_opening = 0.1147], [arm = pickup, clear_hand, hand_opening = 0.0798], _, _, _).
+
 :- end_tests(kb_recovery).

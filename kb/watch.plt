@@ -22,7 +22,7 @@ holding(Run) :-
     readings([left, right], 0.0509, [0.45, -0.2, 0.025], R1),
     observe(Run, program, 1, after, R1, O), O.missing == [], O.unexpected == [].
 
-test(carrying_is_watched_through_three_comparisons_of_the_gripper_width,
+test(carrying_is_watched_through_four_comparisons_of_the_gripper_width,
      [setup(holding(w_carry)), cleanup(end_run(w_carry))]) :-
     expect(w_carry, program, 2, E),
     E.watch == [arm_position, gripper_target, gripper_width, parts, touching],
@@ -31,7 +31,8 @@ test(carrying_is_watched_through_three_comparisons_of_the_gripper_width,
     L.verdict == 0,
     L.guards.touching == ["left", "right"],
     L.guards.guards == [[<, [r, gripper_width], 0.077, 1],
-                        [>, [abs, [-, [r, gripper_width], [r, gripper_target]]], 0.025, 0],
+                        [>, [-, [r, gripper_target], [r, gripper_width]], 0.025, 0],
+                        [>, [-, [r, gripper_width], [r, gripper_target]], 0.025, 0],
                         [>, [r, gripper_width], [+, [r, gripper_target], 0.003], 1]].
 
 test(a_lost_part_is_no_guard_but_a_verdict,

@@ -344,13 +344,16 @@ def _search(
                 break
         if kept:
             continue
-        # a stop at the first sign: what was missing then, and what held then
-        sign = members[0]["first_sign"] or {"goals": list(goals), "current": model}
+        # a stop at the first sign: what was missing then, and what held then in every
+        # trial of the group (so that it fires in the trials like them)
+        signs = [m["first_sign"] for m in members[:FOUND_ON] if m["first_sign"]]
+        sign = signs[0] if signs else {"goals": list(goals), "current": model}
+        common = [f for f in sign["current"] if all(f in s["current"] for s in signs)]
         firsts = kb.candidates(
             program.kb_declarations(),
             program.kb_instructions(),
             sign["goals"] or list(goals),
-            sign["current"],
+            common,
         )
         stop_rule = next((c for c in firsts if c["kind"] == "stop"), None)
         unfixed.append(
