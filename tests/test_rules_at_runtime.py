@@ -517,12 +517,6 @@ MADE = [
         ["slip@6"],
         "is not a place (a frame's name, or xyz(X, Y, Z) of three numbers less than a million in size)",
     ),
-    (  # it blamed the built-in instruction open_hand/1
-        "recovery_rule(test_wide, to_obtain [object_held] when [clear_hand] do [open_hand(10)]).",
-        None,
-        ["slip@6"],
-        "(recovery_rule test_wide)",
-    ),
 ]
 
 
@@ -538,6 +532,14 @@ def test_a_fact_or_step_no_reader_can_take_fails_the_run_naming_its_rule(
     r = Monitor(kb, program, faults=faults).run()
     assert r.status == "failed" and r.reason is not None, r.reason
     assert said in r.reason and f"rule {origin}" in r.reason, r.reason
+
+
+def test_a_step_wider_than_the_hand_opens_is_not_planned(kb: KnowledgeBase, added: Added) -> None:
+    # (it was planned, the robot refused the command, and the run failed naming the rule)
+    added("recovery_rule(test_wide, to_obtain [object_held] when [clear_hand] do [open_hand(10)]).")
+    r = Monitor(kb, parse_program(EXAMPLE.read_text(), kb), faults=["slip@6"]).run()
+    assert r.status == "completed", r.reason
+    assert [e["rule"] for e in r.events if e["type"] == "recovery_planned"] == ["regrasp_next"]
 
 
 def test_a_reason_says_an_unknown_part_as_a_user_reads_it(kb: KnowledgeBase, added: Added) -> None:
