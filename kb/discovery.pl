@@ -46,10 +46,11 @@ and proven or refused in physics by the caller
 
 %!  candidates(+Decls, +Instrs, +Goals:list(string), +Facts:list(string), -Candidates) is det.
 %
-%   Candidates, each `_{text, goal, actions, kind}` (kind `regression`,
-%   `relaxed` or `stop`), for the first of Goals (texts of facts) that
-%   some candidate is about, in the world of the program (Decls, Instrs as
-%   for check/3) with CurrentModel Facts (texts): shortest first, at most
+%   Candidates, each `_{text, goal, kind}` (the rule text, named
+%   `discovered`; the goal in words, as it was where the run halted; kind
+%   `regression`, `relaxed` or `stop`), for each of Goals (texts of facts)
+%   that does not hold in Facts (CurrentModel, texts), in the world of the
+%   program (Decls, Instrs as for check/3): shortest first, at most
 %   max_discovery_candidates.
 candidates(DeclDicts, InstrDicts, GoalTexts, FactTexts, Candidates) :-
     program_terms(DeclDicts, InstrDicts, Decls, _),
@@ -118,7 +119,9 @@ makes(Effects, F) :-
 in_eq(Xs, X) :- member(Y, Xs), Y == X, !.
 
 % An instruction argument the goal leaves free: the setting that bounds its
-% kind of value (an opening of the hand, by max_hand_opening).
+% kind of value. Only an opening is so given: opening wide empties the hand
+% whatever the part; closing to the largest opening would hold nothing, so a
+% close_hand the goal does not size is no candidate.
 bounded_by(_, [], []) :- !.
 bounded_by(I, [V], [V is max_hand_opening]) :-
     I =.. [Name, Arg], Arg == V, memberchk(Name, [open_hand]), !.
