@@ -223,9 +223,9 @@ class DiscoveryManager:
         report = self.proposed(did)
         rules = discovery.proposed(report)
         for p in rules:
-            if discovery.rule_name(p["rule"]) == name:
+            if p["name"] == name:
                 return self.rules.add(p["rule"])
-        names = ", ".join(discovery.rule_name(p["rule"]) for p in rules) or "none"
+        names = ", ".join(p["name"] for p in rules) or "none"
         raise NotFoundError(f"discovery {did} proposed no rule {name!r} (it proposed: {names})")
 
     def plot(self, did: str) -> bytes:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from reprise.bridge.campaigns.discover import _harm, rule_name, wilson
+from reprise.bridge.campaigns.discover import _harm, wilson
 from reprise.bridge.knowledge.kb import KnowledgeBase
 from reprise.bridge.knowledge.language import Program
 from tests.conftest import EXAMPLE
@@ -85,34 +85,25 @@ def test_harm_is_a_silent_failure_or_a_rate_below_the_interval() -> None:
     assert said.startswith("slip: placed 10 of 20 with the rule, below the 95 % interval")
     (said,) = _harm({"slip": counts(18, 20)}, {"slip": counts(18, 20, silent=1)})
     assert "silent" in said
-    assert rule_name("recovery_rule(r_1, to_obtain [a] when [] do [])") == "r_1"
+
+
+# A small discovery of over_close on the example (its held-out trials show the gain).
+SMALL_OVER_CLOSE = (
+    "discover", EXAMPLE, "--faults", "over_close", "--trials", "16", "--held-out", "10",
+    "--regression", "9", "--seed", "11",
+)  # fmt: skip
 
 
 @pytest.mark.slow
 def test_discover_finds_proves_and_writes_a_rule_the_next_campaign_takes(tmp_path: Path) -> None:
     out = tmp_path / "found"
-    p = reprise(
-        "discover",
-        EXAMPLE,
-        "--faults",
-        "over_close",
-        "--trials",
-        "16",
-        "--held-out",
-        "10",
-        "--regression",
-        "9",
-        "--seed",
-        "11",
-        "--out",
-        out,
-        "--json",
-    )
+    p = reprise(*SMALL_OVER_CLOSE, "--out", out, "--json")
     assert p.returncode == 0, p.stderr
     report = json.loads(p.stdout)
     accepted = [x for x in report["proposals"] if x["accepted"]]
     assert accepted, report["proposals"]
     assert report["accepted_rules"] == [x["rule"] for x in accepted]
+    assert all(x["rule"].startswith(f"recovery_rule({x['name']}, to_obtain ") for x in accepted)
     assert all(x["harm"] == [] and x["found_on"].startswith("reprise run ") for x in accepted)
     assert sorted(f.name for f in out.iterdir()) == [
         "placed_by_fault.png",
@@ -123,23 +114,7 @@ def test_discover_finds_proves_and_writes_a_rule_the_next_campaign_takes(tmp_pat
     rules = (out / "rules.pl").read_text()
     assert accepted[0]["rule"] in rules and "% found on: reprise run" in rules
     # the same seed, the same rules
-    again = reprise(
-        "discover",
-        EXAMPLE,
-        "--faults",
-        "over_close",
-        "--trials",
-        "16",
-        "--held-out",
-        "10",
-        "--regression",
-        "9",
-        "--seed",
-        "11",
-        "--out",
-        tmp_path / "again",
-        "--json",
-    )
+    again = reprise(*SMALL_OVER_CLOSE, "--out", tmp_path / "again", "--json")
     assert json.loads(again.stdout)["accepted_rules"] == report["accepted_rules"]
     # the next campaign, on trials the rule was not found on, with the rules file
     runs = {}

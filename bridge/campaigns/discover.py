@@ -190,11 +190,6 @@ def _harm(before: dict[str, dict[str, Any]], after: dict[str, dict[str, Any]]) -
     return said
 
 
-def rule_name(text: str) -> str:
-    """The name of a rule text the search wrote (``recovery_rule(Name, ...)``)."""
-    return text.removeprefix("recovery_rule(").split(",", 1)[0]
-
-
 def proposed(report: dict[str, Any]) -> list[dict[str, Any]]:
     """Every rule a report proposes, proven or refused: recovery rules, then stop rules."""
     return list(report["proposals"]) + [u["stop"] for u in report["unfixed"] if u["stop"]]
@@ -310,7 +305,7 @@ def _search(
             tried.append({"rule": text, "result": f"placed {counts['placed']} of {len(cases)}"})
             say(f"{fault_type} {list(goals)}: {text}: placed {counts['placed']} of {len(cases)}")
             if counts["placed"] and not counts["silent"]:
-                viable.append((counts["placed"], order, c | {"text": text}))
+                viable.append((counts["placed"], order, c | {"text": text, "name": name}))
             if counts["placed"] == len(cases):
                 break  # none after it can do better, and it is the shortest that does this
         example = reproduce_command(
@@ -336,7 +331,7 @@ def _search(
             )
             proposal["tried"] = tried
             proposals.append(proposal)
-            say(f"{rule_name(chosen['text'])}: {'accepted' if proposal['accepted'] else 'refused'}")
+            say(f"{name}: {'accepted' if proposal['accepted'] else 'refused'}")
             if proposal["accepted"]:
                 runner.keep(proposal["rule"])  # in force for the groups after it
                 held_before, others_before = _baseline(runner, held, others)
@@ -369,7 +364,8 @@ def _search(
                 "example": example,
                 "reason": members[0]["reason"],
                 "_stop": stop_rule
-                and stop_rule | {"text": _named(stop_rule["text"], name + "_stop")},
+                and stop_rule
+                | {"text": _named(stop_rule["text"], name + "_stop"), "name": name + "_stop"},
             }
         )
 
@@ -449,8 +445,7 @@ def _prove(
     """The kept candidate on the held-out trials of its fault type and on the regression
     campaign of every other, each trial run again with the rule in force (the same
     seeds: where the rule does not fire, the trial is the same)."""
-    text = chosen["text"]
-    name = rule_name(text)
+    text, name = chosen["text"], chosen["name"]
     rule = ("discovery:proving", text)
     held_after = runner.run(held[fault_type], rule)
     before, after = _counts(held_before[fault_type]), _counts(held_after)
@@ -489,6 +484,7 @@ def _prove(
             harm.append(f"{fault_type}: no more held-out trials placed with the rule than without")
     return {
         "rule": text,
+        "name": name,
         "goal": chosen["goal"],
         "kind": chosen["kind"],
         "fault_type": fault_type,
@@ -595,30 +591,23 @@ def _rate_text(c: dict[str, Any]) -> str:
 
 def plot(report: dict[str, Any]) -> bytes:
     """Placed rate by fault type on the held-out trials, before and after, as PNG."""
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
 
+    from reprise.bridge.campaigns.report import figure
+
     types = list(report["before"])
-    fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
     x = np.arange(len(types))
-    for n, (name, table) in enumerate((("before", report["before"]), ("after", report["after"]))):
-        ax.bar(x + 0.4 * n, [100 * (table[t]["rate"] or 0) for t in types], 0.4, label=name)
-    ax.set_xticks(x + 0.2)
-    ax.set_xticklabels(types, rotation=20, ha="right")
-    ax.set_ylabel("held-out trials placed (%)")
-    ax.set_ylim(0, 105)
-    ax.legend()
-    ax.set_title("Placed by fault type, without and with the discovered rules")
-    fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
-    plt.close(fig)
-    return buffer.getvalue()
+    with figure(7, 4) as (ax, drawn):
+        for n, name in enumerate(("before", "after")):
+            rates = [100 * (report[name][t]["rate"] or 0) for t in types]
+            ax.bar(x + 0.4 * n, rates, 0.4, label=name)
+        ax.set_xticks(x + 0.2)
+        ax.set_xticklabels(types, rotation=20, ha="right")
+        ax.set_ylabel("held-out trials placed (%)")
+        ax.set_ylim(0, 105)
+        ax.legend()
+        ax.set_title("Placed by fault type, without and with the discovered rules")
+    return drawn[0]
 
 
 def write(report: dict[str, Any], out: Any) -> list[Any]:

@@ -7,11 +7,12 @@ report; :func:`write` puts it in a directory; :func:`plot` draws one of
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import re
 from collections import Counter, defaultdict
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -324,14 +325,37 @@ def _spread_text(s: dict[str, float] | None, unit: str) -> str:
     return f"median {s['median']} {unit}, p90 {s['p90']}, max {s['max']}"
 
 
-def plot(report: dict[str, Any], name: str) -> bytes:
-    """One of :data:`PLOTS` as PNG bytes."""
+@contextlib.contextmanager
+def figure(width: float, height: float) -> Iterator[tuple[Any, list[bytes]]]:
+    """The axes of a matplotlib figure, drawn with no display; as the block ends, the
+    figure as PNG bytes is put in the list given, and the figure closed."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 4.5), dpi=100)
+    fig, ax = plt.subplots(figsize=(width, height), dpi=100)
+    drawn: list[bytes] = []
+    try:
+        yield ax, drawn
+        fig.tight_layout()
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format="png")
+        drawn.append(buffer.getvalue())
+    finally:
+        plt.close(fig)
+
+
+def plot(report: dict[str, Any], name: str) -> bytes:
+    """One of :data:`PLOTS` as PNG bytes."""
+    if name not in PLOTS:
+        raise ValueError(f"no plot {name!r} (the plots: {', '.join(PLOTS)})")
+    with figure(8, 4.5) as (ax, drawn):
+        _draw(report, name, ax)
+    return drawn[0]
+
+
+def _draw(report: dict[str, Any], name: str, ax: Any) -> None:
     modes = list(report["by_mode"])
     if name == "success_by_fault":
         faults = sorted(
@@ -362,11 +386,3 @@ def plot(report: dict[str, Any], name: str) -> bytes:
         ax.set_xticklabels([f"{m} ({len(d)} detected)" for m, d in zip(modes, data, strict=True)])
         ax.set_ylabel("simulated seconds from fault to detection")
         ax.set_title("Detection latency by monitor mode")
-    else:
-        plt.close(fig)
-        raise ValueError(f"no plot {name!r} (the plots: {', '.join(PLOTS)})")
-    fig.tight_layout()
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png")
-    plt.close(fig)
-    return buffer.getvalue()

@@ -46,7 +46,8 @@ def test_a_rule_found_for_a_halted_run_is_accepted_and_the_next_campaign_shows_i
     assert accepted["fault_type"] == "over_close" and accepted["harm"] == []
     assert accepted["held_out"]["after"]["placed"] > accepted["held_out"]["before"]["placed"]
     assert accepted["found_on"].startswith("reprise run program.rp --fault over_close@")
-    name = accepted["rule"].removeprefix("recovery_rule(").split(",", 1)[0]
+    name = accepted["name"]
+    assert accepted["rule"].startswith(f"recovery_rule({name}, to_obtain ")
     assert name.startswith("discovered_" + started["id"][-6:])
     md = client.get(f"/discoveries/{started['id']}/report.md")
     assert md.status_code == 200 and accepted["rule"] in md.text

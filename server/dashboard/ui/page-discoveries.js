@@ -22,7 +22,6 @@ export async function discoveriesPage(main, scope) {
 }
 
 const rate = (c) => (c && c.trials ? `${c.placed}/${c.trials} (${Math.round(100 * c.rate)} %, 95 % ${Math.round(100 * c.interval[0])}-${Math.round(100 * c.interval[1])})` : "-");
-const ruleName = (text) => text.replace(/^recovery_rule\(/, "").split(",")[0];
 
 export async function discoveryPage(main, scope, id) {
   const head = h("div");
@@ -43,7 +42,7 @@ export async function discoveryPage(main, scope, id) {
 }
 
 function proposalBox(d, p) {
-  const name = ruleName(p.rule);
+  const name = p.name;
   const said = h("span", { class: "muted" });
   const accept = h("button", { class: "accept", dataset: { rule: name }, onclick: async () => {
     accept.disabled = true;
