@@ -3,7 +3,8 @@
 :- use_module(analysis).
 :- use_module(world, [world_declaration/2]).
 
-decls([_{line: 1, kind: "frame", name: "park", at: [0.3, 0.0, 0.4]},
+decls([_{line: 0, kind: "robot", name: "a_robot", quantities: _{max_hand_opening: 0.08}},
+       _{line: 1, kind: "frame", name: "park", at: [0.3, 0.0, 0.4]},
        _{line: 2, kind: "part", name: "cube", size: 0.05},
        _{line: 3, kind: "feeder", name: "pickup", part: "cube", at: [0.45, -0.2, 0.025],
          pitch: [0.1, 0, 0], count: 3},
@@ -45,7 +46,8 @@ test(places_of_frames_and_feeder_slots) :-
 % declared; a name that would stand for two things is refused where it is.
 test(parts_are_named_across_the_feeders) :-
     init_kb,
-    D = [_{kind: part, name: cube, line: 1, size: 0.05},
+    D = [_{line: 0, kind: "robot", name: "a_robot", quantities: _{max_hand_opening: 0.08}},
+         _{kind: part, name: cube, line: 1, size: 0.05},
          _{kind: feeder, name: f1, line: 2, part: cube, at: [0.5, -0.2, 0.025], pitch: [0.1, 0, 0], count: 2},
          _{kind: feeder, name: f2, line: 3, part: cube, at: [0.5, 0.2, 0.025], pitch: [0.1, 0, 0], count: 2}],
     places(D, Places),

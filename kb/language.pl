@@ -5,14 +5,15 @@
             normal_instruction/3,   % +Run, +Instruction, -Normal
             instruction_text/2,     % +Instruction, -Text:string
             primitive/1,            % +Instruction
-            widths_in_range/1,      % +Instruction
+            widths_in_range/2,      % +Run, +Instruction
             declaration_word/1,     % ?Word
             slot_type/1             % ?Type
           ]).
 :- use_module(library(lists), [member/2, nth1/3, append/2, append/3, reverse/2, sum_list/2,
                                 last/2]).
-:- use_module(library(apply), [maplist/3, maplist/4, foldl/4]).
-:- use_module(world, [with_model/3, normal_place/2, value/2, round4/2]).
+:- use_module(library(apply), [maplist/3, maplist/4, foldl/4, exclude/3]).
+:- use_module(world, [with_model/3, normal_place/2, value/2, round4/2, robot_quantity/2,
+                        robot_value/3, declared_robot/2]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(rules, []).
 
@@ -44,6 +45,7 @@ declaration_word('PART').
 declaration_word('FEEDER').
 declaration_word('FIXTURE').
 declaration_word('LABEL').
+declaration_word('ROBOT').
 
 %!  slot_type(?Type) is nondet.
 %
@@ -98,6 +100,9 @@ decl_term(part, D, part(Name, D.size)) :-
 decl_term(fixture, D, fixture(Name, xyz(X, Y, Z))) :-
     atom_string(Name, D.name),
     [X, Y, Z] = D.at.
+decl_term(robot, D, robot(Quantities)) :-
+    dict_pairs(D.quantities, _, Pairs),
+    findall(Name = V, ( member(Name-V, Pairs), robot_quantity(Name, _), number(V) ), Quantities).
 decl_term(feeder, D, feeder(Name, Part, xyz(X, Y, Z), xyz(DX, DY, DZ), D.count)) :-
     atom_string(Name, D.name),
     atom_string(Part, D.part),
@@ -119,13 +124,18 @@ arg_term(S, A) :- atom_string(A, S).
 %   from running: declarations that clash or refer to nothing, instructions
 %   without semantics, frames not declared, widths out of range.
 check_program(Decls, Instrs, Errors) :-
-    foldl(check_decl, Decls, [] - [], Names - DeclErrors0),
+    declared_robot(Decls, Robot),
+    b_setval(reprise_robot, Robot),           % what slot_error/4 holds widths against
+    exclude(robot_declaration, Decls, Places),
+    foldl(check_decl, Places, [] - [], Names - DeclErrors0),
     reverse(DeclErrors0, DeclErrors),
     findall(E, ( member(Line-I, Instrs), instruction_error(I, Names, Line, E) ), InstrErrors),
     findall(E, ( member(Line-D, Decls), reference_error(D, Names, Decls, Line, E) ), RefErrors),
-    findall(E, cell_error(Decls, E), CellErrors),
+    findall(E, cell_error(Places, E), CellErrors),
     append([DeclErrors, RefErrors, InstrErrors, CellErrors], Errors0),
     sort(line, @=<, Errors0, Errors).
+
+robot_declaration(_-robot(_)).
 
 check_decl(Line-D, Names0 - Errs0, Names - Errs) :-
     arg(1, D, Name),
@@ -151,8 +161,9 @@ reference_error(feeder(Name, Part, _, _, Count), Names, _, Line, _{line: Line, m
     ->  format(string(M), "feeder ~w holds ~D parts; a feeder holds at most ~D (max_feeder_count)",
                [Name, Count, Max])
     ).
-reference_error(part(Name, Size), _, _, Line, _{line: Line, message: M}) :-
-    kb_setting(max_hand_opening, Max),
+reference_error(part(Name, Size), _, Decls, Line, _{line: Line, message: M}) :-
+    declared_robot(Decls, Robot),
+    memberchk(max_hand_opening = Max, Robot),
     \+ (number(Size), Size > 0, Size =< Max),
     format(string(M), "part ~w has size ~w; the hand holds parts from 0 to ~w m", [Name, Size, Max]).
 
@@ -206,19 +217,25 @@ slot_error(frame, F, Names, M) :-
     \+ ( atom(F), memberchk(F-K, Names), frame_kind(K) ),
     format(string(M), "frame ~w is not declared (declare it with FRAME ~w AT (x, y, z))", [F, F]).
 slot_error(width, W, _, M) :-
-    kb_setting(max_hand_opening, Max),
+    b_getval(reprise_robot, Robot),           % check_program/3's
+    memberchk(max_hand_opening = Max, Robot),
+    width_error(W, Max, M).
+
+width_error(W, Max, M) :-
     \+ (number(W), W >= 0, W =< Max),
     format(string(M), "hand opening ~w is out of range: the hand opens from 0 to ~w m", [W, Max]).
 
-%!  widths_in_range(+Instruction) is semidet.
+%!  widths_in_range(+Run, +Instruction) is semidet.
 %
-%   Every width Instruction gives is one the hand can open to (as the
-%   checks of a program hold it): a recovery plans no step the robot would
-%   refuse (a hand too closed, its goal an opening wider than the hand).
-widths_in_range(I) :-
+%   Every width Instruction gives is one the hand of Run's robot can open
+%   to (as the checks of a program hold it): a recovery plans no step the
+%   robot would refuse (a hand too closed, its goal an opening wider than
+%   the hand).
+widths_in_range(Run, I) :-
+    robot_value(Run, max_hand_opening, Max),
     \+ ( kb_rules:instruction(I, syntax(Words)),
          member(width(W), Words),
-         slot_error(width, W, [], _) ).
+         width_error(W, Max, _) ).
 
 %!  normal_instruction(+Run, +Instruction, -Normal) is semidet.
 %

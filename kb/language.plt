@@ -2,7 +2,7 @@
 :- use_module(language).
 :- use_module(world).
 
-decls([1-frame(park, xyz(0.3, 0, 0.4)), 2-part(cube, 0.05),
+decls([0-robot([max_hand_opening = 0.08]), 1-frame(park, xyz(0.3, 0, 0.4)), 2-part(cube, 0.05),
        3-feeder(pickup, cube, xyz(0.45, -0.2, 0.025), xyz(0.1, 0, 0), 3),
        4-frame(up, relative(pickup, xyz(0, 0, 0.15)))]).
 
@@ -26,17 +26,19 @@ test(width_out_of_range) :-
     check_program(Ds, [5-open_hand(0.2)], [E]),
     contains(E.message, "out of range").
 test(unknown_instruction) :-
-    check_program([], [1-fly(away)], [E]),
+    check_program([0-robot([max_hand_opening = 0.08])], [1-fly(away)], [E]),
     contains(E.message, "fly/1 is not an instruction").
 test(declarations_that_clash_or_refer_to_nothing, [true(Lines == [2, 3, 4, 5])]) :-
-    check_program([1-frame(a, xyz(0, 0, 0)), 2-frame(a, xyz(1, 1, 1)),
+    check_program([0-robot([max_hand_opening = 0.08]),
+                   1-frame(a, xyz(0, 0, 0)), 2-frame(a, xyz(1, 1, 1)),
                    3-frame(b, relative(c, xyz(0, 0, 0))),
                    4-feeder(f, nothing, xyz(0, 0, 0), xyz(0, 0, 0), 2),
                    5-part(huge, 0.5)],
                   [6-move(a)], Errors),
     findall(L, member(_{line: L, message: _}, Errors), Lines0), sort(Lines0, Lines).
 test(relative_cycle) :-
-    check_program([1-frame(a, relative(b, xyz(0, 0, 0))), 2-frame(b, relative(a, xyz(0, 0, 0)))],
+    check_program([0-robot([max_hand_opening = 0.08]),
+                   1-frame(a, relative(b, xyz(0, 0, 0))), 2-frame(b, relative(a, xyz(0, 0, 0)))],
                   [3-move(a)], Errors),
     Errors = [E|_],
     contains(E.message, "relative to itself").

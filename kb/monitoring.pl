@@ -22,7 +22,7 @@
 :- use_module(language, [instruction_text/2]).
 :- use_module(sensing, [readings_terms/2, interpret/4, interpret/5, sensor_watch/5]).
 :- use_module(watch, [guards/6]).
-:- use_module(shapes, [command_shape/2]).
+:- use_module(shapes, [command_shape/3]).
 :- use_module(recovery, [goal_holds/3]).
 :- use_module(rules, []).
 :- use_module(compound, [in_rule_of/2]).
@@ -103,7 +103,7 @@ step_command(Run, I, Text, Command) :-
     ;   format(string(M), "robot_command of ~W gave no command (it failed)", [I, [quoted(true), max_depth(4)]]),
         in_rule_of(I, domain_error(robot_command, M))
     ),
-    in_rule_of(I, command_shape(I, Command0)),
+    in_rule_of(I, command_shape(Run, I, Command0)),
     Command = Command0.
 
 %!  sense(+Run, +Readings:dict) is det.

@@ -14,7 +14,7 @@
                        update_fact/3, compare_models/5, fact_text/2, fact_words/2,
                        sensed_fact/1, shrunk/3]).
 :- use_module(language, [normal_instruction/3, primitive/1, instruction_text/2,
-                          widths_in_range/1]).
+                          widths_in_range/2]).
 :- use_module(settings, [kb_setting/2]).
 :- use_module(rulebase, [recovery_rule_for/5, rule_public_id/2, rule_set_version/1]).
 :- use_module(vocabulary, [enter_rule/2, leave_rule/1, meter_rules/1,
@@ -139,7 +139,7 @@ action(I0, Search, M0, M, L0, L, Steps, R, R, [], Proofs) :-
     Search = search(Run, _, _),
     normal_instruction(Run, I0, I), !,
     primitive(I),
-    widths_in_range(I),
+    widths_in_range(Run, I),
     with_model(Run, M0, kb_rules:prec(I, Precs)), !,
     establish(Precs, Search, M0, M1, L0, L1, Before, Proofs),
     step_taken(L1, L),
@@ -220,7 +220,7 @@ rule_why_not(Run, Goals, M, Tried, _{rule: Name, goal: GoalText, reason: Why}) :
     (   unmet_condition(Run, M, Ss, C)
     ->  said_not(C, Why)
     ;   unplannable_action(Rs, Search, M, MaxSteps, A)
-    ->  action_why_not(A, Why)
+    ->  action_why_not(Run, A, Why)
     ;   actions(Rs, Search, M, _, MaxSteps, _, Steps, default, _, _, _),
         memberchk(Steps, Tried)
     ->  Why = "its plan was carried out and did not work"
@@ -244,22 +244,22 @@ said_not(C, Why) :-
     fact_words(C, Words),
     format(string(Why), "it needs that ~w, which is not so", [Words]).
 
-action_why_not(compute(K), Why) :- !,
+action_why_not(_, compute(K), Why) :- !,
     fact_words(K, Words),
     format(string(Why), "it needs to know that ~w, and nothing says so", [Words]).
-action_why_not(revise(F), Why) :-
+action_why_not(_, revise(F), Why) :-
     sensors_decide(F), !,
     fact_words(F, Words),
     format(string(Why), "it would have the model say that ~w, which the sensors decide and do not bear out", [Words]).
-action_why_not(forget(F), Why) :-
+action_why_not(_, forget(F), Why) :-
     sensors_decide(F), !,
     fact_text(F, T),
     format(string(Why), "it would forget ~w, which the sensors decide, not the model", [T]).
-action_why_not(A, Why) :-
-    \+ widths_in_range(A), !,
+action_why_not(Run, A, Why) :-
+    \+ widths_in_range(Run, A), !,
     fact_text(A, T),
     format(string(Why), "its action ~w asks the hand for an opening it does not have", [T]).
-action_why_not(A, Why) :-
+action_why_not(_, A, Why) :-
     fact_text(A, T),
     format(string(Why), "its action ~w cannot be carried out from here (its precondition cannot be obtained)", [T]).
 

@@ -6,7 +6,7 @@
 :- use_module(library(lists), [last/2]).
 
 setup :-
-    declare_world(r_rec, [ frame(park, xyz(0.3, 0, 0.4)), part(cube, 0.05),
+    declare_world(r_rec, [ robot([max_hand_opening = 0.08]), frame(park, xyz(0.3, 0, 0.4)), part(cube, 0.05),
                            feeder(pickup, cube, xyz(0.45, -0.2, 0.025), xyz(0.1, 0, 0), 3),
                            frame(place, xyz(0.45, 0.25, 0.036)) ]).
 cleanup :- forget_world(r_rec).

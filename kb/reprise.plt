@@ -1,7 +1,8 @@
 :- begin_tests(reprise).
 :- use_module(reprise).
 
-decls([_{line: 1, kind: "frame", name: "park", at: [0.3, 0.0, 0.4]},
+decls([_{line: 0, kind: "robot", name: "a_robot", quantities: _{max_hand_opening: 0.08}},
+       _{line: 1, kind: "frame", name: "park", at: [0.3, 0.0, 0.4]},
        _{line: 2, kind: "part", name: "cube", size: 0.05},
        _{line: 3, kind: "feeder", name: "pickup", part: "cube", at: [0.45, -0.2, 0.025],
          pitch: [0.1, 0, 0], count: 3},

@@ -2,7 +2,7 @@
 :- use_module(sensing).
 :- use_module(world).
 
-setup :- declare_world(r_sense, [frame(park, xyz(0.3, 0, 0.4)), frame(pickup, xyz(0.45, -0.2, 0.025))]).
+setup :- declare_world(r_sense, [robot([max_hand_opening = 0.08]), frame(park, xyz(0.3, 0, 0.4)), frame(pickup, xyz(0.45, -0.2, 0.025))]).
 cleanup :- forget_world(r_sense).
 
 readings(Touch, Width, Target, Arm, Facts) :-

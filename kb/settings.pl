@@ -22,7 +22,7 @@ Lengths are in metres.
 
 % Comparing models.
 :- setting(arm_position_tolerance, float, 0.004,
-           'The arm is at a frame when within this. The simulated Panda under position control settles within about 1 mm; 4 mm still catches a real offset of 5 mm or more.').
+           'The arm is at a frame when within this. A simulated arm under position control settles within about 1 mm; 4 mm still catches a real offset of 5 mm or more.').
 :- setting(hand_opening_tolerance, float, 0.004,
            'Gripper widths closer than this are the same opening (finger pads compress, the width sensor reads to 0.1 mm).').
 :- setting(stall_margin, float, 0.003,
@@ -53,10 +53,6 @@ Lengths are in metres.
            'Steps an instruction made of others gives at most (grab_object gives 6): each is carried out and monitored as an instruction of its own.').
 :- setting(max_instruction_arity, nonneg, 8,
            'Arguments an instruction has at most (each filled by a slot of its words).').
-
-% The robot.
-:- setting(max_hand_opening, float, 0.08,
-           'The widest the gripper opens (Franka Panda hand: 80 mm).').
 
 % Recovery rules (the paper''s "Dist(Arm, Frame2) < 5").
 :- setting(small_arm_error, float, 0.02,

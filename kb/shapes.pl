@@ -1,6 +1,6 @@
 :- module(kb_shapes,
           [ clause_shape/2,         % +Kind, +Clause
-            command_shape/2,        % +Instruction, +Command
+            command_shape/3,        % +Run, +Instruction, +Command
             steps_shape/2,          % +CompoundAction, +Steps
             fact_fits/2,            % +Fact, -Problem
             finite/1                % @Number
@@ -10,6 +10,7 @@
 :- use_module(library(apply), [maplist/2, maplist/3, include/3]).
 :- use_module(library(error), [domain_error/2]).
 :- use_module(settings, [kb_setting/2]).
+:- use_module(world, [robot_value/3]).
 :- use_module(vocabulary, [vocabulary_goal/2]).
 :- use_module(language, [declaration_word/1, slot_type/1]).
 :- use_module(rules, []).
@@ -40,7 +41,7 @@ the service starts (kb_rulebase reads it again through here).
   - robot_command(I, Command): Command written in the head as
     `_{op: move, target: T, directly: D}` or `_{op: hand, width: W,
     grip: G}`; what its body computes is checked as a run uses it
-    (command_shape/2), as are the steps a compound_action/2 computes
+    (command_shape/3), as are the steps a compound_action/2 computes
     (steps_shape/2).
   - sensed_attribute(A), watched_during(A): A an atom; tolerance(A, S):
     S a setting of numbers; wording(F, Words): at most 12 strings and
@@ -402,29 +403,28 @@ command_written(I, Command) :-
 command_keys(move, [op, target, directly]).
 command_keys(hand, [op, width, grip]).
 
-%!  command_shape(+Instruction, +Command) is det.
+%!  command_shape(+Run, +Instruction, +Command) is det.
 %
 %   Command, as the robot_command/2 of Instruction computed it, is one the
-%   robot can carry out: a move to three finite numbers, straight or not,
-%   or a hand opening within the hand's range, gripping or not.
+%   robot of Run can carry out: a move to three finite numbers, straight
+%   or not, or a hand opening within its hand's range, gripping or not.
 %
 %   @error domain_error(robot_command, Message) naming the instruction.
-command_shape(I, Command) :-
-    (   is_dict(Command), get_dict(op, Command, Op), command_values(Op, Command)
+command_shape(Run, I, Command) :-
+    robot_value(Run, max_hand_opening, Max),
+    (   is_dict(Command), get_dict(op, Command, Op), command_values(Op, Max, Command)
     ->  true
-    ;   kb_setting(max_hand_opening, Max),
-        format(string(M), "robot_command of ~W gave ~W: a move is to [X, Y, Z], three numbers, directly @(true) or @(false); a hand opening from 0 to ~w m, grip @(true) or @(false)",
+    ;   format(string(M), "robot_command of ~W gave ~W: a move is to [X, Y, Z], three numbers, directly @(true) or @(false); a hand opening from 0 to ~w m, grip @(true) or @(false)",
                [I, [quoted(true), max_depth(6)], Command, [quoted(true), max_depth(8)], Max]),
         domain_error(robot_command, M)
     ).
 
-command_values(move, C) :-
+command_values(move, _, C) :-
     get_dict(target, C, [X, Y, Z]),
     maplist(finite, [X, Y, Z]),
     get_dict(directly, C, D), boolean(D).
-command_values(hand, C) :-
+command_values(hand, Max, C) :-
     get_dict(width, C, W), finite(W),
-    kb_setting(max_hand_opening, Max),
     W >= 0, W =< Max,
     get_dict(grip, C, G), boolean(G).
 

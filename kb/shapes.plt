@@ -49,13 +49,21 @@ test(a_robot_command_is_written_in_its_head) :-
     refused(robot_command, (robot_command(c, _) :- true), "a dict written in the head"),
     clause_shape(robot_command, (robot_command(c(F), _{op: move, target: [X, Y, Z], directly: @(false)}) :-
                                      kb_world:position(F, xyz(X, Y, Z)))).
-test(what_a_run_is_told_is_checked, [nondet]) :-
-    command_shape(c, _{op: move, target: [0.5, 0, 0.2], directly: @(true)}),
-    command_shape(c, _{op: hand, width: 0.05, grip: @(false)}),
-    catch(command_shape(c, _{op: move, target: [a, 0, 0], directly: @(true)}), error(domain_error(robot_command, M1), _), true),
+test(what_a_run_is_told_is_checked,
+     [ nondet,
+       setup(( kb_world:declare_world(r_small, [robot([max_hand_opening = 0.08])]),
+               kb_world:declare_world(r_wide, [robot([max_hand_opening = 0.09])]) )),
+       cleanup(( kb_world:forget_world(r_small), kb_world:forget_world(r_wide) )) ]) :-
+    command_shape(r_small, c, _{op: move, target: [0.5, 0, 0.2], directly: @(true)}),
+    command_shape(r_small, c, _{op: hand, width: 0.05, grip: @(false)}),
+    catch(command_shape(r_small, c, _{op: move, target: [a, 0, 0], directly: @(true)}), error(domain_error(robot_command, M1), _), true),
     sub_string(M1, _, _, _, "three numbers"),
-    catch(command_shape(c, _{op: hand, width: 0.5, grip: @(false)}), error(domain_error(robot_command, _), _), Refused = true),
+    catch(command_shape(r_small, c, _{op: hand, width: 0.5, grip: @(false)}), error(domain_error(robot_command, _), _), Refused = true),
     Refused == true,
+    % the run's robot decides how wide a hand opens
+    catch(command_shape(r_small, c, _{op: hand, width: 0.085, grip: @(false)}), error(domain_error(robot_command, M3), _), true),
+    sub_string(M3, _, _, _, "from 0 to 0.08 m"),
+    command_shape(r_wide, c, _{op: hand, width: 0.085, grip: @(false)}),
     catch(steps_shape(g, [move(p), nothing(1)]), error(domain_error(compound_action, M2), _), true),
     sub_string(M2, _, _, _, "instruction or a compound action"),
     steps_shape(g, [move(p), open_hand(0.08)]).

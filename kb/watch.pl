@@ -261,7 +261,7 @@ value(E, _) :- var(E), !, fail.
 value(V, V) :- V = '$v'(_, _), !.
 value(N, N) :- number(N), !.
 value(dist(A, B), D) :- !, dist(A, B, D).
-value(Name, V) :- atom(Name), !, kb_setting(Name, V).
+value(Name, V) :- atom(Name), !, kb_world:value(Name, V).  % a setting, or the run's robot's
 value(abs(E), V) :- !, value(E, V0), eval(abs(V0), V).
 value(round(E), V) :- !, value(E, V0), no_value(V0), V is round(V0).
 value(min(A, B), V) :- !, value(A, VA), value(B, VB), eval(min(VA, VB), V).

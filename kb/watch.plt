@@ -2,7 +2,8 @@
 :- use_module(reprise).
 :- use_module(rulebase, [add_rules_text/5, remove_origin/3]).
 
-decls([_{line: 1, kind: "frame", name: "park", at: [0.3, 0.0, 0.4]},
+decls([_{line: 0, kind: "robot", name: "a_robot", quantities: _{max_hand_opening: 0.08}},
+       _{line: 1, kind: "frame", name: "park", at: [0.3, 0.0, 0.4]},
        _{line: 2, kind: "part", name: "cube", size: 0.05},
        _{line: 3, kind: "feeder", name: "pickup", part: "cube", at: [0.45, -0.2, 0.025],
          pitch: [0.1, 0, 0], count: 3}]).

@@ -12,6 +12,9 @@
             round4/2,               % +Number, -Rounded
             dist/3,                 % +Place1, +Place2, -Distance
             value/2,                % +Expression, -Number
+            robot_quantity/2,       % ?Name, -Meaning:string
+            robot_value/3,          % +Run, +Name, -Number
+            declared_robot/2,       % +Decls:list(pair), -Quantities:list
             feeder_pitch/1,         % -Pitch:xyz(DX,DY,DZ)
             feeder_slot/1,          % +Place
             feeder_part_size/1,     % -Size
@@ -53,7 +56,41 @@ engine per Python thread in janus) cannot disturb each other.
 
 Places are frame names, xyz(X,Y,Z) positions, or sums `Place + xyz(..)`
 (the paper's `NextPickUp = X + d`).
+
+The robot that does the work is part of a run's world too: the knowledge
+names no robot, and what its rules need of one (robot_quantity/2: its
+largest opening) the robot's description declares as a run starts
+(`robot([max_hand_opening = 0.08])`, sim/robot.py), as it declares the
+cell's places.
 */
+
+%!  robot_quantity(?Name, -Meaning:string) is nondet.
+%
+%   Name is something the rules need to know of the robot, a value/2 name
+%   like a setting's, that each run's robot declares.
+robot_quantity(max_hand_opening, "the widest the gripper opens (m)").
+
+%!  robot_value(+Run, +Name, -Value) is det.
+%
+%   Value is Name (robot_quantity/2) of the robot Run's world declares.
+%   Throws when it declares none: a number the rules depend on is never
+%   made up.
+robot_value(Run, Name, Value) :-
+    (   world_declaration(Run, robot(Quantities)),
+        memberchk(Name = Value0, Quantities)
+    ->  Value = Value0
+    ;   throw(error(existence_error(robot_quantity, Name), context(Run, _)))
+    ).
+
+%!  declared_robot(+Decls:list(pair), -Quantities:list) is det.
+%
+%   The robot Decls (Line-Declaration pairs, as a program is checked)
+%   declare; throws when none.
+declared_robot(Decls, Quantities) :-
+    (   memberchk(_-robot(Quantities0), Decls)
+    ->  Quantities = Quantities0
+    ;   throw(error(existence_error(robot_declaration, program), _))
+    ).
 
 %!  declare_world(+Run, +Declarations:list) is det.
 %
@@ -165,8 +202,9 @@ dist(P1, P2, D) :-
 %!  value(+Expression, -Number) is semidet.
 %
 %   Evaluates what rules compare: numbers, names of settings (see
-%   kb_settings), `dist(Place1, Place2)`, `abs(E)`, `round(E)`, `min`/`max` and the
-%   arithmetic operators over those.
+%   kb_settings) and of the robot's quantities (robot_quantity/2, of the
+%   current run's robot), `dist(Place1, Place2)`, `abs(E)`, `round(E)`,
+%   `min`/`max` and the arithmetic operators over those.
 value(E, _) :-
     var(E), !,
     fail.
@@ -174,6 +212,10 @@ value(N, N) :-
     number(N), !.
 value(dist(A, B), D) :- !,
     dist(A, B, D).
+value(Name, V) :-
+    atom(Name), robot_quantity(Name, _), !,
+    current_run(Run),
+    robot_value(Run, Name, V).
 value(Name, V) :-
     atom(Name), !,
     kb_setting(Name, V).

@@ -14,6 +14,8 @@ is): every frame, feeder slot and fixture
 every feeder's parts resting on the table and apart (a pitch at least the
 part's size); no fixture standing on a feeder slot or on another fixture.
 
+The robot is the one the cell is given (:mod:`sim.robot`): its base, its
+reach and how far its fingers reach below the hand are its description's.
 Reachability is solved in a physics client of its own holding only the
 arm, opened on first use and kept for the process (one at a time).
 """
@@ -27,24 +29,14 @@ from dataclasses import dataclass
 from typing import Any
 
 from reprise.sim.physics import pybullet, pybullet_data, quiet_stdout
-from reprise.sim.world import (
-    ARM_JOINTS,
-    FIXTURE_SIZE,
-    GRASP_LINK,
-    PARK_JOINTS,
-    TABLE_HALF,
-    solve_ik,
-)
+from reprise.sim.robot import Robot
+from reprise.sim.world import FIXTURE_SIZE, TABLE_HALF, load_robot, solve_ik, tool_position
 
 REACH_TOLERANCE = 0.01  # m: the grasp point gets at least this near a frame it can reach
-BASE_RADIUS = 0.15  # m around the base's axis, below BASE_HEIGHT: the robot's own body
-BASE_HEIGHT = 0.35
 TABLE_CENTRE = (0.3, 0.0)  # sim.world builds the table here
 REST_TOLERANCE = 0.005  # m: a part rests on the table when its centre is half its size up, +-
-# m the finger pads reach below the grasp point (the Panda's, hand down: the fingers' bounding
-# boxes end 11.2 mm under panda_grasptarget), and how far they may press into what is under
-# them (pads and bounding boxes give a little): a hand sent lower would go through it.
-FINGER_DEPTH = 0.011
+# m the finger pads may press into what is under them (pads and bounding boxes give a little),
+# below the depth they reach under the hand (the robot's finger_depth): lower goes through it.
 PRESS_TOLERANCE = 0.003
 SLOT_TOLERANCE = 0.01  # m: a place this near where a feeder slot would be is that slot
 
@@ -66,11 +58,12 @@ class Place:
         return f"{self.kind} {self.name}"
 
 
-def cell_problems(places: Sequence[Place]) -> list[tuple[int, str]]:
-    """What in ``places`` does not fit the cell, each with the line it was declared on."""
+def cell_problems(places: Sequence[Place], robot: Robot) -> list[tuple[int, str]]:
+    """What in ``places`` does not fit the cell that ``robot`` works in, each with the line
+    it was declared on."""
     problems: list[tuple[int, str]] = []
     for place in places:
-        problem = _place_problem(place)
+        problem = _place_problem(place, robot)
         if problem is not None:
             problems.append((place.line, f"{place.describe()} at {_xyz(place.at)} {problem}"))
     problems += _feeder_problems([p for p in places if p.kind == "feeder_slot"])
@@ -78,7 +71,7 @@ def cell_problems(places: Sequence[Place]) -> list[tuple[int, str]]:
     return problems
 
 
-def _place_problem(place: Place) -> str | None:
+def _place_problem(place: Place, robot: Robot) -> str | None:
     x, y, z = place.at
     (cx, cy), (hx, hy) = TABLE_CENTRE, TABLE_HALF[:2]
     if z < 0:
@@ -88,15 +81,16 @@ def _place_problem(place: Place) -> str | None:
             f"is off the table (x from {cx - hx:g} to {cx + hx:g} m, "
             f"y from {cy - hy:g} to {cy + hy:g} m)"
         )
-    if math.hypot(x, y) < BASE_RADIUS and z < BASE_HEIGHT:
+    if math.hypot(x, y) < robot.base_radius and z < robot.base_height:
         return (
-            f"is inside the robot's base (within {BASE_RADIUS} m of its axis, "
-            f"below {BASE_HEIGHT} m)"
+            f"is inside the robot's base (within {robot.base_radius} m of its axis, "
+            f"below {robot.base_height} m)"
         )
-    miss = _reach().miss(place.at)
+    miss = _reach(robot).miss(place.at)
     if miss > REACH_TOLERANCE:
         return (
-            f"is out of the arm's reach: the hand gets no nearer than {miss * 100:.1f} cm "
+            f"is out of the {robot.title}'s reach: the hand gets no nearer than "
+            f"{miss * 100:.1f} cm "
             f"(it must come within {REACH_TOLERANCE * 100:g} cm)"
         )
     return None
@@ -222,13 +216,15 @@ def step_problems(
     places: Sequence[Place],
     feeders: Sequence[Feeder],
     lines: Sequence[int],
+    robot: Robot,
 ) -> list[tuple[int, str]]:
     """What the program does that cannot work in the cell, from the steps the knowledge base
     follows it through (``kb.walk``: where the hand is after each, what it grasps and lets
     go), each with the line of its instruction (``lines``: by instruction, from 1): the hand
     sent so low that its fingers go into the table or a fixture, a part let go inside what
     is under it, two parts left on one fixture, a grasp or a place where a feeder slot would
-    be that the feeder does not have."""
+    be that the feeder does not have. How far the fingers reach below the hand is
+    ``robot``'s."""
     problems: list[tuple[int, str]] = []
     fixtures = [p for p in places if p.kind == "fixture"]
     slots = [p for p in places if p.kind == "feeder_slot"]
@@ -240,13 +236,14 @@ def step_problems(
         x, y, z = (float(v) for v in step["at"])
         surface, under = _surface(x, y, fixtures)
         said = f"instruction {step['index']}"
-        tips = z - FINGER_DEPTH
+        depth = robot.gripper.finger_depth
+        tips = z - depth
         if tips < surface - PRESS_TOLERANCE:
             problems.append(
                 (
                     line,
                     f"{said} sends the hand to {_xyz((x, y, z))}: its fingers reach "
-                    f"{FINGER_DEPTH * 1000:.0f} mm below that, {(surface - tips) * 1000:.0f} mm "
+                    f"{depth * 1000:.0f} mm below that, {(surface - tips) * 1000:.0f} mm "
                     f"into {under}",
                 )
             )
@@ -329,9 +326,9 @@ def _missing_slot(
     return None
 
 
-def park_position() -> tuple[float, float, float]:
-    """Where the grasp point is with the arm parked (as the cell starts)."""
-    return _reach().park_position()
+def park_position(robot: Robot) -> tuple[float, float, float]:
+    """Where ``robot``'s grasp point is with the arm parked (as the cell starts)."""
+    return _reach(robot).park_position()
 
 
 def _xyz(at: tuple[float, float, float]) -> str:
@@ -341,53 +338,45 @@ def _xyz(at: tuple[float, float, float]) -> str:
 class _Reach:
     """The arm alone in a physics client, to ask how near the hand gets to a place."""
 
-    def __init__(self) -> None:
+    def __init__(self, robot: Robot) -> None:
         with quiet_stdout():
             self.client = pybullet.connect(pybullet.DIRECT)
         pybullet.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=self.client)
-        self.robot = pybullet.loadURDF(
-            "franka_panda/panda.urdf", [0, 0, 0], useFixedBase=True, physicsClientId=self.client
-        )
+        self.robot = robot
+        self.body, self.ix = load_robot(robot, self.client)
         self.lock = threading.Lock()
+
+    def _park(self) -> None:
+        for j, q in zip(self.ix.arm, self.robot.home, strict=True):
+            pybullet.resetJointState(self.body, j, q, physicsClientId=self.client)
 
     def park_position(self) -> tuple[float, float, float]:
         with self.lock:
-            c, robot = self.client, self.robot
-            for j, q in zip(ARM_JOINTS, PARK_JOINTS, strict=True):
-                pybullet.resetJointState(robot, j, q, physicsClientId=c)
-            state = pybullet.getLinkState(
-                robot, GRASP_LINK, computeForwardKinematics=True, physicsClientId=c
-            )
-            x, y, z = state[4]
-            return (float(x), float(y), float(z))
+            self._park()
+            return tool_position(self.body, self.ix, self.client)
 
     def miss(self, target: tuple[float, float, float]) -> float:
         """How far the grasp point stays from ``target`` at the arm's best try (m)."""
         with self.lock:
-            c, robot = self.client, self.robot
-            for j, q in zip(ARM_JOINTS, PARK_JOINTS, strict=True):
-                pybullet.resetJointState(robot, j, q, physicsClientId=c)
+            c, body, ix = self.client, self.body, self.ix
+            self._park()
             best = math.inf
             for _ in range(3):  # each solution from the last: it converges on far targets
-                q_solution = solve_ik(c, robot, target)
-                for j, q in zip(ARM_JOINTS, q_solution, strict=True):
-                    pybullet.resetJointState(robot, j, q, physicsClientId=c)
-                state = pybullet.getLinkState(
-                    robot, GRASP_LINK, computeForwardKinematics=True, physicsClientId=c
-                )
-                best = min(best, math.dist(state[4], target))
+                q_solution = solve_ik(self.robot, ix, c, body, target)
+                for j, q in zip(ix.arm, q_solution, strict=True):
+                    pybullet.resetJointState(body, j, q, physicsClientId=c)
+                best = min(best, math.dist(tool_position(body, ix, c), target))
                 if best <= REACH_TOLERANCE / 10:
                     break
             return best
 
 
-_reach_client: _Reach | None = None
+_reach_clients: dict[str, _Reach] = {}
 _reach_lock = threading.Lock()
 
 
-def _reach() -> _Reach:
-    global _reach_client
+def _reach(robot: Robot) -> _Reach:
     with _reach_lock:
-        if _reach_client is None:
-            _reach_client = _Reach()
-        return _reach_client
+        if robot.name not in _reach_clients:
+            _reach_clients[robot.name] = _Reach(robot)
+        return _reach_clients[robot.name]

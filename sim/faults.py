@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING
 
 from reprise.bridge.errors import FaultSpecError
 from reprise.sim.physics import pybullet
-from reprise.sim.world import FINGER_FORCE, HAND_MAX_OPENING
+from reprise.sim.robot import Robot, describe
 
 if TYPE_CHECKING:
     from reprise.sim.world import World
@@ -67,6 +67,7 @@ class Key:
 SLOT = Key(1, 1, None, "(a feeder slot of the program)", whole=True)
 LENGTH = 0.2  # m: faults move things by at most this (the cell is about a metre across)
 SMALLEST_PART = 0.01  # m: a part smaller than this is not a part the hand can hold
+SLIP_FORCE = 20.0  # N: the most a slip leaves of a hand's grip (it loosens it, never tightens)
 
 
 @dataclass(frozen=True)
@@ -112,7 +113,7 @@ FAULT_TYPES: dict[str, FaultType] = {
             "slip",
             {
                 # a slip loosens the hand's grip, never tightens it
-                "force": Key(0.5, 0.0, FINGER_FORCE, "N"),
+                "force": Key(0.5, 0.0, SLIP_FORCE, "N"),
                 "friction": Key(0.2, 0.0, 1.0),  # 1.0: a dry part's friction
                 "at": Key(0.3, 0.0, 1.0, "of the move"),
             },
@@ -320,6 +321,7 @@ def parse_fault(
     kinds: list[str],
     slot_sizes: Sequence[float] = (),
     part_kinds: Sequence[Sequence[str]] | None = None,
+    robot: Robot | None = None,
 ) -> Fault:
     """Parse one fault spec against a program.
 
@@ -332,6 +334,8 @@ def parse_fault(
         part_kinds: For each instruction, the kinds of its parts when they are
             known before a run ([] when not, or when it has none): a part
             beyond them, or of the wrong kind, is refused too.
+        robot: The robot it happens to (the default's, when None): a part changed in size
+            must still fit its hand.
 
     Raises:
         FaultSpecError: naming the spec, the key and what is wrong with it.
@@ -361,7 +365,7 @@ def parse_fault(
     for key, k in ftype.keys.items():  # given or by default
         _in_range(spec, key, params[key], k, len(slot_sizes))
     if "ds" in params:
-        _check_size(spec, params, slot_sizes)
+        _check_size(spec, params, slot_sizes, (robot or describe()).gripper.max_opening)
     return Fault(spec=spec, type=name, index=index, params=params, part=part)
 
 
@@ -454,15 +458,17 @@ def _in_range(spec: str, key: str, value: float, k: Key, slots: int) -> None:
         )
 
 
-def _check_size(spec: str, params: dict[str, float], slot_sizes: Sequence[float]) -> None:
-    """A size variation leaves a part the hand can hold."""
+def _check_size(
+    spec: str, params: dict[str, float], slot_sizes: Sequence[float], opening: float
+) -> None:
+    """A size variation leaves a part the hand (``opening`` at most) can hold."""
     size = slot_sizes[int(params["slot"]) - 1]
     new = size + params["ds"]
-    if not SMALLEST_PART <= new <= HAND_MAX_OPENING:
+    if not SMALLEST_PART <= new <= opening:
         raise FaultSpecError(
             f"fault {spec!r}: ds={_num(params['ds'])} makes the {_num(size)} m part in slot "
             f"{int(params['slot'])} {_num(round(new, 4))} m; parts are from {SMALLEST_PART} to "
-            f"{HAND_MAX_OPENING} m (the hand's opening)"
+            f"{_num(opening)} m (the hand's opening)"
         )
 
 

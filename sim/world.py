@@ -1,4 +1,4 @@
-"""The simulated work cell: a Franka Panda on a table, feeder rows of parts, place fixtures.
+"""The simulated work cell: a robot arm on a table, feeder rows of parts, place fixtures.
 
 One :class:`World` owns one PyBullet physics client (DIRECT mode), so many
 worlds can live in one process. Construction is cheap; :meth:`World.setup`
@@ -12,7 +12,8 @@ it. The controller sets new joint targets once a control period
 period.
 
 Coordinates are metres in the table frame: the table top is z = 0, the
-robot's base stands at the origin, x points away from the robot.
+robot's base stands at the origin, x points away from the robot. Which robot
+it is, the cell is given (:mod:`sim.robot`: a description, as data).
 """
 
 from __future__ import annotations
@@ -26,25 +27,13 @@ import numpy as np
 
 from reprise.sim.layout import Layout
 from reprise.sim.physics import pybullet, pybullet_data, quiet_stdout
+from reprise.sim.robot import Indices, Robot, describe, hand_down, indices
 
 # Physics and control (named here once; see SETUP-NOTES for the probe).
 TIME_STEP = 1.0 / 240.0
 CONTROL_STEPS = 8  # a control period: 1/30 s
 SETTLE_STEPS = 8 * CONTROL_STEPS  # the cell settles before a run (whole periods: see sim.sensors)
-ARM_JOINTS = (0, 1, 2, 3, 4, 5, 6)
-FINGER_JOINTS = (9, 10)  # left, right
 FINGER_NAMES = ("left", "right")
-GRASP_LINK = 11  # panda_grasptarget: between the finger pads
-ARM_FORCE = (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)  # the Panda's joint torque limits
-FINGER_FORCE = 20.0  # N per finger: the hand's continuous force
-GRIP_SQUEEZE = 0.01  # closing on a part drives the fingers this much past it, for grip
-HAND_MAX_OPENING = 0.08
-HAND_DOWN = pybullet.getQuaternionFromEuler([math.pi, 0.0, 0.0])
-PARK_JOINTS = (0.0, -0.5, 0.0, -2.2, 0.0, 1.7, 0.785)
-ARM_LOWER = (-2.9, -1.8, -2.9, -3.0, -2.9, -0.05, -2.9)  # inside the URDF limits
-ARM_UPPER = (2.9, 1.8, 2.9, -0.1, 2.9, 3.8, 2.9)
-CARTESIAN_SPEED = 0.25  # m/s along a straight (DIRECTLY) path
-JOINT_SPEED = 1.2  # rad/s of the joint that moves most in a joint-space move
 HAND_STILL = 0.002  # m/s: a finger moving slower than this has stopped
 ARM_SETTLED = 0.0005  # m: the hand is where it was sent when this close and still
 MOVE_TIMEOUT = 6.0  # s past the planned duration before a move gives up settling
@@ -79,26 +68,28 @@ class Part:
 
 @dataclass
 class World:
-    """A Panda work cell in its own physics client.
+    """A work cell in its own physics client.
 
     Args:
         layout: Parts and fixture to build.
+        robot: The robot that works in it (sim.robot; the default: the Panda).
         gui: Open the PyBullet GUI instead of DIRECT (needs a display).
     """
 
     layout: Layout
+    robot: Robot = field(default_factory=describe)
     gui: bool = False
     client: int = -1
-    robot: int = -1
+    body: int = -1  # the robot's
     parts: dict[str, Part] = field(default_factory=dict)
     fixtures: dict[str, int] = field(default_factory=dict)  # name: body
     steps: int = 0
-    hand_target: float = HAND_MAX_OPENING  # where the finger motors drive the fingers
+    hand_target: float = -1.0  # where the finger motors drive the fingers (set up: open)
     # where the hand was last told to go (the gripper's setpoint, as its controller reports
     # it): hand_target but when the fingers are jammed, which then do not follow it
-    hand_command: float = HAND_MAX_OPENING
-    finger_force: float = FINGER_FORCE
-    arm_target: tuple[float, ...] = PARK_JOINTS
+    hand_command: float = -1.0
+    finger_force: float = -1.0  # set up: the gripper's force
+    arm_target: tuple[float, ...] = ()
     # Faults (sim.faults) act through these:
     hand_jammed: bool = False  # the fingers do not move
     hand_offset: float = 0.0  # added to every hand target
@@ -106,6 +97,13 @@ class World:
     move_goal: tuple[float, float, float] | None = None  # where the move under way goes
     floor: int = -1  # the floor's body, once a part has fallen past the table
     _part_bodies: set[int] = field(default_factory=set, repr=False)  # of self.parts
+    _ix: Indices = field(init=False, repr=False)  # the robot's joints and links in body
+
+    def __post_init__(self) -> None:
+        hand = self.robot.gripper
+        self.hand_target = self.hand_command = hand.max_opening
+        self.finger_force = hand.force
+        self.arm_target = self.robot.home
 
     # -- set-up ---------------------------------------------------------
 
@@ -118,17 +116,14 @@ class World:
         pybullet.setGravity(0, 0, -9.81, physicsClientId=c)
         pybullet.setTimeStep(TIME_STEP, physicsClientId=c)
         self._box(TABLE_HALF, TABLE_COLOUR, 0.0, (0.3, 0.0, -TABLE_HALF[2]))
-        self.robot = pybullet.loadURDF(
-            "franka_panda/panda.urdf", [0, 0, 0], useFixedBase=True, physicsClientId=c
-        )
-        for link in FINGER_JOINTS:
+        self.body, self._ix = load_robot(self.robot, c)
+        for link in self._ix.touch:
             pybullet.changeDynamics(
-                self.robot, link, lateralFriction=PART_FRICTION, physicsClientId=c
+                self.body, link, lateralFriction=PART_FRICTION, physicsClientId=c
             )
-        for j, q in zip(ARM_JOINTS, PARK_JOINTS, strict=True):
-            pybullet.resetJointState(self.robot, j, q, physicsClientId=c)
-        for j in FINGER_JOINTS:
-            pybullet.resetJointState(self.robot, j, HAND_MAX_OPENING / 2, physicsClientId=c)
+        hand = self.robot.gripper
+        for j, q in zip(self._ix.gripper, hand.joint_targets(hand.max_opening), strict=True):
+            pybullet.resetJointState(self.body, j, q, physicsClientId=c)
         half = tuple(s / 2 for s in FIXTURE_SIZE)
         for name, (x, y, z) in self.layout.fixtures:
             self.fixtures[name] = self._box(half, FIXTURE_COLOUR, 0.0, (x, y, z - half[2]))
@@ -203,10 +198,10 @@ class World:
         start = np.array(self.grasp_position())
         start_q = np.array(self.arm_target)
         if directly:
-            duration = max(float(np.linalg.norm(goal - start)) / CARTESIAN_SPEED, 0.1)
+            duration = max(float(np.linalg.norm(goal - start)) / self.robot.cartesian_speed, 0.1)
         else:
             goal_q = np.array(self._ik(goal))
-            duration = max(float(np.max(np.abs(goal_q - start_q))) / JOINT_SPEED, 0.2)
+            duration = max(float(np.max(np.abs(goal_q - start_q))) / self.robot.joint_speed, 0.2)
         periods = max(1, math.ceil(duration / (TIME_STEP * CONTROL_STEPS)))
         for k in range(1, periods + 1):
             s = _smooth(k / periods)
@@ -237,13 +232,14 @@ class World:
     def set_hand(self, width: float, grip: bool) -> Iterator[float]:
         """Open or close the hand to ``width``.
 
-        Closing (``grip``) drives the fingers :data:`GRIP_SQUEEZE` past the
+        Closing (``grip``) drives the fingers the gripper's ``squeeze`` past the
         width, so that a part of that width is held with force; the fingers
         stall on it. Yields each control period until the fingers stop.
         """
-        self.finger_force = FINGER_FORCE
-        target = (width - GRIP_SQUEEZE if grip else width) + self.hand_offset
-        self.hand_command = min(max(target, 0.0), HAND_MAX_OPENING)
+        hand = self.robot.gripper
+        self.finger_force = hand.force
+        target = (width - hand.squeeze if grip else width) + self.hand_offset
+        self.hand_command = min(max(target, 0.0), hand.max_opening)
         if not self.hand_jammed:
             self.hand_target = self.hand_command
         self._drive_hand()
@@ -276,43 +272,37 @@ class World:
         self._drive_hand()
 
     def loosen_grip(self, force: float) -> None:
-        """The hand's grip force drops to ``force`` newtons (a fault)."""
-        self.finger_force = force
+        """The hand's grip force drops to ``force`` newtons (a fault): its motors' force
+        drops in that proportion to the grip they give (the description's ``grip_force``)."""
+        hand = self.robot.gripper
+        self.finger_force = hand.force * min(1.0, force / hand.grip_force)
         self._drive_hand()
 
     # -- sensing --------------------------------------------------------
 
     def grasp_position(self) -> tuple[float, float, float]:
         """Where the grasp point (between the finger pads) is."""
-        state = pybullet.getLinkState(
-            self.robot, GRASP_LINK, computeForwardKinematics=True, physicsClientId=self.client
-        )
-        x, y, z = state[4]
-        return (float(x), float(y), float(z))
+        return tool_position(self.body, self._ix, self.client)
 
     def arm_joints(self) -> list[float]:
-        return [
-            float(pybullet.getJointState(self.robot, j, physicsClientId=self.client)[0])
-            for j in ARM_JOINTS
-        ]
+        states = pybullet.getJointStates(self.body, self._ix.arm, physicsClientId=self.client)
+        return [float(s[0]) for s in states]
 
     def gripper_width(self) -> float:
         """The distance between the finger pads."""
-        left, right = pybullet.getJointStates(
-            self.robot, FINGER_JOINTS, physicsClientId=self.client
-        )
-        return float(left[0] + right[0])
+        states = pybullet.getJointStates(self.body, self._ix.gripper, physicsClientId=self.client)
+        return self.robot.gripper.opening_of([float(s[0]) for s in states])
 
     def finger_contacts(self) -> list[str]:
         """The fingers (``left``, ``right``) touching some part."""
-        bodies, robot, client = self._part_bodies, self.robot, self.client
+        bodies, body, client = self._part_bodies, self.body, self.client
         return [
             name
-            for name, link in zip(FINGER_NAMES, FINGER_JOINTS, strict=True)
+            for name, link in zip(FINGER_NAMES, self._ix.touch, strict=True)
             if any(
                 contact[2] in bodies  # the body the finger touches
                 for contact in pybullet.getContactPoints(
-                    robot, linkIndexA=link, physicsClientId=client
+                    body, linkIndexA=link, physicsClientId=client
                 )
             )
         ]
@@ -339,10 +329,10 @@ class World:
         on a part standing on the table holds it)."""
         for part in self.parts.values():
             left = pybullet.getContactPoints(
-                self.robot, part.body, linkIndexA=FINGER_JOINTS[0], physicsClientId=self.client
+                self.body, part.body, linkIndexA=self._ix.touch[0], physicsClientId=self.client
             )
             right = pybullet.getContactPoints(
-                self.robot, part.body, linkIndexA=FINGER_JOINTS[1], physicsClientId=self.client
+                self.body, part.body, linkIndexA=self._ix.touch[1], physicsClientId=self.client
             )
             if left and right:
                 return part.name
@@ -401,7 +391,7 @@ class World:
 
     def _ik(self, position: np.ndarray) -> tuple[float, ...]:
         """Joint positions that put the grasp point at ``position``, hand down."""
-        return solve_ik(self.client, self.robot, position)
+        return solve_ik(self.robot, self._ix, self.client, self.body, position)
 
     def _box(
         self,
@@ -423,32 +413,34 @@ class World:
     def _drive_arm(self, q: tuple[float, ...]) -> None:
         self.arm_target = tuple(q)
         pybullet.setJointMotorControlArray(
-            self.robot,
-            ARM_JOINTS,
+            self.body,
+            self._ix.arm,
             pybullet.POSITION_CONTROL,
             targetPositions=list(q),
-            forces=list(ARM_FORCE),
+            forces=list(self.robot.forces),
             physicsClientId=self.client,
         )
 
     def _drive_hand(self) -> None:
+        hand = self.robot.gripper
         pybullet.setJointMotorControlArray(
-            self.robot,
-            FINGER_JOINTS,
+            self.body,
+            self._ix.gripper,
             pybullet.POSITION_CONTROL,
-            targetPositions=[self.hand_target / 2] * 2,
-            forces=[self.finger_force] * 2,
+            targetPositions=hand.joint_targets(self.hand_target),
+            forces=[self.finger_force] * len(self._ix.gripper),
             physicsClientId=self.client,
         )
 
     def _joint_speed(self, j: int) -> float:
-        return float(pybullet.getJointState(self.robot, j, physicsClientId=self.client)[1])
+        return float(pybullet.getJointState(self.body, j, physicsClientId=self.client)[1])
 
     def _hand_still(self) -> bool:
-        return max(abs(self._joint_speed(j)) for j in FINGER_JOINTS) < HAND_STILL
+        """The fingers have stopped (the drive joint's speed, in the opening's units)."""
+        return max(abs(self._joint_speed(j)) for j in self._ix.gripper) < HAND_STILL
 
     def _arm_still(self) -> bool:
-        return max(abs(self._joint_speed(j)) for j in ARM_JOINTS) < 0.01
+        return max(abs(self._joint_speed(j)) for j in self._ix.arm) < 0.01
 
     def _run_period(self) -> None:
         for _ in self._period(0.0, 0.0):
@@ -480,28 +472,48 @@ class World:
                 return
 
 
-def solve_ik(client: int, robot: int, position: Iterable[float]) -> tuple[float, ...]:
-    """Arm joint positions that put the Panda's grasp point at ``position``, hand down.
+def load_robot(robot: Robot, client: int) -> tuple[int, Indices]:
+    """Load ``robot``'s model at the origin, parked, and find its joints and links."""
+    body = int(pybullet.loadURDF(robot.model, [0, 0, 0], useFixedBase=True, physicsClientId=client))
+    ix = indices(robot, pybullet, body, client)
+    for j, q in zip(ix.arm, robot.home, strict=True):
+        pybullet.resetJointState(body, j, q, physicsClientId=client)
+    return body, ix
+
+
+def tool_position(body: int, ix: Indices, client: int) -> tuple[float, float, float]:
+    """Where the robot's tool link is."""
+    state = pybullet.getLinkState(
+        body, ix.tool, computeForwardKinematics=True, physicsClientId=client
+    )
+    x, y, z = state[4]
+    return (float(x), float(y), float(z))
+
+
+def solve_ik(
+    robot: Robot, ix: Indices, client: int, body: int, position: Iterable[float]
+) -> tuple[float, ...]:
+    """Arm joint positions that put the robot's tool link at ``position``, hand down.
 
     Solved from the arm's present joint state, with the null space pulled
-    towards the park posture so that the elbow stays up. (PyBullet's
-    ``currentPositions`` argument shifts the solution by the grasp link's
+    towards the home posture so that the elbow stays up. (PyBullet's
+    ``currentPositions`` argument shifts the solution by the tool link's
     offset, so it is not used.)
     """
     solution = pybullet.calculateInverseKinematics(
-        robot,
-        GRASP_LINK,
+        body,
+        ix.tool,
         [float(v) for v in position],
-        HAND_DOWN,
-        lowerLimits=list(ARM_LOWER),
-        upperLimits=list(ARM_UPPER),
-        jointRanges=[u - lo for lo, u in zip(ARM_LOWER, ARM_UPPER, strict=True)],
-        restPoses=list(PARK_JOINTS),
+        hand_down(robot, pybullet),
+        lowerLimits=list(robot.lower),
+        upperLimits=list(robot.upper),
+        jointRanges=[u - lo for lo, u in zip(robot.lower, robot.upper, strict=True)],
+        restPoses=list(robot.home),
         maxNumIterations=200,
         residualThreshold=1e-6,
         physicsClientId=client,
     )
-    return tuple(float(q) for q in solution[: len(ARM_JOINTS)])
+    return tuple(float(q) for q in solution[: len(robot.joints)])
 
 
 def _smooth(s: float) -> float:

@@ -20,7 +20,7 @@ CANNOT_RUN = [
         PARK,
         "FRAME park AT (0.9, 0, 0.3)",
         10,
-        "frame park at (0.9, 0, 0.3) is out of the arm's reach",
+        "frame park at (0.9, 0, 0.3) is out of the Franka Emika Panda's reach",
     ),
     (PARK, "FRAME park AT (0.35, 0, -0.1)", 10, "is under the table top (z = 0)"),
     (PARK, "FRAME park AT (0.05, 0.02, 0.2)", 10, "is inside the robot's base"),

@@ -31,11 +31,11 @@ BAD_PROGRAMS = [
     ("CLOSE HAND", "line 2, column 11: expected TO after CLOSE HAND"),
     (
         "JUMP",
-        "line 2, column 1: unknown instruction 'JUMP'; expected one of CLOSE, FEEDER, FIXTURE, FRAME, LABEL, MOVE, OPEN, PART",
+        "line 2, column 1: unknown instruction 'JUMP'; expected one of CLOSE, FEEDER, FIXTURE, FRAME, LABEL, MOVE, OPEN, PART, ROBOT",
     ),
     (
         "move arm to park",
-        "line 2, column 1: unknown instruction 'move' (keywords are written in capitals); expected one of CLOSE, FEEDER, FIXTURE, FRAME, LABEL, MOVE, OPEN, PART",
+        "line 2, column 1: unknown instruction 'move' (keywords are written in capitals); expected one of CLOSE, FEEDER, FIXTURE, FRAME, LABEL, MOVE, OPEN, PART, ROBOT",
     ),
     ("OPEN HAND TO $", "line 2, column 14: unexpected character '$'"),
     (

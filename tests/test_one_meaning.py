@@ -20,7 +20,6 @@ UI = ROOT / "server" / "dashboard" / "ui"
 @pytest.mark.parametrize(
     ("constant", "setting"),
     [
-        (world.HAND_MAX_OPENING, "max_hand_opening"),
         (world.SLOT_TOLERANCE, "feeder_slot_tolerance"),
         (cell.SLOT_TOLERANCE, "feeder_slot_tolerance"),
     ],

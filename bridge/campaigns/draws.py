@@ -21,7 +21,7 @@ from reprise.bridge.errors import CampaignError, FaultSpecError
 from reprise.bridge.knowledge.kb import KnowledgeBase
 from reprise.bridge.knowledge.language import Program, number_text
 from reprise.sim.faults import FAULT_TYPES, SMALLEST_PART, Key, parse_fault, plain_number
-from reprise.sim.world import HAND_MAX_OPENING
+from reprise.sim.robot import DEFAULT_ROBOT
 
 MAX_TRIALS = 100_000
 
@@ -49,6 +49,7 @@ class Trial:
     faults: tuple[str, ...]
     variant: dict[str, Any] | None  # what --vary cell changed; None: the program's own cell
     source: str = field(repr=False)  # the program (as varied) that is run
+    robot: str = DEFAULT_ROBOT  # the cell's
 
 
 def parse_fault_choices(texts: Sequence[str]) -> list[FaultChoice]:
@@ -142,10 +143,11 @@ def plan(
     for choice in usable:  # every range leaves something to draw, in the program as written
         keys = FAULT_TYPES[choice.type].keys
         if "slot" in keys:
-            low, high = key_range(choice, "slot", sizes, {})
+            opening = program.robot.gripper.max_opening
+            low, high = key_range(choice, "slot", sizes, {}, opening)
             for slot in range(int(np.ceil(low)), int(np.floor(high)) + 1):
                 for key in keys:
-                    key_range(choice, key, sizes, {"slot": slot})
+                    key_range(choice, key, sizes, {"slot": slot}, opening)
     result = []
     for number in range(1, trials + 1):
         if stop is not None and stop.is_set():
@@ -185,7 +187,9 @@ def draw(
             f"trial {number}: in {VARIANT_DRAWS} variants of the cell, the faults asked for "
             "left nothing to draw"
         )
-    return Trial(number, int(rng.integers(2**31)), (spec,), variant, run_program.source)
+    return Trial(
+        number, int(rng.integers(2**31)), (spec,), variant, run_program.source, program.robot.name
+    )
 
 
 def part_kinds(program: Program, kb: KnowledgeBase) -> list[list[str]]:
@@ -249,23 +253,27 @@ def _draw_fault(
     sizes = program.layout.slot_sizes
     params: dict[str, float] = {}
     for key, k in ftype.keys.items():
-        lo, hi = key_range(choice, key, sizes, params)
+        lo, hi = key_range(choice, key, sizes, params, program.robot.gripper.max_opening)
         params[key] = _draw(k, lo, hi, rng)
     spec = f"{choice.type}@{index}" + (
         ":" + ",".join(f"{k}={number_text(v)}" for k, v in params.items()) if params else ""
     )
     try:
-        parse_fault(spec, list(program.kinds), sizes)  # as the run will read it
+        parse_fault(spec, list(program.kinds), sizes, robot=program.robot)  # as the run reads it
     except FaultSpecError as e:
         raise CampaignError(f"faults {choice.text()}: drew {spec}, refused: {e}") from None
     return spec
 
 
 def key_range(
-    choice: FaultChoice, key: str, sizes: Sequence[float], params: dict[str, float]
+    choice: FaultChoice,
+    key: str,
+    sizes: Sequence[float],
+    params: dict[str, float],
+    opening: float,
 ) -> tuple[float, float]:
     """The values ``key`` of ``choice`` is drawn from in a program with these feeder
-    slots (``params``: the keys drawn before it).
+    slots (``params``: the keys drawn before it), for a hand that opens to ``opening``.
 
     Raises:
         CampaignError: no value is left (a slot the program lacks, a size change that
@@ -281,11 +289,11 @@ def key_range(
         )
     if key == "ds":  # the part stays one the hand can hold
         size = sizes[int(params["slot"]) - 1]
-        lo, hi = max(lo, SMALLEST_PART - size), min(hi, HAND_MAX_OPENING - size)
+        lo, hi = max(lo, SMALLEST_PART - size), min(hi, opening - size)
         if lo > hi:
             raise CampaignError(
                 f"{what}: no change of the {size:g} m part in slot {int(params['slot'])} within "
-                f"the range leaves a part from {SMALLEST_PART} to {HAND_MAX_OPENING} m"
+                f"the range leaves a part from {SMALLEST_PART} to {opening:g} m"
             )
     return lo, hi
 

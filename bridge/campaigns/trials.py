@@ -176,7 +176,7 @@ class _Runs:
                 self._going.add(rid)
         if rid is not None:
             trial, mode = self.jobs[rid]
-            job = RunJob(rid, trial.source, trial.faults, trial.seed, mode, live=False)
+            job = RunJob(rid, trial.source, trial.faults, trial.seed, mode, trial.robot, live=False)
             self.pool.submit(job, listener=self)
 
     def stop(self, reason: str) -> None:
@@ -285,7 +285,7 @@ def baseline(program: Program, pool: Executor, kb: KnowledgeBase) -> list[str]:
     Raises:
         CampaignError: without a fault, the run is not placed, or fills no fixture.
     """
-    trial = Trial(0, 0, (), None, program.source)
+    trial = Trial(0, 0, (), None, program.source, program.robot.name)
     done = run_trials([trial], ["full"], pool, 1, kb)
     if not done:
         raise CampaignError("the campaign was stopped before its run without a fault")

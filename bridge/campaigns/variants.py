@@ -15,7 +15,6 @@ from reprise.bridge.errors import CampaignError, ProgramError
 from reprise.bridge.knowledge.kb import KnowledgeBase
 from reprise.bridge.knowledge.language import Declaration, Program, declaration_text, parse_program
 from reprise.sim.faults import SMALLEST_PART
-from reprise.sim.world import HAND_MAX_OPENING
 
 VARIANT_DRAWS = 50  # draws of a cell variant before the campaign gives up on the program
 
@@ -46,7 +45,7 @@ def vary_cell(
     for _ in range(VARIANT_DRAWS):
         source, variant = _variant_source(program, rng, bounds)
         try:
-            return parse_program(source, kb), variant
+            return parse_program(source, kb, program.robot), variant
         except ProgramError as e:
             problems = str(e)
     raise CampaignError(
@@ -61,12 +60,13 @@ def _variant_source(
     """The program's text with its PART, FEEDER and FIXTURE lines redrawn."""
     lines = program.source.splitlines()
     sizes = {d.name: float(d.fields["size"]) for d in program.declared("part")}
+    opening = program.robot.gripper.max_opening
     new_sizes = {}
     variant: dict[str, Any] = {}
     for d in program.declarations:
         if d.kind == "part":
             size = sizes[d.name] * (1 + rng.uniform(-bounds.size, bounds.size))
-            size = round(min(max(size, SMALLEST_PART), HAND_MAX_OPENING), 4)
+            size = round(min(max(size, SMALLEST_PART), opening), 4)
             new_sizes[d.name] = size
             variant[d.name] = {"size": size}
             _replace(lines, dataclasses.replace(d, fields={"size": size}))
@@ -93,7 +93,7 @@ def _variant_source(
         if addressed or length == 0:
             factor = 1.0
         else:  # the open hand (its fingers either side of a part) clears the next part
-            least = max(new + bounds.gap, HAND_MAX_OPENING / 2 + new / 2 + bounds.gap)
+            least = max(new + bounds.gap, opening / 2 + new / 2 + bounds.gap)
             factor = max(factor, min(1.0, least / length))
         new_pitch = tuple(round(float(v), 4) for v in pitch * factor)
         variant[d.name] = {"shift": [dx, dy], "pitch": list(new_pitch)}

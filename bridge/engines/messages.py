@@ -38,6 +38,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from reprise.bridge.runtime.events import Event
+from reprise.sim.robot import DEFAULT_ROBOT
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,7 @@ class RunJob:
     faults: tuple[str, ...]
     seed: int
     mode: str
+    robot: str = DEFAULT_ROBOT  # the cell's (sim.robot), which the program was checked for
     # live: send the run's models as they change, each event as it happens and the
     # pictures of its key moments; not live (a campaign's trial, read when it ends): the
     # events come with its end, in one message, and no picture is taken

@@ -36,6 +36,7 @@ from reprise.bridge.errors import RepriseError
 from reprise.bridge.knowledge.kb import KnowledgeBase
 from reprise.bridge.runtime.events import EventType
 from reprise.sim import camera
+from reprise.sim.robot import describe
 from reprise.sim.world import TIME_STEP, World
 
 if TYPE_CHECKING:
@@ -274,7 +275,7 @@ def serve(channel: Channel) -> None:
             continue
         kb.sync()  # the rules in force when the job was sent: its program may need them
         try:
-            program = parse_program(job.source, kb)  # the cell checked by the sender
+            program = parse_program(job.source, kb, describe(job.robot))  # checked by the sender
             monitor = Monitor(kb, program, list(job.faults), job.seed, job.mode, job.run_id)
         except RepriseError as e:
             channel.send(

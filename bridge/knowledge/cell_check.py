@@ -15,17 +15,18 @@ from reprise.bridge.errors import KnowledgeError, Problem, ProgramError
 from reprise.bridge.knowledge.kb import KnowledgeBase
 from reprise.bridge.knowledge.language import Program, parse_program
 from reprise.sim.cell import Feeder, Place, cell_problems, park_position, step_problems
+from reprise.sim.robot import Robot
 from reprise.sim.sensors import readings_at_rest
-from reprise.sim.world import HAND_MAX_OPENING
 
 
-def load_program(source: str, kb: KnowledgeBase) -> Program:
-    """A program parsed (``parse_program``) and checked against the cell: ready to run.
+def load_program(source: str, kb: KnowledgeBase, robot: Robot | None = None) -> Program:
+    """A program parsed (``parse_program``) and checked against the cell ``robot`` works in
+    (the default robot's, when None): ready to run there.
 
     Raises:
         ProgramError: with every problem found, each with line and column.
     """
-    program = parse_program(source, kb)
+    program = parse_program(source, kb, robot)
     check_cell(program, kb)
     return program
 
@@ -37,7 +38,7 @@ def check_cell(program: Program, kb: KnowledgeBase) -> None:
         Place(p["kind"], p["name"], p["line"], tuple(p["at"]), p.get("slot"), p.get("size"))
         for p in program.places
     ]
-    misfits = cell_problems(places) or _step_problems(program, places, kb)
+    misfits = cell_problems(places, program.robot) or _step_problems(program, places, kb)
     if misfits:
         raise ProgramError([Problem(line, 1, message) for line, message in misfits])
 
@@ -48,8 +49,11 @@ def _step_problems(
     """What the program does that cannot work in the cell, followed step by step by the
     knowledge base from the cell at rest as declared (sim.cell.step_problems)."""
     layout = program.layout
+    robot = program.robot
     readings = readings_at_rest(
-        ((name, centre) for name, centre, _, _ in layout.parts), park_position(), HAND_MAX_OPENING
+        ((name, centre) for name, centre, _, _ in layout.parts),
+        park_position(robot),
+        robot.gripper.max_opening,
     )
     try:
         steps = kb.walk(program.kb_declarations(), program.kb_instructions(), readings)
@@ -59,4 +63,4 @@ def _step_problems(
         Feeder(d.name, tuple(d.fields["at"]), tuple(d.fields["pitch"]), int(d.fields["count"]))
         for d in program.declared("feeder")
     ]
-    return step_problems(steps, places, feeders, [i.line for i in program.instructions])
+    return step_problems(steps, places, feeders, [i.line for i in program.instructions], robot)

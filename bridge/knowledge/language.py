@@ -8,12 +8,15 @@ A program is lines; ``#`` starts a comment. Declarations::
     FEEDER pickup OF cube AT (0.5, -0.2, 0.025) PITCH (0.1, 0, 0) COUNT 3
     FIXTURE fixture AT (0.45, 0.25, 0.01)    # where parts are placed
     LABEL grasp                              # names the instruction that follows
+    ROBOT panda                              # the robot it was written for (a note)
 
 A recovery rule may resume the program at a label (``resume(at(grasp))``).
 
 A feeder is a row of COUNT parts, each PITCH further on from the last (the
 paper's ``NextPickUp = X + d``); its name is the frame of its first part. A
-fixture's name is the frame of its top centre.
+fixture's name is the frame of its top centre. The robot is the cell's, not
+the program's: a program that names the one it was written for runs on
+another all the same, and the run says so (:attr:`Program.robot_note`).
 
 Instructions are whatever the knowledge base declares (``instruction/2`` in
 ``kb/default_rules.pl``), by default::
@@ -25,7 +28,7 @@ Instructions are whatever the knowledge base declares (``instruction/2`` in
 
 Keywords are written in capitals; names (of frames, parts, feeders,
 fixtures) are words of letters, digits and ``_``, any but the declarations'
-own (FRAME, PART, FEEDER, FIXTURE, LABEL, AT, SIZE, OF, PITCH, COUNT): an
+own (FRAME, PART, FEEDER, FIXTURE, LABEL, ROBOT, AT, SIZE, OF, PITCH, COUNT): an
 instruction's keyword is told apart by where it stands. Parsing
 checks the words; the knowledge base then checks the meaning (every
 instruction has semantics, every frame is declared). Whether the places
@@ -47,12 +50,13 @@ from reprise.bridge.errors import Problem, ProgramError
 from reprise.bridge.knowledge.kb import KnowledgeBase
 from reprise.bridge.knowledge.text import unrepresentable
 from reprise.sim.layout import Layout
+from reprise.sim.robot import Robot, describe, robot_names
 
 _TOKEN = re.compile(
     r"\s*(?:(?P<number>[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)"
     r"|(?P<name>[A-Za-z_][A-Za-z0-9_]*)|(?P<punct>[(),+])|(?P<bad>\S))"
 )
-DECLARATION_WORDS = ("FRAME", "PART", "FEEDER", "FIXTURE", "LABEL")
+DECLARATION_WORDS = ("FRAME", "PART", "FEEDER", "FIXTURE", "LABEL", "ROBOT")
 MAX_PROGRAM_LINES = 2000  # a longer program is refused: programs are short, typos are not
 MAX_NUMBER = 1e6  # metres, counts: anything larger in a program is a typo
 MAX_DECLARATIONS = 500  # each place is checked against the cell (inverse kinematics, ~1 ms)
@@ -109,6 +113,18 @@ class Program:
     # every place the declarations name, where the knowledge base puts it (places/2):
     # frames, each feeder slot with its part's name and size, fixtures
     places: tuple[dict[str, Any], ...] = field(default=(), repr=False)
+    robot: Robot = field(default_factory=describe, repr=False)  # the cell's, checked against
+    written_for: str | None = None  # the robot its ROBOT line names
+
+    @property
+    def robot_note(self) -> str | None:
+        """What a run says when the program was written for another robot than the cell's."""
+        if self.written_for is None or self.written_for == self.robot.name:
+            return None
+        return (
+            f"the program was written for the {describe(self.written_for).title} "
+            f"(ROBOT {self.written_for}); it runs on the cell's {self.robot.title}"
+        )
 
     @property
     def layout(self) -> Layout:
@@ -127,13 +143,19 @@ class Program:
         )
 
     def kb_declarations(self) -> list[dict[str, Any]]:
-        return [d.as_kb() for d in self.declarations]
+        """The declarations as the knowledge base reads them, with the robot's."""
+        return [*(d.as_kb() for d in self.declarations), robot_declaration(self.robot)]
 
     def kb_instructions(self) -> list[dict[str, Any]]:
         return [i.as_kb() for i in self.instructions]
 
     def declared(self, kind: str) -> list[Declaration]:
         return [d for d in self.declarations if d.kind == kind]
+
+
+def robot_declaration(robot: Robot) -> dict[str, Any]:
+    """What the knowledge base is told of ``robot`` (kb_world:robot_quantity/2)."""
+    return {"kind": "robot", "line": 0, "name": robot.name, "quantities": robot.facts()}
 
 
 def _xyz(v: Any) -> tuple[float, float, float]:
@@ -220,12 +242,13 @@ class _Line:
 _DECLARATION_KEYWORDS = frozenset(DECLARATION_WORDS) | {"AT", "SIZE", "OF", "PITCH", "COUNT"}
 
 
-def parse_program(source: str, kb: KnowledgeBase) -> Program:
+def parse_program(source: str, kb: KnowledgeBase, robot: Robot | None = None) -> Program:
     """Parse a program and check its meaning (not the cell: ``bridge.knowledge.cell_check``).
 
     Args:
         source: The program text.
         kb: The knowledge base that gives the instructions their syntax and meaning.
+        robot: The cell's robot (the default's when None): its hand's widths.
 
     Returns:
         The program.
@@ -254,6 +277,7 @@ def parse_program(source: str, kb: KnowledgeBase) -> Program:
     decls: list[Declaration] = []
     instrs: list[Instruction] = []
     labels: dict[str, int] = {}
+    written_for: str | None = None
     for number, raw in enumerate(lines, start=1):
         try:
             line = _Line(number, raw.split("#", 1)[0], keywords)
@@ -268,6 +292,18 @@ def parse_program(source: str, kb: KnowledgeBase) -> Program:
                 if name in labels:
                     raise line.error(first.column, f"label {name} is declared twice")
                 labels[name] = len(instrs) + 1
+            elif kind == "robot":
+                line.pos = 1
+                name = line.name("the name of the robot it was written for", "ROBOT")
+                line.done("the ROBOT line")
+                if written_for is not None:
+                    raise line.error(first.column, "the program names its robot twice")
+                if name not in robot_names():
+                    raise line.error(
+                        line.tokens[1].column,
+                        f"no robot {name}: the robots are {', '.join(robot_names())}",
+                    )
+                written_for = name
             elif kind == "declaration":
                 decls.append(_declaration(line))
             else:
@@ -289,7 +325,10 @@ def parse_program(source: str, kb: KnowledgeBase) -> Program:
         )
     if problems:
         raise ProgramError(problems)
-    result = kb.check([d.as_kb() for d in decls], [i.as_kb() for i in instrs])
+    robot = robot or describe()
+    result = kb.check(
+        [*(d.as_kb() for d in decls), robot_declaration(robot)], [i.as_kb() for i in instrs]
+    )
     if result["errors"]:
         by_line = {i.line: i for i in instrs}
 
@@ -311,6 +350,8 @@ def parse_program(source: str, kb: KnowledgeBase) -> Program:
         labels,
         source,
         tuple(result["places"]),
+        robot,
+        written_for,
     )
 
 
@@ -366,6 +407,8 @@ def _kind(line: _Line) -> str | None:
     first = line.tokens[0]
     if first.kind == "name" and first.text == "LABEL":
         return "label"
+    if first.kind == "name" and first.text == "ROBOT":
+        return "robot"
     if first.kind == "name" and first.text in DECLARATION_WORDS:
         return "declaration"
     return "instruction"

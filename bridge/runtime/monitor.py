@@ -136,7 +136,10 @@ def parse_faults(
     parts = None
     if kb is not None and "compound" in program.kinds:
         parts = kb.part_kinds(program.kb_declarations(), program.kb_instructions())
-    return [sim_faults.parse_fault(spec, list(program.kinds), sizes, parts) for spec in specs]
+    return [
+        sim_faults.parse_fault(spec, list(program.kinds), sizes, parts, program.robot)
+        for spec in specs
+    ]
 
 
 @dataclass
@@ -197,7 +200,7 @@ class Monitor(RecoverySession):
 
     def run(self) -> RunResult:
         """Run the program to its end or to a safe stop."""
-        world = World(self.program.layout)
+        world = World(self.program.layout, self.program.robot)
         self.world = world
         self._sensors = Sensors(world, self._faults, self._noise)
         status, reason = "completed", None

@@ -1,0 +1,243 @@
+"""Robot descriptions: what the simulator knows of an arm and its gripper, as data.
+
+A robot is one TOML file under ``sim/robots/`` (``panda.toml`` is the
+reference: every key is explained there): the model file from
+``pybullet_data``, the arm's joints and tool link by their names in the
+model, the gripper's kind and joints, the links that carry the touch
+sensors, the largest opening, the base's footprint, the home pose and the
+speeds. Nothing else in Reprise names a robot: the cell (:mod:`sim.world`)
+builds whichever it is given, the checks (:mod:`sim.cell`) ask its inverse
+kinematics, and the knowledge base is told what its rules need of it
+(:meth:`Robot.facts`) when a run starts.
+
+Two kinds of gripper:
+
+- ``parallel``: fingers on prismatic joints, each driven to half the
+  opening (the Panda's hand).
+- ``linkage``: fingers on a linkage driven by one joint, the others
+  following it (``multipliers``: each joint's angle per drive angle; the
+  model's mimic joints, which PyBullet does not follow by itself), and the
+  opening a measured function of the drive angle (``opening``: a table of
+  drive angle and opening, from the probe in the description's comments).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from reprise.bridge.errors import RepriseError
+
+ROBOTS_DIR = Path(__file__).with_name("robots")
+DEFAULT_ROBOT = "panda"
+GRIPPER_KINDS = ("parallel", "linkage")
+
+
+@dataclass(frozen=True)
+class Gripper:
+    kind: str
+    joints: tuple[str, ...]  # parallel: left, right; linkage: the drive joint, then the others
+    touch_links: tuple[str, str]  # left, right
+    max_opening: float  # m
+    force: float  # the motors' force: N per finger, or N m of the drive joint
+    grip_force: float  # N the pads squeeze a part with, driven at force
+    squeeze: float  # m: closing on a part drives this much past it
+    finger_depth: float  # m the pads reach below the tool link, hand down
+    multipliers: tuple[float, ...] = ()  # linkage: each joint's angle per drive angle
+    opening: tuple[tuple[float, float], ...] = ()  # linkage: (drive angle, opening m)
+
+    def joint_targets(self, opening: float) -> list[float]:
+        """The gripper joints' positions for ``opening`` (m, within 0 .. max_opening)."""
+        if self.kind == "parallel":
+            return [opening / 2] * len(self.joints)
+        angles, openings = self._table()
+        angle = float(np.interp(opening, openings, angles))
+        return [angle * m for m in self.multipliers]
+
+    def opening_of(self, positions: list[float]) -> float:
+        """The opening (m) of the gripper joints at ``positions``."""
+        if self.kind == "parallel":
+            return float(sum(positions))
+        angles, openings = self._table()
+        return float(np.interp(positions[0], angles[::-1], openings[::-1]))
+
+    def _table(self) -> tuple[np.ndarray, np.ndarray]:
+        """The opening table by increasing opening (np.interp wants it increasing)."""
+        rows = sorted(self.opening, key=lambda r: r[1])
+        return np.array([a for a, _ in rows]), np.array([w for _, w in rows])
+
+
+@dataclass(frozen=True)
+class Robot:
+    """One robot, as its description file says.
+
+    Attributes:
+        name: What users call it (``--robot``, ``ROBOT``, ``GET /robots``).
+        title: Its maker's name for it.
+        model: The model file, in ``pybullet_data``.
+        joints: The arm's joints, base first.
+        forces, lower, upper, home: Per arm joint: the motor force, the range inverse
+            kinematics keeps to, the parked pose.
+        tool_link: The link between the finger pads that the arm moves.
+        hand_down: The tool link's roll, pitch and yaw when the hand points down.
+        joint_speed: rad/s of the joint that moves most in a joint-space move.
+        cartesian_speed: m/s along a straight path.
+        reach: m, the maker's figure (what ``GET /robots`` says; the checks solve the
+            inverse kinematics).
+        base_radius, base_height: The robot's own body around the base's axis.
+        gripper: The hand.
+    """
+
+    name: str
+    title: str
+    model: str
+    joints: tuple[str, ...]
+    forces: tuple[float, ...]
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+    home: tuple[float, ...]
+    tool_link: str
+    hand_down: tuple[float, float, float]
+    joint_speed: float
+    cartesian_speed: float
+    reach: float
+    base_radius: float
+    base_height: float
+    gripper: Gripper
+
+    def facts(self) -> dict[str, float]:
+        """What the knowledge base's rules need of this robot (kb/robot.pl)."""
+        return {"max_hand_opening": self.gripper.max_opening}
+
+    def summary(self) -> dict[str, Any]:
+        """What ``GET /robots`` says of it."""
+        return {
+            "name": self.name,
+            "title": self.title,
+            "model": self.model,
+            "arm_joints": len(self.joints),
+            "gripper": self.gripper.kind,
+            "max_opening": self.gripper.max_opening,
+            "reach": self.reach,
+        }
+
+
+def robot_names() -> list[str]:
+    """Every robot there is a description of, the default first."""
+    names = sorted(p.stem for p in ROBOTS_DIR.glob("*.toml"))
+    return sorted(names, key=lambda n: n != DEFAULT_ROBOT)
+
+
+@cache
+def describe(name: str = DEFAULT_ROBOT) -> Robot:
+    """The robot called ``name``.
+
+    Raises:
+        RepriseError: no description of it, or a description that is not right (naming
+            the file and the key).
+    """
+    names = robot_names()
+    if name not in names:
+        raise RepriseError(f"no robot {name!r}: the robots are {', '.join(names)}")
+    path = ROBOTS_DIR / f"{name}.toml"
+    with path.open("rb") as f:
+        data = tomllib.load(f)
+    try:
+        return _parse(data)
+    except (KeyError, TypeError, ValueError) as e:
+        raise RepriseError(f"{path.name}: {e}") from None
+
+
+def _parse(data: dict[str, Any]) -> Robot:
+    arm, hand = data["arm"], data["gripper"]
+    joints = tuple(str(j) for j in arm["joints"])
+    per_joint = {k: tuple(float(v) for v in arm[k]) for k in ("forces", "lower", "upper", "home")}
+    for key, values in per_joint.items():
+        if len(values) != len(joints):
+            raise ValueError(f"arm.{key} has {len(values)} values for {len(joints)} joints")
+    kind = str(hand["kind"])
+    if kind not in GRIPPER_KINDS:
+        raise ValueError(f"gripper.kind {kind!r}: expected one of {', '.join(GRIPPER_KINDS)}")
+    gripper = Gripper(
+        kind=kind,
+        joints=tuple(str(j) for j in hand["joints"]),
+        touch_links=(str(hand["touch_links"][0]), str(hand["touch_links"][1])),
+        max_opening=float(hand["max_opening"]),
+        force=float(hand["force"]),
+        grip_force=float(hand["grip_force"]),
+        squeeze=float(hand["squeeze"]),
+        finger_depth=float(hand["finger_depth"]),
+        multipliers=tuple(float(m) for m in hand.get("multipliers", ())),
+        opening=tuple((float(a), float(w)) for a, w in hand.get("opening", ())),
+    )
+    if kind == "linkage" and (
+        len(gripper.multipliers) != len(gripper.joints) or len(gripper.opening) < 2
+    ):
+        raise ValueError("a linkage gripper needs a multiplier per joint and an opening table")
+    roll, pitch, yaw = (float(v) for v in arm["hand_down"])
+    return Robot(
+        name=str(data["name"]),
+        title=str(data["title"]),
+        model=str(data["model"]),
+        joints=joints,
+        forces=per_joint["forces"],
+        lower=per_joint["lower"],
+        upper=per_joint["upper"],
+        home=per_joint["home"],
+        tool_link=str(arm["tool_link"]),
+        hand_down=(roll, pitch, yaw),
+        joint_speed=float(arm["joint_speed"]),
+        cartesian_speed=float(arm["cartesian_speed"]),
+        reach=float(arm["reach"]),
+        base_radius=float(arm["base_radius"]),
+        base_height=float(arm["base_height"]),
+        gripper=gripper,
+    )
+
+
+@dataclass(frozen=True)
+class Indices:
+    """A robot's joints and links by their index in one loaded body."""
+
+    arm: tuple[int, ...]
+    tool: int
+    gripper: tuple[int, ...]
+    touch: tuple[int, int]  # left, right
+
+
+def indices(robot: Robot, pybullet: Any, body: int, client: int) -> Indices:
+    """Look up ``robot``'s joint and link names in the loaded ``body``.
+
+    Raises:
+        RepriseError: a name the model does not have.
+    """
+    joints: dict[str, int] = {}
+    links: dict[str, int] = {}
+    for j in range(pybullet.getNumJoints(body, physicsClientId=client)):
+        info = pybullet.getJointInfo(body, j, physicsClientId=client)
+        joints[info[1].decode()] = j
+        links[info[12].decode()] = j  # a link's index is its parent joint's
+
+    def find(names: dict[str, int], name: str, what: str) -> int:
+        if name not in names:
+            raise RepriseError(f"robot {robot.name}: {robot.model} has no {what} {name!r}")
+        return names[name]
+
+    g = robot.gripper
+    return Indices(
+        arm=tuple(find(joints, j, "joint") for j in robot.joints),
+        tool=find(links, robot.tool_link, "link"),
+        gripper=tuple(find(joints, j, "joint") for j in g.joints),
+        touch=(find(links, g.touch_links[0], "link"), find(links, g.touch_links[1], "link")),
+    )
+
+
+def hand_down(robot: Robot, pybullet: Any) -> tuple[float, float, float, float]:
+    """The tool link's orientation, hand pointing down, as a quaternion."""
+    x, y, z, w = pybullet.getQuaternionFromEuler(list(robot.hand_down))
+    return (float(x), float(y), float(z), float(w))
