@@ -37,6 +37,7 @@ from reprise.bridge.knowledge.cell_check import load_program
 from reprise.bridge.knowledge.kb import KnowledgeBase
 from reprise.bridge.knowledge.language import Program
 from reprise.bridge.runtime.monitor import MONITOR_MODES, Monitor
+from reprise.sim.robot import DEFAULT_ROBOT, describe, robot_names
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
@@ -60,6 +61,7 @@ def _parser() -> argparse.ArgumentParser:
         help="inject a fault: TYPE[@INDEX][:key=value,...], e.g. slip@6",
     )
     _rules_option(run)
+    _robot_option(run)
     run.add_argument("--seed", type=_natural, default=0)
     run.add_argument("--monitor", choices=MONITOR_MODES, default="full")
     run.add_argument("--json", action="store_true", help="print one JSON object")
@@ -79,6 +81,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     check.add_argument("--json", action="store_true", help="print one JSON object")
     _rules_option(check)
+    _robot_option(check)
     campaign = sub.add_parser(
         "campaign", help="run many randomized trials of a program, judged by ground truth"
     )
@@ -97,6 +100,7 @@ def _parser() -> argparse.ArgumentParser:
     campaign.add_argument("--seed", type=_natural, default=0)
     campaign.add_argument("--monitor", choices=(*MONITOR_MODES, "all"), default="full")
     _rules_option(campaign)
+    _robot_option(campaign)
     campaign.add_argument("--executor", choices=("local", "ray"), default="local")
     campaign.add_argument("--address", default=None, help="with --executor ray: a Ray cluster")
     campaign.add_argument(
@@ -132,6 +136,7 @@ def _parser() -> argparse.ArgumentParser:
     discover.add_argument("--vary", choices=("cell",), default=None)
     discover.add_argument("--seed", type=_natural, default=0)
     _rules_option(discover)
+    _robot_option(discover)
     discover.add_argument("--executor", choices=("local", "ray"), default="local")
     discover.add_argument("--address", default=None)
     discover.add_argument("--workers", type=_positive, default=None)
@@ -170,6 +175,15 @@ def _count(text: str) -> int:
     return _whole(text, 1, 2**63 - 1)  # the campaign says how many it takes at most
 
 
+def _robot_option(command: argparse.ArgumentParser) -> None:
+    command.add_argument(
+        "--robot",
+        choices=robot_names(),
+        default=DEFAULT_ROBOT,
+        help=f"the cell's robot (default {DEFAULT_ROBOT}): the program runs on it as written",
+    )
+
+
 def _rules_option(command: argparse.ArgumentParser) -> None:
     command.add_argument(
         "--rules",
@@ -193,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
         for where in args.rules:
             _add_rules(where, kb)
         where = args.program
-        program = _load(args.program, kb)
+        program = load_program(_read(args.program, "program"), kb, describe(args.robot))
         if args.command == "check":
             return _check(program, kb, args)
         if args.command == "campaign":
@@ -241,10 +255,6 @@ def _serve(args: argparse.Namespace) -> int:
         print(f"reprise: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
     return EXIT_OK
-
-
-def _load(path: Path, kb: KnowledgeBase) -> Program:
-    return load_program(_read(path, "program"), kb)
 
 
 def _check(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> int:
@@ -446,6 +456,8 @@ def _print_campaign(result: dict[str, Any], written: list[Path]) -> None:
 
 def _run(program: Program, kb: KnowledgeBase, args: argparse.Namespace) -> int:
     printer = None if args.json else _print_event
+    if program.robot_note and not args.json:
+        print(f"note: {program.robot_note}")
     monitor = Monitor(
         kb, program, faults=args.fault, seed=args.seed, mode=args.monitor, on_event=printer
     )

@@ -90,7 +90,7 @@ class CampaignManager:
         stored = self.store.program(request["program_id"])
         if stored is None:
             raise NotFoundError(f"no program {request['program_id']}")
-        program = self.runs.parse(str(stored["source"]))
+        program = self.runs.parse(str(stored["source"]), request["robot"])
         choices = draws.parse_fault_choices(request["faults"])
         if request["trials"] > self.settings.max_campaign_trials:
             raise CampaignError(

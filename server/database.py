@@ -72,6 +72,7 @@ ADDED_COLUMNS = (
     ("programs", "lines", "TEXT"),  # the line of each instruction in the text
     ("programs", "slots", "INTEGER"),  # how many feeder slots the declarations make
     ("programs", "positions", "TEXT"),  # where each fault type can strike it
+    ("runs", "robot", "TEXT"),  # the cell's robot (sim.robot); NULL: run before there were two
 )
 
 

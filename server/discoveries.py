@@ -30,6 +30,7 @@ from reprise.server.ids import new_id
 from reprise.server.rulebook import RuleBook
 from reprise.server.runs import RunManager
 from reprise.server.settings import Settings
+from reprise.sim.robot import DEFAULT_ROBOT
 
 log = logging.getLogger("reprise")
 SAID_KEPT = 40  # lines of progress kept for GET
@@ -73,6 +74,7 @@ class DiscoveryManager:
             run = self.store.run(request["run_id"])
             if run is None:
                 raise NotFoundError(f"no run {request['run_id']}")
+            request["robot"] = request.get("robot") or run["robot"]
             if not request.get("program_id"):
                 if run["program_id"] is None:
                     raise CampaignError(
@@ -91,7 +93,8 @@ class DiscoveryManager:
         stored = self.store.program(request["program_id"])
         if stored is None:
             raise NotFoundError(f"no program {request['program_id']}")
-        program = self.runs.parse(str(stored["source"]))
+        request["robot"] = request.get("robot") or DEFAULT_ROBOT
+        program = self.runs.parse(str(stored["source"]), request["robot"])
         choices = draws.parse_fault_choices(request["faults"])
         for key, most in (
             ("trials", self.settings.max_discovery_trials),

@@ -33,7 +33,7 @@ from reprise.server import schemas
 from reprise.server.campaigns import CampaignManager
 from reprise.server.discoveries import DiscoveryManager
 from reprise.server.guards import FRAME_POLICY, NOT_FRAMED, GuardedH11, RequestGuard
-from reprise.server.routes import campaigns, discoveries, faults, programs, rules, runs
+from reprise.server.routes import campaigns, discoveries, faults, programs, robots, rules, runs
 from reprise.server.rulebook import RuleBook
 from reprise.server.runs import RunManager
 from reprise.server.settings import Settings
@@ -188,6 +188,7 @@ def create_app(settings: Settings | None = None, store: Store | None = None) -> 
     app.include_router(campaigns.router)
     app.include_router(discoveries.router)
     app.include_router(faults.router)
+    app.include_router(robots.router)
 
     @app.exception_handler(RepriseError)
     async def reprise_error(request: Request, exc: RepriseError) -> JSONResponse:

@@ -41,6 +41,7 @@ from reprise.server.ids import new_id
 from reprise.server.rulebook import RuleBook
 from reprise.server.settings import Settings
 from reprise.server.store import Store
+from reprise.sim.robot import DEFAULT_ROBOT, describe
 
 REMEMBERED_MODELS = 64  # ended runs whose models are kept in memory, the latest read
 WATCH_SECONDS = 2.0  # a look at a live run's scene keeps live pictures coming this long
@@ -118,17 +119,17 @@ class RunManager(Followers):
             "max_concurrent_checks, max_waiting_checks, rule_lock_seconds",
         )
 
-    def parse(self, source: str, check_cell: bool = True) -> Program:
-        """A program checked (bridge.knowledge.language.parse_program), and against the
-        cell (bridge.knowledge.cell_check) unless ``check_cell`` is False (it ran: it is read
-        again), a few at a time: each takes a core for as long as its text and the knowledge
-        make it take.
+    def parse(self, source: str, robot: str = DEFAULT_ROBOT, check_cell: bool = True) -> Program:
+        """A program checked (bridge.knowledge.language.parse_program) for the cell ``robot``
+        works in, and against that cell (bridge.knowledge.cell_check) unless ``check_cell``
+        is False (it ran: it is read again), a few at a time: each takes a core for as long
+        as its text and the knowledge make it take.
 
         Raises:
             ProgramError; BusyError when as many are being checked and waiting already.
         """
         with self._checks.held():
-            program = parse_program(source, self.kb)
+            program = parse_program(source, self.kb, describe(robot))
             if check_cell:
                 cell_check.check_cell(program, self.kb)
             return program
@@ -167,6 +168,7 @@ class RunManager(Followers):
                     "faults": faults,
                     "seed": seed,
                     "monitor": mode,
+                    "robot": program.robot.name,
                 }
             )
             self._active[rid] = _Active(program)
@@ -177,6 +179,7 @@ class RunManager(Followers):
                 tuple(faults),
                 seed,
                 mode,
+                program.robot.name,
                 pace=pace,
                 paced_seconds=self.settings.max_paced_seconds,
             )
@@ -414,7 +417,8 @@ class RunManager(Followers):
         if active is not None:
             program = active.program
         else:
-            program = self.parse(self.run(rid)["source"], check_cell=False)  # it ran
+            run = self.run(rid)
+            program = self.parse(run["source"], run["robot"], check_cell=False)  # it ran
         if not self._queries.acquire(blocking=False):
             raise BusyError(
                 f"{self.settings.max_concurrent_queries} queries are running "

@@ -9,9 +9,13 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, model_validat
 from reprise.bridge.knowledge.text import representable
 from reprise.bridge.runtime.events import FIELDS, EventType
 from reprise.bridge.runtime.monitor import MONITOR_MODES
+from reprise.sim.robot import DEFAULT_ROBOT, robot_names
 
 MonitorMode = Literal["full", "pre", "none"]
 assert set(MONITOR_MODES) == {"full", "pre", "none"}
+
+# The robots there are descriptions of (sim/robots/): a cell's robot is one of them.
+RobotName = Literal[tuple(robot_names())]  # type: ignore[valid-type]
 
 Status = Literal["pending", "running", "recovering", "completed", "halted", "failed", "interrupted"]
 
@@ -90,6 +94,10 @@ class RunIn(BaseModel):
     faults: list[Text] = Field(default_factory=list, description="Fault specs, e.g. slip@6.")
     seed: int = Field(default=0, ge=0, le=2**31 - 1, strict=True)  # not "7", not true
     monitor: MonitorMode = "full"
+    robot: RobotName = Field(  # type: ignore[valid-type]
+        default=DEFAULT_ROBOT,
+        description="The cell's robot (GET /robots): the program runs on it as written.",
+    )
     pace: float | None = Field(
         default=None,
         ge=0.5,
@@ -116,6 +124,7 @@ class RunOut(BaseModel):
     faults: list[str]
     seed: int
     monitor: MonitorMode
+    robot: str = Field(default=DEFAULT_ROBOT, description="The robot that ran it.")
     created: float
     started: float | None = None
     finished: float | None = None
@@ -356,6 +365,9 @@ class CampaignIn(BaseModel):
     )
     seed: int = Field(default=0, ge=0, le=2**31 - 1, strict=True)
     monitor: Literal["full", "pre", "none", "all"] = "full"
+    robot: RobotName = Field(  # type: ignore[valid-type]
+        default=DEFAULT_ROBOT, description="The cell's robot (GET /robots)."
+    )
 
 
 class CampaignProgress(BaseModel):
@@ -414,6 +426,11 @@ class DiscoveryIn(BaseModel):
     budget_minutes: float = Field(default=10.0, gt=0, le=24 * 60)
     vary: Literal["cell"] | None = None
     seed: int = Field(default=0, ge=0, le=2**31 - 1, strict=True)
+    robot: RobotName | None = Field(  # type: ignore[valid-type]
+        default=None,
+        description="The cell's robot (GET /robots); none: the run's (with run_id), or the "
+        "default.",
+    )
 
 
 class DiscoveryOut(BaseModel):
@@ -450,3 +467,16 @@ class CoverageOut(BaseModel):
         description="Per instruction: its facts and each fault that can strike it, with the "
         "rules that could obtain what it takes (static) and what the trials did (verdict)."
     )
+
+
+class RobotOut(BaseModel):
+    name: str = Field(description="What runs and campaigns call it (`robot`).")
+    title: str = Field(description="Its maker's name for it.")
+    model: str = Field(description="The simulator's model file (pybullet_data).")
+    arm_joints: int
+    gripper: Literal["parallel", "linkage"] = Field(
+        description="Fingers on prismatic joints, or on a linkage driven by one joint."
+    )
+    max_opening: float = Field(description="The widest the hand opens (m).")
+    reach: float = Field(description="The maker's figure (m); checks solve its kinematics.")
+    default: bool = Field(description="The robot a run gets when it names none.")

@@ -12,6 +12,7 @@ import time
 from typing import Any
 
 from reprise.server.database import Database, _digest
+from reprise.sim.robot import DEFAULT_ROBOT
 
 ACTIVE = ("pending", "running", "recovering")
 # How many errors a run found, and how many recoveries put things right: from its events.
@@ -35,7 +36,7 @@ class RunRecords(Database):
                 ("INSERT OR IGNORE INTO sources VALUES (?, ?)", (digest, run["source"])),
                 (
                     "INSERT INTO runs (id, program_id, source, faults, seed, monitor, status,"
-                    " created, source_hash) VALUES (?, ?, '', ?, ?, ?, 'pending', ?, ?)",
+                    " created, source_hash, robot) VALUES (?, ?, '', ?, ?, ?, 'pending', ?, ?, ?)",
                     (
                         run["id"],
                         run["program_id"],
@@ -44,6 +45,7 @@ class RunRecords(Database):
                         run["monitor"],
                         time.time(),
                         digest,
+                        run["robot"],
                     ),
                 ),
             ]
@@ -85,8 +87,9 @@ class RunRecords(Database):
 
     def run(self, rid: str) -> dict[str, Any] | None:
         rows = self._exec(
-            "SELECT id, program_id, faults, seed, monitor, status, reason, created, started,"
-            f" finished, final_models, final_world, silent_failure, costs, {RUN_SOURCE} AS source,"
+            "SELECT id, program_id, faults, seed, monitor, robot, status, reason, created,"
+            " started, finished, final_models, final_world, silent_failure, costs,"
+            f" {RUN_SOURCE} AS source,"
             f" {COUNTS} FROM runs WHERE id = ?",
             (rid,),
         )
@@ -96,7 +99,7 @@ class RunRecords(Database):
         """The latest ``limit`` runs (those before the run ``before``, with one), oldest
         first, without their texts and final models (a listing need not read them)."""
         rows = self._exec(
-            "SELECT * FROM (SELECT id, program_id, faults, seed, monitor, status,"
+            "SELECT * FROM (SELECT id, program_id, faults, seed, monitor, robot, status,"
             " reason, created, started, finished, NULL AS final_models, final_world,"
             f" silent_failure, {COUNTS}"
             " FROM runs WHERE ? IS NULL OR (created, rowid) <"
@@ -203,6 +206,7 @@ class RunRecords(Database):
 def _run(row: sqlite3.Row) -> dict[str, Any]:
     d = dict(row)
     d["faults"] = json.loads(d["faults"])
+    d["robot"] = d.get("robot") or DEFAULT_ROBOT  # stored before there were two
     for key in ("final_models", "final_world", "costs"):
         if key in d:
             d[key] = json.loads(d[key]) if d[key] else None

@@ -363,7 +363,8 @@ class World:
     def ground_truth(self, tolerance: float) -> dict[str, Any]:
         """The world as it is, read from the physics: each part's position, tilt, the
         fixture it rests on (``tolerance`` from its centre) and whether it fell; what each
-        fixture holds, the hand, the arm, the opening. What a run is judged by."""
+        fixture holds, the hand, the arm, the opening; the robot that did it. What a run is
+        judged by."""
         parts = {}
         for name in sorted(self.parts):
             (x, y, z), tilt = self.part_pose(name)
@@ -374,6 +375,7 @@ class World:
                 "on_floor": self.on_floor(name),
             }
         return {
+            "robot": self.robot.name,
             "parts": parts,
             "on_fixture": [n for n, p in parts.items() if p["on_fixture"]],
             "on_floor": [n for n, p in parts.items() if p["on_floor"]],

@@ -39,6 +39,7 @@ from reprise.bridge.knowledge.kb import KnowledgeBase, Verdict
 from reprise.bridge.knowledge.language import Program
 from reprise.bridge.runtime.events import rule_outcome
 from reprise.bridge.runtime.monitor import MONITOR_MODES
+from reprise.sim.robot import DEFAULT_ROBOT
 
 OUTCOMES = ("placed", "halted", "failed", "silent")
 
@@ -51,6 +52,8 @@ def reproduce_command(program_path: str, trial: Trial, mode: str, rules: Sequenc
     for fault in trial.faults:
         words += ["--fault", fault]
     words += ["--seed", str(trial.seed)]
+    if trial.robot != DEFAULT_ROBOT:
+        words += ["--robot", trial.robot]
     if mode != "full":
         words += ["--monitor", mode]
     return shlex.join(words)

@@ -538,6 +538,9 @@ class Monitor(RecoverySession):
         known): what the knowledge base judges the run by (``KnowledgeBase.verdict``)."""
         assert self.world is not None
         world = self.world.ground_truth(float(self.kb.setting("fixture_tolerance")))
-        return world | (
-            {"meant": self._meant} if self._unjudged is None else {"unjudged": self._unjudged}
+        note = self.program.robot_note
+        return (
+            world
+            | ({"meant": self._meant} if self._unjudged is None else {"unjudged": self._unjudged})
+            | ({"robot_note": note} if note else {})
         )

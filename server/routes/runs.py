@@ -72,7 +72,7 @@ def post_run(body: schemas.RunIn, runs: Runs, config: Config) -> dict[str, Any]:
         assert body.source is not None
         source = body.source
         check_length(source, config.max_program_chars)
-    program = runs.parse(source)
+    program = runs.parse(source, body.robot)
     return runs.submit(program, body.program_id, body.faults, body.seed, body.monitor, body.pace)
 
 

@@ -197,7 +197,7 @@ def test_runs_a_stopped_server_left_are_interrupted_saying_how_far_they_got(
     store.open()
     for rid in ("run-waiting", "run-going"):
         run = {"id": rid, "program_id": None, "source": "", "faults": [], "seed": 0}
-        store.add_run(run | {"monitor": "full"})
+        store.add_run(run | {"monitor": "full", "robot": "panda"})
     store.set_status("run-going", "running")
     assert sorted(store.interrupt_active_runs()) == ["run-going", "run-waiting"]
     reasons = {rid: store.run(rid)["reason"] for rid in ("run-waiting", "run-going")}
@@ -230,6 +230,7 @@ def test_a_database_from_before_the_silent_failure_column_opens_with_its_runs(
         old = store.run("run-old")
         assert old is not None and old["status"] == "completed"
         assert old["silent_failure"] is None  # never judged: not called one
+        assert old["robot"] == "panda"  # run before there were two: on the default robot
         store.add_run(
             {
                 "id": "run-new",
@@ -238,6 +239,7 @@ def test_a_database_from_before_the_silent_failure_column_opens_with_its_runs(
                 "faults": [],
                 "seed": 0,
                 "monitor": "none",
+                "robot": "panda",
             }
         )
         store.finish_run("run-new", "completed", None, None, None, "every fixture is empty")
