@@ -49,6 +49,10 @@ class Gripper:
     squeeze: float  # m: closing on a part drives this much past it
     finger_depth: float  # m the pads reach below the tool link, hand down
     multipliers: tuple[float, ...] = ()  # linkage: each joint's angle per drive angle
+    # joints held in step by PyBullet gear constraints: (joint, other, ratio), each meaning
+    # joint + ratio * other = 0 (-1: they move alike), with at most gear_force
+    gears: tuple[tuple[str, str, float], ...] = ()
+    gear_force: float = 0.0
     opening: tuple[tuple[float, float], ...] = ()  # linkage: (drive angle, opening m)
 
     def joint_targets(self, opening: float) -> list[float]:
@@ -174,6 +178,8 @@ def _parse(data: dict[str, Any]) -> Robot:
         finger_depth=float(hand["finger_depth"]),
         multipliers=tuple(float(m) for m in hand.get("multipliers", ())),
         opening=tuple((float(a), float(w)) for a, w in hand.get("opening", ())),
+        gears=tuple((str(a), str(b), float(r)) for a, b, r in hand.get("gears", ())),
+        gear_force=float(hand.get("gear_force", 0.0)),
     )
     if kind == "linkage" and (
         len(gripper.multipliers) != len(gripper.joints) or len(gripper.opening) < 2
@@ -208,6 +214,7 @@ class Indices:
     tool: int
     gripper: tuple[int, ...]
     touch: tuple[int, int]  # left, right
+    gears: tuple[tuple[int, int, float], ...]  # gripper.gears by index
 
 
 def indices(robot: Robot, pybullet: Any, body: int, client: int) -> Indices:
@@ -234,6 +241,7 @@ def indices(robot: Robot, pybullet: Any, body: int, client: int) -> Indices:
         tool=find(links, robot.tool_link, "link"),
         gripper=tuple(find(joints, j, "joint") for j in g.joints),
         touch=(find(links, g.touch_links[0], "link"), find(links, g.touch_links[1], "link")),
+        gears=tuple((find(joints, a, "joint"), find(joints, b, "joint"), r) for a, b, r in g.gears),
     )
 
 

@@ -480,6 +480,25 @@ def load_robot(robot: Robot, client: int) -> tuple[int, Indices]:
     ix = indices(robot, pybullet, body, client)
     for j, q in zip(ix.arm, robot.home, strict=True):
         pybullet.resetJointState(body, j, q, physicsClientId=client)
+    for a, b, ratio in ix.gears:  # joints a mechanism moves together (the model cannot say)
+        gear = pybullet.createConstraint(
+            body,
+            a,
+            body,
+            b,
+            pybullet.JOINT_GEAR,
+            [1, 0, 0],
+            [0, 0, 0],
+            [0, 0, 0],
+            physicsClientId=client,
+        )
+        pybullet.changeConstraint(
+            gear,
+            gearRatio=ratio,
+            erp=0.1,
+            maxForce=robot.gripper.gear_force,
+            physicsClientId=client,
+        )
     return body, ix
 
 

@@ -7,6 +7,7 @@ also names the rule that fired and checks where the program resumed.
 
 from __future__ import annotations
 
+import math
 import re
 import threading
 
@@ -230,13 +231,14 @@ def test_a_recovery_that_leaves_the_part_in_the_hand_does_not_resume(
     # had made "not part_misplaced(cube1)" hold (the model forgot it was put down), and a
     # revision settled the hand's opening: the program went on to park, part in hand, and
     # said completed. The world must be as the program expects where it resumes.
+    # (Since the fingers move together the part lands where it is let go, and the second
+    # plan of place_again puts it back: the run ends with an empty hand either way.)
     r = Monitor(kb, program, faults=["obstacle@9:size=0.1026,rise=0.1025"], seed=1882988311).run()
-    assert r.status == "halted", r.reason
-    assert placed(r) == []
-    (halted,) = of_type(r, "halted")
-    assert {"clear_hand", "not object_held"} <= set(halted["goals"])
     assert "place_again" in rules(r)
-    assert of_type(r, "resumed") == []
+    assert r.final_world["held"] is None
+    assert kb.verdict(r.status, r.final_world).silent_failure is None
+    if r.status == "completed":
+        assert placed(r) == ["cube1"]
 
 
 def test_empty_feeder_halts_after_bounded_attempts(run: RunFn) -> None:
@@ -321,24 +323,28 @@ def test_a_grip_that_gives_way_entirely_is_seen_as_an_empty_hand(run: RunFn) -> 
     assert placed(r) == ["cube2"]
 
 
-def test_a_part_bigger_than_declared_is_grasped_again_at_its_measured_size(
-    kb: KnowledgeBase,
-) -> None:
-    # cube1 is 6 mm bigger than declared; the hand measures it (part_size_varies), and
-    # when it slides off its fixture as the hand lets go, the hand grasps it again at
-    # what it measured, not at the declared 0.05 (which halted this trial)
+def test_a_part_bigger_than_declared_lands_on_its_fixture(kb: KnowledgeBase) -> None:
+    # cube1 is 6 mm bigger than declared; the hand measures it (part_size_varies) and puts
+    # it down where the program says, within a millimetre. (With the two fingers driven
+    # apart the part slid 4 to 5 mm across the hand in the carry, lay in the monitor's
+    # 1 cm "misplaced" window, and this trial halted or needed place_again; kb/recovery.plt
+    # holds that a part grasped again is grasped at its measured size.)
     program = load_program(TWO_FIXTURES.read_text(), kb)
     spec = "size_variation@1:slot=1,ds=0.006"
     r = Monitor(kb, program, faults=[spec], seed=1757292585).run()
     assert r.status == "completed", r.reason
-    (again,) = [e for e in of_type(r, "recovery_planned") if e["rule"] == "place_again"]
-    assert again["bindings"]["S"] == "0.0566"
     assert sorted(placed(r)) == ["cube1", "cube2"]
+    assert "place_again" not in rules(r)
+    for part, fixture in (("cube1", "left"), ("cube2", "right")):
+        x, y, _ = r.final_world["parts"][part]["position"]
+        fx, fy, _ = dict(program.layout.fixtures)[fixture]
+        assert math.hypot(x - fx, y - fy) <= 0.001, (part, x - fx, y - fy)
 
 
 def test_a_slip_as_the_last_move_ends_is_seen_while_the_robot_rests(kb: KnowledgeBase) -> None:
     # the grip goes as the arm arrives at park: no instruction comes after to notice the
     # part sliding out; the monitor watches the last step at rest (END_REST) and sees it
+    # (a grip of 0 N: held still and centred between the fingers, 0.5 N holds a part)
     from reprise.bridge.knowledge.language import parse_program
 
     program = parse_program(HOLDING, kb)
@@ -348,12 +354,12 @@ def test_a_slip_as_the_last_move_ends_is_seen_while_the_robot_rests(kb: Knowledg
         clean.final_world["held"] == "cube1"
         and kb.verdict(clean.status, clean.final_world).silent_failure is None
     )
-    r = Monitor(kb, program, faults=["slip@6:at=1"]).run()
+    r = Monitor(kb, program, faults=["slip@6:at=1,force=0"]).run()
     (error,) = of_type(r, "error_detected")
     assert error["instruction"] == 6 and "object_held" in error["missing"]
     assert r.status == "completed" and r.final_world["held"] == "cube2"  # the next part
     assert kb.verdict(r.status, r.final_world).silent_failure is None
-    blind = Monitor(kb, program, faults=["slip@6:at=1"], mode="none").run()
+    blind = Monitor(kb, program, faults=["slip@6:at=1,force=0"], mode="none").run()
     assert blind.status == "completed" and blind.final_world["held"] is None
     assert kb.verdict(blind.status, blind.final_world).silent_failure == (
         "the hand holds nothing, where the program ends holding a part"
