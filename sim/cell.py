@@ -353,7 +353,7 @@ class _Reach:
     def park_position(self) -> tuple[float, float, float]:
         with self.lock:
             self._park()
-            return tool_position(self.body, self.ix, self.client)
+            return tool_position(self.robot, self.body, self.ix, self.client)
 
     def miss(self, target: tuple[float, float, float]) -> float:
         """How far the grasp point stays from ``target`` at the arm's best try (m)."""
@@ -365,7 +365,7 @@ class _Reach:
                 q_solution = solve_ik(self.robot, ix, c, body, target)
                 for j, q in zip(ix.arm, q_solution, strict=True):
                     pybullet.resetJointState(body, j, q, physicsClientId=c)
-                best = min(best, math.dist(tool_position(body, ix, c), target))
+                best = min(best, math.dist(tool_position(self.robot, body, ix, c), target))
                 if best <= REACH_TOLERANCE / 10:
                     break
             return best

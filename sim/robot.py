@@ -14,11 +14,11 @@ Two kinds of gripper:
 
 - ``parallel``: fingers on prismatic joints, each driven to half the
   opening (the Panda's hand).
-- ``linkage``: fingers on a linkage driven by one joint, the others
-  following it (``multipliers``: each joint's angle per drive angle; the
-  model's mimic joints, which PyBullet does not follow by itself), and the
-  opening a measured function of the drive angle (``opening``: a table of
-  drive angle and opening, from the probe in the description's comments).
+- ``linkage``: fingers on a linkage driven by one joint, the others held
+  to it by gear constraints (``gears``: the model's mimic joints, which
+  PyBullet does not follow by itself; their loops closed by ``loops``), and
+  the opening a measured function of the drive angle (``opening``: a table
+  of drive angle and opening).
 """
 
 from __future__ import annotations
@@ -41,38 +41,51 @@ GRIPPER_KINDS = ("parallel", "linkage")
 @dataclass(frozen=True)
 class Gripper:
     kind: str
-    joints: tuple[str, ...]  # parallel: left, right; linkage: the drive joint, then the others
+    joints: tuple[str, ...]  # the joints the motors drive (parallel: left, right; linkage: one)
     touch_links: tuple[str, str]  # left, right
     max_opening: float  # m
     force: float  # the motors' force: N per finger, or N m of the drive joint
     grip_force: float  # N the pads squeeze a part with, driven at force
     squeeze: float  # m: closing on a part drives this much past it
     finger_depth: float  # m the pads reach below the tool link, hand down
-    multipliers: tuple[float, ...] = ()  # linkage: each joint's angle per drive angle
     # joints held in step by PyBullet gear constraints: (joint, other, ratio), each meaning
     # joint + ratio * other = 0 (-1: they move alike), with at most gear_force
     gears: tuple[tuple[str, str, float], ...] = ()
     gear_force: float = 0.0
+    # points of two links pinned together (a linkage's loops): (link, xyz, link, xyz)
+    loops: tuple[tuple[str, tuple[float, ...], str, tuple[float, ...]], ...] = ()
+    loop_force: float = 0.0
+    no_contact: tuple[str, ...] = ()  # links that collide with nothing
+    friction_anchor: bool = False  # on the pads and the parts: static friction that holds
     opening: tuple[tuple[float, float], ...] = ()  # linkage: (drive angle, opening m)
 
     def joint_targets(self, opening: float) -> list[float]:
-        """The gripper joints' positions for ``opening`` (m, within 0 .. max_opening)."""
+        """The driven joints' positions for ``opening`` (m, within 0 .. max_opening)."""
         if self.kind == "parallel":
             return [opening / 2] * len(self.joints)
-        angles, openings = self._table()
-        angle = float(np.interp(opening, openings, angles))
-        return [angle * m for m in self.multipliers]
+        angles, openings = self._table(by_opening=True)
+        return [float(np.interp(opening, openings, angles))]
 
     def opening_of(self, positions: list[float]) -> float:
-        """The opening (m) of the gripper joints at ``positions``."""
+        """The opening (m) of the driven joints at ``positions``."""
         if self.kind == "parallel":
             return float(sum(positions))
-        angles, openings = self._table()
-        return float(np.interp(positions[0], angles[::-1], openings[::-1]))
+        angles, openings = self._table(by_opening=False)
+        return float(np.interp(positions[0], angles, openings))
 
-    def _table(self) -> tuple[np.ndarray, np.ndarray]:
-        """The opening table by increasing opening (np.interp wants it increasing)."""
-        rows = sorted(self.opening, key=lambda r: r[1])
+    def opening_rate(self, positions: list[float], speeds: list[float]) -> float:
+        """How fast (m/s) the opening changes, the driven joints at ``positions`` moving
+        at ``speeds``."""
+        if self.kind == "parallel":
+            return max(abs(v) for v in speeds) * len(speeds)
+        step = 0.01
+        slope = (self.opening_of([positions[0] + step]) - self.opening_of([positions[0]])) / step
+        return abs(slope * speeds[0])
+
+    def _table(self, by_opening: bool) -> tuple[np.ndarray, np.ndarray]:
+        """The opening table's angles and openings, in increasing order of one of them
+        (np.interp wants it so)."""
+        rows = sorted(self.opening, key=lambda r: r[1] if by_opening else r[0])
         return np.array([a for a, _ in rows]), np.array([w for _, w in rows])
 
 
@@ -87,7 +100,8 @@ class Robot:
         joints: The arm's joints, base first.
         forces, lower, upper, home: Per arm joint: the motor force, the range inverse
             kinematics keeps to, the parked pose.
-        tool_link: The link between the finger pads that the arm moves.
+        tool_link: The link the arm moves (between the finger pads, or with them at
+            ``tool_offset`` in its frame: the grasp point).
         hand_down: The tool link's roll, pitch and yaw when the hand points down.
         joint_speed: rad/s of the joint that moves most in a joint-space move.
         cartesian_speed: m/s along a straight path.
@@ -106,6 +120,7 @@ class Robot:
     upper: tuple[float, ...]
     home: tuple[float, ...]
     tool_link: str
+    tool_offset: tuple[float, float, float]
     hand_down: tuple[float, float, float]
     joint_speed: float
     cartesian_speed: float
@@ -176,15 +191,19 @@ def _parse(data: dict[str, Any]) -> Robot:
         grip_force=float(hand["grip_force"]),
         squeeze=float(hand["squeeze"]),
         finger_depth=float(hand["finger_depth"]),
-        multipliers=tuple(float(m) for m in hand.get("multipliers", ())),
         opening=tuple((float(a), float(w)) for a, w in hand.get("opening", ())),
         gears=tuple((str(a), str(b), float(r)) for a, b, r in hand.get("gears", ())),
         gear_force=float(hand.get("gear_force", 0.0)),
+        loops=tuple(
+            (str(a), tuple(float(v) for v in pa), str(b), tuple(float(v) for v in pb))
+            for a, pa, b, pb in hand.get("loops", ())
+        ),
+        loop_force=float(hand.get("loop_force", 0.0)),
+        no_contact=tuple(str(link) for link in hand.get("no_contact", ())),
+        friction_anchor=bool(hand.get("friction_anchor", False)),
     )
-    if kind == "linkage" and (
-        len(gripper.multipliers) != len(gripper.joints) or len(gripper.opening) < 2
-    ):
-        raise ValueError("a linkage gripper needs a multiplier per joint and an opening table")
+    if kind == "linkage" and (len(gripper.joints) != 1 or len(gripper.opening) < 2):
+        raise ValueError("a linkage gripper has one driven joint and an opening table")
     roll, pitch, yaw = (float(v) for v in arm["hand_down"])
     return Robot(
         name=str(data["name"]),
@@ -196,6 +215,7 @@ def _parse(data: dict[str, Any]) -> Robot:
         upper=per_joint["upper"],
         home=per_joint["home"],
         tool_link=str(arm["tool_link"]),
+        tool_offset=_xyz(arm.get("tool_offset", (0.0, 0.0, 0.0))),
         hand_down=(roll, pitch, yaw),
         joint_speed=float(arm["joint_speed"]),
         cartesian_speed=float(arm["cartesian_speed"]),
@@ -204,6 +224,11 @@ def _parse(data: dict[str, Any]) -> Robot:
         base_height=float(arm["base_height"]),
         gripper=gripper,
     )
+
+
+def _xyz(v: Any) -> tuple[float, float, float]:
+    x, y, z = (float(c) for c in v)
+    return (x, y, z)
 
 
 @dataclass(frozen=True)
@@ -215,6 +240,8 @@ class Indices:
     gripper: tuple[int, ...]
     touch: tuple[int, int]  # left, right
     gears: tuple[tuple[int, int, float], ...]  # gripper.gears by index
+    loops: tuple[tuple[int, tuple[float, ...], int, tuple[float, ...]], ...]
+    no_contact: tuple[int, ...]
 
 
 def indices(robot: Robot, pybullet: Any, body: int, client: int) -> Indices:
@@ -242,6 +269,10 @@ def indices(robot: Robot, pybullet: Any, body: int, client: int) -> Indices:
         gripper=tuple(find(joints, j, "joint") for j in g.joints),
         touch=(find(links, g.touch_links[0], "link"), find(links, g.touch_links[1], "link")),
         gears=tuple((find(joints, a, "joint"), find(joints, b, "joint"), r) for a, b, r in g.gears),
+        loops=tuple(
+            (find(links, a, "link"), pa, find(links, b, "link"), pb) for a, pa, b, pb in g.loops
+        ),
+        no_contact=tuple(find(links, link, "link") for link in g.no_contact),
     )
 
 

@@ -154,6 +154,8 @@ class World:
             spinningFriction=0.001,
             physicsClientId=self.client,
         )
+        if self.robot.gripper.friction_anchor:
+            pybullet.changeDynamics(body, -1, frictionAnchor=1, physicsClientId=self.client)
         part = Part(name, body, size, slot, centre)
         self.parts[name] = part
         self._part_bodies.add(body)
@@ -282,7 +284,7 @@ class World:
 
     def grasp_position(self) -> tuple[float, float, float]:
         """Where the grasp point (between the finger pads) is."""
-        return tool_position(self.body, self._ix, self.client)
+        return tool_position(self.robot, self.body, self._ix, self.client)
 
     def arm_joints(self) -> list[float]:
         states = pybullet.getJointStates(self.body, self._ix.arm, physicsClientId=self.client)
@@ -438,8 +440,12 @@ class World:
         return float(pybullet.getJointState(self.body, j, physicsClientId=self.client)[1])
 
     def _hand_still(self) -> bool:
-        """The fingers have stopped (the drive joint's speed, in the opening's units)."""
-        return max(abs(self._joint_speed(j)) for j in self._ix.gripper) < HAND_STILL
+        """The fingers have stopped (the opening changes slower than HAND_STILL)."""
+        states = pybullet.getJointStates(self.body, self._ix.gripper, physicsClientId=self.client)
+        rate = self.robot.gripper.opening_rate(
+            [float(s[0]) for s in states], [float(s[1]) for s in states]
+        )
+        return rate < HAND_STILL
 
     def _arm_still(self) -> bool:
         return max(abs(self._joint_speed(j)) for j in self._ix.arm) < 0.01
@@ -475,12 +481,20 @@ class World:
 
 
 def load_robot(robot: Robot, client: int) -> tuple[int, Indices]:
-    """Load ``robot``'s model at the origin, parked, and find its joints and links."""
-    body = int(pybullet.loadURDF(robot.model, [0, 0, 0], useFixedBase=True, physicsClientId=client))
-    ix = indices(robot, pybullet, body, client)
+    """Load ``robot``'s model at the origin, parked, its gripper's mechanism made whole
+    (what a model file cannot say: joints that move together, loops, links that touch
+    nothing), and find its joints and links."""
+    c = client
+    body = int(pybullet.loadURDF(robot.model, [0, 0, 0], useFixedBase=True, physicsClientId=c))
+    ix = indices(robot, pybullet, body, c)
+    hand = robot.gripper
     for j, q in zip(ix.arm, robot.home, strict=True):
-        pybullet.resetJointState(body, j, q, physicsClientId=client)
-    for a, b, ratio in ix.gears:  # joints a mechanism moves together (the model cannot say)
+        pybullet.resetJointState(body, j, q, physicsClientId=c)
+    for a, b, ratio in ix.gears:
+        if b not in ix.gripper:  # a follower: its own motor off, the gear moves it
+            pybullet.setJointMotorControl2(
+                body, b, pybullet.VELOCITY_CONTROL, force=0, physicsClientId=c
+            )
         gear = pybullet.createConstraint(
             body,
             a,
@@ -490,24 +504,45 @@ def load_robot(robot: Robot, client: int) -> tuple[int, Indices]:
             [1, 0, 0],
             [0, 0, 0],
             [0, 0, 0],
-            physicsClientId=client,
+            physicsClientId=c,
         )
         pybullet.changeConstraint(
-            gear,
-            gearRatio=ratio,
-            erp=0.1,
-            maxForce=robot.gripper.gear_force,
-            physicsClientId=client,
+            gear, gearRatio=ratio, erp=0.1, maxForce=hand.gear_force, physicsClientId=c
         )
+    for a, at_a, b, at_b in ix.loops:  # constraint frames are the links' centres of mass
+        com_a = pybullet.getDynamicsInfo(body, a, physicsClientId=c)[3]
+        com_b = pybullet.getDynamicsInfo(body, b, physicsClientId=c)[3]
+        pin = pybullet.createConstraint(
+            body,
+            a,
+            body,
+            b,
+            pybullet.JOINT_POINT2POINT,
+            [0, 0, 0],
+            [p - q for p, q in zip(at_a, com_a, strict=True)],
+            [p - q for p, q in zip(at_b, com_b, strict=True)],
+            physicsClientId=c,
+        )
+        pybullet.changeConstraint(pin, maxForce=hand.loop_force, physicsClientId=c)
+    for link in ix.no_contact:
+        pybullet.setCollisionFilterGroupMask(body, link, 0, 0, physicsClientId=c)
+    if hand.friction_anchor:
+        for link in ix.touch:
+            pybullet.changeDynamics(body, link, frictionAnchor=1, physicsClientId=c)
     return body, ix
 
 
-def tool_position(body: int, ix: Indices, client: int) -> tuple[float, float, float]:
-    """Where the robot's tool link is."""
+def tool_position(robot: Robot, body: int, ix: Indices, client: int) -> tuple[float, float, float]:
+    """Where the robot's grasp point is (its tool link, or the point at tool_offset)."""
     state = pybullet.getLinkState(
         body, ix.tool, computeForwardKinematics=True, physicsClientId=client
     )
-    x, y, z = state[4]
+    position, orientation = state[4], state[5]
+    if any(robot.tool_offset):
+        position, _ = pybullet.multiplyTransforms(
+            position, orientation, robot.tool_offset, [0, 0, 0, 1]
+        )
+    x, y, z = position
     return (float(x), float(y), float(z))
 
 
@@ -521,11 +556,18 @@ def solve_ik(
     ``currentPositions`` argument shifts the solution by the tool link's
     offset, so it is not used.)
     """
+    down = hand_down(robot, pybullet)
+    target = [float(v) for v in position]
+    if any(robot.tool_offset):  # the tool link, where the grasp point is at position
+        (ox, oy, oz), _ = pybullet.multiplyTransforms(
+            [0, 0, 0], down, robot.tool_offset, [0, 0, 0, 1]
+        )
+        target = [target[0] - ox, target[1] - oy, target[2] - oz]
     solution = pybullet.calculateInverseKinematics(
         body,
         ix.tool,
-        [float(v) for v in position],
-        hand_down(robot, pybullet),
+        target,
+        down,
         lowerLimits=list(robot.lower),
         upperLimits=list(robot.upper),
         jointRanges=[u - lo for lo, u in zip(robot.lower, robot.upper, strict=True)],
