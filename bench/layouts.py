@@ -6,7 +6,10 @@ Outcomes: ``placed`` (completed, every fixture the program fills has its part), 
 (completed, but a fixture is empty: the worst bug; the script lists each one with the
 command that reproduces it). Prints one row per layout and fault type, and the totals.
 
-    .venv/bin/python bench/layouts.py [SEEDS] [--json]
+    .venv/bin/python bench/layouts.py [SEEDS] [--robot NAME] [--json]
+
+``--robot`` names the cell's robot (GET /robots; the default's when left out): the same
+programs, faults and seeds on another arm.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from reprise.bridge.knowledge.kb import KnowledgeBase
 from reprise.bridge.knowledge.language import parse_program
 from reprise.bridge.runtime.monitor import Monitor
 from reprise.sim.faults import FAULT_TYPES
+from reprise.sim.robot import DEFAULT_ROBOT, describe
 
 ROOT = Path(__file__).resolve().parent.parent
 LAYOUTS = [
@@ -32,7 +36,9 @@ LAYOUTS = [
 
 
 def main() -> None:
-    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    argv = sys.argv[1:]
+    robot = describe(argv[argv.index("--robot") + 1] if "--robot" in argv else DEFAULT_ROBOT)
+    args = [a for k, a in enumerate(argv) if not a.startswith("--") and argv[k - 1] != "--robot"]
     seeds = int(args[0]) if args else 3
     kb = KnowledgeBase()
     kb.setup()
@@ -41,7 +47,7 @@ def main() -> None:
     start = time.perf_counter()
     runs = 0
     for path in LAYOUTS:
-        program = parse_program(path.read_text(), kb)
+        program = parse_program(path.read_text(), kb, robot)
         for name, ftype in FAULT_TYPES.items():
             row = table.setdefault((path.stem, name), Counter())
             for index, kind in enumerate(program.kinds, start=1):
@@ -55,7 +61,9 @@ def main() -> None:
                     row[outcome] += 1
                     if outcome == "silent":
                         rel = path.relative_to(ROOT)
-                        silent.append(f"reprise run {rel} --fault {spec} --seed {seed}")
+                        silent.append(
+                            f"reprise run {rel} --fault {spec} --seed {seed} --robot {robot.name}"
+                        )
     took = time.perf_counter() - start
     totals = sum(table.values(), Counter())
     if "--json" in sys.argv:
@@ -63,6 +71,7 @@ def main() -> None:
             json.dumps(
                 {
                     "machine": f"{platform.node()} {platform.machine()}",
+                    "robot": robot.name,
                     "runs": runs,
                     "seconds": round(took, 1),
                     "totals": {o: totals[o] for o in OUTCOMES},
@@ -76,7 +85,10 @@ def main() -> None:
             )
         )
         return
-    print(f"{platform.node()} {platform.machine()}: {runs} runs, {seeds} seeds, {took:.0f} s")
+    print(
+        f"{platform.node()} {platform.machine()}, {robot.title}: {runs} runs, {seeds} seeds, "
+        f"{took:.0f} s"
+    )
     print(f"{'layout':<18} {'fault':<20} " + " ".join(f"{o:>7}" for o in OUTCOMES))
     for (layout, fault), c in table.items():
         print(f"{layout:<18} {fault:<20} " + " ".join(f"{c[o]:>7}" for o in OUTCOMES))

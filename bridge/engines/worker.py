@@ -34,10 +34,10 @@ from reprise.bridge.engines.messages import (
 )
 from reprise.bridge.errors import RepriseError
 from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.runtime.controller import Controller
 from reprise.bridge.runtime.events import EventType
-from reprise.sim import camera
 from reprise.sim.robot import describe
-from reprise.sim.world import TIME_STEP, World
+from reprise.sim.world import TIME_STEP
 
 if TYPE_CHECKING:
     from reprise.bridge.runtime.monitor import Monitor
@@ -172,12 +172,13 @@ class _Scene:
 
     def moment(self, event: dict[str, Any]) -> None:
         """The picture of a key moment, sent before its event."""
-        world = self.monitor.world
+        cell = self.monitor.cell
         if event["seq"] != 1 and event["type"] not in KEY_MOMENTS:
             return
-        if world is None or world.client < 0:
+        if cell is None or self.pictured >= MAX_MOMENTS:
             return
-        if self.pictured >= MAX_MOMENTS:
+        png = cell.picture()
+        if png is None:  # no camera, or the cell is not up
             return
         self.pictured += 1
         run_id = self.job.run_id
@@ -185,10 +186,10 @@ class _Scene:
             models, differences = self.kb.models(run_id), self.kb.differences(run_id)
         except RepriseError:  # a rule made the models unreadable: the run says so itself
             models, differences = {}, {}
-        picture = Picture(event["seq"], event["t"], camera.picture(world), models, differences)
+        picture = Picture(event["seq"], event["t"], png, models, differences)
         self.send(PictureMsg(run_id, picture))
 
-    def period(self, world: World) -> None:
+    def period(self, cell: Controller) -> None:
         """Once a control period while the robot moves: say the worker is alive (a move
         that stalls asks the knowledge base nothing while its readings stay the same, and
         at a slow pace that lasts), keep the pace, and take a live picture when one is due."""
@@ -198,16 +199,18 @@ class _Scene:
         now = time.monotonic()
         if self.job.pace is not None:
             if self._began is None:
-                self._began = (now, world.steps)
+                self._began = (now, cell.steps)
             wall, steps = self._began
-            ahead = (world.steps - steps) * TIME_STEP / self.job.pace - (now - wall)
+            ahead = (cell.steps - steps) * TIME_STEP / self.job.pace - (now - wall)
             if ahead > 0 and now - wall < self.job.paced_seconds:
                 self.monitor.cancel.wait(ahead)  # a cancel ends the wait
                 now = time.monotonic()
         if now < self.watch_until and now - self._taken >= LIVE_PICTURE_SECONDS:
             self._taken = now
-            t = round(world.steps * TIME_STEP, 3)
-            self.send(PictureMsg(self.job.run_id, Picture(None, t, camera.picture(world))))
+            png = cell.picture()
+            if png is not None:
+                t = round(cell.steps * TIME_STEP, 3)
+                self.send(PictureMsg(self.job.run_id, Picture(None, t, png)))
 
 
 def serve(channel: Channel) -> None:

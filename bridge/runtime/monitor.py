@@ -48,6 +48,7 @@ from reprise.bridge.knowledge.kb import (
 )
 from reprise.bridge.knowledge.language import Program
 from reprise.bridge.runtime.budget import OverBudget, RunBudget
+from reprise.bridge.runtime.controller import Cell
 from reprise.bridge.runtime.events import (
     ENDINGS,
     MAX_TRACE_CHARS,
@@ -59,8 +60,9 @@ from reprise.bridge.runtime.events import (
 from reprise.bridge.runtime.recovery import Discrepancy, Halt, RecoverySession
 from reprise.bridge.runtime.watch import Guards
 from reprise.sim import faults as sim_faults
-from reprise.sim.sensors import SENSORS, Noise, Sensors
-from reprise.sim.world import CONTROL_STEPS, TIME_STEP, World
+from reprise.sim.controller import SimulatedCell
+from reprise.sim.sensors import SENSORS, Noise
+from reprise.sim.world import CONTROL_STEPS, TIME_STEP
 
 MONITOR_MODES = ("full", "pre", "none")
 END_REST = 1.0  # s the world is watched at rest after the program's last step, before it is judged
@@ -154,7 +156,7 @@ class Monitor(RecoverySession):
         mode: ``full``, ``pre`` (preconditions only) or ``none``.
         run_id: The id the run's models are kept under.
         on_event: Called with each event as it happens.
-        on_period: Called with the world once a control period while the robot
+        on_period: Called with the cell once a control period while the robot
             carries out a step (the pace and the live pictures of a watched run).
         cancel: When set, the run stops safely at the next physics step,
             with ``cancel_reason`` as the reason.
@@ -170,12 +172,19 @@ class Monitor(RecoverySession):
     mode: str = "full"
     run_id: str = field(default_factory=lambda: f"run_{uuid.uuid4().hex[:12]}")
     on_event: EventSink | None = None
-    on_period: Callable[[World], None] | None = None
+    on_period: Callable[[Cell], None] | None = None
     cancel: threading.Event = field(default_factory=threading.Event)
     cancel_reason: str = "cancelled by the user"
     look_steps: int = 1
+    # the cell the program runs in (bridge.runtime.controller: all the monitor uses of a
+    # robot), made for each run: the simulator's, for the program's robot
+    make_cell: Callable[[Program, list[sim_faults.Fault], Noise], Cell] = field(
+        default=lambda program, faults, noise: SimulatedCell(
+            program.layout, program.robot, faults, noise
+        )
+    )
     events: list[Event] = field(default_factory=list, init=False)
-    world: World | None = field(default=None, init=False)
+    cell: Cell | None = field(default=None, init=False)
 
     def __post_init__(self) -> None:
         if self.mode not in MONITOR_MODES:
@@ -186,7 +195,6 @@ class Monitor(RecoverySession):
             raise RepriseError(f"look_steps {self.look_steps}: expected 1 or more")
         self._faults = parse_faults(self.faults, self.program, self.kb)
         self._noise = Noise(np.random.default_rng(self.seed))  # the same for the same seed
-        self._sensors: Sensors | None = None
         self._recoveries = 0
         self._parts = 0  # parts of the compound instruction under way
         self._resume_when_finished = False  # a recovery went past a compound's last part
@@ -200,12 +208,11 @@ class Monitor(RecoverySession):
 
     def run(self) -> RunResult:
         """Run the program to its end or to a safe stop."""
-        world = World(self.program.layout, self.program.robot)
-        self.world = world
-        self._sensors = Sensors(world, self._faults, self._noise)
+        cell = self.make_cell(self.program, self._faults, self._noise)
+        self.cell = cell
         status, reason = "completed", None
         try:
-            world.setup()
+            cell.start()
             self._limits = {
                 name: int(self.kb.setting(name))
                 for name in ("max_recovery_attempts", "max_recoveries_per_run")
@@ -225,7 +232,7 @@ class Monitor(RecoverySession):
                 self._emit("completed")
             except Halt as halt:
                 status, reason = "halted", str(halt)
-                world.hold()
+                cell.hold()
                 self._report_missed_faults()
                 self._emit("halted", reason=reason, **halt.details)
             except KnowledgeError as e:
@@ -239,7 +246,7 @@ class Monitor(RecoverySession):
                         if meter.looks
                         else " (the run's first look)"
                     )
-                world.hold()
+                cell.hold()
                 if e.rule is not None:
                     self._emit(
                         "rule_cut_off",
@@ -251,7 +258,7 @@ class Monitor(RecoverySession):
                 self._emit("halted", reason=reason)
             except OverBudget as over:
                 status, reason = "failed", str(over)
-                world.hold()
+                cell.hold()
                 costs = self.kb.rule_costs(self.run_id)
                 if costs:
                     top = costs[0]
@@ -281,7 +288,7 @@ class Monitor(RecoverySession):
             )
         finally:
             self.kb.end_run(self.run_id)
-            world.shutdown()
+            cell.stop()
 
     def _run_program(self) -> None:
         n = len(self.program.instructions)
@@ -373,30 +380,31 @@ class Monitor(RecoverySession):
         (``at`` says which, for the events and the faults), or a plan step. The last
         step of the program is watched ``rest`` seconds more, the robot still: nothing
         comes after it to notice what it set going (a part slipping out of the hand)."""
-        assert self.world is not None
-        world = self.world
+        assert self.cell is not None
+        cell = self.cell
         step = self.kb.expect(self.run_id, source, index)
         command = step["command"]
         fault_at = (at["instruction"], at.get("part")) if at is not None else (0, None)
         if at is not None:
             self._emit("instruction_started", **at, text=step["text"])
             for fault in self._faults:
-                self._fault_event(fault.start(world, fault_at, command["op"]), fault, at)
+                self._fault_event(cell.fault_starts(fault, fault_at, command["op"]), fault, at)
         motion: Iterator[float]
         if command["op"] == "move":
-            motion = world.move(tuple(command["target"]), bool(command["directly"]))
+            x, y, z = (float(v) for v in command["target"])
+            motion = cell.move((x, y, z), bool(command["directly"]))
         elif command["op"] == "hand":
-            motion = world.set_hand(float(command["width"]), bool(command["grip"]))
+            motion = cell.set_hand(float(command["width"]), bool(command["grip"]))
         else:
             raise RepriseError(f"{step['text']}: the robot cannot do {command['op']!r}")
         if rest:
-            motion = itertools.chain(motion, world.rest(rest))
+            motion = itertools.chain(motion, cell.rest(rest))
         watch = _Watch(step["watch"])
         try:
             for steps, progress in enumerate(motion, start=1):
                 if self.cancel.is_set():
                     raise Halt(self.cancel_reason)
-                if world.steps * TIME_STEP > MAX_SIMULATED_SECONDS:
+                if cell.steps * TIME_STEP > MAX_SIMULATED_SECONDS:
                     raise Halt(
                         f"the run has taken {MAX_SIMULATED_SECONDS:.0f} s of simulated time "
                         "(MAX_SIMULATED_SECONDS): stopped"
@@ -404,31 +412,31 @@ class Monitor(RecoverySession):
                 if steps % CONTROL_STEPS == 0:
                     if at is not None:  # faults act per period
                         for fault in self._faults:
-                            self._fault_event(fault.during(world, fault_at, progress), fault, at)
+                            self._fault_event(cell.fault_acts(fault, fault_at, progress), fault, at)
                     if self.on_period is not None:
-                        self.on_period(world)
+                        self.on_period(cell)
                 if self.mode != "full" or steps % self.look_steps:
                     continue
                 seen = self._look(source, index, watch)
                 if seen is not None and (seen.missing or seen.unexpected):
                     trouble = Discrepancy(
-                        "during", seen.missing, seen.unexpected, seen.rules_version, world.steps
+                        "during", seen.missing, seen.unexpected, seen.rules_version, cell.steps
                     )
                     # recovery starts from a robot at rest, and a model of where it rests
-                    world.hold()
+                    cell.hold()
                     self.kb.sense(self.run_id, self._readings())
                     return trouble
         finally:
             if at is not None:
                 for fault in self._faults:
-                    fault.finish(world, fault_at)
+                    cell.fault_ends(fault, fault_at)
         readings = self._readings()
         self._within_budget()
         if self.mode == "full":
             seen = self.kb.observe(self.run_id, source, index, "after", readings)
             if seen.missing or seen.unexpected:
                 return Discrepancy(
-                    "after", seen.missing, seen.unexpected, seen.rules_version, world.steps
+                    "after", seen.missing, seen.unexpected, seen.rules_version, cell.steps
                 )
         else:
             self.kb.sense(self.run_id, readings)
@@ -465,8 +473,8 @@ class Monitor(RecoverySession):
     def _within_budget(self) -> None:
         """Stop the run when it has spent more in the knowledge base than its budget
         allows for the simulated time it has run."""
-        assert self.world is not None
-        over = self._budget.overrun(self.kb.meter(), self.world.steps * TIME_STEP)
+        assert self.cell is not None
+        over = self._budget.overrun(self.kb.meter(), self.cell.steps * TIME_STEP)
         if over is not None:
             raise over
 
@@ -483,9 +491,8 @@ class Monitor(RecoverySession):
         return texts[index - 1] if index <= len(texts) else "(end of program)"
 
     def _readings(self, sensors: Iterable[str] = SENSORS) -> dict[str, Any]:
-        assert self.world is not None
-        assert self._sensors is not None
-        return self._sensors.read(sensors)
+        assert self.cell is not None
+        return self.cell.read(sensors)
 
     def _fault_event(self, effect: str | None, fault: sim_faults.Fault, at: dict[str, int]) -> None:
         if effect is not None:
@@ -509,7 +516,7 @@ class Monitor(RecoverySession):
                 )
 
     def _emit(self, type_: EventType, **data: Any) -> None:
-        self._record(type_, self.world.steps if self.world is not None else 0, data)
+        self._record(type_, self.cell.steps if self.cell is not None else 0, data)
 
     def _record(self, type_: EventType, steps: int, data: dict[str, Any]) -> None:
         """Record an event that happened at physics step ``steps``."""
@@ -536,8 +543,8 @@ class Monitor(RecoverySession):
     def _final_world(self) -> dict[str, Any]:
         """The ground truth at the end, with what the program meant (or why that is not
         known): what the knowledge base judges the run by (``KnowledgeBase.verdict``)."""
-        assert self.world is not None
-        world = self.world.ground_truth(float(self.kb.setting("fixture_tolerance")))
+        assert self.cell is not None
+        world = self.cell.ground_truth(float(self.kb.setting("fixture_tolerance")))
         note = self.program.robot_note
         return (
             world

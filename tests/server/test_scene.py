@@ -148,7 +148,7 @@ def test_a_paced_run_keeps_to_its_pace_and_an_unpaced_one_never_waits(
     for pace in (None, 0.5, 2.0):
         clock = _Clock()
         monkeypatch.setattr(worker.time, "monotonic", clock.monotonic)
-        monitor = SimpleNamespace(cancel=SimpleNamespace(wait=clock.wait), world=None)
+        monitor = SimpleNamespace(cancel=SimpleNamespace(wait=clock.wait), cell=None)
         kb = SimpleNamespace(beat=lambda: None)
         job = RunJob("r", "", (), 0, "full", pace=pace)
         scene = worker._Scene(kb, lambda message: None, job, monitor)  # type: ignore[arg-type]
