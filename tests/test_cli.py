@@ -171,3 +171,29 @@ def test_a_bad_setting_is_said_before_serving(
     assert done.returncode == 2
     assert f"reprise: bad setting: {variable}: " in done.stderr and says in done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_the_cells_robot_is_named_on_the_command_line(tmp_path: Path) -> None:
+    p = reprise("run", EXAMPLE, "--robot", "xarm6", "--fault", "over_close@2", "--json")
+    assert p.returncode == 0, p.stderr
+    out = json.loads(p.stdout)
+    assert out["final_world"]["robot"] == "xarm6" and out["final_world"]["on_fixture"] == ["cube1"]
+    assert "hand_too_closed" in [e.get("rule") for e in out["events"]]
+    # a program that says which robot it was written for runs on the cell's, saying so
+    written = tmp_path / "for_panda.rp"
+    written.write_text("ROBOT panda\n" + EXAMPLE.read_text())
+    p = reprise("run", written, "--robot", "xarm6")
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.startswith(
+        "note: the program was written for the Franka Emika Panda (ROBOT panda); it runs on "
+        "the cell's UFactory xArm 6"
+    )
+    assert reprise("check", written).returncode == 0  # on the robot it was written for
+    p = reprise("check", EXAMPLE, "--robot", "ur5")
+    assert p.returncode == 2 and "invalid choice: 'ur5'" in p.stderr
+    written.write_text("ROBOT ur5\n" + EXAMPLE.read_text())
+    p = reprise("check", written)
+    assert (
+        p.returncode == 2
+        and "line 1, column 7: no robot ur5: the robots are panda, xarm6" in p.stderr
+    )

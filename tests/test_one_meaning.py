@@ -8,11 +8,14 @@ import re
 
 import pytest
 
+from reprise.bridge.errors import ProgramError
 from reprise.bridge.knowledge.kb import KnowledgeBase
+from reprise.bridge.knowledge.language import parse_program
 from reprise.bridge.runtime.events import EVENT_TYPES
 from reprise.bridge.runtime.monitor import MONITOR_MODES
 from reprise.sim import cell, world
-from tests.conftest import ROOT
+from reprise.sim.robot import describe, robot_names
+from tests.conftest import EXAMPLE, ROOT
 
 UI = ROOT / "server" / "dashboard" / "ui"
 
@@ -44,3 +47,37 @@ def test_the_dashboard_offers_the_monitor_modes_there_are() -> None:
         for modes in offered:
             assert set(re.findall(r'"(\w+)"', modes)) <= {*MONITOR_MODES, "all"}, page
             assert set(MONITOR_MODES) <= set(re.findall(r'"(\w+)"', modes)), page
+
+
+def test_the_knowledge_base_names_no_robot() -> None:
+    # what the rules need of a robot its description declares as a run starts
+    # (kb_world:robot_quantity/2); a name in kb/ would be knowledge of one robot
+    words = set()
+    for name in robot_names():
+        robot = describe(name)
+        words |= {name, robot.model.split("/")[0]}
+        words |= {w for w in re.split(r"\W+", robot.title) if len(w) > 2 and not w.isdigit()}
+    assert {"panda", "xarm6"} <= words
+    for path in sorted((ROOT / "kb").glob("*.pl*")):
+        text = path.read_text().lower()
+        hits = [w for w in words if re.search(rf"\b{re.escape(w.lower())}", text)]
+        assert not hits, (path.name, hits)
+
+
+@pytest.mark.parametrize("name", robot_names())
+def test_what_the_rules_need_of_a_robot_is_its_descriptions(kb: KnowledgeBase, name: str) -> None:
+    robot = describe(name)
+    source = EXAMPLE.read_text().replace(
+        "OPEN HAND TO 0.08", f"OPEN HAND TO {robot.gripper.max_opening}"
+    )
+    program = parse_program(source, kb, robot)  # the widest its hand opens is in range
+    assert f"OPEN HAND TO {robot.gripper.max_opening}" in program.texts
+    wider = round(robot.gripper.max_opening + 0.002, 4)
+    with pytest.raises(
+        ProgramError, match=f"the hand opens from 0 to {robot.gripper.max_opening} m"
+    ):
+        parse_program(
+            source.replace(f"OPEN HAND TO {robot.gripper.max_opening}", f"OPEN HAND TO {wider}"),
+            kb,
+            robot,
+        )

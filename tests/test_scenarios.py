@@ -18,7 +18,27 @@ from reprise.bridge.knowledge.kb import KnowledgeBase
 from reprise.bridge.knowledge.language import Program
 from reprise.bridge.runtime.events import ENDINGS, EVENT_TYPES, FIELDS
 from reprise.bridge.runtime.monitor import Monitor, RunResult
-from tests.conftest import TWO_FIXTURES, RunFn, of_type
+from reprise.sim.robot import describe, robot_names
+from tests.conftest import EXAMPLE, TWO_FIXTURES, RunFn, of_type
+
+
+# Every scenario of the example on every robot: the program, the knowledge and the
+# verdicts are the same; only the cell's robot differs.
+@pytest.fixture(scope="module", params=robot_names())
+def program(kb: KnowledgeBase, request: pytest.FixtureRequest) -> Program:
+    return load_program(EXAMPLE.read_text(), kb, describe(request.param))
+
+
+@pytest.fixture(scope="module")
+def run(kb: KnowledgeBase, program: Program) -> RunFn:
+    cache: dict[tuple[tuple[str, ...], str], RunResult] = {}
+
+    def go(*faults: str, mode: str = "full") -> RunResult:
+        if (faults, mode) not in cache:
+            cache[faults, mode] = Monitor(kb, program, faults=list(faults), mode=mode).run()
+        return cache[faults, mode]
+
+    return go
 
 
 def rules(result: RunResult) -> list[object]:
@@ -131,9 +151,16 @@ def test_missing_part_takes_the_next_one(run: RunFn) -> None:
     assert placed(r) == ["cube2"]
 
 
-def test_displaced_part_is_grasped_where_the_part_sensor_sees_it(run: RunFn) -> None:
+def test_displaced_part_is_grasped_where_the_part_sensor_sees_it(
+    run: RunFn, program: Program
+) -> None:
     r = run("displaced_part@3")
     assert r.status == "completed"
+    if program.robot.name != "panda":
+        # the xArm's wider pads catch the part 4 cm off by its edge as the hand closes, and
+        # lose it in the carry: the next part is taken
+        assert rules(r) == ["regrasp_next"] and placed(r) == ["cube2"]
+        return
     assert rules(r) == ["regrasp_displaced"]
     seen = of_type(r, "recovery_planned")[0]["bindings"]["P"]  # where the camera saw it
     x, y, z = (float(v) for v in str(seen).removeprefix("xyz(").removesuffix(")").split(","))
@@ -196,8 +223,8 @@ def test_uncovered_fault_halts_safely_and_says_why(run: RunFn) -> None:
         r"instruction 8 \(OPEN HAND TO 0\.08\): it should be that the hand is empty and the "
         r"hand is open 0\.08 m and the hand holds nothing, and no recovery rule applies "
         r"\(hand_too_closed: it needs that the hand is empty, which is not so; part_size_varies: "
-        r"it needs that abs\(0\.05\d+-0\.08\) =< part_size_tolerance, which is not so; "
-        r"part_held_turned: it needs that 0\.05\d+ > 0\.08, which is not so\)",
+        r"it needs that abs\(0\.05\d*-0\.08\) =< part_size_tolerance, which is not so; "
+        r"part_held_turned: it needs that 0\.05\d* > 0\.08, which is not so\)",
         str(r.reason),
     ), r.reason
     (halted,) = of_type(r, "halted")  # the facts stay in the data
@@ -222,9 +249,7 @@ def test_a_part_that_flies_off_the_table_is_said_to_lie_on_the_floor(run: RunFn)
     assert part["on_floor"] and part["position"][2] < -0.7
 
 
-def test_a_recovery_that_leaves_the_part_in_the_hand_does_not_resume(
-    kb: KnowledgeBase, program: Program
-) -> None:
+def test_a_recovery_that_leaves_the_part_in_the_hand_does_not_resume(kb: KnowledgeBase) -> None:
     # Found by a campaign (a silent failure before): a block knocks the placed part off
     # the fixture as the arm rises; place_again grasps it where it fell, but the hand
     # closes wider than planned and the plan stops with the part in the hand. Grasping it
@@ -233,6 +258,7 @@ def test_a_recovery_that_leaves_the_part_in_the_hand_does_not_resume(
     # said completed. The world must be as the program expects where it resumes.
     # (Since the fingers move together the part lands where it is let go, and the second
     # plan of place_again puts it back: the run ends with an empty hand either way.)
+    program = load_program(EXAMPLE.read_text(), kb)  # the Panda's trial
     r = Monitor(kb, program, faults=["obstacle@9:size=0.1026,rise=0.1025"], seed=1882988311).run()
     assert "place_again" in rules(r)
     assert r.final_world["held"] is None
@@ -323,13 +349,14 @@ def test_a_grip_that_gives_way_entirely_is_seen_as_an_empty_hand(run: RunFn) -> 
     assert placed(r) == ["cube2"]
 
 
-def test_a_part_bigger_than_declared_lands_on_its_fixture(kb: KnowledgeBase) -> None:
+@pytest.mark.parametrize("robot", robot_names())
+def test_a_part_bigger_than_declared_lands_on_its_fixture(kb: KnowledgeBase, robot: str) -> None:
     # cube1 is 6 mm bigger than declared; the hand measures it (part_size_varies) and puts
     # it down where the program says, within a millimetre. (With the two fingers driven
     # apart the part slid 4 to 5 mm across the hand in the carry, lay in the monitor's
     # 1 cm "misplaced" window, and this trial halted or needed place_again; kb/recovery.plt
     # holds that a part grasped again is grasped at its measured size.)
-    program = load_program(TWO_FIXTURES.read_text(), kb)
+    program = load_program(TWO_FIXTURES.read_text(), kb, describe(robot))
     spec = "size_variation@1:slot=1,ds=0.006"
     r = Monitor(kb, program, faults=[spec], seed=1757292585).run()
     assert r.status == "completed", r.reason

@@ -580,3 +580,39 @@ def test_a_completed_run_the_simulator_belies_is_called_a_silent_failure(
             assert run["silent_failure"] is None, (fault, monitor, which, run["silent_failure"])
         else:
             assert called in run["silent_failure"], (fault, monitor, which)
+
+
+# -- robots ------------------------------------------------------------
+
+
+def test_a_run_names_the_cells_robot_and_its_record_says_which_ran(client: TestClient) -> None:
+    robots = client.get("/robots").json()
+    assert [r["name"] for r in robots][:1] == ["panda"] and robots[0]["default"] is True
+    xarm = next(r for r in robots if r["name"] == "xarm6")
+    assert xarm["gripper"] == "linkage" and xarm["max_opening"] == 0.085
+    assert xarm["arm_joints"] == 6 and xarm["reach"] == 0.7
+    # the same program text, on the other robot
+    body = {"source": EXAMPLE.read_text(), "faults": ["slip@6"], "robot": "xarm6"}
+    r = client.post("/runs", json=body)
+    assert r.status_code == 201, r.text
+    assert r.json()["robot"] == "xarm6"
+    run = finished(client, r.json()["id"])
+    assert run["status"] == "completed", run["reason"]
+    assert run["robot"] == "xarm6"
+    world = run["final_world"]
+    assert isinstance(world, dict) and world["robot"] == "xarm6"
+    assert world["on_fixture"] == ["cube2"]  # the slip recovered on the xArm too
+    listed = client.get("/runs").json()
+    assert [x["robot"] for x in listed if x["id"] == r.json()["id"]] == ["xarm6"]
+    # a robot there is no description of is refused, naming the ones there are
+    refused = client.post("/runs", json=body | {"robot": "ur5"})
+    assert refused.status_code == 422
+    assert "panda" in refused.text and "xarm6" in refused.text
+    # a place the other arm cannot reach is refused for it, not for the Panda
+    far = EXAMPLE.read_text().replace(
+        "FRAME park AT (0.35, 0.0, 0.40)", "FRAME park AT (0.75, 0.0, 0.30)"
+    )
+    assert client.post("/runs", json={"source": far, "robot": "xarm6"}).status_code == 422
+    panda = client.post("/runs", json={"source": far})
+    assert panda.status_code == 201, panda.text
+    client.post(f"/runs/{panda.json()['id']}/cancel")
