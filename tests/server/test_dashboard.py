@@ -125,11 +125,13 @@ def picture_in(page: Page, selector: str) -> dict[str, Any]:
     )
 
 
-def assert_real_image(page: Page, selector: str, size: tuple[int, int] = (480, 320)) -> int:
+def assert_real_image(
+    page: Page, selector: str, size: tuple[int, int] = (480, 320), colours: int = 20
+) -> int:
     """The <img> shows a real picture of the cell, decoded by the browser; its digest."""
     seen = picture_in(page, selector)
     assert (seen["width"], seen["height"]) == size, seen
-    assert seen["colours"] > 20, f"a blank or nearly blank picture: {seen}"
+    assert seen["colours"] > colours, f"a blank or nearly blank picture: {seen}"
     return int(seen["digest"])
 
 
@@ -142,6 +144,28 @@ def start_slip_run(page: Page) -> str:
     page.click("#start")
     page.wait_for_url(re.compile(r"#/runs/run-"))
     return page.url.rsplit("/", 1)[1]
+
+
+def test_a_run_on_the_other_robot_is_started_and_shown_as_its(page: Page, site: Server) -> None:
+    page.goto(page.url.split("#")[0] + "#/runs")
+    expect(page.locator("#run-robot option")).to_have_count(2)
+    page.select_option("#run-robot", "xarm6")
+    page.uncheck("#run-paced")
+    page.click("#add-fault")
+    page.select_option(".fault-type", "slip")
+    page.select_option(".fault-at", "6")
+    page.click("#start")
+    page.wait_for_url(re.compile(r"#/runs/run-"))
+    expect(page.locator("#run-status .status")).to_have_text("completed", timeout=60 * SECONDS)
+    expect(page.locator("#run-about")).to_have_text(
+        "Program feeder · robot xarm6 · faults slip@6 · seed 0 · monitor full"
+    )
+    expect(page.locator("#story li.truth")).to_contain_text("on the fixtures fixture: cube2")
+    # the xArm's cell, as its camera saw it (the arm is all white: fewer colours than the Panda)
+    assert_real_image(page, "#scene", colours=10)
+    shot(page, "run-xarm6")
+    page.goto(page.url.split("#")[0] + "#/runs")
+    expect(page.locator("#runs tr.link").first).to_contain_text("xarm6")
 
 
 def test_a_slip_started_from_the_page_is_followed_live_to_completed(

@@ -84,6 +84,10 @@ export async function programs(fresh = false) {
   if (fresh || !cache.programs) cache.programs = await api("GET", "/programs");
   return cache.programs;
 }
+export async function robots() {
+  if (!cache.robots) cache.robots = await api("GET", "/robots");
+  return cache.robots;
+}
 export async function faultTypes() {
   if (!cache.faults) cache.faults = await api("GET", "/faults");
   return cache.faults;

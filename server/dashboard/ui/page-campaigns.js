@@ -1,24 +1,25 @@
 // The campaigns page (#/campaigns: start one, the campaigns) and one campaign's page
 // (#/campaigns/ID: its progress, then its report and plots).
 import { h, when, statusPill, errorBox } from "./dom.js";
-import { api, pictureUrl, programs } from "./api.js";
+import { api, pictureUrl, programs, robots } from "./api.js";
 import { every } from "./scope.js";
 
 export async function campaignsPage(main, scope) {
-  const progs = await programs(true);
+  const [progs, arms] = await Promise.all([programs(true), robots()]);
   const program = h("select", { id: "campaign-program" }, progs.map((p) => h("option", { value: p.id }, `${p.name} (${p.id})`)));
   const trials = h("input", { id: "campaign-trials", type: "number", min: 1, value: 20, style: "width:6rem" });
   const faults = h("input", { id: "campaign-faults", placeholder: "every type; or e.g. slip, arm_offset:dx=-0.01..0.01", size: 40 });
   const vary = h("select", { id: "campaign-vary" }, h("option", { value: "" }, "the cell as written"), h("option", { value: "cell" }, "vary the cell"));
   const seed = h("input", { id: "campaign-seed", type: "number", min: 0, value: 1, style: "width:6rem" });
   const monitor = h("select", { id: "campaign-monitor" }, ["full", "pre", "none", "all"].map((m) => h("option", { value: m }, m)));
+  const robot = h("select", { id: "campaign-robot" }, arms.map((r) => h("option", { value: r.name }, r.title)));
   const out = h("div");
   const table = h("table", { id: "campaigns" });
   async function start(e) {
     e.preventDefault();
     out.replaceChildren();
     try {
-      const body = { program_id: program.value, trials: Number(trials.value), faults: faults.value.split(/\s*,\s*(?=[a-z_]+(?:[:@]|$))/).filter(Boolean), seed: Number(seed.value || 0), monitor: monitor.value };
+      const body = { program_id: program.value, trials: Number(trials.value), faults: faults.value.split(/\s*,\s*(?=[a-z_]+(?:[:@]|$))/).filter(Boolean), seed: Number(seed.value || 0), monitor: monitor.value, robot: robot.value };
       if (vary.value) body.vary = vary.value;
       const c = await api("POST", "/campaigns", body);
       location.hash = `#/campaigns/${c.id}`;
@@ -28,7 +29,7 @@ export async function campaignsPage(main, scope) {
     h("section", {}, h("h2", {}, "Start a campaign"), h("p", { class: "muted" }, "Randomized fault trials, judged by the simulator's ground truth."),
       h("form", { id: "start-campaign", onsubmit: start },
         h("div", { class: "row" }, h("label", {}, "Program ", program), h("label", {}, "Trials ", trials), h("label", {}, "Seed ", seed)),
-        h("div", { class: "row" }, h("label", {}, "Faults ", faults), h("label", {}, "Cell ", vary), h("label", {}, "Monitor ", monitor)),
+        h("div", { class: "row" }, h("label", {}, "Faults ", faults), h("label", {}, "Cell ", vary), h("label", {}, "Monitor ", monitor), h("label", {}, "Robot ", robot)),
         h("div", { class: "row" }, h("button", { type: "submit" }, "Start")), out)),
     h("section", {}, h("h2", {}, "Campaigns"), table));
   const names = Object.fromEntries(progs.map((p) => [p.id, p.name]));
@@ -61,7 +62,7 @@ export async function campaignPage(main, scope, id) {
       cancel.disabled = true;
       try { await api("POST", `/campaigns/${encodeURIComponent(id)}/cancel`); } catch (e) { head.append(errorBox(e)); }
     } }, "Cancel") : "";
-    head.replaceChildren(h("p", {}, statusPill(c.status), " ", c.reason || "", " · ", `${c.request.trials} trials, seed ${c.request.seed}, monitor ${c.request.monitor} `, cancel), c.status === "running" ? progressBar(c) : "");
+    head.replaceChildren(h("p", {}, statusPill(c.status), " ", c.reason || "", " · ", `${c.request.trials} trials, seed ${c.request.seed}, monitor ${c.request.monitor}, robot ${c.request.robot || "panda"} `, cancel), c.status === "running" ? progressBar(c) : "");
     if (c.status === "failed" && !(c.report && c.report.trials)) {
       drawn = true;
       body.replaceChildren(h("p", { class: "error" }, "The campaign failed before any trial was judged: nothing to report."));

@@ -40,7 +40,8 @@ export async function runPage(main, scope, runId) {
   let after = 0; // the seq of the last event shown
   main.append(
     h("h1", {}, "Run ", h("span", { class: "mono" }, run.id), " ", statusBox, " ", cancel, " ", discover),
-    h("p", {}, `Program ${prog ? prog.name : "(source)"} · faults ${run.faults.join(" ") || "none"} · seed ${run.seed} · monitor ${run.monitor}`),
+    h("p", { id: "run-about" }, `Program ${prog ? prog.name : "(source)"} · robot ${run.robot} · faults ${run.faults.join(" ") || "none"} · seed ${run.seed} · monitor ${run.monitor}`,
+      run.final_world && run.final_world.robot_note ? h("span", { class: "muted" }, ` (${run.final_world.robot_note})`) : null),
     reason,
     h("section", {}, h("h2", {}, "What happened"), story),
     h("div", { class: "run-grid" },

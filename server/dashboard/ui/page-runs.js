@@ -1,6 +1,6 @@
 // The runs page (#/runs): start a run, post a program, the latest runs.
 import { $, h, when, statusPill, errorBox, linesOf, caret, sourceView } from "./dom.js";
-import { api, programs, faultTypes, forgetPrograms } from "./api.js";
+import { api, programs, faultTypes, robots, forgetPrograms } from "./api.js";
 import { every } from "./scope.js";
 
 const RUNS_SHOWN = 100; // the runs page lists the latest this many (GET /runs?limit=)
@@ -20,12 +20,13 @@ export async function runsPage(main, scope) {
     const [list, progs] = await Promise.all([api("GET", `/runs?limit=${RUNS_SHOWN}`), programs()]);
     const names = Object.fromEntries(progs.map((p) => [p.id, p.name]));
     table.replaceChildren(
-      h("tr", {}, ["run", "status", "program", "faults", "errors", "recoveries", "duration", "started"].map((c) => h("th", {}, c))),
+      h("tr", {}, ["run", "status", "program", "robot", "faults", "errors", "recoveries", "duration", "started"].map((c) => h("th", {}, c))),
       ...list.slice().reverse().map((r) =>
         h("tr", { class: "link", dataset: { run: r.id }, onclick: () => (location.hash = `#/runs/${r.id}`) },
           h("td", { class: "mono" }, r.id),
           h("td", {}, statusPill(r.status), r.silent_failure ? h("span", { class: "status failed", title: r.silent_failure }, "silent failure") : null),
           h("td", {}, r.program_id ? names[r.program_id] || r.program_id : "(source)"),
+          h("td", {}, r.robot),
           h("td", { class: "mono" }, r.faults.join(" ") || "none"),
           h("td", {}, r.errors),
           h("td", {}, r.recoveries),
@@ -37,9 +38,9 @@ export async function runsPage(main, scope) {
 }
 
 /** The form that starts a run: a stored program, faults chosen from the types the
- *  service knows (with their keys and ranges), seed, monitor, pace. */
+ *  service knows (with their keys and ranges), the cell's robot, seed, monitor, pace. */
 async function startRunForm() {
-  const [progs, types] = await Promise.all([programs(true), faultTypes()]);
+  const [progs, types, arms] = await Promise.all([programs(true), faultTypes(), robots()]);
   const byType = Object.fromEntries(types.map((t) => [t.type, t]));
   const program = h("select", { id: "run-program", required: true },
     progs.length ? progs.map((p) => h("option", { value: p.id }, `${p.name} (${p.id})`)) : h("option", { value: "" }, "post a program first"));
@@ -47,6 +48,8 @@ async function startRunForm() {
   const out = h("div", { id: "run-result" });
   const seed = h("input", { id: "run-seed", type: "number", min: 0, value: 0, style: "width:6rem" });
   const monitor = h("select", { id: "run-monitor" }, ["full", "pre", "none"].map((m) => h("option", { value: m }, m)));
+  const robot = h("select", { id: "run-robot" }, arms.map((r) =>
+    h("option", { value: r.name, title: `${r.model}: ${r.gripper} gripper, opens ${r.max_opening * 1000} mm, reach ${r.reach} m` }, r.title)));
   const paced = h("input", { id: "run-paced", type: "checkbox", checked: true });
   const chosen = () => progs.find((p) => p.id === program.value);
 
@@ -113,7 +116,7 @@ async function startRunForm() {
     e.preventDefault();
     out.replaceChildren();
     try {
-      const body = { program_id: program.value, faults: specs(), seed: Number(seed.value || 0), monitor: monitor.value };
+      const body = { program_id: program.value, faults: specs(), seed: Number(seed.value || 0), monitor: monitor.value, robot: robot.value };
       if (paced.checked) body.pace = 1;
       const run = await api("POST", "/runs", body);
       location.hash = `#/runs/${run.id}`;
@@ -129,6 +132,7 @@ async function startRunForm() {
       faultsBox,
       h("div", { class: "row" }, h("button", { type: "button", class: "plain", id: "add-fault", onclick: addFault }, "add a fault")),
       h("div", { class: "row" },
+        h("label", { title: "The cell's robot: the program runs on it as written" }, "Robot ", robot),
         h("label", {}, "Seed ", seed),
         h("label", {}, "Monitor ", monitor),
         h("label", { title: "The robot moves at its own speed, so that you can watch it; unchecked, as fast as the machine computes (the outcome is the same)" }, paced, " at the robot's speed")),
