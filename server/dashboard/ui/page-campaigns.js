@@ -62,7 +62,7 @@ export async function campaignPage(main, scope, id) {
       cancel.disabled = true;
       try { await api("POST", `/campaigns/${encodeURIComponent(id)}/cancel`); } catch (e) { head.append(errorBox(e)); }
     } }, "Cancel") : "";
-    head.replaceChildren(h("p", {}, statusPill(c.status), " ", c.reason || "", " · ", `${c.request.trials} trials, seed ${c.request.seed}, monitor ${c.request.monitor}, robot ${c.request.robot || "panda"} `, cancel), c.status === "running" ? progressBar(c) : "");
+    head.replaceChildren(h("p", {}, statusPill(c.status), " ", c.reason || "", " · ", `${c.request.trials} trials, seed ${c.request.seed}, monitor ${c.request.monitor}${c.request.robot ? `, robot ${c.request.robot}` : ""} `, cancel), c.status === "running" ? progressBar(c) : "");
     if (c.status === "failed" && !(c.report && c.report.trials)) {
       drawn = true;
       body.replaceChildren(h("p", { class: "error" }, "The campaign failed before any trial was judged: nothing to report."));
