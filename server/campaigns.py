@@ -367,6 +367,7 @@ def _reproduce(entry: dict[str, Any], trial: draws.Trial, cid: str, program_id: 
         "faults": list(trial.faults),
         "seed": trial.seed,
         "monitor": entry["monitor"],
+        "robot": trial.robot,
     }
     if trial.variant is None:
         body["program_id"] = program_id

@@ -74,6 +74,26 @@ def test_a_campaign_is_followed_to_its_report_and_plots(
     assert all(f["verdict"] == "holds" for f in tried)  # the full monitor's trials
 
 
+def test_a_campaign_on_the_other_robot_runs_its_trials_there(
+    client: TestClient, program_id: str
+) -> None:
+    body = {"program_id": program_id, "trials": 2, "faults": SLIPS, "seed": 1, "robot": "xarm6"}
+    cid = client.post("/campaigns", json=body).json()["id"]
+    done = until(ended(client, cid))
+    assert done["status"] == "done", done["reason"]
+    assert done["request"]["robot"] == "xarm6"
+    for e in done["report"]["trials_detail"]:
+        assert e["reproduce"].endswith("--robot xarm6")
+        assert e["reproduce_request"]["body"]["robot"] == "xarm6"
+        again = client.post("/runs", json=e["reproduce_request"]["body"]).json()
+        follow(client, again["id"])
+        rerun = client.get(f"/runs/{again['id']}").json()
+        assert rerun["robot"] == "xarm6" and rerun["final_world"]["robot"] == "xarm6"
+        assert rerun["final_world"]["fixtures"] == e["fixtures"]  # the trial, again
+    refused = client.post("/campaigns", json=body | {"robot": "kuka"})
+    assert refused.status_code == 422
+
+
 def test_a_varied_trial_gives_the_program_it_ran(client: TestClient, program_id: str) -> None:
     body = {"program_id": program_id, "trials": 2, "faults": SLIPS, "vary": "cell", "seed": 4}
     cid = client.post("/campaigns", json=body).json()["id"]
