@@ -73,14 +73,14 @@ class Gripper:
         angles, openings = self._table(by_opening=False)
         return float(np.interp(positions[0], angles, openings))
 
-    def opening_rate(self, positions: list[float], speeds: list[float]) -> float:
-        """How fast (m/s) the opening changes, the driven joints at ``positions`` moving
-        at ``speeds``."""
+    def finger_speed(self, positions: list[float], speeds: list[float]) -> float:
+        """How fast (m/s) the fastest finger moves, the driven joints at ``positions``
+        moving at ``speeds`` (each finger of a linkage moves half the opening)."""
         if self.kind == "parallel":
-            return max(abs(v) for v in speeds) * len(speeds)
+            return max(abs(v) for v in speeds)
         step = 0.01
         slope = (self.opening_of([positions[0] + step]) - self.opening_of([positions[0]])) / step
-        return abs(slope * speeds[0])
+        return abs(slope * speeds[0]) / 2
 
     def _table(self, by_opening: bool) -> tuple[np.ndarray, np.ndarray]:
         """The opening table's angles and openings, in increasing order of one of them

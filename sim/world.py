@@ -440,12 +440,12 @@ class World:
         return float(pybullet.getJointState(self.body, j, physicsClientId=self.client)[1])
 
     def _hand_still(self) -> bool:
-        """The fingers have stopped (the opening changes slower than HAND_STILL)."""
+        """The fingers have stopped (each moves slower than HAND_STILL)."""
         states = pybullet.getJointStates(self.body, self._ix.gripper, physicsClientId=self.client)
-        rate = self.robot.gripper.opening_rate(
+        speed = self.robot.gripper.finger_speed(
             [float(s[0]) for s in states], [float(s[1]) for s in states]
         )
-        return rate < HAND_STILL
+        return speed < HAND_STILL
 
     def _arm_still(self) -> bool:
         return max(abs(self._joint_speed(j)) for j in self._ix.arm) < 0.01

@@ -223,8 +223,8 @@ def test_uncovered_fault_halts_safely_and_says_why(run: RunFn) -> None:
         r"instruction 8 \(OPEN HAND TO 0\.08\): it should be that the hand is empty and the "
         r"hand is open 0\.08 m and the hand holds nothing, and no recovery rule applies "
         r"\(hand_too_closed: it needs that the hand is empty, which is not so; part_size_varies: "
-        r"it needs that abs\(0\.05\d*-0\.08\) =< part_size_tolerance, which is not so; "
-        r"part_held_turned: it needs that 0\.05\d* > 0\.08, which is not so\)",
+        r"it needs that abs\(0\.0(?:5|49)\d*-0\.08\) =< part_size_tolerance, which is not so; "
+        r"part_held_turned: it needs that 0\.0(?:5|49)\d* > 0\.08, which is not so\)",
         str(r.reason),
     ), r.reason
     (halted,) = of_type(r, "halted")  # the facts stay in the data
