@@ -26,16 +26,16 @@ COVERED = (
     "slip,missing_part,displaced_part,touch_sensor_stuck,size_variation:ds=-0.012..0.012,"
     "arm_offset:dx=-0.05..0.05;dy=-0.05..0.05;dz=-0.05..0.05"
 )
-CAMPAIGNS = {  # as the README's Results table runs them
-    "covered faults (seed 1)": ["--seed", "1", "--faults", COVERED],
-    "every fault type, --vary cell (seed 2)": ["--seed", "2", "--vary", "cell"],
-    "every fault type, whole ranges (seed 1)": ["--seed", "1"],
+CAMPAIGNS = {  # as the README's Results table runs them: (its folder, its arguments)
+    "covered faults (seed 1)": ("covered", ["--seed", "1", "--faults", COVERED]),
+    "every fault type, --vary cell (seed 2)": ("vary_cell", ["--seed", "2", "--vary", "cell"]),
+    "every fault type, whole ranges (seed 1)": ("whole_ranges", ["--seed", "1"]),
 }
 TARGET_POINTS = 5.0
 
 
-def campaign(robot: str, name: str, args: list[str], trials: int) -> dict[str, Any]:
-    out = ROOT / "bench" / "out" / "robots" / robot / name.split(" (")[0].replace(" ", "_")
+def campaign(robot: str, folder: str, args: list[str], trials: int) -> dict[str, Any]:
+    out = ROOT / "bench" / "out" / "robots" / robot / folder
     command = [
         str(ROOT / ".venv" / "bin" / "reprise"),
         "campaign",
@@ -50,7 +50,10 @@ def campaign(robot: str, name: str, args: list[str], trials: int) -> dict[str, A
         *args,
     ]
     started = time.perf_counter()
-    done = subprocess.run(command, capture_output=True, text=True, check=True, cwd=ROOT)
+    # exit 3 or 4: trials halted, or a silent failure: the report says which
+    done = subprocess.run(command, capture_output=True, text=True, cwd=ROOT)
+    if done.returncode not in (0, 3, 4):
+        raise SystemExit(f"{' '.join(command)}: exit {done.returncode}: {done.stderr}")
     report: dict[str, Any] = json.loads(done.stdout)
     report["wall_seconds"] = round(time.perf_counter() - started, 1)
     return report
@@ -61,8 +64,8 @@ def main() -> None:
     trials = int(args[0]) if args else 1000
     robots = robot_names()
     results = {
-        name: {robot: campaign(robot, name, extra, trials) for robot in robots}
-        for name, extra in CAMPAIGNS.items()
+        name: {robot: campaign(robot, folder, extra, trials) for robot in robots}
+        for name, (folder, extra) in CAMPAIGNS.items()
     }
     rows = []
     for name, by_robot in results.items():

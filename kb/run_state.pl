@@ -17,6 +17,7 @@
             run_compound/2,         % ?Run, ?Index
             run_plan_start/2,       % ?Run, ?CurrentModel
             run_broken/2,           % ?Run, ?Goals
+            run_revision/4,         % ?Run, ?Where, ?Removed, ?Added
             run_watch/2,            % ?Run, ?Watch
             run_unguarded/1         % ?Run
           ]).
@@ -45,6 +46,8 @@
            run_compound/2,           % Run, Index: the program instruction those are parts of
            run_plan_start/2,         % Run, CurrentModel when the plan under way was made
            run_broken/2,             % Run, Goals: what a step of that plan found lost
+           run_revision/4,           % Run, Where, Removed, Added: a correction a step of the
+                                     %   plan under way made (kb_session:revise/2)
            run_watch/2,              % Run, watch(...): what the step under way must keep,
                                      %   see kb_monitoring:watch/2
            run_unguarded/1.          % Run: the watch's rules gave no guards (look/3 tries no more)
@@ -105,6 +108,7 @@ end_run(Run) :-
     retractall(run_goals(Run, _)),
     retractall(run_suspended(Run, _, _, _, _, _)),
     retractall(run_plan(Run, _)),
+    retractall(run_revision(Run, _, _, _)),
     retractall(run_tried(Run, _)),
     retractall(run_failed(Run, _)),
     retractall(run_part(Run, _, _)),

@@ -5,7 +5,8 @@
             verify/2                % +Run, -Result:dict
           ]).
 :- use_module(ops, [op(_, _, _)]).
-:- use_module(library(lists), [member/2, append/3]).
+:- use_module(library(lists), [member/2, append/3, reverse/2]).
+:- use_module(library(yall), [(>>)/3]).
 :- use_module(library(apply), [maplist/3, exclude/3, include/3]).
 :- use_module(library(error), [domain_error/2]).
 :- use_module(library(debug), [debug/3]).
@@ -20,7 +21,7 @@
 :- use_module(monitoring, [about_one_of/2, discrepancy_goals/3]).
 :- use_module(run_state, [step/4, run_instruction/3, run_goals/2, run_suspended/6,
                           run_plan/2, run_tried/2, run_failed/2, run_part/3, run_compound/2,
-                          run_plan_start/2, run_broken/2]).
+                          run_plan_start/2, run_broken/2, run_revision/4]).
 
 /** <module> The recovery session: from the goals of a discrepancy to the program resumed
 
@@ -60,6 +61,7 @@ plan_(Run, Result) :-
     model(Run, current, Current),
     findall(S, run_tried(Run, S), Tried),
     retractall(run_plan(Run, _)),
+    retractall(run_revision(Run, _, _, _)),   % the last plan's corrections stand
     (   Goals == []
     ->  Result = _{found: @(false), reason: "nothing to recover", goals: [], rules_tried: []}
     ;   plan_recovery(Run, Goals, Current, Tried, Plan)
@@ -130,9 +132,14 @@ step_kind(_, instruction).
 %!  plan_failed(+Run) is det.
 %
 %   The plan under way did not work: it is not tried again until a goal is
-%   met, and what one of its steps found lost that held when it began (the
-%   part it held) joins the goals of the next plan.
+%   met, what one of its steps found lost that held when it began (the
+%   part it held) joins the goals of the next plan, and the corrections its
+%   steps made to the models are taken back (a plan's `forget(part_placed(P,
+%   At))` stands only if the part is then put again: left standing, the
+%   program would resume expecting no part on the fixture, and say
+%   completed with it empty).
 plan_failed(Run) :-
+    undo_revisions(Run),
     (   retract(run_plan(Run, plan(_, Steps, _, _)))
     ->  assertz(run_tried(Run, Steps)),
         (   retract(run_failed(Run, N0)) -> N is N0 + 1 ; N = 1 ),
@@ -151,6 +158,30 @@ plan_failed(Run) :-
 among(Goals, G) :-
     member(B, Goals), B =@= G, !.
 
+undo_revisions(Run) :-
+    findall(W-(Removed-Added), retract(run_revision(Run, W, Removed, Added)), Done),
+    reverse(Done, Undo),
+    forall(member(W-(Removed-Added), Undo), undo_revision(Run, W, Removed, Added)).
+
+undo_revision(Run, suspended(Which), Removed, Added) :- !,
+    (   retract(run_suspended(Run, Source, Index, Phase, Before0, After0))
+    ->  (   Which == before
+        ->  taken_back(Before0, Removed, Added, Before), After = After0
+        ;   taken_back(After0, Removed, Added, After), Before = Before0
+        ),
+        assertz(run_suspended(Run, Source, Index, Phase, Before, After))
+    ;   true
+    ).
+undo_revision(Run, W, Removed, Added) :-
+    model(Run, W, M0),
+    taken_back(M0, Removed, Added, M),
+    set_model(Run, W, M).
+
+taken_back(M0, Removed, Added, M) :-
+    exclude([F]>>memberchk(F, Added), M0, M1),
+    exclude([F]>>memberchk(F, M1), Removed, Back),
+    append(M1, Back, M).
+
 %!  revise(+Run, +Index) is det.
 %
 %   Carries out plan step Index, `revise(Fact)`: Fact replaces what
@@ -158,6 +189,8 @@ among(Goals, G) :-
 %   `forget(Fact)`: both models drop Fact. What the program expected where
 %   it resumes (run_suspended/6) is corrected the same way. Whether that
 %   settles a goal, verify/2 says, once the sensors have been read again.
+%   The corrections stand once the plan worked (the next plan/2), and are
+%   taken back if it did not (plan_failed/1).
 revise(Run, K) :-
     step(Run, plan, K, Step),
     (   Step = revise(F)
@@ -167,13 +200,22 @@ revise(Run, K) :-
     ;   domain_error(model_correction, Step)
     ),
     forall(member(W, [expected, current]),
-           ( model(Run, W, M0), call(Correct, M0, M), set_model(Run, W, M) )),
+           ( model(Run, W, M0), call(Correct, M0, M), set_model(Run, W, M),
+             note_revision(Run, W, M0, M) )),
     % what the program expected where it resumes is corrected the same way
     (   retract(run_suspended(Run, Source, Index, Phase, Before0, After0))
     ->  call(Correct, Before0, Before), call(Correct, After0, After),
-        assertz(run_suspended(Run, Source, Index, Phase, Before, After))
+        assertz(run_suspended(Run, Source, Index, Phase, Before, After)),
+        note_revision(Run, suspended(before), Before0, Before),
+        note_revision(Run, suspended(after), After0, After)
     ;   true
     ).
+
+% What a correction changed, kept until the plan is done: taken back if it fails.
+note_revision(Run, W, M0, M) :-
+    exclude([F]>>memberchk(F, M), M0, Removed),
+    exclude([F]>>memberchk(F, M0), M, Added),
+    assertz(run_revision(Run, W, Removed, Added)).
 
 goal_about(A, G) :-
     (   G = (not F) -> true ; F = G ),

@@ -267,6 +267,20 @@ def test_a_recovery_that_leaves_the_part_in_the_hand_does_not_resume(kb: Knowled
         assert placed(r) == ["cube1"]
 
 
+def test_a_plan_that_fails_takes_back_what_it_told_the_models(kb: KnowledgeBase) -> None:
+    # Found by a campaign (a silent failure): a block knocks the placed part off the table
+    # as the arm rises; place_next's first step forgets that the part was put on the
+    # fixture, its next is cut short (the block pushes the arm), and a move back resumed
+    # the program with nothing expected on the fixture: it said completed, the fixture
+    # empty. A failed plan's corrections are taken back: the part is still missed.
+    program = load_program(EXAMPLE.read_text(), kb)
+    r = Monitor(kb, program, faults=["obstacle@9:size=0.1816,rise=0.031"], seed=314722986).run()
+    assert "place_next" in rules(r)
+    assert r.status == "halted", r.reason
+    assert "cube1 is where the program put it" in str(r.reason)
+    assert kb.verdict(r.status, r.final_world).silent_failure is None
+
+
 def test_empty_feeder_halts_after_bounded_attempts(run: RunFn) -> None:
     r = run("missing_part@1:slot=1", "missing_part@2:slot=2", "missing_part@3:slot=3")
     assert r.status == "halted"

@@ -589,7 +589,7 @@ def test_a_run_names_the_cells_robot_and_its_record_says_which_ran(client: TestC
     robots = client.get("/robots").json()
     assert [r["name"] for r in robots][:1] == ["panda"] and robots[0]["default"] is True
     xarm = next(r for r in robots if r["name"] == "xarm6")
-    assert xarm["gripper"] == "linkage" and xarm["max_opening"] == 0.085
+    assert xarm["gripper"] == "linkage" and xarm["max_opening"] == 0.08
     assert xarm["arm_joints"] == 6 and xarm["reach"] == 0.7
     # the same program text, on the other robot
     body = {"source": EXAMPLE.read_text(), "faults": ["slip@6"], "robot": "xarm6"}
