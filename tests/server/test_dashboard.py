@@ -267,8 +267,9 @@ def test_a_slip_started_from_the_page_is_followed_live_to_completed(
     row = page.locator(f"#runs tr[data-run={run_id}]")
     expect(row).to_contain_text("completed")
     expect(row).to_contain_text("slip@6")
-    expect(row.locator("td").nth(4)).to_have_text("1")  # errors
-    expect(row.locator("td").nth(5)).to_have_text("1")  # recoveries
+    expect(row.locator("td").nth(3)).to_have_text("panda")  # the robot
+    expect(row.locator("td").nth(5)).to_have_text("1")  # errors
+    expect(row.locator("td").nth(6)).to_have_text("1")  # recoveries
     shot(page, "runs")
 
 
