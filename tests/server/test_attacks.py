@@ -333,7 +333,11 @@ def attack_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
 
 @pytest.fixture(scope="module")
 def c(attack_server: Server) -> Iterator[httpx.Client]:
-    with httpx.Client(base_url=attack_server.url, timeout=60) as client:
+    # a connection a request of its own: one kept alive between tests may be idle longer
+    # than the server keeps it (keep_alive_seconds) on a loaded machine, and the server's
+    # close crosses the next request (ECONNRESET, seen once in CI)
+    no_reuse = httpx.Limits(max_keepalive_connections=0)
+    with httpx.Client(base_url=attack_server.url, timeout=60, limits=no_reuse) as client:
         yield client
 
 
