@@ -118,8 +118,11 @@ robot_command(close_hand(D),    _{op: hand, width: D, grip: @(true)}).
 
 sensor_rule(arm_place,
     if [arm_position(P), arm_place(P, Place)] then arm = Place).
+% (A hand is open at most its widest: fingers pushed wider than that, as a
+% linkage's are when its pads land on something, read as wide open.)
 sensor_rule(hand_opening,
-    if [gripper_width(W), Opening is round(W * 10000) / 10000] then hand_opening = Opening).
+    if [gripper_width(W), Opening is round(min(W, max_hand_opening) * 10000) / 10000]
+    then hand_opening = Opening).
 
 % The fingers stopped short of where they were driven: something is
 % between them. This is how the gripper width cross-checks the touch sensors.
@@ -145,10 +148,12 @@ sensor_rule(touch_held,
     if [touch_sensor_triggered, gripper_width(W), W < max_hand_opening - stall_margin]
     then object_held).
 % The touch sensors may fail: stalled fingers also mean a held object when the
-% camera sees a part between them, unless they do not move at all (jammed).
+% camera sees a part between them, unless they do not move at all (jammed), or
+% the hand is wide open (fingers pushed wider than they were driven hold nothing).
 % (A grip gone to 0 N leaves the fingers wherever they stopped, the part gone.)
 sensor_rule(width_held,
-    if [fingers_stalled, not touch_sensor_triggered, not fingers_jammed, part_between_fingers]
+    if [fingers_stalled, not touch_sensor_triggered, not fingers_jammed, part_between_fingers,
+        gripper_width(W), W < max_hand_opening - stall_margin]
     then object_held).
 sensor_rule(part_between_fingers,
     if [fingers_stalled, not touch_sensor_triggered, part_pose(_, At, _), arm_position(Arm),

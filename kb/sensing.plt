@@ -139,7 +139,7 @@ test(a_rule_that_names_a_frame_is_gone_through_only_in_runs_that_declare_it,
     kb_rulebase:add_rules_text("sensor_rule(t_zoned, if [gripper_width(W), frame(t_zone), W > 0] then t_in_zone).
                                 sensor_rule(t_zoned_held, if [frame(t_zone), clear_hand] then t_zone_clear).",
                                t_zone, 0, _, none),
-    declare_world(r_zone, [frame(t_zone, xyz(0.3, 0, 0.4))]),
+    declare_world(r_zone, [robot([max_hand_opening = 0.08]), frame(t_zone, xyz(0.3, 0, 0.4))]),
     findall(P, ( member(N, [t_zoned, t_zoned_held]),
                  kb_sensing:sensor_rule_at(P, _, rule(_, N, _, _, _, _)) ), Zoned),
     Zoned = [_, _],
