@@ -1,7 +1,7 @@
 """Robot descriptions: what the simulator knows of an arm and its gripper, as data.
 
-A robot is one TOML file under ``sim/robots/`` (``panda.toml`` is the
-reference: every key is explained there): the model file from
+A robot is one TOML file under ``sim/robots/`` (``panda.toml`` and
+``xarm6.toml`` explain every key between them): the model file from
 ``pybullet_data``, the arm's joints and tool link by their names in the
 model, the gripper's kind and joints, the links that carry the touch
 sensors, the largest opening, the base's footprint, the home pose and the

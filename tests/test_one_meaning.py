@@ -5,15 +5,17 @@ change to one side alone fails here."""
 from __future__ import annotations
 
 import re
+import tomllib
 
 import pytest
 
-from reprise.bridge.errors import ProgramError
+from reprise.bridge.errors import ProgramError, RepriseError
 from reprise.bridge.knowledge.kb import KnowledgeBase
 from reprise.bridge.knowledge.language import parse_program
 from reprise.bridge.runtime.events import EVENT_TYPES
 from reprise.bridge.runtime.monitor import MONITOR_MODES
 from reprise.sim import cell, world
+from reprise.sim import robot as robot_module
 from reprise.sim.robot import describe, robot_names
 from tests.conftest import EXAMPLE, ROOT
 
@@ -81,3 +83,16 @@ def test_what_the_rules_need_of_a_robot_is_its_descriptions(kb: KnowledgeBase, n
             kb,
             robot,
         )
+
+
+def test_a_description_that_is_not_right_says_what() -> None:
+    with pytest.raises(RepriseError, match="no robot 'ur5': the robots are panda, xarm6"):
+        describe("ur5")
+    data = tomllib.loads((ROOT / "sim" / "robots" / "xarm6.toml").read_text())
+    del data["gripper"]["opening"]
+    with pytest.raises(ValueError, match="one driven joint and an opening table"):
+        robot_module._parse(data)
+    data = tomllib.loads((ROOT / "sim" / "robots" / "panda.toml").read_text())
+    data["arm"]["home"] = data["arm"]["home"][:3]
+    with pytest.raises(ValueError, match=r"arm\.home has 3 values for 7 joints"):
+        robot_module._parse(data)
