@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import tomllib
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, cached_property
 from pathlib import Path
 from typing import Any
 
@@ -63,14 +63,14 @@ class Gripper:
         """The driven joints' positions for ``opening`` (m, within 0 .. max_opening)."""
         if self.kind == "parallel":
             return [opening / 2] * len(self.joints)
-        angles, openings = self._table(by_opening=True)
+        angles, openings = self._by_opening
         return [float(np.interp(opening, openings, angles))]
 
     def opening_of(self, positions: list[float]) -> float:
         """The opening (m) of the driven joints at ``positions``."""
         if self.kind == "parallel":
             return float(sum(positions))
-        angles, openings = self._table(by_opening=False)
+        angles, openings = self._by_angle
         return float(np.interp(positions[0], angles, openings))
 
     def finger_speed(self, positions: list[float], speeds: list[float]) -> float:
@@ -82,11 +82,19 @@ class Gripper:
         slope = (self.opening_of([positions[0] + step]) - self.opening_of([positions[0]])) / step
         return abs(slope * speeds[0]) / 2
 
-    def _table(self, by_opening: bool) -> tuple[np.ndarray, np.ndarray]:
-        """The opening table's angles and openings, in increasing order of one of them
-        (np.interp wants it so)."""
-        rows = sorted(self.opening, key=lambda r: r[1] if by_opening else r[0])
-        return np.array([a for a, _ in rows]), np.array([w for _, w in rows])
+    # The opening table's angles and openings, in increasing order of one of them (np.interp
+    # wants it so), made once: the width is read at every physics step.
+    @cached_property
+    def _by_opening(self) -> tuple[np.ndarray, np.ndarray]:
+        return _columns(sorted(self.opening, key=lambda r: r[1]))
+
+    @cached_property
+    def _by_angle(self) -> tuple[np.ndarray, np.ndarray]:
+        return _columns(sorted(self.opening))
+
+
+def _columns(rows: list[tuple[float, float]]) -> tuple[np.ndarray, np.ndarray]:
+    return np.array([a for a, _ in rows]), np.array([w for _, w in rows])
 
 
 @dataclass(frozen=True)
@@ -130,7 +138,7 @@ class Robot:
     gripper: Gripper
 
     def facts(self) -> dict[str, float]:
-        """What the knowledge base's rules need of this robot (kb/robot.pl)."""
+        """What the knowledge base's rules need of this robot (kb_world:robot_quantity/2)."""
         return {"max_hand_opening": self.gripper.max_opening}
 
     def summary(self) -> dict[str, Any]:

@@ -53,9 +53,8 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
 RunFn = Callable[..., RunResult]
 
 
-@pytest.fixture(scope="session")
-def run(kb: KnowledgeBase, program: Program) -> RunFn:
-    """Run the example program with faults and a monitor mode; results are cached per arguments."""
+def cached_runs(kb: KnowledgeBase, program: Program) -> RunFn:
+    """Run ``program`` with faults and a monitor mode; results are cached per arguments."""
     cache: dict[tuple[tuple[str, ...], str], RunResult] = {}
 
     def go(*faults: str, mode: str = "full") -> RunResult:
@@ -65,6 +64,12 @@ def run(kb: KnowledgeBase, program: Program) -> RunFn:
         return cache[key]
 
     return go
+
+
+@pytest.fixture(scope="session")
+def run(kb: KnowledgeBase, program: Program) -> RunFn:
+    """Run the example program (cached_runs)."""
+    return cached_runs(kb, program)
 
 
 def of_type(result: RunResult, kind: str) -> list[dict[str, object]]:

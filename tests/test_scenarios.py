@@ -19,7 +19,7 @@ from reprise.bridge.knowledge.language import Program
 from reprise.bridge.runtime.events import ENDINGS, EVENT_TYPES, FIELDS
 from reprise.bridge.runtime.monitor import Monitor, RunResult
 from reprise.sim.robot import describe, robot_names
-from tests.conftest import EXAMPLE, TWO_FIXTURES, RunFn, of_type
+from tests.conftest import EXAMPLE, TWO_FIXTURES, RunFn, cached_runs, of_type
 
 
 # Every scenario of the example on every robot: the program, the knowledge and the
@@ -31,14 +31,7 @@ def program(kb: KnowledgeBase, request: pytest.FixtureRequest) -> Program:
 
 @pytest.fixture(scope="module")
 def run(kb: KnowledgeBase, program: Program) -> RunFn:
-    cache: dict[tuple[tuple[str, ...], str], RunResult] = {}
-
-    def go(*faults: str, mode: str = "full") -> RunResult:
-        if (faults, mode) not in cache:
-            cache[faults, mode] = Monitor(kb, program, faults=list(faults), mode=mode).run()
-        return cache[faults, mode]
-
-    return go
+    return cached_runs(kb, program)
 
 
 def rules(result: RunResult) -> list[object]:
